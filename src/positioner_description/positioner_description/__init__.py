@@ -1,0 +1,31 @@
+"""positioner_description: the stage's one source of truth (geometry, masses, limits)."""
+
+from positioner_description.errors import ConfigError, DescriptionError
+from positioner_description.kinematics import (
+    air_gaps,
+    allocation_matrix,
+    coil_power,
+    current_gains,
+    force_kinematics_matrix,
+    gain_gap_slopes,
+    input_matrix,
+    magnet_positions,
+    paper_force_kinematics_matrix,
+    rotation_matrix,
+)
+from positioner_description.sensors import sensor_jacobian, sensor_readings
+from positioner_description.stage import (
+    AXIS_NAMES,
+    COIL_NAMES,
+    Stage,
+    default_stage_path,
+    load_stage,
+)
+
+__all__ = [
+    'AXIS_NAMES', 'COIL_NAMES', 'ConfigError', 'DescriptionError', 'Stage', 'air_gaps',
+    'allocation_matrix', 'coil_power', 'current_gains', 'default_stage_path',
+    'force_kinematics_matrix', 'gain_gap_slopes', 'input_matrix', 'load_stage',
+    'magnet_positions', 'paper_force_kinematics_matrix', 'rotation_matrix', 'sensor_jacobian',
+    'sensor_readings',
+]
