@@ -14,6 +14,7 @@ from positioner_description.kinematics import (
     rotation_matrix,
 )
 from positioner_description.sensors import sensor_jacobian, sensor_readings
+from positioner_description.status import SensorStatus
 from positioner_description.stage import (
     AXIS_NAMES,
     COIL_NAMES,
@@ -23,7 +24,7 @@ from positioner_description.stage import (
 )
 
 __all__ = [
-    'AXIS_NAMES', 'COIL_NAMES', 'ConfigError', 'DescriptionError', 'Stage', 'air_gaps',
+    'AXIS_NAMES', 'COIL_NAMES', 'ConfigError', 'DescriptionError', 'SensorStatus', 'Stage', 'air_gaps',
     'allocation_matrix', 'coil_power', 'current_gains', 'default_stage_path',
     'force_kinematics_matrix', 'gain_gap_slopes', 'input_matrix', 'load_stage',
     'magnet_positions', 'paper_force_kinematics_matrix', 'rotation_matrix', 'sensor_jacobian',
