@@ -317,6 +317,18 @@ class Bag:
             entry[0] += 1
             return raw
 
+    def check_decoding(self, per_topic: int = 1) -> None:
+        """Decode the first ``per_topic`` messages of every topic; failures join problems."""
+        todo = {name: per_topic for name, t in self.topics.items() if t.message_count}
+        for item in self.messages(list(todo)):
+            if item.topic not in todo:
+                continue
+            todo[item.topic] -= 1
+            if todo[item.topic] <= 0:
+                del todo[item.topic]
+            if not todo:
+                return
+
     def typestore_for(self, topic: str) -> Typestore:
         """Return the typestore that decodes ``topic`` (to build or serialize messages)."""
         for (path, cid), store in self._stores.items():
