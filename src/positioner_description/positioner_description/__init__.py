@@ -10,6 +10,7 @@ from positioner_description.kinematics import (
     gain_gap_slopes,
     input_matrix,
     magnet_positions,
+    net_gravity_wrench,
     paper_force_kinematics_matrix,
     rotation_matrix,
 )
@@ -27,6 +28,7 @@ __all__ = [
     'AXIS_NAMES', 'COIL_NAMES', 'ConfigError', 'DescriptionError', 'SensorStatus', 'Stage', 'air_gaps',
     'allocation_matrix', 'coil_power', 'current_gains', 'default_stage_path',
     'force_kinematics_matrix', 'gain_gap_slopes', 'input_matrix', 'load_stage',
-    'magnet_positions', 'paper_force_kinematics_matrix', 'rotation_matrix', 'sensor_jacobian',
+    'magnet_positions', 'net_gravity_wrench', 'paper_force_kinematics_matrix',
+    'rotation_matrix', 'sensor_jacobian',
     'sensor_readings',
 ]

@@ -121,3 +121,13 @@ def coil_power(stage: Stage, currents: npt.ArrayLike) -> float:
     """Total ohmic power of the coils ``sum(i^2) R`` [W]."""
     i = np.asarray(currents, dtype=np.float64)
     return float(np.dot(i, i) * stage.coils.resistance_ohm)
+
+
+def net_gravity_wrench(stage: Stage) -> FloatArray:
+    """``G`` of eq. 10-12: the weight the buoyancy leaves at the operating point [N, N m].
+
+    ``G = (0, 0, (1 - offload) M g, 0, 0, 0)``; the bias currents ``B_u^-1 G`` (eq. 12) carry it.
+    """
+    result = np.zeros(6)
+    result[2] = (1.0 - stage.buoyancy.offload_fraction) * stage.weight_n
+    return result
