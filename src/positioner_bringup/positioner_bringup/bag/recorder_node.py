@@ -16,6 +16,7 @@ import sys
 from typing import Any
 
 import rclpy
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -138,7 +139,7 @@ def main(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     try:
         node = RecorderNode()
-    except (BagError, rclpy.exceptions.ParameterException) as exc:
+    except (BagError, ParameterException, ParameterUninitializedException) as exc:
         print(f'recorder: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 1

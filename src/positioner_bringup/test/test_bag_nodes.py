@@ -1,0 +1,148 @@
+"""Recorder and player nodes over real DDS, each peer in its own process."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from positioner_bringup.bag import open_bag
+from positioner_bringup.bag.writer import BagWriter
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+N = 200
+
+PUBLISHER = '''
+import sys, time, rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('test_publisher')
+pub = node.create_publisher(String, '/bagtest/chatter', 100)
+end = time.monotonic() + 20
+while pub.get_subscription_count() < 1 and time.monotonic() < end:
+    time.sleep(0.05)
+time.sleep(0.5)
+for i in range(int(sys.argv[1])):
+    pub.publish(String(data=f'msg {i}'))
+    time.sleep(0.002)
+time.sleep(0.5)
+print('published', flush=True)
+node.destroy_node()
+rclpy.shutdown()
+'''
+
+SUBSCRIBER = '''
+import sys, time, rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('test_subscriber')
+got = []
+node.create_subscription(String, '/bagtest/chatter', lambda m: got.append(m.data), 1000)
+print('ready', flush=True)
+end = time.monotonic() + 30
+while len(got) < int(sys.argv[2]) and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+open(sys.argv[1], 'w').write('\\n'.join(got))
+node.destroy_node()
+rclpy.shutdown()
+'''
+
+
+@pytest.fixture()
+def ros_env() -> Iterator[dict[str, str]]:
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONPATH'] = os.pathsep.join([str(PACKAGE_ROOT), env.get('PYTHONPATH', '')])
+    yield env
+
+
+def start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, *args], env=env, stdout=log.open('wb'),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def wait_for(log: Path, text: str, timeout_s: float = 20.0) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if log.exists() and text in log.read_text(errors='replace'):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'{text!r} not in {log}:\n{log.read_text(errors="replace")}')
+
+
+def stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> int:
+    if proc.poll() is None:
+        os.killpg(proc.pid, sig)
+    try:
+        return proc.wait(15)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        return proc.wait(5)
+
+
+@pytest.mark.timeout(90)
+def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mcap(
+        tmp_path: Path, ros_env: dict[str, str]) -> None:
+    out = tmp_path / 'recorded'
+    recorder = start(['-m', 'positioner_bringup.bag.recorder_node', '--ros-args',
+                      '-p', 'topics:=[/bagtest/chatter, /bagtest/late]',
+                      '-p', f'output:={out}', '-p', 'description:=recorder test'],
+                     ros_env, tmp_path / 'recorder.log')
+    try:
+        wait_for(tmp_path / 'recorder.log', 'recorder ready')
+        publisher = start(['-c', PUBLISHER, str(N)], ros_env, tmp_path / 'publisher.log')
+        wait_for(tmp_path / 'publisher.log', 'published', 60)
+        publisher.wait(15)
+    finally:
+        assert stop(recorder) == 0, (tmp_path / 'recorder.log').read_text()
+    bag = open_bag(out)
+    assert bag.problems == []
+    assert [m.data.data for m in bag.messages()] == [f'msg {i}' for i in range(N)]
+    assert bag.description == 'recorder test'
+    with AnyReader([out]) as reader:
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
+    assert texts == [f'msg {i}' for i in range(N)]
+    with (out / 'recorded.mcap').open('rb') as stream:
+        decoded = [m.data for _, _, _, m in make_reader(
+            stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert decoded == [f'msg {i}' for i in range(N)]
+    stamps = [m.stamp_ns for m in bag.messages()]
+    assert stamps == sorted(stamps) and abs(stamps[0] / 1e9 - time.time()) < 120
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('mode', ['fast', 'realtime'])
+def test_player_republishes_a_bag_and_another_process_receives_all_in_order(
+        tmp_path: Path, ros_env: dict[str, str], mode: str) -> None:
+    path = tmp_path / 'source'
+    with BagWriter(path, description='player source') as bag:
+        string = bag.typestore.types['std_msgs/msg/String']
+        bag.add_topic('/bagtest/chatter', 'std_msgs/msg/String')
+        for i in range(N):
+            bag.write('/bagtest/chatter', string(data=f'msg {i}'), 1_000_000_000 + i * 2_000_000)
+    received = tmp_path / 'received.txt'
+    subscriber = start(['-c', SUBSCRIBER, str(received), str(N)], ros_env, tmp_path / 'sub.log')
+    try:
+        wait_for(tmp_path / 'sub.log', 'ready')
+        t0 = time.monotonic()
+        player = start(['-m', 'positioner_bringup.bag.player_node', '--ros-args',
+                        '-p', f'bag:={path}', '-p', f'mode:={mode}',
+                        '-p', 'wait_for_subscribers:=1'], ros_env, tmp_path / 'player.log')
+        assert player.wait(60) == 0, (tmp_path / 'player.log').read_text()
+        elapsed = time.monotonic() - t0
+        assert subscriber.wait(30) == 0
+    finally:
+        stop(subscriber)
+    assert received.read_text().split('\n') == [f'msg {i}' for i in range(N)]
+    if mode == 'realtime':
+        assert elapsed > (N - 1) * 0.002
