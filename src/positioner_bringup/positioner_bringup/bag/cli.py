@@ -6,6 +6,7 @@ bad input instead of a traceback.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 from typing import TextIO
@@ -92,3 +93,21 @@ def reindex(path: str | Path, *, repair: bool = False, out: TextIO | None = None
         print(f'  repaired: {repaired.name} (original kept as {repaired.name}.truncated)',
               file=out)
     return 0
+
+
+def add_bag_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``info PATH`` and ``reindex PATH [--repair]`` under a ``bag`` command."""
+    sub = parser.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')
+    p_info = sub.add_parser('info', help='duration, topics, types, counts, problems of a bag')
+    p_info.add_argument('path', type=Path, help='bag directory or .mcap file')
+    p_re = sub.add_parser('reindex', help='rebuild metadata.yaml from the .mcap files')
+    p_re.add_argument('path', type=Path, help='bag directory')
+    p_re.add_argument('--repair', action='store_true',
+                      help='rewrite files cut off by a crash (original kept as *.truncated)')
+
+
+def run_bag(args: argparse.Namespace) -> int:
+    """Run ``positioner bag info|reindex``; return the exit code."""
+    if args.bag_command == 'info':
+        return info(args.path)
+    return reindex(args.path, repair=bool(args.repair))
