@@ -153,6 +153,17 @@ class Coils:
 
 
 @dataclass(frozen=True)
+class MotionLimits:
+    """Limits every setpoint trajectory must respect, per axis in pose order (checked before
+    moving). Chosen well inside the actuators' force capacity, see ``data/stage.yaml``."""
+
+    max_velocity: FloatArray
+    """|velocity| limit (x, y, z [m/s], psi, phi, theta [rad/s])."""
+    max_acceleration: FloatArray
+    """|acceleration| limit (x, y, z [m/s^2], psi, phi, theta [rad/s^2])."""
+
+
+@dataclass(frozen=True)
 class Stage:
     """The whole stage description. Build it with :func:`load_stage`."""
 
@@ -173,6 +184,7 @@ class Stage:
     sensor_noise_rms_m: float
     sensor_resolution_m: float
     sensor_range_m: FloatArray
+    motion_limits: MotionLimits
     source: str = field(default='', compare=False)
 
     @property
@@ -323,6 +335,16 @@ def _build_sensors(raw: dict[str, Any]) -> tuple[Sensor, ...]:
     return tuple(sensors)
 
 
+def _build_motion_limits(section: dict[str, Any]) -> MotionLimits:
+    limits = {}
+    for key in ('max_velocity', 'max_acceleration'):
+        values = _frozen_array(section[key], (6,), f'motion_limits.{key}')
+        if np.any(values <= 0.0):
+            raise ConfigError(f'motion_limits.{key}: every limit must be positive, got {values}')
+        limits[key] = values
+    return MotionLimits(**limits)
+
+
 def _build_stage(raw: dict[str, Any], source: str) -> Stage:
     platen, op, buoy, damp, coils = (raw['platen'], raw['operating_point'], raw['buoyancy'],
                                      raw['damping'], raw['coils'])
@@ -367,6 +389,7 @@ def _build_stage(raw: dict[str, Any], source: str) -> Stage:
         sensor_noise_rms_m=float(sensors_raw['noise_rms_m']),
         sensor_resolution_m=float(sensors_raw['resolution_m']),
         sensor_range_m=_frozen_array(sensors_raw['range_m'], (2,), 'sensors.range_m'),
+        motion_limits=_build_motion_limits(raw['motion_limits']),
         source=source,
     )
 
@@ -402,6 +425,26 @@ def _validate(stage: Stage) -> None:
         readings = sensor_readings(stage, pose)
         if np.any(readings <= low) or np.any(readings >= high):
             raise ConfigError(f'sensor readings {readings} leave the range at z = {z} m')
+    _validate_motion_limits(stage)
+
+
+def _validate_motion_limits(stage: Stage) -> None:
+    """The acceleration limits must be reachable with every coil within its current limit."""
+    from positioner_description.kinematics import (
+        air_gaps,
+        current_gains,
+        force_kinematics_matrix,
+        net_gravity_wrench,
+    )
+
+    pose = stage.operating_pose
+    per_amp = np.abs(force_kinematics_matrix(stage, pose)) * current_gains(
+        stage, air_gaps(stage, pose))
+    capacity = per_amp.sum(axis=1) * stage.coils.current_limit_a - net_gravity_wrench(stage)
+    needed = np.diag(stage.mass_matrix) * stage.motion_limits.max_acceleration
+    if np.any(needed > capacity):
+        raise ConfigError(f'motion_limits.max_acceleration needs wrench {needed}, more than the '
+                          f'coils can give within current_limit_a: {capacity}')
 
 
 def default_stage_path() -> Path:

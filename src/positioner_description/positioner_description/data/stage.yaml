@@ -54,6 +54,18 @@ coils:
   slew_limit_a_s: 200.0           # per-coil |di/dt| limit enforced by the driver
   total_power_limit_w: 2.0        # sum of i^2 R over all eight coils
 
+# Limits every setpoint trajectory must respect (positioner_control.trajectory checks them before
+# moving). Capacity per axis at the operating point, all coils at current_limit_a (0.5 A):
+# x, y: 2 x 0.60 N/A x 0.5 A = 0.60 N -> 1.47 m/s^2; z: 4 x 0.91 N/A x 0.5 A - 0.20 N net weight
+# = 1.6 N -> 4.0 m/s^2; psi, phi: ~0.054 N m -> ~118 rad/s^2; theta: 0.072 N m -> 78 rad/s^2.
+# The limits use < 7 % of it (x 6.8 %, z 2.5 %, theta 6.4 %), leaving the rest for disturbance
+# rejection; load_stage checks that they fit. At the velocity limits the linear fluid drag is
+# <= 0.02 N (4 cylinders x 0.5 N s/m x 10 mm/s); they are ~6x the paper's fastest motion
+# (1.6 mm/s peak of the Y sine).
+motion_limits:
+  max_velocity: [10.0e-3, 10.0e-3, 10.0e-3, 50.0e-3, 50.0e-3, 50.0e-3]    # m/s, rad/s
+  max_acceleration: [0.1, 0.1, 0.1, 5.0, 5.0, 5.0]                       # m/s^2, rad/s^2
+
 actuators:
   # eq. 5: f = k_u(g) * u along the force direction (stator frame), applied at the magnet.
   # k_u(g) = k_u0 * exp(-(g - g0) / gap_decay_length); the paper's k_d d term is the tangent
