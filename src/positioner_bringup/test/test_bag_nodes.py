@@ -21,7 +21,7 @@ from positioner_bringup.bag.writer import BagWriter
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 N = 200
 
-PUBLISHER = '''
+PUBLISHER = """
 import sys, time, rclpy
 from std_msgs.msg import String
 rclpy.init()
@@ -38,9 +38,9 @@ time.sleep(0.5)
 print('published', flush=True)
 node.destroy_node()
 rclpy.shutdown()
-'''
+"""
 
-SUBSCRIBER = '''
+SUBSCRIBER = """
 import sys, time, rclpy
 from std_msgs.msg import String
 rclpy.init()
@@ -54,7 +54,7 @@ while len(got) < int(sys.argv[2]) and time.monotonic() < end:
 open(sys.argv[1], 'w').write('\\n'.join(got))
 node.destroy_node()
 rclpy.shutdown()
-'''
+"""
 
 
 @pytest.fixture()

@@ -67,7 +67,7 @@ def test_bag_truncated_mid_chunk_reindexes_to_every_message_of_complete_chunks(
         assert any('no summary/footer' in str(p) for p in bag.problems)
 
 
-CHILD = '''
+CHILD = """
 import sys, time
 from positioner_bringup.bag.writer import BagWriter
 with BagWriter(sys.argv[1], description='killed') as bag:
@@ -85,7 +85,7 @@ with BagWriter(sys.argv[1], description='killed') as bag:
             print(i, flush=True)
         while time.monotonic() < t0 + i / 1000:
             time.sleep(0.0002)
-'''
+"""
 
 
 @pytest.mark.timeout(60)

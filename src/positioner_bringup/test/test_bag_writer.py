@@ -113,11 +113,11 @@ def test_missing_path_and_non_mcap_file_raise_clear_bag_errors(tmp_path: Path) -
     with pytest.raises(BagNotFoundError, match='does not exist'):
         open_bag(tmp_path / 'missing')
     (tmp_path / 'empty').mkdir()
-    with pytest.raises(BagNotFoundError, match='no .mcap files'):
+    with pytest.raises(BagNotFoundError, match=r'no \.mcap files'):
         open_bag(tmp_path / 'empty')
     junk = tmp_path / 'junk.mcap'
     junk.write_bytes(b'this is not a bag at all' * 10)
-    with pytest.raises(BagCorruptError, match='junk.mcap'):
+    with pytest.raises(BagCorruptError, match=r'junk\.mcap'):
         open_bag(junk)
 
 

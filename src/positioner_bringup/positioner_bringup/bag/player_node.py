@@ -49,7 +49,8 @@ class PlayerNode(Node):
         if self.rate <= 0:
             raise BagError(f'player: rate must be > 0, got {self.rate}')
         self.bag = open_bag(str(self.get_parameter('bag').value))
-        chosen = [t for t in self.get_parameter('topics').value or [] if t] or list(self.bag.topics)
+        listed = [t for t in self.get_parameter('topics').value or [] if t]
+        chosen = listed or list(self.bag.topics)
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs: dict[str, Any] = {}
         self.classes: dict[str, Any] = {}

@@ -92,7 +92,7 @@ class _FlushingMcapStorage:
 
 
 class _Rosbag2Writer(Writer):
-    STORAGE_PLUGINS = {StoragePlugin.MCAP: _FlushingMcapStorage}  # type: ignore[dict-item]
+    STORAGE_PLUGINS: ClassVar = {StoragePlugin.MCAP: _FlushingMcapStorage}
 
 
 class BagWriter:
