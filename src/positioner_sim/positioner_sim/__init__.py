@@ -1,0 +1,12 @@
+"""Simulator of the 6-DOF magnetically actuated, fluid-floated positioner (plant, sensors, lockstep clock)."""
+
+from positioner_sim.config import CoilFault, Mismatch, SensorFault, SimConfig, WrenchDisturbance
+from positioner_sim.errors import ConfigError, SimError
+from positioner_sim.plant import Linearization, equilibrium_currents, linearize
+from positioner_sim.simulator import BatchResult, SensorSample, Simulator
+
+__all__ = [
+    'BatchResult', 'CoilFault', 'ConfigError', 'Linearization', 'Mismatch', 'SensorFault',
+    'SensorSample', 'SimConfig', 'SimError', 'Simulator', 'WrenchDisturbance',
+    'equilibrium_currents', 'linearize',
+]

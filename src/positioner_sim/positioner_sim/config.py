@@ -1,0 +1,224 @@
+"""Frozen, validated configuration of the simulator: rate, noise, disturbances, faults, mismatch.
+
+Every field is SI. Vectors are stored as tuples so the configs stay hashable and immutable;
+they accept any array-like on construction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from positioner_sim.errors import ConfigError
+
+SENSOR_KINDS = ('dropout', 'stuck', 'spikes')
+COIL_COUNT = 8
+SENSOR_COUNT = 6
+
+
+def _vector(values: Any, size: int, what: str) -> tuple[float, ...]:
+    try:
+        result = tuple(float(v) for v in values)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f'{what}: expected {size} numbers, got {values!r}') from error
+    if len(result) != size or not all(math.isfinite(v) for v in result):
+        raise ConfigError(f'{what}: expected {size} finite numbers, got {values!r}')
+    return result
+
+
+def _finite(value: float, what: str, low: float = -math.inf, high: float = math.inf) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and low <= value <= high):
+        raise ConfigError(f'{what}: must be finite and within [{low}, {high}], got {value!r}')
+
+
+def _window(start_s: float, end_s: float, what: str) -> None:
+    _finite(start_s, f'{what}.start_s', 0.0)
+    if not (isinstance(end_s, int | float) and end_s > start_s):
+        raise ConfigError(f'{what}: end_s ({end_s}) must be after start_s ({start_s})')
+
+
+@dataclass(frozen=True)
+class WrenchDisturbance:
+    """An external force/torque on the centre of mass, stator frame.
+
+    ``kind='constant'`` acts from ``start_s`` on (``start_s = 0``: always); ``'step'`` is the
+    same with a later ``start_s``; ``'sine'`` adds ``wrench * sin(2 pi f (t - start_s) + phase)``
+    for ``t >= start_s``. ``wrench`` = (fx, fy, fz [N], tau_psi, tau_phi, tau_theta [N m]).
+    """
+
+    kind: str
+    wrench: Sequence[float]
+    start_s: float = 0.0
+    frequency_hz: float = 0.0
+    phase_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ('constant', 'step', 'sine'):
+            raise ConfigError(
+                f"disturbance kind must be 'constant', 'step' or 'sine': {self.kind!r}"
+            )
+        object.__setattr__(self, 'wrench', _vector(self.wrench, 6, 'disturbance.wrench'))
+        _finite(self.start_s, 'disturbance.start_s', 0.0)
+        _finite(self.phase_rad, 'disturbance.phase_rad')
+        if self.kind == 'sine':
+            _finite(self.frequency_hz, 'disturbance.frequency_hz', 1e-9)
+        elif self.frequency_hz != 0.0:
+            raise ConfigError(f'{self.kind} disturbance: frequency_hz must be 0')
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A fault of one sensor (index 0..5) during ``[start_s, end_s)``.
+
+    * ``dropout``: with probability ``probability`` per sample the reading is lost: distance
+      NaN, status DROPOUT (never a NaN without that status).
+    * ``stuck``: the reading freezes at its value at the onset, status still OK (the sensor
+      cannot know -- a consumer must detect it from the fit residual).
+    * ``spikes``: with probability ``probability`` per sample, ``+-amplitude_m`` (random sign)
+      is added, status OK.
+    """
+
+    kind: str
+    sensor: int
+    start_s: float = 0.0
+    end_s: float = math.inf
+    probability: float = 1.0
+    amplitude_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in SENSOR_KINDS:
+            raise ConfigError(f'sensor fault kind must be one of {SENSOR_KINDS}: {self.kind!r}')
+        if not (isinstance(self.sensor, int) and 0 <= self.sensor < SENSOR_COUNT):
+            raise ConfigError(f'sensor fault: sensor must be 0..5, got {self.sensor!r}')
+        _window(self.start_s, self.end_s, f'{self.kind} fault')
+        _finite(self.probability, f'{self.kind} fault.probability', 0.0, 1.0)
+        _finite(self.amplitude_m, f'{self.kind} fault.amplitude_m', 0.0)
+        if self.kind == 'spikes' and self.amplitude_m <= 0.0:
+            raise ConfigError('spikes fault: amplitude_m must be positive')
+
+
+@dataclass(frozen=True)
+class CoilFault:
+    """Open circuit of one coil (index 0..7, coil order) from ``start_s`` on: current 0."""
+
+    coil: int
+    start_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.coil, int) and 0 <= self.coil < COIL_COUNT):
+            raise ConfigError(f'coil fault: coil must be 0..7, got {self.coil!r}')
+        _finite(self.start_s, 'coil fault.start_s', 0.0)
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """Plant parameters scaled against the description (the controller still believes it).
+
+    ``mass_scale`` scales the mass and the inertia (same body), ``damping_scale`` every
+    damping coefficient (linear, rotational, quadratic), ``k_u_scale`` every coil's current
+    gain. The fluid level stays where the description puts it.
+    """
+
+    mass_scale: float = 1.0
+    damping_scale: float = 1.0
+    k_u_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ('mass_scale', 'damping_scale', 'k_u_scale'):
+            _finite(getattr(self, name), f'mismatch.{name}', 0.05, 20.0)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Configuration of :class:`positioner_sim.Simulator`.
+
+    Parameters
+    ----------
+    rate_hz
+        Sample (= control) rate [Hz]; commands are held for one period.
+    seed
+        Seed of every random stream (noise, dropouts, spikes).
+    noise_rms_m
+        White Gaussian sensor noise [m RMS]; ``None`` takes the stage's, 0 disables.
+    quantization_m
+        Reading resolution [m]; ``None`` takes the stage's, 0 disables.
+    latency_samples
+        Sensor latency [samples]: sample k reports the pose of sample k - latency.
+    initial_pose, initial_velocity
+        Start state (pose order x y z psi phi theta) [m, rad], [m/s, rad/s]. Zero pose is the
+        platen resting on its stops.
+    initial_currents
+        Actual coil currents at the start [A] (the amplifiers' state), e.g. the equilibrium
+        currents when starting levitated.
+    substeps
+        RK4 sub-steps per period.
+    disturbances
+        External wrenches.
+    sensor_drift_m_s
+        Thermal drift of each sensor's reading [m/s], from t = 0.
+    sensor_faults, coil_faults
+        Faults, see :class:`SensorFault` and :class:`CoilFault`.
+    mismatch
+        Plant parameter mismatch.
+    stop_stiffness_n_m, stop_damping_n_s_m
+        Per-pad contact stiffness [N/m] and damping [N s/m] of the end stops.
+    """
+
+    rate_hz: float = 1000.0
+    seed: int = 0
+    noise_rms_m: float | None = None
+    quantization_m: float | None = None
+    latency_samples: int = 0
+    initial_pose: Sequence[float] = (0.0,) * 6
+    initial_velocity: Sequence[float] = (0.0,) * 6
+    initial_currents: Sequence[float] = (0.0,) * 8
+    substeps: int = 4
+    disturbances: tuple[WrenchDisturbance, ...] = ()
+    sensor_drift_m_s: Sequence[float] = (0.0,) * 6
+    sensor_faults: tuple[SensorFault, ...] = ()
+    coil_faults: tuple[CoilFault, ...] = ()
+    mismatch: Mismatch = field(default_factory=Mismatch)
+    stop_stiffness_n_m: float = 1.0e5
+    stop_damping_n_s_m: float = 150.0
+
+    def __post_init__(self) -> None:
+        _finite(self.rate_hz, 'rate_hz', 1.0, 100_000.0)
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise ConfigError(f'seed must be a non-negative int, got {self.seed!r}')
+        for name in ('noise_rms_m', 'quantization_m'):
+            value = getattr(self, name)
+            if value is not None:
+                _finite(value, name, 0.0, 1e-3)
+        if not (isinstance(self.latency_samples, int) and 0 <= self.latency_samples <= 1000):
+            raise ConfigError(
+                f'latency_samples must be an int in 0..1000, got {self.latency_samples!r}'
+            )
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 64):
+            raise ConfigError(f'substeps must be an int in 1..64, got {self.substeps!r}')
+        for name in ('initial_pose', 'initial_velocity'):
+            object.__setattr__(self, name, _vector(getattr(self, name), 6, name))
+        object.__setattr__(self, 'initial_currents',
+                           _vector(self.initial_currents, COIL_COUNT, 'initial_currents'))
+        object.__setattr__(
+            self, 'sensor_drift_m_s', _vector(self.sensor_drift_m_s, 6, 'sensor_drift_m_s')
+        )
+        for name, kind in (
+            ('disturbances', WrenchDisturbance),
+            ('sensor_faults', SensorFault),
+            ('coil_faults', CoilFault),
+        ):
+            items = tuple(getattr(self, name))
+            if not all(isinstance(item, kind) for item in items):
+                raise ConfigError(f'{name}: every item must be a {kind.__name__}')
+            object.__setattr__(self, name, items)
+        if not isinstance(self.mismatch, Mismatch):
+            raise ConfigError('mismatch must be a Mismatch')
+        _finite(self.stop_stiffness_n_m, 'stop_stiffness_n_m', 1.0, 1e9)
+        _finite(self.stop_damping_n_s_m, 'stop_damping_n_s_m', 0.0, 1e6)
+
+    @property
+    def period_s(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.rate_hz
