@@ -63,45 +63,78 @@ class TopicSpec:
 
 
 SENSORS: Final = TopicSpec(
-    '/positioner/sensors', 'positioner_msgs/msg/SensorReadings', depth=1, rate_hz=1000.0,
+    '/positioner/sensors',
+    'positioner_msgs/msg/SensorReadings',
+    depth=1,
+    rate_hz=1000.0,
     description='raw distances of sensors s1..s6 [m]',
 )
 STATE: Final = TopicSpec(
-    '/positioner/state', 'positioner_msgs/msg/PlatenState', depth=1, rate_hz=1000.0,
+    '/positioner/state',
+    'positioner_msgs/msg/PlatenState',
+    depth=1,
+    rate_hz=1000.0,
     description='estimated platen pose and velocity',
 )
 SETPOINT: Final = TopicSpec(
-    '/positioner/setpoint', 'positioner_msgs/msg/Setpoint', depth=1,
-    durability='transient_local', description='desired pose, velocity, acceleration',
+    '/positioner/setpoint',
+    'positioner_msgs/msg/Setpoint',
+    depth=1,
+    durability='transient_local',
+    description='desired pose, velocity, acceleration',
 )
 COIL_CURRENTS: Final = TopicSpec(
-    '/positioner/coil_currents', 'positioner_msgs/msg/CoilCurrents', depth=1, rate_hz=1000.0,
+    '/positioner/coil_currents',
+    'positioner_msgs/msg/CoilCurrents',
+    depth=1,
+    rate_hz=1000.0,
     description='commanded coil currents x1 x2 y1 y2 z1 z2 z3 z4 [A]',
 )
 CONTROLLER_STATUS: Final = TopicSpec(
-    '/positioner/controller/status', 'positioner_msgs/msg/ControllerStatus', depth=50,
-    rate_hz=1000.0, description='controller internals per step',
+    '/positioner/controller/status',
+    'positioner_msgs/msg/ControllerStatus',
+    depth=50,
+    rate_hz=1000.0,
+    description='controller internals per step',
 )
 SIM_TRUE_STATE: Final = TopicSpec(
-    '/positioner/sim/true_state', 'positioner_msgs/msg/PlatenState', depth=50, rate_hz=1000.0,
+    '/positioner/sim/true_state',
+    'positioner_msgs/msg/PlatenState',
+    depth=50,
+    rate_hz=1000.0,
     description='true platen state of the simulator',
 )
 DRIVER_STATUS: Final = TopicSpec(
-    '/positioner/driver/status', 'positioner_msgs/msg/DriverStatus', depth=10, rate_hz=10.0,
+    '/positioner/driver/status',
+    'positioner_msgs/msg/DriverStatus',
+    depth=10,
+    rate_hz=10.0,
     description='driver state machine, timing and command statistics',
 )
 DIAGNOSTICS: Final = TopicSpec(
-    '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', depth=10, rate_hz=1.0,
+    '/diagnostics',
+    'diagnostic_msgs/msg/DiagnosticArray',
+    depth=10,
+    rate_hz=1.0,
     description='standard ROS diagnostics',
 )
 CLOCK: Final = TopicSpec(
-    '/clock', 'rosgraph_msgs/msg/Clock', depth=1,
+    '/clock',
+    'rosgraph_msgs/msg/Clock',
+    depth=1,
     description='simulation clock (lockstep mode, use_sim_time)',
 )
 
 ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
-    SENSORS, STATE, SETPOINT, COIL_CURRENTS, CONTROLLER_STATUS, SIM_TRUE_STATE, DRIVER_STATUS,
-    DIAGNOSTICS, CLOCK,
+    SENSORS,
+    STATE,
+    SETPOINT,
+    COIL_CURRENTS,
+    CONTROLLER_STATUS,
+    SIM_TRUE_STATE,
+    DRIVER_STATUS,
+    DIAGNOSTICS,
+    CLOCK,
 )
 
 

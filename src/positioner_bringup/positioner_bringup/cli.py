@@ -1,0 +1,111 @@
+"""The ``positioner`` command line: one entry point for the user's jobs.
+
+Subcommands are registered in :data:`COMMANDS` (name -> (help, add_arguments, run)); add
+yours there. ``run`` returns the process exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from positioner_bringup.bag.cli import add_bag_arguments, run_bag
+from positioner_bringup.errors import BringupError
+from positioner_bringup.processes import NodeProcess
+
+SMOKE_TOPIC = '/positioner/sensors'
+ECHO_TOPIC = '/smoke/echo'
+
+
+def _add_smoke_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--count', type=int, default=200, help='samples to send [1]')
+    parser.add_argument('--rate-hz', type=float, default=200.0, help='publish rate [Hz]')
+    parser.add_argument(
+        '--log-dir', type=Path, default=Path('runs') / 'smoke', help='node log directory'
+    )
+
+
+def run_smoke(args: argparse.Namespace) -> int:
+    """Smoke graph: talker -> echo -> listener, three processes over Fast DDS."""
+    count = int(args.count)
+    log_dir = Path(args.log_dir)
+    t0 = time.monotonic()
+    listener = NodeProcess(
+        'positioner_bringup',
+        'smoke_listener',
+        parameters={'topic': ECHO_TOPIC, 'min_count': count, 'timeout_s': 60.0},
+        log_dir=log_dir,
+    )
+    echo = NodeProcess(
+        'positioner_bringup',
+        'echo_node',
+        parameters={
+            'type': 'positioner_msgs/msg/SensorReadings',
+            'in_topic': SMOKE_TOPIC,
+            'out_topic': ECHO_TOPIC,
+        },
+        log_dir=log_dir,
+    )
+    talker = NodeProcess(
+        'positioner_bringup',
+        'smoke_talker',
+        parameters={'topic': SMOKE_TOPIC, 'count': count, 'rate_hz': float(args.rate_hz)},
+        log_dir=log_dir,
+    )
+    with listener, echo:
+        listener.wait_for_log('ready', timeout_s=30.0)
+        echo.wait_for_log('ready', timeout_s=30.0)
+        with talker:
+            code = listener.wait(timeout_s=90.0)
+    summary = [line for line in listener.log_text().splitlines() if 'SMOKE' in line]
+    print(summary[-1] if summary else f'listener exited {code}; see {listener.log_path}')
+    print(f'smoke graph took {time.monotonic() - t0:.1f} s; logs in {log_dir}')
+    return code
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """The main job. For now: the smoke graph (later: the paper's experiments)."""
+    print('positioner demo: running the smoke graph (talker -> echo -> listener)')
+    return run_smoke(args)
+
+
+Command = tuple[
+    str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]
+]
+
+COMMANDS: dict[str, Command] = {
+    'demo': ('run the main job (currently: the smoke graph)', _add_smoke_args, run_demo),
+    'smoke': ('run a 3-process smoke graph over Fast DDS', _add_smoke_args, run_smoke),
+    'bag': ('inspect (info) or reindex a rosbag2 MCAP bag', add_bag_arguments, run_bag),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='positioner', description='6-DOF magnetically actuated, fluid-floated positioner.'
+    )
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    for name, (help_text, add_arguments, run) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        add_arguments(p)
+        p.set_defaults(run=run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        code: int = args.run(args)
+    except BringupError as exc:
+        print(f'positioner {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""Pytest fixtures for tests that start ROS processes (loaded by the repo's root conftest.py).
+
+* ``ros_domain`` (session, autouse): a ROS_DOMAIN_ID unique to this run (1..101, derived from
+  the pid) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, set before any test runs, so parallel
+  runs and other graphs on the machine never see each other.
+* ``start_node``: start an installed executable as a child process (see
+  :class:`positioner_bringup.processes.NodeProcess`); every node it started is stopped after
+  the test, whatever happened; its log is printed if the test failed.
+* At session end: remove /dev/shm/fastrtps_* files created during this run that no live process
+  holds any more (kill -9 leaves them behind).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from positioner_bringup.processes import NodeProcess
+
+SHM_DIR = Path('/dev/shm')
+SHM_PATTERNS = ('fastrtps_*', 'sem.fastrtps_*')
+
+_shm_before: set[str] = set()
+
+
+def domain_id_for(pid: int) -> int:
+    """ROS domain id 1..101 for a process id (valid for Fast DDS' default port mapping)."""
+    return 1 + pid % 101
+
+
+def _shm_files() -> set[str]:
+    found: set[str] = set()
+    for pattern in SHM_PATTERNS:
+        found.update(p.name for p in SHM_DIR.glob(pattern))
+    return found
+
+
+def _shm_in_use() -> set[str]:
+    """Names of /dev/shm files some live process maps or holds open."""
+    used: set[str] = set()
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for line in (proc / 'maps').read_text().splitlines():
+                if '/dev/shm/' in line:
+                    used.add(line.rsplit('/dev/shm/', 1)[1].split(' ')[0])
+            for fd in (proc / 'fd').iterdir():
+                target = os.readlink(fd)
+                if target.startswith('/dev/shm/'):
+                    used.add(target[len('/dev/shm/') :].split(' ')[0])
+        except OSError:
+            continue
+    return used
+
+
+def cleanup_leaked_shm(before: set[str]) -> list[str]:
+    """Remove Fast DDS shm files not in ``before`` and held by no live process."""
+    removed: list[str] = []
+    new = _shm_files() - before
+    if not new:
+        return removed
+    in_use = _shm_in_use()
+    for name in sorted(new - in_use):
+        try:
+            (SHM_DIR / name).unlink()
+            removed.append(name)
+        except OSError:
+            pass
+    return removed
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # set before any test module imports rclpy
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id_for(os.getpid()))
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    _shm_before.clear()
+    _shm_before.update(_shm_files())
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    cleanup_leaked_shm(_shm_before)
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return (
+        f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID")} '
+        f'ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")}'
+    )
+
+
+@pytest.fixture(scope='session', autouse=True)
+def ros_domain() -> int:
+    """The ROS_DOMAIN_ID of this test run."""
+    return int(os.environ['ROS_DOMAIN_ID'])
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Any:
+    report = yield
+    if report.when == 'call':
+        item.stash[_FAILED_KEY] = report.failed
+    return report
+
+
+_FAILED_KEY = pytest.StashKey[bool]()
+
+
+@pytest.fixture
+def start_node(
+    request: pytest.FixtureRequest, tmp_path: Path
+) -> Iterator[Callable[..., NodeProcess]]:
+    """Factory: ``start_node(package, executable, **NodeProcess kwargs) -> NodeProcess``.
+
+    The node is started immediately with its log under the test's tmp_path; all nodes are
+    stopped (SIGINT, SIGTERM, SIGKILL) at the end of the test.
+    """
+    nodes: list[NodeProcess] = []
+
+    def start(package: str, executable: str, **kwargs: Any) -> NodeProcess:
+        kwargs.setdefault('log_dir', tmp_path / 'logs')
+        node = NodeProcess(package, executable, **kwargs)
+        nodes.append(node)
+        return node.start()
+
+    try:
+        yield start
+    finally:
+        failed = request.node.stash.get(_FAILED_KEY, False)
+        for node in reversed(nodes):
+            node.stop()
+            if failed:
+                print(f'\n----- log of {node.label} ({node.log_path}) -----\n{node.log_tail(80)}')

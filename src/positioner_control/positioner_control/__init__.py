@@ -1,0 +1,1 @@
+"""Pose estimation and controllers (adaptive sliding mode, SMC, PID) of the positioner."""

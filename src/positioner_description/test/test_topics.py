@@ -1,0 +1,47 @@
+"""The topic table is complete, consistent and rejects malformed specs."""
+
+from __future__ import annotations
+
+import pytest
+
+from positioner_description import topics
+
+
+def test_every_topic_of_the_graph_is_listed_once() -> None:
+    names = [spec.name for spec in topics.ALL_TOPICS]
+    assert len(names) == len(set(names))
+    assert set(names) == {
+        '/positioner/sensors', '/positioner/state', '/positioner/setpoint',
+        '/positioner/coil_currents', '/positioner/controller/status',
+        '/positioner/sim/true_state', '/positioner/driver/status', '/diagnostics', '/clock',
+    }  # fmt: skip
+
+
+def test_control_loop_topics_keep_only_the_newest_sample_reliably() -> None:
+    for spec in (topics.SENSORS, topics.STATE, topics.COIL_CURRENTS):
+        assert (spec.depth, spec.reliability, spec.durability) == (1, 'reliable', 'volatile')
+    assert topics.SETPOINT.durability == 'transient_local'
+
+
+def test_lookup_by_name_returns_the_spec_and_rejects_unknown_topics() -> None:
+    assert topics.topic_by_name('/positioner/state') is topics.STATE
+    with pytest.raises(KeyError, match='unknown topic'):
+        topics.topic_by_name('/nope')
+
+
+@pytest.mark.parametrize(
+    'kwargs',
+    [
+        {'name': 'relative'},
+        {'msg_type': 'NoSlashes'},
+        {'depth': 0},
+        {'reliability': 'sometimes'},
+        {'durability': 'forever'},
+        {'rate_hz': -1.0},
+    ],
+)
+def test_a_malformed_topic_spec_is_rejected(kwargs: dict[str, object]) -> None:
+    base: dict[str, object] = {'name': '/t', 'msg_type': 'a/msg/B', 'depth': 1}
+    base.update(kwargs)
+    with pytest.raises(ValueError):
+        topics.TopicSpec(**base)  # type: ignore[arg-type]

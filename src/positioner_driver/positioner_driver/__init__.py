@@ -1,0 +1,1 @@
+"""Coil driver and sensor DAQ interface of the positioner (hardware and simulated backends)."""
