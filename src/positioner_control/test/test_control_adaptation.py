@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from positioner_description import Stage, load_stage
 
 from positioner_control.control import (
     Adaptation,
@@ -17,6 +16,7 @@ from positioner_control.control import (
     nominal_model,
 )
 from positioner_control.errors import ConfigError
+from positioner_description import Stage, load_stage
 
 
 @pytest.fixture(scope='module')

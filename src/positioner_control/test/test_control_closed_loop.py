@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+
+from positioner_control.control import damping_matrix, nominal_model
 from positioner_description import (
     Stage,
     air_gaps,
@@ -19,8 +21,6 @@ from positioner_description import (
     force_kinematics_matrix,
     load_stage,
 )
-
-from positioner_control.control import damping_matrix, nominal_model
 
 FloatArray = np.ndarray
 

@@ -4,17 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from positioner_description import (
-    Stage,
-    allocation_matrix,
-    coil_power,
-    current_gains,
-    force_kinematics_matrix,
-    gain_gap_slopes,
-    input_matrix,
-    load_stage,
-    net_gravity_wrench,
-)
 
 from positioner_control.control import (
     ControllerConfig,
@@ -29,6 +18,17 @@ from positioner_control.control import (
     tracking_error,
 )
 from positioner_control.errors import ConfigError
+from positioner_description import (
+    Stage,
+    allocation_matrix,
+    coil_power,
+    current_gains,
+    force_kinematics_matrix,
+    gain_gap_slopes,
+    input_matrix,
+    load_stage,
+    net_gravity_wrench,
+)
 
 
 @pytest.fixture(scope='module')

@@ -8,8 +8,8 @@ from positioner_control.control.allocation import (
 )
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
 from positioner_control.control.controller import (
-    ControlOutput,
     Controller,
+    ControlOutput,
     make_controller,
     nominal_estimates,
 )

@@ -11,10 +11,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from positioner_description import Stage, allocation_matrix
 
 from positioner_control.control.config import FloatArray
 from positioner_control.errors import AllocationError
+from positioner_description import Stage, allocation_matrix
 
 BoolArray = np.ndarray
 
@@ -61,7 +61,7 @@ _ALLOCATION = allocation_matrix()
 def _current_limit_scale(bias: FloatArray, control: FloatArray, limit: float) -> float:
     """Largest s in [0, 1] with |bias + s control| <= limit for every coil."""
     scale = 1.0
-    for b, c in zip(bias.tolist(), control.tolist()):
+    for b, c in zip(bias.tolist(), control.tolist(), strict=True):
         if abs(b + c) <= limit:
             continue
         bound = (math.copysign(limit, c) - b) / c
@@ -84,7 +84,8 @@ def _power_limit_scale(bias: FloatArray, control: FloatArray, scale: float,
     return max(0.0, min(scale, root))
 
 
-def limit_currents(stage: Stage, bias_currents: FloatArray, control_currents: FloatArray) -> AllocationResult:
+def limit_currents(stage: Stage, bias_currents: FloatArray,
+                   control_currents: FloatArray) -> AllocationResult:
     """Scale the control part uniformly so current and power limits hold (eq. 9, 13).
 
     Parameters

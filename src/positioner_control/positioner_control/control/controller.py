@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-from positioner_description import Stage, coil_power, current_gains, force_kinematics_matrix
 
 from positioner_control.control.adaptation import Adaptation, AdaptiveEstimates
 from positioner_control.control.allocation import (
@@ -30,6 +29,7 @@ from positioner_control.control.sliding import (
     tracking_error,
 )
 from positioner_control.errors import ConfigError
+from positioner_description import Stage, coil_power, current_gains, force_kinematics_matrix
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ class Controller:
 
     def _pid_control(self, error: FloatArray, error_rate: FloatArray,
                      setpoint: SetpointSample) -> FloatArray:
-        """Per-axis PID on E, derivative on the measured velocity error, acceleration feed-forward."""
+        """Per-axis PID on E; derivative on the measured velocity error; ddX_d feed-forward."""
         g = self._gains
         demand = (setpoint.acceleration - g['pid_kp'] * error - g['pid_ki'] * self._integral
                   - g['pid_kd'] * error_rate)

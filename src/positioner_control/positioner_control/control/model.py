@@ -11,6 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from positioner_control.control.config import FloatArray
+from positioner_control.errors import ConfigError
 from positioner_description import (
     Stage,
     air_gaps,
@@ -21,9 +24,6 @@ from positioner_description import (
     input_matrix,
     net_gravity_wrench,
 )
-
-from positioner_control.control.config import FloatArray
-from positioner_control.errors import ConfigError
 
 _GAP_JACOBIAN_STEP = 1e-7
 
@@ -80,7 +80,7 @@ class NominalModel:
         return inv * self.damping_matrix, inv * self.gap_matrix, inv * self.input_matrix
 
     def gap_deviation(self, pose: FloatArray) -> FloatArray:
-        """Linearised ``D - g0`` at ``pose`` (eq. 10's air-gap vector about the operating point)."""
+        """Linearised ``D - g0`` at ``pose`` (eq. 10's air gaps about the operating point)."""
         result: FloatArray = self.gap_jacobian @ (pose - self.operating_pose)
         return result
 
@@ -114,7 +114,7 @@ def nominal_model(stage: Stage) -> NominalModel:
     if abs(np.linalg.det(b_u)) < 1e-12:
         raise ConfigError('the nominal input matrix B_u is singular at the operating point')
     gravity = net_gravity_wrench(stage)
-    bias_control = np.linalg.solve(b_u, gravity)
+    bias_control: FloatArray = np.linalg.solve(b_u, gravity)
     bias_currents = allocation_matrix() @ bias_control
     gaps = air_gaps(stage, pose)
     k_d = gain_gap_slopes(stage, gaps) * bias_currents

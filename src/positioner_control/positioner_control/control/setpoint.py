@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from positioner_description import Stage
 
 from positioner_control.control.config import FloatArray
 from positioner_control.errors import ConfigError
+from positioner_description import Stage
 
 
 def _vector6(values: npt.ArrayLike, what: str) -> FloatArray:

@@ -16,7 +16,8 @@ def tracking_error(pose: FloatArray, desired_pose: FloatArray) -> FloatArray:
     return result
 
 
-def sliding_surface(error: FloatArray, error_rate: FloatArray, lambda_gain: FloatArray) -> FloatArray:
+def sliding_surface(error: FloatArray, error_rate: FloatArray,
+                    lambda_gain: FloatArray) -> FloatArray:
     """Sliding surface ``S = dE + Lambda E`` with diagonal Lambda (paper eq. 17)."""
     result: FloatArray = error_rate + lambda_gain * error
     return result
@@ -52,7 +53,8 @@ def sliding_mode_acceleration(
     return result
 
 
-def sliding_mode_control(acceleration_demand: FloatArray, bu0_hat_diagonal: FloatArray) -> FloatArray:
+def sliding_mode_control(acceleration_demand: FloatArray,
+                         bu0_hat_diagonal: FloatArray) -> FloatArray:
     """``U_AS = B_u0_hat^-1 v`` (paper eq. 19) for the diagonal (projected) ``B_u0_hat``."""
     result: FloatArray = acceleration_demand / bu0_hat_diagonal
     return result

@@ -1,0 +1,255 @@
+"""Controller node: one /positioner/coil_currents per /positioner/state (event-driven).
+
+Thin shell around :mod:`positioner_control.control`: converts messages to arrays, calls
+``Controller.step`` and publishes the currents (with the state's ``sample_index``) and a
+ControllerStatus. No timer is in the loop. With no setpoint received it holds the pose of the
+first valid state. Setpoints outside the travel are clamped (logged once per setpoint).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool, Trigger
+
+from positioner_control.control import (
+    ControllerConfig,
+    ControlOutput,
+    SetpointSample,
+    clamp_setpoint,
+    make_controller,
+)
+from positioner_control.control.parameters import (
+    GAIN_NAMES,
+    PARAMETERS,
+    ParameterSpec,
+    config_with_changes,
+)
+from positioner_control.errors import ControlError
+from positioner_description import load_stage
+from positioner_description.topics import TopicSpec, topic_by_name
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
+from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
+
+
+def qos_from_spec(spec: TopicSpec) -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+    return QoSProfile(depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy[spec.reliability.upper()],
+                      durability=DurabilityPolicy[spec.durability.upper()])
+
+
+def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=spec.name, description=spec.description,
+                                     read_only=spec.read_only)
+    if spec.low is not None and spec.high is not None:
+        if isinstance(spec.default, float):
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+        else:
+            descriptor.additional_constraints = f'every element in [{spec.low}, {spec.high}]'
+    if spec.choices:
+        descriptor.additional_constraints = f'one of {spec.choices}'
+    return descriptor
+
+
+def _declared_value(spec: ParameterSpec) -> Any:
+    return list(spec.default) if isinstance(spec.default, tuple) else spec.default
+
+
+class ControllerNode(Node):
+    """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('controller', **kwargs)
+        for spec in PARAMETERS:
+            self.declare_parameter(spec.name, _declared_value(spec), _descriptor(spec))
+        stage_path = str(self.get_parameter('stage_path').value)
+        self._stage = load_stage(stage_path or None)
+        self._dt_s = float(self.get_parameter('dt_s').value)
+        self._kind = str(self.get_parameter('controller').value)
+        changes = {name: self._param(name) for name in GAIN_NAMES}
+        self._config = config_with_changes(ControllerConfig(), changes)
+        self._controller = make_controller(self._kind, self._stage, self._config, self._dt_s)
+        self._setpoint: SetpointSample | None = None
+        self._setpoint_clamped = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._currents_pub = self.create_publisher(
+            CoilCurrents, topic_by_name('/positioner/coil_currents').name,
+            qos_from_spec(topic_by_name('/positioner/coil_currents')))
+        self._status_pub = self.create_publisher(
+            ControllerStatus, '/positioner/controller/status',
+            qos_from_spec(topic_by_name('/positioner/controller/status')))
+        self.create_subscription(Setpoint, '/positioner/setpoint', self._on_setpoint,
+                                 qos_from_spec(topic_by_name('/positioner/setpoint')))
+        self.create_subscription(PlatenState, '/positioner/state', self._on_state,
+                                 qos_from_spec(topic_by_name('/positioner/state')))
+        self._create_services()
+        self._currents_msg = CoilCurrents()
+        self._status_msg = ControllerStatus()
+        self.get_logger().info(f'ready: controller {self._kind} at dt {self._dt_s} s')
+
+    def _param(self, name: str) -> Any:
+        value = self.get_parameter(name).value
+        return tuple(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
+            else value
+
+    def _create_services(self) -> None:
+        self.create_service(Trigger, '~/reset_adaptation', self._on_reset)
+        self.create_service(SetBool, '~/freeze_adaptation', self._on_freeze)
+        self.create_service(SaveAdaptation, '~/save_adaptation', self._on_save)
+        self.create_service(LoadAdaptation, '~/load_adaptation', self._on_load)
+
+    @property
+    def controller_kind(self) -> str:
+        """The active control law."""
+        return self._kind
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
+        kind = self._kind
+        for param in params:
+            value = param.value
+            if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+                value = tuple(float(v) for v in value)
+            if param.name == 'controller':
+                kind = str(value)
+            changes[param.name] = value
+        try:
+            config = config_with_changes(self._config, changes)
+            if kind != self._kind:
+                controller = make_controller(kind, self._stage, config, self._dt_s)
+        except ControlError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        if kind != self._kind:
+            self._controller, self._kind = controller, kind
+            self.get_logger().info(f'controller switched to {kind}')
+        self._config = config
+        self._controller.configure(config)
+        return SetParametersResult(successful=True)
+
+    def _on_setpoint(self, msg: Setpoint) -> None:
+        try:
+            requested = SetpointSample(np.array(msg.pose), np.array(msg.velocity),
+                                       np.array(msg.acceleration))
+        except ControlError as error:
+            self.get_logger().error(f'setpoint ignored: {error}')
+            return
+        setpoint, clamped = clamp_setpoint(self._stage, requested)
+        if clamped:
+            self.get_logger().warning(f'setpoint {requested.pose.tolist()} outside the travel, '
+                                      f'clamped to {setpoint.pose.tolist()}')
+        self._setpoint, self._setpoint_clamped = setpoint, clamped
+
+    def _on_state(self, msg: PlatenState) -> None:
+        pose = np.array(msg.pose, dtype=np.float64)
+        velocity = np.array(msg.velocity, dtype=np.float64)
+        finite = bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)))
+        valid = bool(msg.valid) and finite
+        if self._setpoint is None and valid:
+            self._setpoint, _ = clamp_setpoint(self._stage, SetpointSample.hold(pose))
+            self.get_logger().info(f'holding the activation pose {self._setpoint.pose.tolist()}')
+        setpoint = self._setpoint or SetpointSample.hold(self._stage.operating_pose)
+        out = self._controller.step(pose if valid else np.zeros(6),
+                                    velocity if valid else np.zeros(6), setpoint, valid)
+        stamp = self.get_clock().now().to_msg()
+        currents = self._currents_msg
+        currents.header.stamp = stamp
+        currents.current = out.currents.tolist()
+        currents.sample_index = msg.sample_index
+        self._currents_pub.publish(currents)
+        self._publish_status(out, msg.sample_index, stamp)
+
+    def _publish_status(self, out: ControlOutput, sample_index: int, stamp: Any) -> None:
+        status = self._status_msg
+        status.header.stamp = stamp
+        status.sample_index = sample_index
+        status.controller = self._kind
+        status.tracking_error = out.tracking_error.tolist()
+        status.sliding_surface = out.sliding_surface.tolist()
+        status.wrench_command = out.wrench_command.tolist()
+        status.virtual_control = out.virtual_control.tolist()
+        status.saturated = out.saturated
+        status.coil_saturated = [bool(v) for v in out.coil_saturated]
+        status.saturation_scale = out.saturation_scale
+        (status.norm_a_hat, status.norm_bd_hat, status.norm_bu_hat,
+         status.norm_wc_hat) = out.estimate_norms
+        status.adaptation_frozen = out.adaptation_frozen
+        status.coil_power = out.coil_power_w
+        status.setpoint_clamped = self._setpoint_clamped
+        self._status_pub.publish(status)
+
+    def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._controller.reset()
+        response.success, response.message = True, 'adaptive estimates reset to nominal'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_freeze(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self._controller.freeze(bool(request.data))
+        response.success = True
+        response.message = 'adaptation frozen' if request.data else 'adaptation released'
+        return response
+
+    def _file(self, path: str) -> Path:
+        return Path(path or str(self.get_parameter('adaptation_path').value))
+
+    def _on_save(self, request: SaveAdaptation.Request,
+                 response: SaveAdaptation.Response) -> SaveAdaptation.Response:
+        path = self._file(request.path)
+        try:
+            self._controller.save(path)
+            response.success, response.message = True, f'saved to {path}'
+        except (OSError, ControlError) as error:
+            response.success, response.message = False, f'cannot save to {path}: {error}'
+        return response
+
+    def _on_load(self, request: LoadAdaptation.Request,
+                 response: LoadAdaptation.Response) -> LoadAdaptation.Response:
+        path = self._file(request.path)
+        try:
+            self._controller.load(path)
+            response.success, response.message = True, f'loaded from {path}'
+        except ControlError as error:
+            response.success, response.message = False, str(error)
+        return response
+
+
+def _executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``controller``."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = ControllerNode()
+    executor = _executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""Controller node over real DDS: states in from this process, currents out from the node's."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+import rclpy
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from positioner_control.controller_node import qos_from_spec
+from positioner_description import load_stage
+from positioner_description.topics import topic_by_name
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def probe() -> Iterator[Node]:
+    rclpy.init()
+    node = Node('controller_probe')
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.02)
+    return done()
+
+
+def _call(node: Node, client: Any, request: Any) -> Any:
+    assert client.wait_for_service(timeout_sec=15.0)
+    future = client.call_async(request)
+    assert _spin_until(node, future.done, 10.0)
+    return future.result()
+
+
+def test_each_state_gets_one_current_command_with_its_sample_index(start_node: Any,
+                                                                   probe: Node) -> None:
+    stage = load_stage()
+    node = start_node('positioner_control', 'controller')
+    node.wait_for_log('ready', timeout_s=20.0)
+    received: list[CoilCurrents] = []
+    statuses: list[ControllerStatus] = []
+    state_pub = probe.create_publisher(PlatenState, '/positioner/state',
+                                       qos_from_spec(topic_by_name('/positioner/state')))
+    probe.create_subscription(CoilCurrents, '/positioner/coil_currents', received.append,
+                              qos_from_spec(topic_by_name('/positioner/coil_currents')))
+    probe.create_subscription(ControllerStatus, '/positioner/controller/status',
+                              statuses.append,
+                              qos_from_spec(topic_by_name('/positioner/controller/status')))
+    assert _spin_until(probe, lambda: state_pub.get_subscription_count() > 0, 15.0)
+    assert _spin_until(probe, lambda: probe.count_publishers('/positioner/coil_currents') > 0,
+                       15.0)
+    time.sleep(0.5)
+    for index in range(100, 120):
+        state = PlatenState()
+        state.pose = [float(v) for v in stage.operating_pose]
+        state.valid = True
+        state.sample_index = index
+        state_pub.publish(state)
+        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in received),
+                           5.0)
+    indices = [m.sample_index for m in received]
+    assert indices == list(range(100, 120))
+    hover = received[-1].current
+    assert [round(c, 6) for c in hover[4:]] == [0.055] * 4
+    assert _spin_until(probe, lambda: len(statuses) >= 20, 5.0)
+    assert statuses[-1].controller == 'asmc'
+    assert abs(statuses[-1].coil_power - 0.0477) < 1e-3
+    assert not statuses[-1].setpoint_clamped
+
+
+def test_a_bad_gain_is_rejected_with_a_reason_and_reset_answers(start_node: Any,
+                                                               probe: Node) -> None:
+    node = start_node('positioner_control', 'controller')
+    node.wait_for_log('ready', timeout_s=20.0)
+    params = probe.create_client(SetParameters, '/controller/set_parameters')
+    bad = SetParameters.Request()
+    bad.parameters = [Parameter('lambda_gain', value=[-1.0] * 6).to_parameter_msg()]
+    result = _call(probe, params, bad).results[0]
+    assert not result.successful
+    assert 'lambda_gain' in result.reason
+    good = SetParameters.Request()
+    good.parameters = [Parameter('k_gain', value=[30.0] * 6).to_parameter_msg(),
+                       Parameter('controller', value='pid').to_parameter_msg()]
+    assert all(r.successful for r in _call(probe, params, good).results)
+    wrong = SetParameters.Request()
+    wrong.parameters = [Parameter('controller', value='lqr').to_parameter_msg()]
+    assert not _call(probe, params, wrong).results[0].successful
+    reset = probe.create_client(Trigger, '/controller/reset_adaptation')
+    response = _call(probe, reset, Trigger.Request())
+    assert response.success
