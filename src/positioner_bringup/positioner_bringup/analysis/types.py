@@ -1,0 +1,109 @@
+"""The result records of the analysis: :class:`Metric`, :class:`NotComputed`, :class:`MetricsResult`."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+Source = Literal['sensors', 'truth']
+SOURCES: tuple[Source, ...] = ('sensors', 'truth')
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One number of a run, in SI units.
+
+    Attributes
+    ----------
+    name, unit, value
+        E.g. ``('y_rms_tracking_error', 'm', 6.3e-6)``.
+    paper
+        The paper's figure (same unit), or None.
+    source
+        ``'sensors'``: from the estimate / recorded commands; ``'truth'``: against ground truth.
+    window
+        The time window used, with its span.
+    compare, rel_tol
+        How ours is judged against ``paper``: ``'at_most'`` or ``'close'`` (within rel_tol).
+    """
+
+    name: str
+    unit: str
+    value: float
+    paper: float | None = None
+    source: Source = 'sensors'
+    window: str = ''
+    compare: str | None = None
+    rel_tol: float = 0.25
+
+    @property
+    def ratio(self) -> float | None:
+        """``value / paper`` (None without a paper figure)."""
+        if self.paper is None or self.paper == 0:
+            return None
+        return self.value / self.paper
+
+    @property
+    def passed(self) -> bool | None:
+        """Whether ours meets the paper's figure by :attr:`compare` (None if no figure)."""
+        ratio = self.ratio
+        if ratio is None:
+            return None
+        if self.compare == 'close':
+            return abs(ratio - 1.0) <= self.rel_tol
+        return ratio <= 1.0
+
+
+@dataclass(frozen=True)
+class NotComputed:
+    """A metric (or group, ``*``) that could not be computed, and why."""
+
+    name: str
+    source: str
+    reason: str
+
+    def __str__(self) -> str:
+        return f'{self.name} ({self.source}): {self.reason}'
+
+
+@dataclass(frozen=True)
+class MetricsResult:
+    """Everything :func:`compute_metrics` found for one run (the content of metrics.json)."""
+
+    experiment: str
+    controller: str
+    metrics: tuple[Metric, ...]
+    not_computed: tuple[NotComputed, ...] = ()
+    notes: tuple[str, ...] = ()
+    run: str = ''
+
+    def get(self, name: str, source: Source = 'sensors') -> Metric | None:
+        """The metric of that name and source, or None."""
+        return next((x for x in self.metrics if x.name == name and x.source == source), None)
+
+    def value(self, name: str, source: Source = 'sensors') -> float | None:
+        """The value of that metric, or None."""
+        found = self.get(name, source)
+        return None if found is None else found.value
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metrics.json layout."""
+        return {
+            'experiment': self.experiment, 'controller': self.controller,
+            'metrics': [asdict(x) for x in self.metrics],
+            'not_computed': [asdict(x) for x in self.not_computed],
+            'notes': list(self.notes), 'run': self.run,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MetricsResult:
+        """Inverse of :meth:`to_dict`; unknown keys are ignored, optional ones may be absent."""
+        known = set(Metric.__dataclass_fields__)
+        metrics = tuple(
+            Metric(**{k: v for k, v in item.items() if k in known})
+            for item in data['metrics'] if item.get('value') is not None)
+        return cls(
+            str(data['experiment']), str(data['controller']), metrics,
+            tuple(NotComputed(str(x['name']), str(x['source']), str(x['reason']))
+                  for x in data.get('not_computed', [])),
+            tuple(str(x) for x in data.get('notes', [])), str(data.get('run', '')))
