@@ -1,0 +1,246 @@
+"""The driver core: one sample-clock cycle of DAQ -> SI -> safety -> DAQ, for any backend.
+
+``Driver.cycle()`` is what the node's loop thread runs each period::
+
+    tick = backend.wait_for_sample()         # hardware-timed, or drift-free software schedule
+    volts = backend.read_sensors()           # six AI voltages
+    distance, status = calibration + checks  # metres; OUT_OF_RANGE / STALE flags
+    currents = safety.step(sensors_ok)       # latest command through the safety rules
+    backend.write_coils(amps -> volts)       # eight AO voltages
+
+Commands arrive asynchronously through :meth:`Driver.submit_command` (thread-safe); the one
+applied in cycle k is the newest accepted before it (one period of transport latency). Any
+exception of the backend zeroes the outputs at once and latches FAULT.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_description import SensorStatus, Stage
+from positioner_driver.calibration import Calibration
+from positioner_driver.daq import DaqBackend, DaqCapabilities, FloatArray, SampleTick
+from positioner_driver.errors import ConfigError, DaqError
+from positioner_driver.safety import DriverState, SafetyConfig, SafetySupervisor
+
+StatusArray = npt.NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """Driver settings (the limits themselves come from the stage description)."""
+
+    rate_hz: float = 1000.0
+    watchdog_periods: int = 20
+    landing_duration_s: float = 0.5
+    stale_samples: int = 25
+    """Consecutive bit-identical AI voltages that mark a sensor STALE (stuck); 0 disables."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and 1.0 <= self.rate_hz <= 20000.0):
+            raise ConfigError(f'rate_hz must lie in [1, 20000] Hz, got {self.rate_hz}')
+        if not 0 <= self.stale_samples <= 100000:
+            raise ConfigError(f'stale_samples must be in [0, 100000], got {self.stale_samples}')
+
+    @property
+    def period_s(self) -> float:
+        """Sample period [s]."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class CycleResult:
+    """What one cycle measured and applied."""
+
+    tick: SampleTick
+    volts: FloatArray
+    distance_m: FloatArray
+    status: StatusArray
+    currents_a: FloatArray
+    state: DriverState
+    error: str = ''
+
+
+@dataclass
+class TimingWindow:
+    """Loop timing statistics over a reporting window (wall clock)."""
+
+    cycles: int = 0
+    period_sum_s: float = 0.0
+    period_max_s: float = 0.0
+    lateness_max_s: float = 0.0
+    periods_s: list[float] = field(default_factory=list)
+
+    @property
+    def period_mean_s(self) -> float:
+        """Mean measured period [s] (NaN before two cycles)."""
+        return self.period_sum_s / len(self.periods_s) if self.periods_s else math.nan
+
+
+class Driver:
+    """DAQ backend + calibration + safety supervisor, one :meth:`cycle` per sample clock."""
+
+    def __init__(self, backend: DaqBackend, stage: Stage, calibration: Calibration,
+                 config: DriverConfig | None = None) -> None:
+        self.backend = backend
+        self.stage = stage
+        self.calibration = calibration
+        self.config = config or DriverConfig()
+        calibration.validate_for_stage(stage)
+        self.safety = SafetySupervisor(SafetyConfig.from_stage(
+            stage, self.config.period_s, self.config.watchdog_periods,
+            self.config.landing_duration_s))
+        self.capabilities: DaqCapabilities | None = None
+        self.overruns = 0
+        self.missed_ticks = 0
+        self.errors = 0
+        self.last_error = ''
+        self._lock = threading.Lock()
+        self._window = TimingWindow()
+        self._last_wake: float | None = None
+        self._last_command_wall: float | None = None
+        self._last_command_index = -1
+        self._last_volts: FloatArray | None = None
+        self._same_count = np.zeros(6, dtype=np.int64)
+        self._range = tuple(float(x) for x in stage.sensor_range_m)
+
+    # -- life cycle --------------------------------------------------------------------------
+    def open(self) -> DaqCapabilities:
+        """Open the backend and drive zero current."""
+        self.capabilities = self.backend.open()
+        self.backend.write_coils(self.backend.zero_volts())
+        return self.capabilities
+
+    def close(self) -> None:
+        """Zero the outputs and close the backend (never raises for a failed zero write)."""
+        with self._lock:
+            self.safety.disarm()
+        try:
+            self.backend.write_coils(self.backend.zero_volts())
+        except Exception as error:  # noqa: BLE001 - closing must go on whatever failed
+            self.last_error = f'zero write at close failed: {error}'
+        finally:
+            self.backend.close()
+
+    # -- requests (any thread) ---------------------------------------------------------------
+    def submit_command(self, currents: npt.ArrayLike, sample_index: int = -1) -> bool:
+        """Offer a coil-current command [A]; True if accepted (see :mod:`safety`)."""
+        with self._lock:
+            accepted = self.safety.submit(currents)
+            if accepted:
+                self._last_command_wall = time.perf_counter()
+                self._last_command_index = sample_index
+            return accepted
+
+    def arm(self) -> None:
+        """Enable outputs (raises SafetyError if refused)."""
+        with self._lock:
+            self.safety.arm()
+
+    def disarm(self) -> None:
+        """Outputs to zero at once."""
+        with self._lock:
+            self.safety.disarm()
+
+    def land(self) -> None:
+        """Controlled landing ramp."""
+        with self._lock:
+            self.safety.land('land requested')
+
+    @property
+    def state(self) -> DriverState:
+        """Current safety state."""
+        return self.safety.state
+
+    def command_age_s(self) -> float:
+        """Wall time since the last accepted command [s] (inf if none)."""
+        last = self._last_command_wall
+        return math.inf if last is None else time.perf_counter() - last
+
+    def take_timing_window(self) -> TimingWindow:
+        """Return the timing statistics since the previous call and start a new window."""
+        with self._lock:
+            window, self._window = self._window, TimingWindow()
+        return window
+
+    # -- the cycle ---------------------------------------------------------------------------
+    def cycle(self) -> CycleResult:
+        """Run one sample-clock cycle; a backend exception zeroes outputs and latches FAULT."""
+        try:
+            tick = self.backend.wait_for_sample()
+            wake = time.perf_counter()
+            volts = np.asarray(self.backend.read_sensors(), dtype=np.float64)
+            if volts.shape != (6,):
+                raise DaqError(f'backend returned {volts.shape} sensor values, expected (6,)')
+        except Exception as error:  # noqa: BLE001 - any backend failure must make outputs safe
+            return self._fail(f'{type(error).__name__}: {error}')
+        self._record_timing(tick, wake)
+        distance = self.calibration.volts_to_metres(volts)
+        status = self.sensor_status(volts, distance)
+        bad = [f'{self.stage.sensors[k].name} {SensorStatus(int(s)).name}'
+               for k, s in enumerate(status) if s != SensorStatus.OK] if status.any() else []
+        with self._lock:
+            currents = self.safety.step(not bad, ', '.join(bad))
+            state = self.safety.state
+        try:
+            self.backend.write_coils(self.calibration.amps_to_volts(currents))
+        except Exception as error:  # noqa: BLE001
+            return self._fail(f'{type(error).__name__}: {error}', tick, volts, distance, status)
+        return CycleResult(tick, volts, distance, status, currents, state)
+
+    def sensor_status(self, volts: FloatArray, distance: FloatArray) -> StatusArray:
+        """Per-sensor status: OUT_OF_RANGE (range, rail, non-finite), STALE (stuck), else OK."""
+        low_v, high_v = self.calibration.sensor_voltage_range_v
+        lsb = 1e-6 * (high_v - low_v)
+        status = np.zeros(6, dtype=np.uint8)
+        lo, hi = self._range
+        out = ~np.isfinite(distance) | (distance < lo) | (distance > hi)
+        out |= (volts >= high_v - lsb) | (volts <= low_v + lsb)
+        status[out] = SensorStatus.OUT_OF_RANGE
+        if self.config.stale_samples > 0:
+            if self._last_volts is not None:
+                same = volts == self._last_volts
+                self._same_count = np.where(same, self._same_count + 1, 0)
+            self._last_volts = volts.copy()
+            stale = (self._same_count >= self.config.stale_samples) & ~out
+            status[stale] = SensorStatus.STALE
+        return status
+
+    def _record_timing(self, tick: SampleTick, wake: float) -> None:
+        with self._lock:
+            if tick.late:
+                self.overruns += 1
+                self.missed_ticks += tick.missed
+            window = self._window
+            window.cycles += 1
+            window.lateness_max_s = max(window.lateness_max_s, tick.lateness_s)
+            if self._last_wake is not None:
+                period = wake - self._last_wake
+                window.periods_s.append(period)
+                window.period_sum_s += period
+                window.period_max_s = max(window.period_max_s, period)
+        self._last_wake = wake
+
+    def _fail(self, reason: str, tick: SampleTick | None = None, volts: FloatArray | None = None,
+              distance: FloatArray | None = None,
+              status: StatusArray | None = None) -> CycleResult:
+        self.errors += 1
+        self.last_error = reason
+        with self._lock:
+            self.safety.fault(f'DAQ error: {reason}', land=False)
+        try:
+            self.backend.write_coils(self.backend.zero_volts())
+        except Exception as error:  # noqa: BLE001
+            self.last_error = f'{reason}; zero write failed too: {error}'
+        nan6 = np.full(6, np.nan)
+        return CycleResult(
+            tick or SampleTick(index=-1, time_s=math.nan, lateness_s=0.0, late=False),
+            nan6 if volts is None else volts, nan6 if distance is None else distance,
+            np.full(6, SensorStatus.FAULT, dtype=np.uint8) if status is None else status,
+            np.zeros(8), DriverState.FAULT, error=reason)
