@@ -121,7 +121,7 @@ def test_invalid_state_freezes_adaptation_and_outputs_the_bias(stage: Stage) -> 
 def test_saturated_output_freezes_adaptation(stage: Stage) -> None:
     controller = make_controller('asmc', stage)
     pose = np.array(stage.operating_pose)
-    pose[0] += 1e-3
+    pose[0] += 1e-2
     out = controller.step(pose, np.zeros(6), SetpointSample.hold(stage.operating_pose))
     assert out.saturated and out.adaptation_frozen
     assert np.array_equal(controller.estimates.wc0, np.zeros(6))

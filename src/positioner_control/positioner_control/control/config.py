@@ -34,10 +34,10 @@ class ControllerConfig:
     ``pid_ki`` [1/s^3], ``pid_kd`` [1/s], ``pid_integral_limit`` [m s or rad s].
     """
 
-    lambda_gain: Vector6 = _six(40.0, 40.0)
-    k_gain: Vector6 = _six(40.0, 40.0)
-    n_gain: Vector6 = _six(0.02, 0.6)
-    epsilon: Vector6 = _six(2.0e-4, 6.0e-3)
+    lambda_gain: Vector6 = _six(20.0, 20.0)
+    k_gain: Vector6 = _six(20.0, 20.0)
+    n_gain: Vector6 = _six(2.0e-3, 6.0e-2)
+    epsilon: Vector6 = _six(1.0e-3, 3.0e-2)
     gamma_a: Vector6 = _six(2.0e3, 2.0e3)
     gamma_bd: Vector6 = _six(2.0e3, 2.0e3)
     gamma_bu: Vector6 = _six(50.0, 50.0)
@@ -49,9 +49,9 @@ class ControllerConfig:
     bu_lower_fraction: float = 0.3
     bu_upper_fraction: float = 3.0
     leak_to_nominal: bool = True
-    pid_kp: Vector6 = _six(1600.0, 1600.0)
-    pid_ki: Vector6 = _six(8000.0, 8000.0)
-    pid_kd: Vector6 = _six(80.0, 80.0)
+    pid_kp: Vector6 = _six(400.0, 400.0)
+    pid_ki: Vector6 = _six(2000.0, 2000.0)
+    pid_kd: Vector6 = _six(40.0, 40.0)
     pid_integral_limit: Vector6 = _six(1.0e-4, 1.0e-3)
 
     def __post_init__(self) -> None:

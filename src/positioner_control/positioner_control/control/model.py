@@ -114,7 +114,7 @@ def nominal_model(stage: Stage) -> NominalModel:
     if abs(np.linalg.det(b_u)) < 1e-12:
         raise ConfigError('the nominal input matrix B_u is singular at the operating point')
     gravity = net_gravity_wrench(stage)
-    bias_control: FloatArray = np.linalg.solve(b_u, gravity)
+    bias_control = np.asarray(np.linalg.solve(b_u, gravity), dtype=np.float64)
     bias_currents = allocation_matrix() @ bias_control
     gaps = air_gaps(stage, pose)
     k_d = gain_gap_slopes(stage, gaps) * bias_currents
