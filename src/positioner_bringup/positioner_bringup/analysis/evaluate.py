@@ -19,19 +19,19 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from positioner_description import Stage, load_stage
 
+from . import metrics as m
 from .errors import AnalysisError, MissingDataError
 from .experiments import MetricSpec, ResolvedWindow, experiment_spec, resolve_window
 from .rundata import AXES, AXIS_UNITS, RunData
 from .runlevel import run_level_metrics
 from .types import Metric, MetricsResult, NotComputed, Source
-from . import metrics as m
 
 __all__ = ['compute_metrics', 'read_metrics_json', 'write_metrics_json']
 Outcome = tuple[list[Metric], list[NotComputed]]
@@ -55,6 +55,9 @@ def _value(run: RunData, spec: MetricSpec, win: ResolvedWindow, source: Source,
         power = m.coil_powers(stage, run.currents[mask])
         return float(np.nanmean(power)) if np.isfinite(power).any() else math.nan
     axis = spec.axes[0]
+    if spec.kind == 'lag':
+        return m.tracking_lag(run.t_s[mask], run.actual(source)[mask][:, axis],
+                              run.setpoint_pose[mask][:, axis])
     if spec.kind == 'settling_time':
         return m.settling_time(run.t_s[mask], run.error(source)[mask][:, axis], spec.band,
                                win.start_s)

@@ -18,6 +18,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+
 from positioner_description import coil_power, load_stage
 
 from .errors import AnalysisError, MissingDataError
@@ -25,7 +26,7 @@ from .rundata import AXES, AXIS_UNITS, RunData
 
 WindowKind = Literal['run', 'final_hold', 'motion']
 MetricKind = Literal['rms_error', 'max_error', 'contour_rms', 'contour_max', 'mean_power',
-                     'settling_time', 'overshoot']
+                     'settling_time', 'overshoot', 'lag']
 Compare = Literal['at_most', 'close']
 SETPOINT_TOL = 1e-10
 """Setpoint changes below this [m, rad] count as "not changing"."""
@@ -53,7 +54,7 @@ class Window:
 
     def describe(self) -> str:
         """Short text, e.g. ``final_hold, last 5 s``."""
-        text = self.kind
+        text: str = self.kind
         if self.kind == 'motion':
             text += ' of ' + ','.join(AXES[a] for a in self.axes)
         if self.skip_s:
@@ -116,7 +117,7 @@ class MetricSpec:
             return 'm'
         if self.kind == 'mean_power':
             return 'W'
-        if self.kind == 'settling_time':
+        if self.kind in ('settling_time', 'lag'):
             return 's'
         return AXIS_UNITS[self.axes[0]]
 
@@ -170,6 +171,8 @@ def _y_sine() -> ExperimentSpec:
             MetricSpec('y_rms_tracking_error', 'rms_error', sine, (1,), 6.1e-6,
                        reference='sec. 5.2, Fig. 7: RMS tracking error 6.1 um'),
             MetricSpec('y_max_tracking_error', 'max_error', sine, (1,)),
+            MetricSpec('y_tracking_lag', 'lag', sine, (1,),
+                       reference='sec. 5.2: "little time delay" (not quantified)'),
         ),
     )
 
@@ -203,8 +206,8 @@ def experiment_spec(name: str) -> ExperimentSpec:
 
 def _usable(run: RunData, source: str) -> npt.NDArray[np.bool_]:
     actual = run.actual(source)
-    return (np.isfinite(actual[:, :3]).all(axis=1)
-            & np.isfinite(run.setpoint_pose).all(axis=1))
+    both = np.isfinite(actual[:, :3]).all(axis=1) & np.isfinite(run.setpoint_pose).all(axis=1)
+    return np.asarray(both, dtype=np.bool_)
 
 
 def _segment(run: RunData, window: Window, usable: npt.NDArray[np.bool_]) -> tuple[int, int]:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
 from positioner_description import Stage, load_stage
 
 from .errors import OptionalDependencyError

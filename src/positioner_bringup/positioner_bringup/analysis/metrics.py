@@ -9,8 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from positioner_description import Stage, coil_power
 from scipy.spatial import cKDTree
+
+from positioner_description import Stage, coil_power
 
 from .errors import AnalysisError
 
@@ -226,11 +227,18 @@ def evolution(values: npt.ArrayLike) -> Evolution:
     return Evolution(float(v[0]), float(v[-1]), float(v.max()))
 
 
+def _correlation(x: FloatArray, y: FloatArray) -> float:
+    xc, yc = x - x.mean(), y - y.mean()
+    norm = float(np.sqrt(np.dot(xc, xc) * np.dot(yc, yc)))
+    return float(np.dot(xc, yc)) / norm if norm > 0 else 0.0
+
+
 def tracking_lag(t_s: npt.ArrayLike, actual: npt.ArrayLike, desired: npt.ArrayLike,
                  max_lag_s: float = 0.5) -> float:
     """Delay [s] of ``actual`` behind ``desired`` maximising their cross-correlation.
 
-    Uses the finite samples on a uniform grid at the median sample interval.
+    Pearson correlation of the overlapping parts at each lag, on a uniform grid at the
+    median sample interval (finite samples only).
     """
     t = np.asarray(t_s, dtype=np.float64)
     a = np.asarray(actual, dtype=np.float64)
@@ -243,8 +251,7 @@ def tracking_lag(t_s: npt.ArrayLike, actual: npt.ArrayLike, desired: npt.ArrayLi
     if dt <= 0:
         return float('nan')
     grid = np.arange(t[0], t[-1], dt)
-    ag = np.interp(grid, t, a) - a.mean()
-    dg = np.interp(grid, t, d) - d.mean()
-    lags = np.arange(0, min(int(max_lag_s / dt), grid.size - 2) + 1)
-    scores = [float(np.dot(ag[lag:], dg[:dg.size - lag])) for lag in lags]
+    ag, dg = np.interp(grid, t, a), np.interp(grid, t, d)
+    lags = np.arange(0, min(int(max_lag_s / dt), grid.size // 2) + 1)
+    scores = [_correlation(ag[lag:], dg[:dg.size - lag]) for lag in lags]
     return float(lags[int(np.argmax(scores))] * dt)

@@ -13,7 +13,7 @@ Layout::
 from __future__ import annotations
 
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from positioner_description import Stage, load_stage
@@ -37,7 +37,7 @@ def run_dir_name(experiment: str, now: datetime | None = None) -> str:
     """``<UTC time>-<experiment>``, e.g. ``20250101T120000Z-z_ramp``."""
     if not re.fullmatch(r'[A-Za-z0-9_.-]+', experiment):
         raise AnalysisError(f'experiment name {experiment!r} must be letters, digits, _ . -')
-    when = (now or datetime.now(timezone.utc)).astimezone(timezone.utc)
+    when = (now or datetime.now(UTC)).astimezone(UTC)
     return f'{when:%Y%m%dT%H%M%SZ}-{experiment}'
 
 

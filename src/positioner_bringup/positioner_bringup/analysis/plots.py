@@ -6,12 +6,14 @@ Positions are drawn in mm / um, angles in mrad / urad; the data stay SI.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
 from positioner_description import Stage, load_stage
 
 from .errors import MissingDataError
@@ -181,6 +183,8 @@ def write_plots(run: RunData, plots_dir: Path | str, experiment: str = '',
     target = Path(plots_dir)
     target.mkdir(parents=True, exist_ok=True)
     name = experiment or run.experiment
+    if name != run.experiment:
+        run = replace(run, experiment=name)
     todo: list[tuple[str, bool, str, Callable[[RunData, Path], Path]]] = [
         ('pose', run.n > 0, 'no states', plot_pose),
         ('tracking_error', run.n > 0 and bool(np.isfinite(run.setpoint_pose).any()),

@@ -42,6 +42,10 @@ class Block:
     level: int = 2
 
 
+def _value_of(metric: Metric | None) -> float | None:
+    return None if metric is None else metric.value
+
+
 def _pass_text(metric: Metric | None) -> str:
     if metric is None or metric.passed is None:
         return '-'
@@ -51,7 +55,8 @@ def _pass_text(metric: Metric | None) -> str:
 def _paper_rows(result: MetricsResult) -> dict[str, tuple[str, float | None]]:
     """Metric name -> (unit, paper figure): the experiment's table, then any other figures."""
     spec = experiment_spec(result.experiment)
-    rows = {x.name: (x.unit, x.paper) for x in spec.metrics if x.paper is not None}
+    rows: dict[str, tuple[str, float | None]] = {
+        x.name: (x.unit, x.paper) for x in spec.metrics if x.paper is not None}
     for x in result.metrics:
         if x.paper is not None:
             rows.setdefault(x.name, (x.unit, x.paper))
@@ -59,14 +64,14 @@ def _paper_rows(result: MetricsResult) -> dict[str, tuple[str, float | None]]:
 
 
 def paper_table(result: MetricsResult) -> Block:
-    """Table: every metric with a paper figure; ours (sensors), ours (truth), paper, ratio, pass."""
-    rows = [('metric', 'ours (sensors)', 'ours (truth)', 'paper', 'ratio (sensors)',
-             'pass (sensors)', 'pass (truth)')]
+    """Table of the metrics with a paper figure: ours (sensors, truth), paper, ratio, pass."""
+    rows: list[tuple[str, ...]] = [('metric', 'ours (sensors)', 'ours (truth)', 'paper',
+                                    'ratio (sensors)', 'pass (sensors)', 'pass (truth)')]
     for name, (unit, paper) in _paper_rows(result).items():
         ours, truth = result.get(name, 'sensors'), result.get(name, 'truth')
         ratio = ours.ratio if ours is not None else None
-        rows.append((name, format_value(ours and ours.value, unit),
-                     format_value(truth and truth.value, unit), format_value(paper, unit),
+        rows.append((name, format_value(_value_of(ours), unit),
+                     format_value(_value_of(truth), unit), format_value(paper, unit),
                      '-' if ratio is None else f'{ratio:.3g}', _pass_text(ours),
                      _pass_text(truth)))
     return Block('table', rows=tuple(rows))
@@ -74,13 +79,13 @@ def paper_table(result: MetricsResult) -> Block:
 
 def metrics_table(result: MetricsResult) -> Block:
     """Table of every metric: name, unit, sensors, truth, window."""
-    rows = [('metric', 'unit', 'sensors', 'truth', 'window')]
+    rows: list[tuple[str, ...]] = [('metric', 'unit', 'sensors', 'truth', 'window')]
     for name in dict.fromkeys(x.name for x in result.metrics):
         found = {s: result.get(name, s) for s in SOURCES}
         ref = found['sensors'] or found['truth']
         if ref is None:
             continue
-        rows.append((name, ref.unit, *(format_value(x and x.value, ref.unit)
+        rows.append((name, ref.unit, *(format_value(_value_of(x), ref.unit)
                                       for x in found.values()), ref.window))
     return Block('table', rows=tuple(rows))
 
@@ -192,10 +197,10 @@ def compare_runs(results: Sequence[MetricsResult | Mapping[str, Any] | Path | st
         raise AnalysisError(f'compare_runs got {len(runs)} runs but {len(titles)} labels')
     keys = dict.fromkeys((x.name, x.source) for r in runs for x in r.metrics
                          if names is None or x.name in names)
-    rows = [('metric', 'source', *titles, 'paper')]
+    rows: list[tuple[str, ...]] = [('metric', 'source', *titles, 'paper')]
     for name, source in keys:
         found = [r.get(name, source) for r in runs]
         ref = next(x for x in found if x is not None)
-        rows.append((name, source, *(format_value(x and x.value, ref.unit) for x in found),
+        rows.append((name, source, *(format_value(_value_of(x), ref.unit) for x in found),
                      format_value(ref.paper, ref.unit)))
     return render_markdown([Block('table', rows=tuple(rows))])

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
 from positioner_description import AXIS_NAMES, COIL_NAMES
 
 from .errors import AnalysisError, MissingDataError

@@ -1,4 +1,4 @@
-"""The result records of the analysis: :class:`Metric`, :class:`NotComputed`, :class:`MetricsResult`."""
+"""Result records: :class:`Metric`, :class:`NotComputed`, :class:`MetricsResult`."""
 
 from __future__ import annotations
 
