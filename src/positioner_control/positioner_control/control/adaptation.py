@@ -18,6 +18,7 @@ invertible (eq. 19 assumes it).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +50,10 @@ class AdaptiveEstimates:
 
     def norms(self) -> tuple[float, float, float, float]:
         """Frobenius norms of (A0_hat, B_d0_hat, B_u0_hat, W_c0_hat)."""
-        return (float(np.linalg.norm(self.a0)), float(np.linalg.norm(self.bd0)),
-                float(np.linalg.norm(self.bu0)), float(np.linalg.norm(self.wc0)))
+        return (math.sqrt(float(np.vdot(self.a0, self.a0))),
+                math.sqrt(float(np.vdot(self.bd0, self.bd0))),
+                math.sqrt(float(np.vdot(self.bu0, self.bu0))),
+                math.sqrt(float(np.vdot(self.wc0, self.wc0))))
 
     def to_json(self) -> str:
         """The estimates as a JSON document (lists of floats)."""

@@ -131,26 +131,27 @@ class Controller:
         error = tracking_error(x, setpoint.pose)
         error_rate = dx - setpoint.velocity
         surface = sliding_surface(error, error_rate, self._gains['lambda_gain'])
+        gap = self.model.gap_deviation(x)
         if not valid:
             control = np.zeros(6)
         elif self.kind == 'pid':
             control = self._pid_control(error, error_rate, setpoint)
         else:
-            control = self._sliding_mode_control(x, dx, setpoint, error_rate, surface)
+            control = self._sliding_mode_control(gap, dx, setpoint, error_rate, surface)
         result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
         applied = result.scale * control
         adapt = valid and not result.saturated and not self.frozen
         if adapt:
-            self.adaptation.update(surface, dx, self.model.gap_deviation(x), applied)
+            self.adaptation.update(surface, dx, gap, applied)
         if valid and self.kind == 'pid' and not result.saturated:
             self._integrate(error)
         return self._output(result, applied, error, surface, frozen=not adapt)
 
-    def _sliding_mode_control(self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample,
+    def _sliding_mode_control(self, gap: FloatArray, dx: FloatArray, setpoint: SetpointSample,
                               error_rate: FloatArray, surface: FloatArray) -> FloatArray:
         est, g = self.adaptation.estimates, self._gains
         demand = sliding_mode_acceleration(
-            dx, self.model.gap_deviation(x), setpoint.acceleration, error_rate, surface,
+            dx, gap, setpoint.acceleration, error_rate, surface,
             est.a0, est.bd0, est.wc0, g['lambda_gain'], g['k_gain'], g['n_gain'], g['epsilon'])
         return sliding_mode_control(demand, est.bu0)
 
