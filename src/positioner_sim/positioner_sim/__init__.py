@@ -1,4 +1,4 @@
-"""Simulator of the 6-DOF magnetically actuated, fluid-floated positioner (plant, sensors, lockstep clock)."""
+"""Simulator of the 6-DOF fluid-floated, magnetically actuated positioner (plant and sensors)."""
 
 from positioner_sim.config import CoilFault, Mismatch, SensorFault, SimConfig, WrenchDisturbance
 from positioner_sim.errors import ConfigError, SimError
@@ -6,7 +6,17 @@ from positioner_sim.plant import Linearization, equilibrium_currents, linearize
 from positioner_sim.simulator import BatchResult, SensorSample, Simulator
 
 __all__ = [
-    'BatchResult', 'CoilFault', 'ConfigError', 'Linearization', 'Mismatch', 'SensorFault',
-    'SensorSample', 'SimConfig', 'SimError', 'Simulator', 'WrenchDisturbance',
-    'equilibrium_currents', 'linearize',
+    'BatchResult',
+    'CoilFault',
+    'ConfigError',
+    'Linearization',
+    'Mismatch',
+    'SensorFault',
+    'SensorSample',
+    'SimConfig',
+    'SimError',
+    'Simulator',
+    'WrenchDisturbance',
+    'equilibrium_currents',
+    'linearize',
 ]

@@ -16,6 +16,10 @@ from positioner_sim.errors import ConfigError
 SENSOR_KINDS = ('dropout', 'stuck', 'spikes')
 COIL_COUNT = 8
 SENSOR_COUNT = 6
+DEFAULT_STOP_STIFFNESS_N_M = 2.0e4
+"""Per pad: the resting platen sags ~1.3 um into its stops; vertical mode ~440 rad/s."""
+DEFAULT_STOP_DAMPING_N_S_M = 80.0
+"""Per pad: about 0.9 of critical damping of the vertical mode on the stops."""
 
 
 def _vector(values: Any, size: int, what: str) -> tuple[float, ...]:
@@ -153,7 +157,10 @@ class SimConfig:
         Actual coil currents at the start [A] (the amplifiers' state), e.g. the equilibrium
         currents when starting levitated.
     substeps
-        RK4 sub-steps per period.
+        RK4 sub-steps per period (4: the fastest mode, the tilt on the stops, ~2200 rad/s,
+        gives ``omega h`` = 0.55, well inside RK4's accuracy region).
+    contact_substeps
+        RK4 sub-steps of a period in which a stop pad makes or breaks contact.
     disturbances
         External wrenches.
     sensor_drift_m_s
@@ -175,13 +182,14 @@ class SimConfig:
     initial_velocity: Sequence[float] = (0.0,) * 6
     initial_currents: Sequence[float] = (0.0,) * 8
     substeps: int = 4
+    contact_substeps: int = 64
     disturbances: tuple[WrenchDisturbance, ...] = ()
     sensor_drift_m_s: Sequence[float] = (0.0,) * 6
     sensor_faults: tuple[SensorFault, ...] = ()
     coil_faults: tuple[CoilFault, ...] = ()
     mismatch: Mismatch = field(default_factory=Mismatch)
-    stop_stiffness_n_m: float = 1.0e5
-    stop_damping_n_s_m: float = 150.0
+    stop_stiffness_n_m: float = DEFAULT_STOP_STIFFNESS_N_M
+    stop_damping_n_s_m: float = DEFAULT_STOP_DAMPING_N_S_M
 
     def __post_init__(self) -> None:
         _finite(self.rate_hz, 'rate_hz', 1.0, 100_000.0)
@@ -195,12 +203,22 @@ class SimConfig:
             raise ConfigError(
                 f'latency_samples must be an int in 0..1000, got {self.latency_samples!r}'
             )
-        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 64):
-            raise ConfigError(f'substeps must be an int in 1..64, got {self.substeps!r}')
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1024):
+            raise ConfigError(f'substeps must be an int in 1..1024, got {self.substeps!r}')
+        if not (
+            isinstance(self.contact_substeps, int)
+            and self.substeps <= self.contact_substeps <= 1024
+        ):
+            raise ConfigError(
+                f'contact_substeps must be an int in substeps..1024, got {self.contact_substeps!r}'
+            )
         for name in ('initial_pose', 'initial_velocity'):
             object.__setattr__(self, name, _vector(getattr(self, name), 6, name))
-        object.__setattr__(self, 'initial_currents',
-                           _vector(self.initial_currents, COIL_COUNT, 'initial_currents'))
+        object.__setattr__(
+            self,
+            'initial_currents',
+            _vector(self.initial_currents, COIL_COUNT, 'initial_currents'),
+        )
         object.__setattr__(
             self, 'sensor_drift_m_s', _vector(self.sensor_drift_m_s, 6, 'sensor_drift_m_s')
         )

@@ -27,7 +27,7 @@ rather than copied from the linear model):
 * actuators (eq. 5, 6): force ``k_u(g) i`` along each coil's fixed force direction at the
   magnet's current position; the air gap ``g`` and the lever arm follow the pose exactly.
 * end stops: four pads under the platen's corners meet a rigid floor at ``z = travel_lower``;
-  a stiff, damped, unilateral (Kelvin-Voigt, never pulling) contact.
+  a stiff, damped, unilateral contact that never pulls (see :func:`_stops`).
 * external wrench disturbances: rows ``(t_start, f_hz, phase, w0..w5)``; a row adds
   ``w sin(2 pi f (t - t_start) + phase)`` (or ``w`` when ``f == 0``) for ``t >= t_start``.
 
@@ -51,8 +51,8 @@ FloatArray = npt.NDArray[np.float64]
 P_MASS, P_IXX, P_IYY, P_IZZ, P_GRAVITY, P_GAP0 = 0, 1, 2, 3, 4, 5
 P_CYL_TOP_Z, P_CYL_LENGTH, P_CYL_RADIUS, P_RHO_G, P_FLUID_Z = 6, 7, 8, 9, 10
 P_B_LIN, P_B_ROT, P_B_QUAD, P_D_COUPLE = 11, 14, 17, 20
-P_K_PAD, P_C_PAD, P_PAD_REST_Z = 21, 22, 23
-PAR_SIZE = 24
+P_K_PAD, P_C_PAD, P_PAD_REST_Z, P_PAD_RAMP = 21, 22, 23, 24
+PAR_SIZE = 25
 # Columns of the actuator table ``act`` (one row per coil).
 A_MAGNET, A_DIR, A_NORMAL, A_POINT, A_K_U0, A_DECAY = 0, 3, 6, 9, 12, 13
 ACT_COLS = 14
@@ -204,7 +204,12 @@ def _stops(
     wrench: FloatArray,
     arm: FloatArray,
 ) -> None:
-    """Unilateral, damped contact of the corner pads with the floor at the lower z travel."""
+    """Unilateral, damped contact of the corner pads with the floor at the lower z travel.
+
+    ``f = max(0, k p + c min(1, p / p_ramp) dp/dt)`` for penetration ``p > 0``: the damping
+    fades in over the first ``p_ramp`` of penetration (as in Hunt-Crossley contact), so the
+    force has no jump at touch-down that the integrator would have to resolve.
+    """
     wx = rot[0, 0] * s[9] + rot[0, 1] * s[10] + rot[0, 2] * s[11]
     wy = rot[1, 0] * s[9] + rot[1, 1] * s[10] + rot[1, 2] * s[11]
     for k in range(pads.shape[0]):
@@ -213,7 +218,8 @@ def _stops(
         if penetration <= 0.0:
             continue
         rate = -(s[8] + wx * arm[1] - wy * arm[0])
-        fz = par[P_K_PAD] * penetration + par[P_C_PAD] * rate
+        ramp = min(1.0, penetration / par[P_PAD_RAMP])
+        fz = par[P_K_PAD] * penetration + ramp * par[P_C_PAD] * rate
         if fz > 0.0:
             _apply(arm, 0.0, 0.0, fz, wrench)
 
@@ -359,6 +365,28 @@ def pose_rates(s: FloatArray, out: FloatArray) -> None:
 
 
 @njit
+def near_contact(s: FloatArray, pads: FloatArray, par: FloatArray, dt: float) -> bool:
+    """True when a pad may touch or leave the floor within about two periods.
+
+    That is when its height above (or depth below) the floor is less than the distance its
+    vertical velocity covers in two periods: an impact, a bounce or a lift-off in progress.
+    A platen resting still on its stops, or levitated far above them, is not near contact.
+    """
+    rot = np.empty((3, 3))
+    arm = np.empty(3)
+    rotation(s[3], s[4], s[5], rot)
+    wx = rot[0, 0] * s[9] + rot[0, 1] * s[10] + rot[0, 2] * s[11]
+    wy = rot[1, 0] * s[9] + rot[1, 1] * s[10] + rot[1, 2] * s[11]
+    for k in range(pads.shape[0]):
+        _body_to_world(rot, pads[k, 0], pads[k, 1], pads[k, 2], arm)
+        height = s[2] + arm[2] - par[P_PAD_REST_Z]
+        speed = s[8] + wx * arm[1] - wy * arm[0]
+        if abs(height) < 2.0 * abs(speed) * dt:
+            return True
+    return False
+
+
+@njit
 def run(
     s: FloatArray,
     cur: FloatArray,
@@ -367,6 +395,7 @@ def run(
     dt: float,
     tau: float,
     substeps: int,
+    contact_substeps: int,
     open_after: FloatArray,
     act: FloatArray,
     cyl: FloatArray,
@@ -381,7 +410,9 @@ def run(
 
     Period ``j`` starts at sample ``first_index + j``, time ``(first_index + j) dt``. A coil
     whose ``open_after`` time has been reached at the start of a period carries no current
-    (open circuit) from then on.
+    (open circuit) from then on. Periods in which a stop pad may make or break contact use
+    ``contact_substeps`` sub-steps: the contact force is stiff and switches on abruptly, which
+    RK4 resolves only with short steps (see :func:`near_contact`).
     """
     cmd = np.empty(cur.shape[0])
     out = np.empty(6)
@@ -393,7 +424,8 @@ def run(
                 cur[c] = 0.0
             else:
                 cmd[c] = cmds[j, c]
-        step(s, cur, cmd, t0, dt, tau, substeps, act, cyl, pads, par, dist)
+        n = contact_substeps if near_contact(s, pads, par, dt) else substeps
+        step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist)
         pose_rates(s, out)
         for i in range(6):
             poses[j, i] = s[i]

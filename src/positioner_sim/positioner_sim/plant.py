@@ -14,13 +14,17 @@ import numpy.typing as npt
 
 from positioner_description import Stage
 from positioner_sim import dynamics as dyn
-from positioner_sim.config import Mismatch
+from positioner_sim.config import (
+    DEFAULT_STOP_DAMPING_N_S_M,
+    DEFAULT_STOP_STIFFNESS_N_M,
+    Mismatch,
+)
 from positioner_sim.errors import SimError
 
 FloatArray = npt.NDArray[np.float64]
 
-DEFAULT_STOP_STIFFNESS_N_M = 1.0e5
-DEFAULT_STOP_DAMPING_N_S_M = 150.0
+STOP_DAMPING_RAMP_M = 0.5e-6
+"""Penetration over which the stops' damping fades in (no force jump at touch-down)."""
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,7 @@ def build_params(
     par[dyn.P_K_PAD] = stop_stiffness_n_m
     par[dyn.P_C_PAD] = stop_damping_n_s_m
     par[dyn.P_PAD_REST_Z] = float(stage.travel_lower[2]) + stage.cylinder_top_body_z_m
+    par[dyn.P_PAD_RAMP] = STOP_DAMPING_RAMP_M
     return PlantParams(
         act=act,
         cyl=np.array(buoy.cylinder_positions_m, dtype=np.float64),
@@ -171,7 +176,7 @@ def equilibrium_currents(
     p = stage.operating_pose if pose is None else np.asarray(pose, dtype=np.float64)
     params = build_params(stage, mismatch)
     rest = wrench_at(params, p, np.zeros(8))
-    if np.any(_pad_penetrations(params, p) > 0.0):
+    if np.any(_pad_penetrations(params, p) >= -1e-12):
         raise SimError(f'pose {p} touches the end stops; no levitated equilibrium there')
     currents: FloatArray = np.linalg.pinv(actuator_wrench_matrix(params, p)) @ (-rest)
     return currents

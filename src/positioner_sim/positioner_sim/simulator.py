@@ -77,20 +77,26 @@ class Simulator:
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
-    def reset(self, pose: npt.ArrayLike | None = None, velocity: npt.ArrayLike | None = None,
-              currents: npt.ArrayLike | None = None) -> SensorSample:
+    def reset(
+        self,
+        pose: npt.ArrayLike | None = None,
+        velocity: npt.ArrayLike | None = None,
+        currents: npt.ArrayLike | None = None,
+    ) -> SensorSample:
         """Back to sample 0; new random streams from the seed.
 
         ``pose``, ``velocity`` and the actual coil ``currents`` default to the config's initial
         values.
         """
         p = np.array(self.config.initial_pose if pose is None else pose, dtype=np.float64)
-        v = np.array(self.config.initial_velocity if velocity is None else velocity,
-                     dtype=np.float64)
+        v = np.array(
+            self.config.initial_velocity if velocity is None else velocity, dtype=np.float64
+        )
         if p.shape != (6,) or v.shape != (6,) or not np.all(np.isfinite(np.r_[p, v])):
             raise SimError(f'reset: pose and velocity must be 6 finite numbers, got {p}, {v}')
-        i = np.array(self.config.initial_currents if currents is None else currents,
-                     dtype=np.float64)
+        i = np.array(
+            self.config.initial_currents if currents is None else currents, dtype=np.float64
+        )
         if i.shape != (8,) or not np.all(np.isfinite(i)):
             raise SimError(f'reset: currents must be 8 finite numbers, got {i}')
         self._state = state_vector(p, v)
@@ -167,6 +173,7 @@ class Simulator:
             self.config.period_s,
             self.params.tau_s,
             self.config.substeps,
+            self.config.contact_substeps,
             self._open_after,
             *self.params.kernel_args(),
             poses,
