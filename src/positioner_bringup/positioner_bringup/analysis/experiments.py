@@ -210,11 +210,12 @@ def _usable(run: RunData, source: str) -> npt.NDArray[np.bool_]:
     return np.asarray(both, dtype=np.bool_)
 
 
-def _segment(run: RunData, window: Window, usable: npt.NDArray[np.bool_]) -> tuple[int, int]:
+def _segment(run: RunData, window: Window, usable: npt.NDArray[np.bool_],
+             source: str) -> tuple[int, int]:
     """First and last state index of the window's segment, before skip/last."""
     rows = np.flatnonzero(usable)
     if rows.size < 2:
-        raise MissingDataError('fewer than 2 states with both an estimate and a setpoint')
+        raise MissingDataError(f'fewer than 2 states with both a {source} pose and a setpoint')
     sp = run.setpoint_pose[rows][:, window.axes]
     if window.kind == 'run':
         return int(rows[0]), int(rows[-1])
@@ -238,7 +239,7 @@ def resolve_window(run: RunData, window: Window, source: str = 'sensors') -> Res
         No such segment, or it is shorter than ``window.min_s`` after skip/last.
     """
     usable = _usable(run, source)
-    first, last = _segment(run, window, usable)
+    first, last = _segment(run, window, usable, source)
     start, end = float(run.t_s[first]), float(run.t_s[last])
     start += window.skip_s
     if window.last_s is not None:
