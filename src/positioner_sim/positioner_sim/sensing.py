@@ -93,8 +93,9 @@ class SensorModel:
             values = values + self.noise_rms_m * noise
         u_drop = self._drop.random((n, 6)) if self._has_drops else np.ones((n, 6))
         if self._has_spikes:
-            u_spike = self._spike.random((n, 6))
-            sign = np.where(self._spike.random((n, 6)) < 0.5, -1.0, 1.0)
+            draws = self._spike.random((n, 6, 2))  # (hit, sign) per sensor, sample by sample
+            u_spike = draws[:, :, 0]
+            sign = np.where(draws[:, :, 1] < 0.5, -1.0, 1.0)
         status = np.zeros((n, 6), dtype=np.uint8)
         drop = np.zeros((n, 6), dtype=bool)
         for fault in self._config.sensor_faults:

@@ -68,8 +68,9 @@ def actuator_stiffness(stage: Stage, currents: FloatArray, step: float = 1e-7) -
     for j in range(6):
         e = np.zeros(6)
         e[j] = step
-        k[:, j] = (actuator_wrench(stage, pose + e, currents)
-                   - actuator_wrench(stage, pose - e, currents)) / (2.0 * step)
+        k[:, j] = (
+            actuator_wrench(stage, pose + e, currents) - actuator_wrench(stage, pose - e, currents)
+        ) / (2.0 * step)
     return k
 
 
@@ -77,12 +78,14 @@ def current_matrix(stage: Stage) -> FloatArray:
     """Wrench per coil ampere at the operating point, ``T diag(k_u)``."""
     pose = stage.operating_pose
     result: FloatArray = force_kinematics_matrix(stage, pose) @ np.diag(
-        current_gains(stage, air_gaps(stage, pose)))
+        current_gains(stage, air_gaps(stage, pose))
+    )
     return result
 
 
-def step_response(stage: Stage, hover: FloatArray, delta: FloatArray,
-                  times: FloatArray) -> FloatArray:
+def step_response(
+    stage: Stage, hover: FloatArray, delta: FloatArray, times: FloatArray
+) -> FloatArray:
     """Pose deviation (n, 6) of the linear model after a current step ``delta`` at t = 0."""
     mass = stage.mass_matrix
     damping = damping_matrix(stage)

@@ -30,7 +30,8 @@ def _hold(sim: Simulator, currents: FloatArray, steps: int) -> FloatArray:
 
 
 def test_constant_vertical_force_shifts_the_hover_height_by_force_over_stiffness(
-        stage: Stage, hover_currents: FloatArray, hovering: Hover) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Hover
+) -> None:
     push = WrenchDisturbance('constant', (0, 0, 2e-3, 0, 0, 0))
     z = _hold(hovering(disturbances=(push,)), hover_currents, 4000)[:, 2]
     stiffness = -linearize(stage).stiffness[2, 2]
@@ -38,7 +39,8 @@ def test_constant_vertical_force_shifts_the_hover_height_by_force_over_stiffness
 
 
 def test_step_disturbance_acts_only_from_its_start(
-        hover_currents: FloatArray, hovering: Hover) -> None:
+    hover_currents: FloatArray, hovering: Hover
+) -> None:
     step = WrenchDisturbance('step', (0, 0, 0, 0, 0, 1e-4), start_s=0.3)
     theta = _hold(hovering(disturbances=(step,)), hover_currents, 600)[:, 5]
     assert np.max(np.abs(theta[:299])) < 1e-30
@@ -46,7 +48,8 @@ def test_step_disturbance_acts_only_from_its_start(
 
 
 def test_sine_torque_drives_yaw_rate_with_the_damped_inertia_gain(
-        stage: Stage, hover_currents: FloatArray, hovering: Hover) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Hover
+) -> None:
     freq, torque = 2.0, 1e-4
     sine = WrenchDisturbance('sine', (0, 0, 0, 0, 0, torque), frequency_hz=freq)
     sim = hovering(disturbances=(sine,))
@@ -58,7 +61,8 @@ def test_sine_torque_drives_yaw_rate_with_the_damped_inertia_gain(
 
 
 def test_open_coil_carries_no_current_and_the_platen_tips_toward_it(
-        hover_currents: FloatArray, hovering: Hover) -> None:
+    hover_currents: FloatArray, hovering: Hover
+) -> None:
     sim = hovering(coil_faults=(CoilFault(coil=4, start_s=0.1),))  # z1 at +x
     result = sim.run(np.tile(hover_currents, (200, 1)))
     assert np.all(result.applied_currents[100:, 4] == 0.0)
@@ -67,33 +71,43 @@ def test_open_coil_carries_no_current_and_the_platen_tips_toward_it(
     assert result.true_pose[-1, 4] > 1e-4  # +phi lowers the +x side
 
 
-@pytest.mark.parametrize(('mismatch', 'vertical_a'), [
-    (Mismatch(mass_scale=1.1), 0.055 * 3.0),  # 5 % + 10 % of the weight unbuoyed
-    (Mismatch(k_u_scale=1.25), 0.055 / 1.25),
-])
+@pytest.mark.parametrize(
+    ('mismatch', 'vertical_a'),
+    [
+        (Mismatch(mass_scale=1.1), 0.055 * 3.0),  # 5 % + 10 % of the weight unbuoyed
+        (Mismatch(k_u_scale=1.25), 0.055 / 1.25),
+    ],
+)
 def test_mismatch_changes_the_plant_equilibrium(
-        stage: Stage, hover_currents: FloatArray, hovering: Hover, mismatch: Mismatch,
-        vertical_a: float) -> None:
-    np.testing.assert_allclose(equilibrium_currents(stage, mismatch=mismatch)[4:], vertical_a,
-                               rtol=1e-9)
+    stage: Stage,
+    hover_currents: FloatArray,
+    hovering: Hover,
+    mismatch: Mismatch,
+    vertical_a: float,
+) -> None:
+    np.testing.assert_allclose(
+        equilibrium_currents(stage, mismatch=mismatch)[4:], vertical_a, rtol=1e-9
+    )
     z = _hold(hovering(mismatch=mismatch), hover_currents, 300)[:, 2]
     assert abs(z[-1]) > 1e-5  # the nominal currents no longer hold 2 mm
 
 
-def test_damping_mismatch_slows_the_yaw_drift(
-        hover_currents: FloatArray, hovering: Hover) -> None:
+def test_damping_mismatch_slows_the_yaw_drift(hover_currents: FloatArray, hovering: Hover) -> None:
     torque = WrenchDisturbance('constant', (0, 0, 0, 0, 0, 1e-4))
     nominal = _hold(hovering(disturbances=(torque,)), hover_currents, 1000)[-1, 5]
-    doubled = _hold(hovering(disturbances=(torque,), mismatch=Mismatch(damping_scale=2.0)),
-                    hover_currents, 1000)[-1, 5]
+    doubled = _hold(
+        hovering(disturbances=(torque,), mismatch=Mismatch(damping_scale=2.0)),
+        hover_currents,
+        1000,
+    )[-1, 5]
     assert doubled == pytest.approx(nominal / 2.0, rel=0.05)
 
 
-def _run_sensors(stage: Stage, fault: SensorFault, steps: int = 1000) -> tuple[
-        FloatArray, npt.NDArray[np.uint8], FloatArray]:
+def _run_sensors(
+    stage: Stage, fault: SensorFault, steps: int = 1000
+) -> tuple[FloatArray, npt.NDArray[np.uint8], FloatArray]:
     clean = Simulator(stage, SimConfig(seed=7)).run(np.zeros((steps, 8)))
-    faulty = Simulator(stage, SimConfig(seed=7, sensor_faults=(fault,))).run(
-        np.zeros((steps, 8)))
+    faulty = Simulator(stage, SimConfig(seed=7, sensor_faults=(fault,))).run(np.zeros((steps, 8)))
     assert not np.any(np.isnan(faulty.distance) & (faulty.status != SensorStatus.DROPOUT))
     return faulty.distance, faulty.status, clean.distance
 
@@ -117,8 +131,7 @@ def test_random_dropouts_hit_about_their_probability(stage: Stage) -> None:
     assert np.all(status[:, 1:] == SensorStatus.OK)
 
 
-def test_stuck_sensor_freezes_with_status_ok(
-        stage: Stage, hover_currents: FloatArray) -> None:
+def test_stuck_sensor_freezes_with_status_ok(stage: Stage, hover_currents: FloatArray) -> None:
     fault = SensorFault('stuck', sensor=0, start_s=0.1)
     cmds = np.tile(1.6 * hover_currents, (500, 1))
     result = Simulator(stage, SimConfig(seed=1, sensor_faults=(fault,))).run(cmds)

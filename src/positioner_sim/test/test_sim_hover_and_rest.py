@@ -16,7 +16,8 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def test_hover_currents_are_55_milliamps_per_vertical_coil_and_47_7_milliwatts(
-        stage: Stage, hover_currents: FloatArray) -> None:
+    stage: Stage, hover_currents: FloatArray
+) -> None:
     np.testing.assert_allclose(hover_currents[4:], 0.055, rtol=1e-12)
     np.testing.assert_allclose(hover_currents[:4], 0.0, atol=1e-15)
     assert coil_power(stage, hover_currents) == pytest.approx(4 * 0.055**2 * 3.94, rel=1e-12)
@@ -24,7 +25,8 @@ def test_hover_currents_are_55_milliamps_per_vertical_coil_and_47_7_milliwatts(
 
 
 def test_platen_holds_two_millimetres_with_equilibrium_currents(
-        stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]
+) -> None:
     sim = hovering()
     result = sim.run(np.tile(hover_currents, (1000, 1)))
     deviation = result.true_pose - stage.operating_pose
@@ -36,8 +38,9 @@ def test_platen_holds_two_millimetres_with_equilibrium_currents(
 def test_equilibrium_currents_hold_a_tilted_offset_pose(stage: Stage) -> None:
     pose = np.array([0.5e-3, -0.3e-3, 2.5e-3, 1e-3, -1e-3, 2e-3])
     currents = equilibrium_currents(stage, pose)
-    sim = Simulator(stage, SimConfig(initial_pose=pose, initial_currents=currents,
-                                     noise_rms_m=0.0))
+    sim = Simulator(
+        stage, SimConfig(initial_pose=pose, initial_currents=currents, noise_rms_m=0.0)
+    )
     result = sim.run(np.tile(currents, (100, 1)))
     # tilt is open-loop unstable: only a true equilibrium stays put for 0.1 s
     assert np.max(np.abs(result.true_pose - pose)) < 1e-9
@@ -52,7 +55,8 @@ def test_unpowered_platen_resting_on_its_stops_stays_at_rest(stage: Stage) -> No
     sim = Simulator(stage, SimConfig(seed=3))
     result = sim.run(np.zeros((2000, 8)))
     net_load = (1.0 - stage.buoyancy.offload_fraction) * stage.weight_n - (
-        stage.hydrostatic_stiffness_n_m * float(stage.operating_pose[2]))
+        stage.hydrostatic_stiffness_n_m * float(stage.operating_pose[2])
+    )
     sag = net_load / (4 * sim.config.stop_stiffness_n_m)
     assert result.true_pose[-1, 2] == pytest.approx(-sag, rel=1e-3)
     assert np.max(np.abs(result.true_pose[:, 2])) <= sag * 1.01  # settles without a bounce
@@ -61,7 +65,8 @@ def test_unpowered_platen_resting_on_its_stops_stays_at_rest(stage: Stage) -> No
 
 
 def test_platen_lands_on_its_stops_when_the_currents_stop(
-        hovering: Callable[..., Simulator]) -> None:
+    hovering: Callable[..., Simulator],
+) -> None:
     sim = hovering()
     result = sim.run(np.zeros((1500, 8)))
     z = result.true_pose[:, 2]
@@ -71,7 +76,8 @@ def test_platen_lands_on_its_stops_when_the_currents_stop(
 
 
 def test_platen_takes_off_and_rises_with_more_than_hover_current(
-        stage: Stage, hover_currents: FloatArray) -> None:
+    stage: Stage, hover_currents: FloatArray
+) -> None:
     sim = Simulator(stage, SimConfig(noise_rms_m=0.0))
     result = sim.run(np.tile(1.6 * hover_currents, (2000, 1)))
     z = result.true_pose[:, 2]

@@ -53,22 +53,24 @@ def test_damping_matrix_has_the_d_couple_entries_of_eq_7(stage: Stage) -> None:
 
 def test_input_matrix_through_the_allocation_is_the_diagonal_b_u(stage: Stage) -> None:
     lin = linearize(stage)
-    np.testing.assert_allclose(lin.current_matrix @ allocation_matrix(), input_matrix(stage),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        lin.current_matrix @ allocation_matrix(), input_matrix(stage), atol=1e-9
+    )
     off_diagonal = lin.current_matrix @ allocation_matrix() - np.diag(np.diag(input_matrix(stage)))
     assert np.max(np.abs(off_diagonal)) < 1e-9
 
 
 def test_gap_terms_b_d_match_the_description_force_law(
-        stage: Stage, hover_currents: npt.NDArray[np.float64]) -> None:
+    stage: Stage, hover_currents: npt.NDArray[np.float64]
+) -> None:
     powered = linearize(stage, currents=hover_currents).stiffness
     unpowered = linearize(stage, currents=np.zeros(8)).stiffness
     expected = LM.actuator_stiffness(stage, hover_currents)
     np.testing.assert_allclose(powered - unpowered, expected, atol=1e-6)
     # vertical gap stiffness: 4 k_d with k_d = dk_u/dg * u0 < 0 (force falls as the gap opens)
     assert expected[2, 2] == pytest.approx(
-        -4 * 0.055 * stage.actuators[4].k_u0_n_a / stage.actuators[4].gap_decay_length_m,
-        rel=1e-5)
+        -4 * 0.055 * stage.actuators[4].k_u0_n_a / stage.actuators[4].gap_decay_length_m, rel=1e-5
+    )
 
 
 def test_hydrostatic_stiffness_emerges_from_the_immersion(stage: Stage) -> None:
@@ -78,7 +80,8 @@ def test_hydrostatic_stiffness_emerges_from_the_immersion(stage: Stage) -> None:
 
 
 def test_tilt_is_open_loop_unstable_because_buoyancy_acts_below_the_centre_of_mass(
-        stage: Stage, hover_currents: npt.NDArray[np.float64]) -> None:
+    stage: Stage, hover_currents: npt.NDArray[np.float64]
+) -> None:
     stiffness = linearize(stage, currents=hover_currents).stiffness
     assert stiffness[3, 3] > 0.0 and stiffness[4, 4] > 0.0  # M xdd = K x, K > 0 diverges
     assert stiffness[2, 2] < 0.0  # z is stable

@@ -44,14 +44,21 @@ def test_out_of_range_readings_are_flagged_not_clipped(stage: Stage) -> None:
     pose = np.array([7e-3, 0, 0, 0, 0, 0])  # s4, s5 look along x: 17 mm > 16 mm range
     sim = Simulator(stage, SimConfig(initial_pose=pose, noise_rms_m=0.0))
     sample = sim.sample()
-    assert list(sample.status) == [0, 0, 0, SensorStatus.OUT_OF_RANGE,
-                                   SensorStatus.OUT_OF_RANGE, 0]
+    assert list(sample.status) == [
+        0,
+        0,
+        0,
+        SensorStatus.OUT_OF_RANGE,
+        SensorStatus.OUT_OF_RANGE,
+        0,
+    ]
     assert sample.distance[3] == pytest.approx(17e-3, abs=1e-9)
     assert stage.sensor_range_m[1] < sample.distance[3]
 
 
 def test_latency_delays_the_readings_by_whole_samples(
-        stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]
+) -> None:
     sim = hovering(latency_samples=3)
     cmds = np.tile(hover_currents, (50, 1))
     cmds[:, 4:] += 5e-3
@@ -67,8 +74,9 @@ def test_thermal_drift_adds_its_rate_times_time(stage: Stage) -> None:
     clean = Simulator(stage, SimConfig(seed=4, quantization_m=0.0)).run(np.zeros((1000, 8)))
     drifting = Simulator(stage, SimConfig(seed=4, quantization_m=0.0, sensor_drift_m_s=drift))
     result = drifting.run(np.zeros((1000, 8)))
-    np.testing.assert_allclose(result.distance - clean.distance,
-                               result.time_s[:, None] * drift, atol=1e-15)
+    np.testing.assert_allclose(
+        result.distance - clean.distance, result.time_s[:, None] * drift, atol=1e-15
+    )
     assert result.distance[-1, 1] - clean.distance[-1, 1] == pytest.approx(2e-6)
 
 

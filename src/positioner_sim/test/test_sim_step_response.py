@@ -36,7 +36,8 @@ def _respond(sim: Simulator, hover: FloatArray, delta: FloatArray, steps: int) -
 
 
 def test_x_step_is_first_order_plus_integrator(
-        stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]
+) -> None:
     delta = allocation_matrix() @ np.array([0.4e-3, 0, 0, 0, 0, 0])  # u_x = 0.4 mA
     steps = 200
     x = _respond(hovering(), hover_currents, delta, steps)[:, 0]
@@ -49,13 +50,23 @@ def test_x_step_is_first_order_plus_integrator(
     assert np.max(np.abs(x - expected)) < 0.02 * np.max(np.abs(expected))
 
 
-@pytest.mark.parametrize('virtual', [
-    (0.4e-3, 0, 0, 0, 0, 0), (0, 0.4e-3, 0, 0, 0, 0), (0, 0, 1e-3, 0, 0, 0),
-    (0, 0, 0, 0.2e-3, 0, 0), (0, 0, 0, 0, 0.2e-3, 0), (0, 0, 0, 0, 0, 1e-3),
-])
+@pytest.mark.parametrize(
+    'virtual',
+    [
+        (0.4e-3, 0, 0, 0, 0, 0),
+        (0, 0.4e-3, 0, 0, 0, 0),
+        (0, 0, 1e-3, 0, 0, 0),
+        (0, 0, 0, 0.2e-3, 0, 0),
+        (0, 0, 0, 0, 0.2e-3, 0),
+        (0, 0, 0, 0, 0, 1e-3),
+    ],
+)
 def test_small_steps_follow_the_coupled_linear_model(
-        stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator],
-        virtual: tuple[float, ...]) -> None:
+    stage: Stage,
+    hover_currents: FloatArray,
+    hovering: Callable[..., Simulator],
+    virtual: tuple[float, ...],
+) -> None:
     delta = allocation_matrix() @ np.array(virtual)
     steps = 400
     actual = _respond(hovering(), hover_currents, delta, steps)
@@ -68,7 +79,8 @@ def test_small_steps_follow_the_coupled_linear_model(
 
 
 def test_z_step_is_the_damped_oscillator_of_hydrostatic_and_gap_stiffness(
-        stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]) -> None:
+    stage: Stage, hover_currents: FloatArray, hovering: Callable[..., Simulator]
+) -> None:
     delta = np.zeros(8)
     delta[4:] = 0.25e-3
     steps = 1500
@@ -81,6 +93,9 @@ def test_z_step_is_the_damped_oscillator_of_hydrostatic_and_gap_stiffness(
     omega_d = omega * math.sqrt(1 - zeta**2)
     t = np.arange(1, steps + 1) / 1000.0
     final = 4 * k_cyl * 0.25e-3 / stiffness
-    expected = final * (1 - np.exp(-zeta * omega * t) * (
-        np.cos(omega_d * t) + zeta * omega / omega_d * np.sin(omega_d * t)))
+    expected = final * (
+        1
+        - np.exp(-zeta * omega * t)
+        * (np.cos(omega_d * t) + zeta * omega / omega_d * np.sin(omega_d * t))
+    )
     assert np.max(np.abs(z - expected)) < 3e-3 * final
