@@ -8,6 +8,7 @@ package_name = 'positioner_driver'
 # One 'exe = module:function' per line; add yours here.
 CONSOLE_SCRIPTS = [
     # 'my_node = positioner_driver.my_node:main',
+    'driver = positioner_driver.driver_node:main',
 ]
 
 setup(
@@ -17,6 +18,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/calibration_sim.yaml',
+                                               'config/calibration_lab_example.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

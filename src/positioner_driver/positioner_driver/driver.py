@@ -227,6 +227,10 @@ class Driver:
                 window.period_max_s = max(window.period_max_s, period)
         self._last_wake = wake
 
+    def fail_safe(self, reason: str) -> None:
+        """Latch FAULT and zero the outputs at once (for failures outside :meth:`cycle`)."""
+        self._fail(reason)
+
     def _fail(self, reason: str, tick: SampleTick | None = None, volts: FloatArray | None = None,
               distance: FloatArray | None = None,
               status: StatusArray | None = None) -> CycleResult:

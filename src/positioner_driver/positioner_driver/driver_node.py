@@ -1,0 +1,360 @@
+"""Driver node: a managed (lifecycle) node around :class:`positioner_driver.driver.Driver`.
+
+* configure: load stage + calibration, open the DAQ backend, start the sample-clock loop thread
+  (it publishes ``/positioner/sensors`` every tick; outputs stay at zero current).
+* activate: arm (the safety supervisor then applies ``/positioner/coil_currents``).
+* deactivate: controlled landing, then zero.  cleanup / shutdown: stop the loop, zero, close.
+
+The loop runs in its own thread on the backend's clock (hardware-timed or drift-free
+software), never on an rclpy timer. Status goes to ``/positioner/driver/status`` and
+``/diagnostics``; ``~/arm``, ``~/disarm``, ``~/land`` are std_srvs/Trigger services.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from positioner_description import load_stage
+from positioner_description.topics import (
+    COIL_CURRENTS,
+    DIAGNOSTICS,
+    DRIVER_STATUS,
+    SENSORS,
+    SIM_TRUE_STATE,
+    TopicSpec,
+)
+from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from positioner_driver.calibration import load_calibration
+from positioner_driver.daq import DaqConfig, create_backend
+from positioner_driver.driver import CycleResult, Driver
+from positioner_driver.errors import DriverError
+from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_from_parameters
+from positioner_driver.safety import DriverState
+
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+
+
+def qos_from_spec(spec: TopicSpec) -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+    return QoSProfile(depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy[spec.reliability.upper()],
+                      durability=DurabilityPolicy[spec.durability.upper()])
+
+
+def _descriptor(name: str, description: str, low: float | None, high: float | None,
+                default: Any, choices: tuple[str, ...]) -> ParameterDescriptor:
+    text = description + (f" (one of {', '.join(choices)})" if choices else '')
+    descriptor = ParameterDescriptor(name=name, description=text, read_only=True)
+    if low is not None and high is not None:
+        if isinstance(default, float):
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+        elif isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                     step=1)]
+    return descriptor
+
+
+class DriverNode(LifecycleNode):
+    """The coil driver / sensor DAQ node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('driver')
+        for spec in PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(
+                spec.name, spec.description, spec.low, spec.high, spec.default, spec.choices))
+        self.settings: DriverSettings | None = None
+        self.driver: Driver | None = None
+        self._thread: threading.Thread | None = None
+        self._running = threading.Event()
+        self._first_sample = threading.Event()
+        self._pubs: dict[str, Any] = {}
+        self._sub: Any = None
+        self._last_power = 0.0
+        self._last_error_logged = ''
+        self._last_status: DriverStatus | None = None
+        for name, handler in (('~/arm', self._on_arm), ('~/disarm', self._on_disarm),
+                              ('~/land', self._on_land)):
+            self.create_service(Trigger, name, handler)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the DAQ backend and start the loop thread (outputs at zero current)."""
+        try:
+            values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
+            self.settings = settings_from_parameters(values)
+            stage = load_stage(self.settings.stage_file)
+            calibration = load_calibration(self.settings.calibration_file)
+            backend = create_backend(self.settings.backend, DaqConfig(
+                stage, calibration, self.settings.driver.rate_hz, self.settings.backend_options))
+            driver = Driver(backend, stage, calibration, self.settings.driver)
+            capabilities = driver.open()
+        except (DriverError, ValueError, OSError) as error:
+            self.get_logger().error(f'configure failed: {error}')
+            return FAILURE
+        self.driver = driver
+        self.get_logger().info(f'DAQ open: {capabilities}')
+        self._pubs = {
+            'sensors': self.create_publisher(SensorReadings, SENSORS.name,
+                                             qos_from_spec(SENSORS)),
+            'status': self.create_publisher(DriverStatus, DRIVER_STATUS.name,
+                                            qos_from_spec(DRIVER_STATUS)),
+            'diagnostics': self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                                 qos_from_spec(DIAGNOSTICS)),
+        }
+        if self.settings.true_state_decimation > 0 and hasattr(driver.backend, 'true_state'):
+            self._pubs['true_state'] = self.create_publisher(
+                PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE))
+        self._sub = self.create_subscription(CoilCurrents, COIL_CURRENTS.name, self._on_command,
+                                             qos_from_spec(COIL_CURRENTS))
+        self._first_sample.clear()
+        self._running.set()
+        self._thread = threading.Thread(target=self._loop, name='driver-loop', daemon=True)
+        self._thread.start()
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Arm the outputs (refused if no good sensor sample within 2 s)."""
+        if self.driver is None:
+            return FAILURE
+        self._first_sample.wait(timeout=2.0)
+        try:
+            self.driver.arm()
+        except DriverError as error:
+            self.get_logger().error(f'activate: arming refused: {error}')
+            return FAILURE
+        self.get_logger().info('armed')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Controlled landing, then zero current."""
+        if self.driver is not None:
+            self.driver.land()
+            assert self.settings is not None
+            deadline = time.monotonic() + self.settings.driver.landing_duration_s + 1.0
+            while self.driver.state == DriverState.LANDING and time.monotonic() < deadline:
+                time.sleep(0.01)
+            self.driver.disarm()
+            self.get_logger().info(f'landed and disarmed (state {self.driver.state.name})')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop the loop, zero the outputs, close the DAQ."""
+        self._stop()
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Same as cleanup, from any state."""
+        self._stop()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Zero the outputs and close the DAQ."""
+        self._stop()
+        return SUCCESS
+
+    def _stop(self) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        if self.driver is not None:
+            self.driver.close()
+            self.driver = None
+        if self._sub is not None:
+            self.destroy_subscription(self._sub)
+            self._sub = None
+        for pub in self._pubs.values():
+            self.destroy_publisher(pub)
+        self._pubs = {}
+
+    # -- commands and services ---------------------------------------------------------------
+    def _on_command(self, msg: CoilCurrents) -> None:
+        if self.driver is not None:
+            self.driver.submit_command(np.asarray(msg.current, dtype=np.float64),
+                                       int(msg.sample_index))
+
+    def _service(self, action: str, response: Trigger.Response) -> Trigger.Response:
+        if self.driver is None:
+            response.success, response.message = False, 'driver not configured'
+            return response
+        try:
+            getattr(self.driver, action)()
+        except DriverError as error:
+            response.success, response.message = False, str(error)
+            return response
+        response.success, response.message = True, f'state {self.driver.state.name}'
+        self.get_logger().info(f'{action}: {response.message}')
+        return response
+
+    def _on_arm(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        return self._service('arm', response)
+
+    def _on_disarm(self, request: Trigger.Request,
+                   response: Trigger.Response) -> Trigger.Response:
+        return self._service('disarm', response)
+
+    def _on_land(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        return self._service('land', response)
+
+    # -- the loop thread ---------------------------------------------------------------------
+    def _loop(self) -> None:
+        driver, settings = self.driver, self.settings
+        assert driver is not None and settings is not None
+        status_every = max(1, round(settings.driver.rate_hz / settings.status_rate_hz))
+        diag_every = max(1, round(settings.driver.rate_hz / settings.diagnostics_rate_hz))
+        cycles = 0
+        while self._running.is_set():
+            try:
+                cycles += 1
+                self._one_cycle(driver, settings, cycles % status_every == 0,
+                                cycles % diag_every == 0)
+            except Exception as error:  # noqa: BLE001 - any failure here must zero the outputs
+                driver.fail_safe(f'driver loop: {type(error).__name__}: {error}')
+                if not rclpy.ok():
+                    break
+                self._log_error_once(f'driver loop: {error}')
+                time.sleep(settings.driver.period_s)
+
+    def _one_cycle(self, driver: Driver, settings: DriverSettings, status: bool,
+                   diagnostics: bool) -> None:
+        result = driver.cycle()
+        if result.error:
+            self._log_error_once(result.error)
+            time.sleep(settings.driver.period_s)
+        else:
+            self._publish_sample(result)
+            self._first_sample.set()
+        self._last_power = driver.safety.config.power_w(result.currents_a)
+        if status:
+            self._publish_status(driver)
+        if diagnostics:
+            self._publish_diagnostics(driver)
+
+    def _log_error_once(self, error: str) -> None:
+        if error != self._last_error_logged:
+            self.get_logger().error(f'DAQ failure, outputs zeroed, FAULT latched: {error}')
+            self._last_error_logged = error
+
+    def _publish_sample(self, result: CycleResult) -> None:
+        stamp = self.get_clock().now().to_msg()
+        msg = SensorReadings()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'stator'
+        msg.distance = [float(x) for x in result.distance_m]
+        msg.status = [int(s) for s in result.status]
+        msg.sample_index = max(0, int(result.tick.index))
+        self._pubs['sensors'].publish(msg)
+        pub = self._pubs.get('true_state')
+        assert self.settings is not None and self.driver is not None
+        if pub is not None and result.tick.index % self.settings.true_state_decimation == 0:
+            _, pose, velocity = self.driver.backend.true_state()  # type: ignore[attr-defined]
+            truth = PlatenState()
+            truth.header.stamp = stamp
+            truth.header.frame_id = 'stator'
+            truth.pose = [float(x) for x in pose]
+            truth.velocity = [float(x) for x in velocity]
+            truth.valid = True
+            truth.sample_index = msg.sample_index
+            pub.publish(truth)
+
+    def _publish_status(self, driver: Driver) -> None:
+        window = driver.take_timing_window()
+        msg = DriverStatus()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.state = int(driver.state)
+        msg.fault_reason = driver.safety.fault_reason
+        msg.period_mean = float(window.period_mean_s) if window.periods_s else 0.0
+        msg.period_max = float(window.period_max_s)
+        msg.lateness_max = float(window.lateness_max_s)
+        msg.overruns = int(driver.overruns)
+        msg.rejected_commands = int(driver.safety.rejected_commands)
+        age = driver.command_age_s()
+        msg.command_age = float(age) if math.isfinite(age) else -1.0
+        msg.coil_power = float(self._last_power)
+        self._pubs['status'].publish(msg)
+        self._last_status = msg
+
+    def _publish_diagnostics(self, driver: Driver) -> None:
+        last = self._last_status
+        status = DiagnosticStatus()
+        status.name = f'{self.get_name()}: DAQ and safety'
+        status.hardware_id = driver.capabilities.description if driver.capabilities else ''
+        state = driver.state
+        status.level = (DiagnosticStatus.ERROR if state == DriverState.FAULT else
+                        DiagnosticStatus.WARN if state == DriverState.LANDING else
+                        DiagnosticStatus.OK)
+        status.message = state.name + (f': {driver.safety.fault_reason}'
+                                       if driver.safety.fault_reason else '')
+        caps = driver.capabilities
+        values = {
+            'backend': caps.backend if caps else '', 'hardware_timed':
+                str(caps.hardware_timed if caps else False),
+            'rate_hz': f'{driver.config.rate_hz:g}',
+            'period_mean_s': f'{last.period_mean:.6g}' if last else '',
+            'period_max_s': f'{last.period_max:.6g}' if last else '',
+            'lateness_max_s': f'{last.lateness_max:.6g}' if last else '',
+            'overruns': str(driver.overruns), 'missed_ticks': str(driver.missed_ticks),
+            'rejected_commands': str(driver.safety.rejected_commands),
+            'clamped_commands': str(driver.safety.clamped_commands),
+            'watchdog_trips': str(driver.safety.watchdog_trips),
+            'command_age_s': f'{driver.command_age_s():.6g}',
+            'coil_power_w': f'{self._last_power:.6g}',
+            'landing_reason': driver.safety.landing_reason,
+            'daq_errors': str(driver.errors), 'last_error': driver.last_error,
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self._pubs['diagnostics'].publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``driver`` executable."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = DriverNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    code = 0
+    try:
+        if node.get_parameter('autostart').value:
+            node.trigger_configure()
+            if node.driver is None:
+                node.get_logger().error('autostart: configure failed; staying unconfigured')
+            else:
+                node.trigger_activate()
+        node.get_logger().info('driver ready')
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node._stop()  # zero outputs whatever happened
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
