@@ -1,0 +1,304 @@
+"""Trajectory node: publishes /positioner/setpoint from a named profile or paper preset.
+
+Thin shell around :mod:`positioner_control.trajectory` (contract: ``docs/setpoints.md``).
+The profile is built and checked against the travel and motion limits *before* anything
+moves; a rejected profile logs the reason and exits with status 2.
+
+Timing. Wall clock (default): an absolute schedule ``t0 + k / rate_hz`` on the monotonic
+clock (no drift; a tick more than one period late is skipped and counted), each setpoint
+stamped with its tick time. Simulated time (``use_sim_time: true``, a lockstep simulator
+publishing /clock): one setpoint per /clock advance that reaches the next tick of
+``rate_hz``, sampled at and stamped with that clock time. Profile time 0 is the first tick
+(plus ``start_delay_s``; before it the first setpoint is held).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import rclpy
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from positioner_control.errors import ControlError, TrajectoryError
+from positioner_control.trajectory import (
+    Trajectory,
+    build_profile,
+    experiment_presets,
+    validate_trajectory,
+)
+from positioner_description import DescriptionError, Stage, load_stage
+from positioner_description.topics import TopicSpec, topic_by_name
+from positioner_msgs.msg import Setpoint
+
+EXIT_REJECTED = 2
+"""Exit status when the profile is rejected before moving."""
+INDIVIDUAL_PREFIX = 'param'
+"""Individual profile parameters are given as ``param.<name>`` (e.g. ``param.axis:=y``)."""
+ON_FINISH = ('hold', 'exit')
+
+PARAMETERS: Mapping[str, tuple[Any, str]] = {
+    'profile': (
+        'hold',
+        'profile name (hold, takeoff, landing, step, ramp, sine, spiral, lissajous, waypoints)',
+    ),
+    'preset': ('', "paper experiment preset (z_ramp, y_sine, spiral); overrides 'profile'"),
+    'params': ('{}', 'profile parameters as a YAML/JSON mapping, SI units'),
+    'rate_hz': (1000.0, 'setpoint rate [Hz] (wall clock; with sim time: at most one per tick)'),
+    'on_finish': (
+        'hold',
+        "after the profile: 'hold' (keep publishing the last setpoint) or 'exit'",
+    ),
+    'start_delay_s': (0.0, 'time [s] the first setpoint is held before the profile starts'),
+    'stage_file': ('', 'stage description YAML (empty: the shipped one)'),
+}
+
+
+def qos_from_spec(spec: TopicSpec) -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        durability=DurabilityPolicy[spec.durability.upper()],
+    )
+
+
+def _plain(value: Any) -> Any:
+    """ROS parameter values as plain Python (arrays to lists)."""
+    return (
+        value.tolist()
+        if hasattr(value, 'tolist')
+        else (
+            list(value)
+            if isinstance(value, list | tuple) or type(value).__name__ == 'array'
+            else value
+        )
+    )
+
+
+def profile_request(
+    profile: str, preset: str, params_text: str, individual: Mapping[str, Any]
+) -> tuple[str, dict[str, Any]]:
+    """The profile name and its parameters from the node's parameters (pure, for tests)."""
+    try:
+        params = yaml.safe_load(params_text) if params_text.strip() else {}
+    except yaml.YAMLError as error:
+        raise TrajectoryError(f"parameter 'params' is not YAML/JSON: {error}") from error
+    if params is None:
+        params = {}
+    if not isinstance(params, dict):
+        raise TrajectoryError(f"parameter 'params' must be a mapping, got {params_text!r}")
+    both = sorted(set(params) & set(individual))
+    if both:
+        raise TrajectoryError(
+            f"profile parameters given twice ('params' and "
+            f"'{INDIVIDUAL_PREFIX}.*'): {', '.join(both)}"
+        )
+    params.update(individual)
+    if preset:
+        if params:
+            raise TrajectoryError(
+                f'preset {preset!r} takes no parameters, got {", ".join(sorted(params))}'
+            )
+        return preset, {}
+    return profile, params
+
+
+def build_trajectory(
+    stage: Stage, profile: str, preset: str, params: dict[str, Any]
+) -> Trajectory:
+    """The trajectory of a preset (if given) or of a named profile."""
+    if preset:
+        presets = experiment_presets()
+        if preset not in presets:
+            raise TrajectoryError(
+                f'unknown preset {preset!r}; known presets: {", ".join(presets)}'
+            )
+        return presets[preset].factory(stage)
+    return build_profile(profile, stage, **params)
+
+
+class TrajectoryNode(Node):
+    """Publishes the setpoints of one validated trajectory (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(
+            'trajectory',
+            allow_undeclared_parameters=True,
+            automatically_declare_parameters_from_overrides=True,
+        )
+        for name, (default, description) in PARAMETERS.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        self._publisher = self.create_publisher(
+            Setpoint, '/positioner/setpoint', qos_from_spec(topic_by_name('/positioner/setpoint'))
+        )
+        self._msg = Setpoint()
+        self._msg.header.frame_id = 'stator'
+        self._trajectory: Trajectory | None = None
+        self._finished = False
+        self._exit_requested = False
+        self._clock_base_ns: int | None = None
+        self._next_tick_ns = 0
+        self.published = 0
+        self.missed = 0
+
+    def _value(self, name: str) -> Any:
+        return _plain(self.get_parameter(name).value)
+
+    def prepare(self) -> None:
+        """Build and validate the trajectory; raises :class:`ControlError` if rejected."""
+        rate = float(self._value('rate_hz'))
+        if not (rate > 0.0 and math.isfinite(rate)):
+            raise TrajectoryError(f'rate_hz must be positive, got {rate}')
+        self._period_ns = round(1e9 / rate)
+        self._spin_every = max(1, round(0.01 * rate))
+        self._delay_ns = round(1e9 * float(self._value('start_delay_s')))
+        if self._delay_ns < 0:
+            raise TrajectoryError('start_delay_s must be >= 0')
+        self._on_finish = str(self._value('on_finish'))
+        if self._on_finish not in ON_FINISH:
+            raise TrajectoryError(f'on_finish must be one of {ON_FINISH}, got {self._on_finish!r}')
+        stage_file = str(self._value('stage_file'))
+        stage = load_stage(stage_file or None)
+        individual = {
+            name: _plain(p.value)
+            for name, p in self.get_parameters_by_prefix(INDIVIDUAL_PREFIX).items()
+        }
+        preset = str(self._value('preset'))
+        name, params = profile_request(
+            str(self._value('profile')), preset, str(self._value('params')), individual
+        )
+        trajectory = build_trajectory(stage, name, preset, params)
+        report = validate_trajectory(stage, trajectory, self._period_ns * 1e-9, name=name)
+        self._trajectory, self._name = trajectory, name
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self._sim_time:
+            self.create_subscription(
+                Clock,
+                '/clock',
+                self._on_clock,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+            )
+        self._publish(self.get_clock().now().nanoseconds, 0.0)  # latched start setpoint
+        self.get_logger().info(
+            f'ready: {"preset" if preset else "profile"} {name} {json.dumps(params)} '
+            f'duration {trajectory.duration_s:.3f} s at {rate:g} Hz, '
+            f'{"sim time" if self._sim_time else "wall clock"}; peak |v| '
+            f'{np.round(report.peak_velocity, 6).tolist()}, peak |a| '
+            f'{np.round(report.peak_acceleration, 6).tolist()}'
+        )
+
+    def _publish(self, stamp_ns: int, t_s: float) -> None:
+        assert self._trajectory is not None
+        sample = self._trajectory.sample(t_s)
+        msg = self._msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.pose = sample.pose.tolist()
+        msg.velocity = sample.velocity.tolist()
+        msg.acceleration = sample.acceleration.tolist()
+        self._publisher.publish(msg)
+        self.published += 1
+        if not self._finished and t_s >= self._trajectory.duration_s:
+            self._finished = True
+            self.get_logger().info(
+                f'finished: {self._name} after {t_s:.3f} s, '
+                f'{self.published} setpoints, {self.missed} ticks missed; '
+                f'{self._on_finish}'
+            )
+            self._exit_requested = self._on_finish == 'exit'
+
+    def _on_clock(self, msg: Clock) -> None:
+        now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self._clock_base_ns is None:
+            self._clock_base_ns = now_ns
+            self._next_tick_ns = now_ns
+        if now_ns < self._next_tick_ns:
+            return
+        base = self._clock_base_ns
+        self._publish(now_ns, (now_ns - base - self._delay_ns) * 1e-9)
+        self._next_tick_ns = base + ((now_ns - base) // self._period_ns + 1) * self._period_ns
+
+    @property
+    def done(self) -> bool:
+        """The profile finished and ``on_finish`` is ``exit``."""
+        return self._exit_requested
+
+    def run(self, executor: Any) -> None:
+        """Publish until shutdown (or the end, with ``on_finish: exit``)."""
+        if self._sim_time:
+            while rclpy.ok() and not self.done:
+                executor.spin_once(timeout_sec=0.1)
+            return
+        start_mono = time.monotonic_ns()
+        start_ros = self.get_clock().now().nanoseconds
+        self.get_logger().info(
+            f'start: tick 0 at stamp {start_ros} ns, period {self._period_ns} ns'
+        )
+        tick = 0
+        while rclpy.ok() and not self.done:
+            wait_ns = start_mono + tick * self._period_ns - time.monotonic_ns()
+            if wait_ns > 2_000_000:
+                executor.spin_once(timeout_sec=(wait_ns - 1_000_000) * 1e-9)
+                continue
+            if wait_ns > 0:
+                time.sleep(wait_ns * 1e-9)
+            elif wait_ns < -self._period_ns:  # late: skip to the current tick
+                skipped = -wait_ns // self._period_ns
+                tick += skipped
+                self.missed += skipped
+            offset_ns = tick * self._period_ns
+            self._publish(start_ros + offset_ns, (offset_ns - self._delay_ns) * 1e-9)
+            tick += 1
+            if tick % self._spin_every == 0:  # parameter services etc., every ~10 ms
+                executor.spin_once(timeout_sec=0.0)
+
+
+def _executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``trajectory``; exit status 2 if the profile is rejected."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = TrajectoryNode()
+    try:
+        node.prepare()
+    except (ControlError, DescriptionError) as error:
+        node.get_logger().error(f'rejected before moving: {error}')
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return EXIT_REJECTED
+    executor = _executor()
+    executor.add_node(node)
+    try:
+        node.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""Trajectory node over real DDS: the node as a process, a subscriber in this one."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from positioner_control.errors import TrajectoryError
+from positioner_control.trajectory import build_profile
+from positioner_control.trajectory_node import EXIT_REJECTED, profile_request, qos_from_spec
+from positioner_description import load_stage
+from positioner_description.topics import topic_by_name
+from positioner_msgs.msg import Setpoint
+
+pytestmark = pytest.mark.ros
+
+SINE = {'axis': 'y', 'amplitude_m': 5e-4, 'frequency_hz': 2.0, 'cycles': 6, 'fade_s': 0.5}
+
+
+@pytest.fixture
+def probe() -> Iterator[Node]:
+    rclpy.init()
+    node = Node('trajectory_probe')
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    return done()
+
+
+def _stamp_ns(msg: Setpoint) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _subscribe(probe: Node) -> list[Setpoint]:
+    received: list[Setpoint] = []
+    spec = topic_by_name('/positioner/setpoint')
+    # the contract's QoS but a deep queue: this probe must not lose samples while it is slow
+    probe.create_subscription(
+        Setpoint, '/positioner/setpoint', received.append, qos_from_spec(replace(spec, depth=500))
+    )
+    return received
+
+
+def test_the_node_publishes_a_sine_at_its_rate_on_a_drift_free_schedule(
+    start_node: Any, probe: Node
+) -> None:
+    rate_hz, period_ns = 500.0, 2_000_000
+    received = _subscribe(probe)
+    node = start_node(
+        'positioner_control',
+        'trajectory',
+        parameters={'profile': 'sine', 'params': json.dumps(SINE), 'rate_hz': rate_hz},
+    )
+    node.wait_for_log('start: tick 0', timeout_s=20.0)
+    start_ns = int(re.search(r'tick 0 at stamp (\d+) ns', node.log_text()).group(1))
+    assert _spin_until(probe, lambda: len(received) > 0, 10.0)
+    received.clear()
+    window_s = 2.0
+    began = time.monotonic()
+    _spin_until(probe, lambda: False, window_s)
+    elapsed = time.monotonic() - began
+    # rate: stamps on the absolute grid, arriving at (nearly) the rate on this shared machine
+    stamps = np.array([_stamp_ns(m) for m in received])
+    assert np.all((stamps - start_ns) % period_ns == 0)
+    assert np.all(np.diff(stamps) > 0)
+    assert len(received) >= 0.8 * rate_hz * elapsed
+    assert (stamps[-1] - stamps[0]) * 1e-9 == pytest.approx(elapsed, abs=0.25)
+    # values: exactly the core's samples at the stamps' profile times
+    expected = build_profile('sine', load_stage(), **SINE)
+    series = expected.sample_many((stamps - start_ns) * 1e-9)
+    pose = np.array([m.pose for m in received])
+    velocity = np.array([m.velocity for m in received])
+    acceleration = np.array([m.acceleration for m in received])
+    assert np.array_equal(pose, series.pose)
+    assert np.array_equal(velocity, series.velocity)
+    assert np.array_equal(acceleration, series.acceleration)
+    assert np.ptp(pose[:, 1]) > 0.5e-3  # it really moved
+    # consistency: velocity is the derivative of the published poses (consecutive ticks)
+    step = np.diff(stamps) == period_ns
+    fd = (pose[2:, 1] - pose[:-2, 1]) / (2 * period_ns * 1e-9)
+    both = step[1:] & step[:-1]
+    assert np.count_nonzero(both) > 100
+    peak = np.abs(velocity[:, 1]).max()
+    assert np.abs(fd[both] - velocity[1:-1, 1][both]).max() < 2e-3 * peak
+
+
+def test_under_sim_time_each_clock_advance_gets_the_setpoint_for_that_time(
+    start_node: Any, probe: Node
+) -> None:
+    received = _subscribe(probe)
+    clock_pub = probe.create_publisher(
+        Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    node = start_node(
+        'positioner_control',
+        'trajectory',
+        parameters={
+            'profile': 'sine',
+            'params': json.dumps(SINE),
+            'use_sim_time': True,
+            'rate_hz': 1000.0,
+            'start_delay_s': 0.01,
+        },
+    )
+    node.wait_for_log('ready', timeout_s=20.0)
+    assert _spin_until(probe, lambda: clock_pub.get_subscription_count() >= 2, 10.0)
+    assert _spin_until(probe, lambda: len(received) > 0, 10.0)  # the latched start setpoint
+    expected = build_profile('sine', load_stage(), **SINE)
+    base_ns = 100 * 1_000_000_000
+    half_ms = 500_000
+    published: list[int] = []
+    for k in range(600):  # 0.5 ms sim steps: a setpoint at every second (1 ms) advance
+        now_ns = base_ns + k * half_ms
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(now_ns, 1_000_000_000)
+        count = len(received)
+        clock_pub.publish(msg)
+        if k % 2 == 0:
+            assert _spin_until(probe, lambda c=count: len(received) > c, 5.0), f'step {k}'
+            published.append(now_ns)
+        else:
+            _spin_until(probe, lambda c=count: len(received) > c, 0.005)
+    stamps = [_stamp_ns(m) for m in received[1:]]
+    assert stamps == published
+    t_s = (np.array(stamps) - base_ns - 10_000_000) * 1e-9  # start_delay_s 0.01
+    series = expected.sample_many(t_s)
+    assert np.array_equal(np.array([m.pose for m in received[1:]]), series.pose)
+    assert np.array_equal(np.array([m.velocity for m in received[1:]]), series.velocity)
+    assert np.abs(series.velocity[:, 1]).max() > 0.0
+
+
+@pytest.mark.parametrize(
+    ('parameters', 'message'),
+    [
+        (
+            {'profile': 'sine', 'params': '{axis: y, amplitude_m: 2.0e-3}'},
+            'rejected before moving: sine above the travel upper bound: y = ',
+        ),
+        (
+            {'profile': 'sine', 'params': json.dumps({'frequency_hz': 2.0})},
+            'sine exceeds the velocity limit',
+        ),
+        ({'profile': 'sinus'}, 'unknown profile .sinus.; known profiles: hold, takeoff'),
+        ({'preset': 'x_sine'}, 'unknown preset .x_sine.; known presets: z_ramp, y_sine, spiral'),
+        ({'profile': 'sine', 'param.amplitude': 1e-3}, 'no parameter amplitude'),
+    ],
+)
+def test_an_invalid_profile_is_rejected_before_moving_with_a_non_zero_exit(
+    start_node: Any, parameters: dict[str, Any], message: str
+) -> None:
+    node = start_node('positioner_control', 'trajectory', parameters=parameters)
+    assert node.wait(timeout_s=20.0) == EXIT_REJECTED
+    assert re.search(message, node.log_text()), node.log_tail()
+    assert 'ready' not in node.log_text()
+
+
+def test_with_on_finish_exit_the_node_ends_after_the_profile(start_node: Any) -> None:
+    node = start_node(
+        'positioner_control',
+        'trajectory',
+        parameters={
+            'profile': 'takeoff',
+            'param.duration_s': 0.5,
+            'on_finish': 'exit',
+            'rate_hz': 200.0,
+        },
+    )
+    assert node.wait(timeout_s=20.0) == 0
+    assert 'finished: takeoff after 0.50' in node.log_text()
+
+
+@pytest.mark.parametrize(
+    ('args', 'expected'),
+    [
+        (('sine', '', '{amplitude_m: 1.0e-3}', {}), ('sine', {'amplitude_m': 1.0e-3})),
+        (('sine', '', '', {'axis': 'x'}), ('sine', {'axis': 'x'})),
+        (('sine', '', '{"cycles": 2}', {'axis': 'x'}), ('sine', {'cycles': 2, 'axis': 'x'})),
+        (('hold', 'y_sine', '{}', {}), ('y_sine', {})),
+    ],
+)
+def test_profile_parameters_come_from_yaml_and_individual_parameters(
+    args: tuple[Any, ...], expected: tuple[str, dict[str, Any]]
+) -> None:
+    assert profile_request(*args) == expected
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (('sine', '', '[1, 2]', {}), 'must be a mapping'),
+        (('sine', '', '{a: [}', {}), 'not YAML/JSON'),
+        (('sine', '', '{axis: x}', {'axis': 'y'}), 'given twice'),
+        (('sine', 'spiral', '{axis: x}', {}), 'takes no parameters'),
+    ],
+)
+def test_malformed_profile_parameters_are_rejected(args: tuple[Any, ...], message: str) -> None:
+    with pytest.raises(TrajectoryError, match=message):
+        profile_request(*args)
