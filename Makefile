@@ -15,8 +15,10 @@ build:
 demo: build
 	$(ACTIVATE); positioner demo
 
+# pytest's own exit code is kept in ros2_ws/.stamps/pytest-rc (make itself can only say 2)
 test: build
-	$(ACTIVATE); python -m pytest $(PYTEST_ARGS)
+	$(ACTIVATE); rc=0; python -m pytest $(PYTEST_ARGS) || rc=$$?; \
+	  echo $$rc > ros2_ws/.stamps/pytest-rc; exit $$rc
 
 bench: build
 	$(ACTIVATE); if [ -f bench/run.py ]; then python bench/run.py; else python -m bench; fi

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -18,7 +19,13 @@ from positioner_bringup.processes import (
     format_param_value,
     ros_args,
 )
-from positioner_bringup.pytest_plugin import domain_id_for
+from positioner_bringup.pytest_plugin import (
+    SHM_DIR,
+    SHM_PATTERNS,
+    cleanup_leaked_shm,
+    domain_id_for,
+    shm_group,
+)
 
 IGNORES_SIGINT_AND_SIGTERM = (
     'import signal, time, sys\n'
@@ -180,3 +187,38 @@ def test_the_smoke_graph_passes_samples_through_three_processes(tmp_path: Path) 
     )  # fmt: skip
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'SMOKE OK: received 100' in result.stdout
+
+
+@pytest.mark.parametrize(
+    ('name', 'group'),
+    [
+        ('fastrtps_port7411', 'fastrtps_port7411'),
+        ('fastrtps_port7411_el', 'fastrtps_port7411'),
+        ('sem.fastrtps_port7411_mutex', 'fastrtps_port7411'),
+        ('fastrtps_0c8ff6e9d4040220_el', 'fastrtps_0c8ff6e9d4040220'),
+    ],
+)
+def test_shm_files_are_grouped_by_segment(name: str, group: str) -> None:
+    assert shm_group(name) == group
+
+
+def test_leaked_shm_of_a_killed_node_is_removed_but_live_segments_stay(
+    start_node: Callable[..., NodeProcess],
+) -> None:
+    before = {p.name for pattern in SHM_PATTERNS for p in SHM_DIR.glob(pattern)}
+    live = start_node('positioner_bringup', 'echo_node', node_name='shm_live')
+    killed = start_node('positioner_bringup', 'echo_node', node_name='shm_killed')
+    live.wait_for_log('ready', 20.0)
+    killed.wait_for_log('ready', 20.0)
+    os.killpg(killed.pid, signal.SIGKILL)
+    killed.wait(10.0)
+    live_files = {
+        line.rsplit('/dev/shm/', 1)[1].strip()
+        for line in Path(f'/proc/{live.pid}/maps').read_text().splitlines()
+        if '/dev/shm/fastrtps_' in line
+    }
+    assert live_files
+    removed = cleanup_leaked_shm(before)
+    assert removed, 'the SIGKILLed node left no shm files to clean up'
+    assert not {shm_group(n) for n in removed} & {shm_group(n) for n in live_files}
+    assert all((SHM_DIR / name).exists() for name in live_files)

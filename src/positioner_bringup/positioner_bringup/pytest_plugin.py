@@ -58,14 +58,28 @@ def _shm_in_use() -> set[str]:
     return used
 
 
+def shm_group(name: str) -> str:
+    """Segment a Fast DDS shm file belongs to (``sem.X_mutex``, ``X_el`` and ``X`` -> ``X``)."""
+    name = name.removeprefix('sem.')
+    for suffix in ('_mutex', '_el'):
+        name = name.removesuffix(suffix)
+    return name
+
+
 def cleanup_leaked_shm(before: set[str]) -> list[str]:
-    """Remove Fast DDS shm files not in ``before`` and held by no live process."""
+    """Remove Fast DDS shm files not in ``before`` whose segment no live process holds.
+
+    A segment (data file, ``_el`` lock file, ``sem.*_mutex``) is removed only as a whole, and
+    only if no live process maps or holds open any of its files.
+    """
     removed: list[str] = []
     new = _shm_files() - before
     if not new:
         return removed
-    in_use = _shm_in_use()
-    for name in sorted(new - in_use):
+    busy_groups = {shm_group(name) for name in _shm_in_use()}
+    for name in sorted(new):
+        if shm_group(name) in busy_groups:
+            continue
         try:
             (SHM_DIR / name).unlink()
             removed.append(name)
