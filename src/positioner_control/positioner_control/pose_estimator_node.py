@@ -1,0 +1,241 @@
+"""Pose estimator node: one /positioner/state per /positioner/sensors sample (event-driven).
+
+Thin shell around :class:`positioner_control.estimation.PoseEstimator`: SensorReadings ->
+arrays -> ``update`` -> PlatenState, with the sample's header (stamp, frame_id) and
+``sample_index`` carried through. The estimator's clock is the message stamp (relative to the
+first stamp seen, in integer nanoseconds, so it works under lockstep ``/clock`` and keeps full
+precision). Parameters are read-only (declared once); ``~/reset`` forgets the state.
+Distances arrive in metres: calibration is the driver's job.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from positioner_control.errors import ControlError
+from positioner_control.estimation import EstimatorConfig, PoseEstimator
+from positioner_description import load_stage
+from positioner_description.topics import SENSORS, STATE, TopicSpec
+from positioner_msgs.msg import PlatenState, SensorReadings
+
+NANOSECONDS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class FloatParameter:
+    """One floating-point parameter of the node: name, default, range, description."""
+
+    name: str
+    default: float
+    low: float
+    high: float
+    description: str
+
+
+_DEFAULTS = EstimatorConfig()
+FLOAT_PARAMETERS = (
+    FloatParameter('dt_s', _DEFAULTS.dt_s, 1e-5, 0.1, 'nominal sensor sample period [s]'),
+    FloatParameter(
+        'innovation_gate_m',
+        _DEFAULTS.innovation_gate_m,
+        1e-7,
+        0.01,
+        'a reading this far from the prediction is rejected as a jump [m]',
+    ),
+    FloatParameter(
+        'invalid_after_s',
+        _DEFAULTS.invalid_after_s,
+        1e-5,
+        10.0,
+        'state invalid after this long without an accepted sample [s]',
+    ),
+    FloatParameter(
+        'solver_tolerance_m',
+        _DEFAULTS.solver_tolerance_m,
+        1e-14,
+        1e-6,
+        'Gauss-Newton stops when every reading fits to this [m]',
+    ),
+    FloatParameter(
+        'travel_margin_m',
+        _DEFAULTS.travel_margin_m,
+        1e-6,
+        0.01,
+        'solved poses beyond the travel by more than this are rejected [m]',
+    ),
+    FloatParameter(
+        'travel_margin_rad',
+        _DEFAULTS.travel_margin_rad,
+        1e-6,
+        0.1,
+        'solved rotations beyond the travel by more than this are rejected [rad]',
+    ),
+    FloatParameter(
+        'measurement_noise_rms_m',
+        0.0,
+        0.0,
+        1e-3,
+        "sensor noise the filter assumes [m]; 0 = the stage description's",
+    ),
+)
+
+
+def qos_from_spec(spec: TopicSpec) -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        durability=DurabilityPolicy[spec.durability.upper()],
+    )
+
+
+def _float_descriptor(param: FloatParameter) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        name=param.name,
+        description=param.description,
+        read_only=True,
+        floating_point_range=[
+            FloatingPointRange(from_value=param.low, to_value=param.high, step=0.0)
+        ],
+    )
+
+
+class PoseEstimatorNode(Node):
+    """The pose estimator as a composable rclpy node (``PoseEstimatorNode(**node_kwargs)``)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('pose_estimator', **kwargs)
+        self._declare_parameters()
+        stage_path = str(self.get_parameter('stage_path').value)
+        self._estimator = PoseEstimator(load_stage(stage_path or None), self._config())
+        self._epoch_ns: int | None = None
+        self._state_msg = PlatenState()
+        self._state_pub = self.create_publisher(PlatenState, STATE.name, qos_from_spec(STATE))
+        self.create_subscription(
+            SensorReadings, SENSORS.name, self._on_sensors, qos_from_spec(SENSORS)
+        )
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.get_logger().info(f'ready: pose estimator, {self._estimator.config}')
+
+    def _declare_parameters(self) -> None:
+        self.declare_parameter(
+            'stage_path',
+            '',
+            ParameterDescriptor(
+                name='stage_path',
+                read_only=True,
+                description='stage description YAML; empty = the one shipped with the package',
+            ),
+        )
+        for param in FLOAT_PARAMETERS:
+            self.declare_parameter(param.name, param.default, _float_descriptor(param))
+        self.declare_parameter(
+            'filter_corner_hz',
+            list(_DEFAULTS.filter_corner_hz),
+            ParameterDescriptor(
+                name='filter_corner_hz',
+                read_only=True,
+                description='Kalman filter corner per DOF x y z psi phi theta [Hz] '
+                '(position -3 dB is ~2.7x higher)',
+                additional_constraints='6 values, each in (0, 0.2 x Nyquist)',
+            ),
+        )
+        self.declare_parameter(
+            'max_iterations',
+            _DEFAULTS.max_iterations,
+            ParameterDescriptor(
+                name='max_iterations',
+                read_only=True,
+                description='most Gauss-Newton steps per sample [1]',
+                integer_range=[IntegerRange(from_value=1, to_value=100, step=1)],
+            ),
+        )
+
+    def _config(self) -> EstimatorConfig:
+        values = {p.name: float(self.get_parameter(p.name).value) for p in FLOAT_PARAMETERS}
+        noise = values.pop('measurement_noise_rms_m')
+        return EstimatorConfig(
+            **values,
+            measurement_noise_rms_m=noise if noise > 0.0 else None,
+            filter_corner_hz=tuple(float(v) for v in self.get_parameter('filter_corner_hz').value),
+            max_iterations=int(self.get_parameter('max_iterations').value),
+        )
+
+    def _stamp_seconds(self, msg: SensorReadings) -> float:
+        stamp_ns = int(msg.header.stamp.sec) * NANOSECONDS + int(msg.header.stamp.nanosec)
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp_ns
+        return (stamp_ns - self._epoch_ns) / NANOSECONDS
+
+    def _on_sensors(self, msg: SensorReadings) -> None:
+        try:
+            estimate = self._estimator.update(
+                np.asarray(msg.distance, dtype=np.float64),
+                np.asarray(msg.status),
+                self._stamp_seconds(msg),
+            )
+        except ControlError as error:
+            self.get_logger().error(
+                f'sample {msg.sample_index} dropped: {error}', throttle_duration_sec=1.0
+            )
+            return
+        state = self._state_msg
+        state.header = msg.header
+        state.pose = estimate.pose.tolist()
+        state.velocity = estimate.velocity.tolist()
+        state.fit_residual = estimate.fit_residual_m
+        state.valid = estimate.valid
+        state.sample_index = msg.sample_index
+        state.sensor_status = estimate.sensor_status.tolist()
+        self._state_pub.publish(state)
+
+    def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._estimator.reset()
+        self._epoch_ns = None
+        response.success, response.message = True, 'pose estimator reset'
+        self.get_logger().info(response.message)
+        return response
+
+
+def _executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``pose_estimator``."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = PoseEstimatorNode()
+    executor = _executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""Pose estimator node over real DDS: readings in from this process, states out of the node's."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from positioner_control.pose_estimator_node import qos_from_spec
+from positioner_description import SensorStatus, load_stage, sensor_readings
+from positioner_description.topics import SENSORS, STATE
+from positioner_msgs.msg import PlatenState, SensorReadings
+
+pytestmark = pytest.mark.ros
+
+STAGE = load_stage()
+DT_NS = 1_000_000  # 1 kHz
+
+
+@pytest.fixture
+def probe() -> Iterator[Node]:
+    rclpy.init()
+    node = Node('pose_estimator_probe')
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    return done()
+
+
+def _reading(index: int, pose: np.ndarray, status: np.ndarray | None = None) -> SensorReadings:
+    msg = SensorReadings()
+    stamp_ns = 1_700_000_000 * 1_000_000_000 + index * DT_NS  # epoch-sized stamps
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.frame_id = 'stator'
+    distance = sensor_readings(STAGE, pose)
+    codes = np.zeros(6, dtype=np.uint8) if status is None else status
+    distance[codes != SensorStatus.OK] = np.nan
+    msg.distance = distance.tolist()
+    msg.status = codes.tolist()
+    msg.sample_index = index
+    return msg
+
+
+@pytest.fixture
+def connected(start_node: Any, probe: Node) -> tuple[Any, list[PlatenState]]:
+    node = start_node('positioner_control', 'pose_estimator')
+    node.wait_for_log('ready', timeout_s=20.0)
+    states: list[PlatenState] = []
+    publisher = probe.create_publisher(SensorReadings, SENSORS.name, qos_from_spec(SENSORS))
+    probe.create_subscription(PlatenState, STATE.name, states.append, qos_from_spec(STATE))
+    assert _spin_until(probe, lambda: publisher.get_subscription_count() > 0, 15.0)
+    assert _spin_until(probe, lambda: probe.count_publishers(STATE.name) > 0, 15.0)
+    time.sleep(0.5)
+    return publisher, states
+
+
+def _publish_and_wait(
+    probe: Node, publisher: Any, states: list[PlatenState], msg: SensorReadings
+) -> PlatenState:
+    publisher.publish(msg)
+    index = msg.sample_index
+    assert _spin_until(probe, lambda: any(s.sample_index == index for s in states), 5.0)
+    return next(s for s in states if s.sample_index == index)
+
+
+@pytest.mark.parametrize(
+    'offset', [np.zeros(6), np.array([1e-3, -1.2e-3, 1.5e-3, 3e-3, -2e-3, 4e-3])]
+)
+def test_every_sample_gives_a_state_with_its_index_stamp_and_the_right_pose(
+    connected: tuple[Any, list[PlatenState]], probe: Node, offset: np.ndarray
+) -> None:
+    publisher, states = connected
+    pose = np.array(STAGE.operating_pose) + offset
+    sent = []
+    for index in range(1000, 1030):
+        msg = _reading(index, pose)
+        sent.append(msg)
+        state = _publish_and_wait(probe, publisher, states, msg)
+        assert state.header.stamp == msg.header.stamp
+        assert state.header.frame_id == 'stator'
+    assert [s.sample_index for s in states] == list(range(1000, 1030))
+    assert not states[0].valid  # the initialising sample
+    final = states[-1]
+    assert all(s.valid for s in states[1:])
+    assert np.max(np.abs(np.array(final.pose) - pose)) < 1e-9
+    assert np.max(np.abs(np.array(final.velocity))) < 1e-6
+    assert final.fit_residual < 1e-8
+    assert list(final.sensor_status) == [0] * 6
+
+
+def test_flagged_sensor_keeps_the_pose_and_goes_invalid_after_the_timeout(
+    connected: tuple[Any, list[PlatenState]], probe: Node
+) -> None:
+    publisher, states = connected
+    pose = np.array(STAGE.operating_pose)
+    for index in range(10):
+        _publish_and_wait(probe, publisher, states, _reading(index, pose))
+    dropout = np.array([0, 0, SensorStatus.DROPOUT, 0, 0, 0], dtype=np.uint8)
+    flagged = [
+        _publish_and_wait(probe, publisher, states, _reading(index, pose, dropout))
+        for index in range(10, 40)
+    ]
+    for state in flagged:
+        assert np.all(np.isfinite(state.pose))
+        assert np.max(np.abs(np.array(state.pose) - pose)) < 1e-9
+        assert state.sensor_status[2] == SensorStatus.DROPOUT
+    # last accepted at index 9; invalid_after_s = 20 ms -> indices 10..29 valid, 30.. invalid
+    assert [s.valid for s in flagged] == [True] * 20 + [False] * 10
+
+
+def test_reset_service_forgets_the_state(
+    connected: tuple[Any, list[PlatenState]], probe: Node
+) -> None:
+    publisher, states = connected
+    pose = np.array(STAGE.operating_pose)
+    for index in range(5):
+        _publish_and_wait(probe, publisher, states, _reading(index, pose))
+    client = probe.create_client(Trigger, '/pose_estimator/reset')
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    assert _spin_until(probe, future.done, 10.0) and future.result().success
+    flagged = np.full(6, SensorStatus.STALE, dtype=np.uint8)
+    state = _publish_and_wait(probe, publisher, states, _reading(5, pose, flagged))
+    assert not state.valid
