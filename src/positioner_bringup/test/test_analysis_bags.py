@@ -19,7 +19,7 @@ from positioner_bringup.analysis.outputs import write_run_outputs
 
 MSG_DIR = Path(__file__).resolve().parents[2] / 'positioner_msgs' / 'msg'
 RATE_HZ = 200.0
-DURATION_S = 8.0
+DURATION_S = 12.0
 OFFSET_M = 5e-6
 TRUTH_OFFSET_M = 3e-6
 LATENCY_S = 0.5e-3

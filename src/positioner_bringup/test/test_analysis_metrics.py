@@ -47,11 +47,11 @@ def test_y_rms_tracking_error_of_offset_plus_sine_is_analytic(offset_m: float,
     assert result.get('y_rms_tracking_error').paper == pytest.approx(6.1e-6)
 
 
-def test_y_sine_window_starts_one_period_after_the_sine_starts() -> None:
+def test_y_sine_window_drops_one_period_at_each_end_of_the_sine() -> None:
     run = y_sine_run(1e-6, 0.0)
     win = resolve_window(run, EXPERIMENT_METRICS['y_sine'].main_window)
     assert win.start_s == pytest.approx(2.0 + 4.0, abs=2 * DT)
-    assert win.end_s == pytest.approx(run.t_s[-1])
+    assert win.end_s == pytest.approx(run.t_s[-1] - 4.0)
 
 
 def circle(radius_m: float, n: int, z_m: float = 2e-3, turns: float = 1.0
@@ -98,12 +98,12 @@ def test_spiral_contour_rms_ignores_a_lag_along_the_path() -> None:
 
 
 def z_ramp_run(xy_band_m: float, early_error_m: float) -> RunData:
-    """Ramp Z to 2 mm in 4 s, hold 10 s; a big XY error before the last 5 s, a known band after."""
+    """Ramp Z to 2 mm in 4 s, hold 10 s; big XY error before the last 2 s, a known band in them."""
     t = np.arange(0.0, 14.0, DT)
     sp = np.zeros((t.size, 6))
     sp[:, 2] = np.clip(t / 4.0, 0.0, 1.0) * 2e-3
     pose = sp.copy()
-    late = t >= 8.99
+    late = t >= 11.99
     pose[~late, 0] = early_error_m
     pose[late, 0] = xy_band_m * np.sin(2 * np.pi * 0.5 * t[late])
     pose[late, 1] = -0.5 * xy_band_m
@@ -113,7 +113,7 @@ def z_ramp_run(xy_band_m: float, early_error_m: float) -> RunData:
 
 
 @pytest.mark.parametrize('band_m', [2e-6, 8e-6, 20e-6])
-def test_xy_steady_state_band_is_the_largest_error_in_the_final_five_seconds(
+def test_xy_steady_state_band_is_the_largest_error_in_the_final_two_seconds(
         band_m: float) -> None:
     result = compute_metrics(z_ramp_run(band_m, early_error_m=1e-3), 'z_ramp')
     assert result.value('xy_steady_state_error_max') == pytest.approx(band_m, rel=1e-6)

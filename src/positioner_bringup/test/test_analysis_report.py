@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -96,10 +97,17 @@ def test_timeseries_csv_and_dataframe_have_the_same_columns(tmp_path: Path) -> N
     run = spiral_run(10e-6)
     csv = write_timeseries_csv(run, tmp_path / 'timeseries.csv')
     header = csv.read_text('utf8').splitlines()[0].split(',')
+    assert header[:4] == ['t_s', 'valid', 'sample_index', 'x'] and 'coil_power_w' in header
+    rows = np.loadtxt(csv, delimiter=',', skiprows=1)
+    assert rows.shape == (run.n, len(header))
+    assert rows[:, header.index('err_z')] == pytest.approx(np.full(run.n, 10e-6))
+    if importlib.util.find_spec('pandas') is None:  # pandas is optional: then say so clearly
+        with pytest.raises(OptionalDependencyError, match='pip install pandas'):
+            to_dataframe(run)
+        return
     frame = to_dataframe(run)
     assert list(frame.columns) == header[1:] and frame.index.name == 't_s'
-    assert len(frame) == run.n
-    assert frame['err_z'].to_numpy() == pytest.approx(np.full(run.n, 10e-6))
+    assert frame['err_z'].to_numpy() == pytest.approx(rows[:, header.index('err_z')])
 
 
 def test_dataframe_export_without_pandas_says_how_to_get_it(

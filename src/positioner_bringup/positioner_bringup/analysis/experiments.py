@@ -7,8 +7,13 @@ Windows are found from the setpoint, not from fixed times, so they fit any traje
 - ``motion``: from the first to the last change of the setpoint on the given axes (a takeoff
   on other axes is excluded);
 
-then ``skip_s`` seconds are dropped at the start and, if ``last_s`` is set, only the final
-``last_s`` seconds are kept.
+then ``skip_s`` seconds are dropped at the start, ``trim_end_s`` at the end and, if ``last_s``
+is set, only the final ``last_s`` seconds are kept.
+
+The paper's windows match the presets of ``positioner_control.trajectory.presets`` (found from
+the setpoint, so they also fit other timings): z_ramp steady state = the last 2 s of the 3 s
+hold; y_sine = the full-amplitude periods (after the 4 s fade-in, before the 4 s fade-out);
+spiral = the spiral itself (x, y moving, without the 2 s brake).
 """
 
 from __future__ import annotations
@@ -42,13 +47,15 @@ class Window:
     axes: tuple[int, ...] = ALL_AXES
     skip_s: float = 0.0
     last_s: float | None = None
+    trim_end_s: float = 0.0
     min_s: float = 0.2
 
     def __post_init__(self) -> None:
         if self.kind not in ('run', 'final_hold', 'motion'):
             raise AnalysisError(f'unknown window kind {self.kind!r}')
-        if self.skip_s < 0 or (self.last_s is not None and self.last_s <= 0):
-            raise AnalysisError('Window.skip_s must be >= 0 and last_s > 0')
+        if self.skip_s < 0 or self.trim_end_s < 0 or (self.last_s is not None
+                                                      and self.last_s <= 0):
+            raise AnalysisError('Window.skip_s and trim_end_s must be >= 0, last_s > 0')
         if not self.axes or any(a not in ALL_AXES for a in self.axes):
             raise AnalysisError(f'Window.axes must be indices 0..5, got {self.axes}')
 
@@ -59,6 +66,8 @@ class Window:
             text += ' of ' + ','.join(AXES[a] for a in self.axes)
         if self.skip_s:
             text += f', skip first {self.skip_s:g} s'
+        if self.trim_end_s:
+            text += f', drop last {self.trim_end_s:g} s'
         if self.last_s is not None:
             text += f', last {self.last_s:g} s'
         return text
@@ -144,7 +153,7 @@ def paper_hover_power_w() -> float:
 
 
 def _z_ramp() -> ExperimentSpec:
-    steady = Window('final_hold', last_s=5.0)
+    steady = Window('final_hold', last_s=2.0)
     hold = Window('final_hold')
     return ExperimentSpec(
         'z_ramp', 'Z ramp from 0 to 2 mm, hold; X, Y and angles held at 0 (paper sec. 5.1)',
@@ -163,9 +172,9 @@ def _z_ramp() -> ExperimentSpec:
 
 
 def _y_sine() -> ExperimentSpec:
-    sine = Window('motion', axes=(1,), skip_s=4.0)
+    sine = Window('motion', axes=(1,), skip_s=4.0, trim_end_s=4.0)
     return ExperimentSpec(
-        'y_sine', 'Y sine, amplitude 2 mm, 0.25 Hz (paper sec. 5.2); first period skipped',
+        'y_sine', 'Y sine at 0.25 Hz (paper sec. 5.2); the 4 s fade-in and fade-out dropped',
         sine,
         (
             MetricSpec('y_rms_tracking_error', 'rms_error', sine, (1,), 6.1e-6,
@@ -178,7 +187,7 @@ def _y_sine() -> ExperimentSpec:
 
 
 def _spiral() -> ExperimentSpec:
-    spiral = Window('motion', axes=XYZ)
+    spiral = Window('motion', axes=(0, 1), trim_end_s=2.0)
     return ExperimentSpec(
         'spiral', '3-D spiral at 0.1 Hz, final amplitude 0.5 mm (paper sec. 5.2)', spiral,
         (
@@ -242,6 +251,7 @@ def resolve_window(run: RunData, window: Window, source: str = 'sensors') -> Res
     first, last = _segment(run, window, usable, source)
     start, end = float(run.t_s[first]), float(run.t_s[last])
     start += window.skip_s
+    end -= window.trim_end_s
     if window.last_s is not None:
         start = max(start, end - window.last_s)
     if end - start < window.min_s:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -13,9 +14,6 @@ from positioner_description import Stage, load_stage
 from .errors import OptionalDependencyError
 from .metrics import coil_powers
 from .rundata import AXES, COILS, RunData
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 
 def timeseries_columns(run: RunData, stage: Stage | None = None
@@ -56,8 +54,8 @@ def write_timeseries_csv(run: RunData, path: Path | str, stage: Stage | None = N
     return target
 
 
-def to_dataframe(run: RunData, stage: Stage | None = None) -> pd.DataFrame:
-    """The aligned series as a pandas DataFrame indexed by ``t_s``.
+def to_dataframe(run: RunData, stage: Stage | None = None) -> Any:
+    """The aligned series as a ``pandas.DataFrame`` indexed by ``t_s`` (typed Any: optional).
 
     Raises
     ------
@@ -65,7 +63,7 @@ def to_dataframe(run: RunData, stage: Stage | None = None) -> pd.DataFrame:
         pandas is not installed (``pip install pandas``).
     """
     try:
-        import pandas as pd
+        pd = importlib.import_module('pandas')
     except ImportError as exc:
         raise OptionalDependencyError(
             'to_dataframe needs pandas, which is not installed: pip install pandas '
