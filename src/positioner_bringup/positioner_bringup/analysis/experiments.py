@@ -33,7 +33,7 @@ WindowKind = Literal['run', 'final_hold', 'motion']
 MetricKind = Literal['rms_error', 'max_error', 'contour_rms', 'contour_max', 'mean_power',
                      'settling_time', 'overshoot', 'lag']
 Compare = Literal['at_most', 'close']
-SETPOINT_TOL = 1e-10
+SETPOINT_TOL = 1e-13
 """Setpoint changes below this [m, rad] count as "not changing"."""
 ALL_AXES: tuple[int, ...] = tuple(range(6))
 XYZ: tuple[int, ...] = (0, 1, 2)
