@@ -136,8 +136,9 @@ class PoseEstimator:
             self.config.dt_s, self.pose_noise_std, np.array(self.config.filter_corner_hz)
         )
         margins = np.array([self.config.travel_margin_m] * 3 + [self.config.travel_margin_rad] * 3)
-        self._lower = np.array(stage.travel_lower) - margins
-        self._upper = np.array(stage.travel_upper) + margins
+        lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
+        self._travel_centre = 0.5 * (lower + upper)
+        self._travel_reach = 0.5 * (upper - lower) + margins
         self._relinearize_after = np.array(
             [self.config.relinearize_translation_m] * 3
             + [self.config.relinearize_rotation_rad] * 3
@@ -150,6 +151,11 @@ class PoseEstimator:
         self._last_fit: PoseFit | None = None
         self._warm_pose = np.array(stage.operating_pose, dtype=np.float64)
         self.reset()
+
+    @property
+    def filter_gain(self) -> FloatArray:
+        """Steady-state Kalman gains, rows (position, velocity, acceleration), one column/DOF."""
+        return self._filter.gain.copy()
 
     def reset(self, pose: npt.ArrayLike | None = None) -> None:
         """Forget the state; with ``pose``, restart from it at rest (trusted as accepted)."""
@@ -213,17 +219,17 @@ class PoseEstimator:
             if self._gated(innovation, codes):
                 return None, start, _rms(innovation)
             fit = self._solver.solve_from(last, distance)
-        inside = bool((fit.pose >= self._lower).all() and (fit.pose <= self._upper).all())
+        inside = bool((np.abs(fit.pose - self._travel_centre) <= self._travel_reach).all())
         if not (fit.converged and inside):
             return None, start, _rms(innovation)
         return fit, start, fit.residual_rms_m
 
     def _gated(self, innovation: FloatArray, codes: UInt8Array) -> bool:
         """Mark sensors whose innovation jumps past the gate as FAULT; True if any did."""
-        jumps = np.abs(innovation) > self.config.innovation_gate_m
-        if not jumps.any():
+        magnitude = np.abs(innovation)
+        if magnitude.max() <= self.config.innovation_gate_m:
             return False
-        codes[jumps] = FAULT
+        codes[magnitude > self.config.innovation_gate_m] = FAULT
         return True
 
     def _innovation_of_usable(self, distance: FloatArray, codes: UInt8Array) -> float:
