@@ -33,8 +33,20 @@ Consistency
     all six after a gate/solver/travel rejection, the status-OK ones when some are flagged
     (0 if none is). It is the message's ``fit_residual`` (RMS, not the norm).
 
-Measured (tests and ``bench/bench_estimator.py``, default config, stage noise 2 um RMS plus
-1 um quantization, 1 kHz): see ``docs`` in the report; the figures are asserted by the tests.
+Measured (default config: 1 kHz, 20 Hz filter corner; stage noise 2 um RMS + 1 um rounding;
+paper's 0.25 Hz, 2 mm y sine; ``bench/bench_estimator.py``, asserted by the tests)
+    * round trip pose -> readings -> pose over a 3^6 grid of the travel (corners included):
+      worst 1e-14 m, 2e-14 rad (``solve_pose``, <= 5 steps from the operating pose);
+    * single-sample pose noise (sensor noise through ``J^-1``): x 1.43, y 2.02, z 1.24 um,
+      psi 19.0, phi 22.0, theta 47.6 urad;
+    * filtered pose RMS error: x 0.63, y 0.88, z 0.53 um, psi 8.3, phi 9.5, theta 21.6 urad
+      (0.44 of the single-sample noise on every DOF);
+    * velocity RMS error on y: 107 um/s (peak velocity 3142 um/s); velocity lag at 0.25 Hz:
+      3.4 us, gain error 3e-4 (filter response; the 8 s simulation resolves |lag| < 1 ms);
+    * position bandwidth (-3 dB) 54 Hz, response peak 1.5 near 30 Hz; phase +3 deg at 10 Hz,
+      -17 deg at 20 Hz. Velocity noise grows as corner^1.5: 10 Hz -> 38 um/s, 30 Hz -> 194;
+    * compute per sample: median ~35 us (wall and thread CPU) on the shared 2-core machine
+      under load average 5-6; p99 150-200 us there (preemption, Jacobian refreshes).
 """
 
 from __future__ import annotations

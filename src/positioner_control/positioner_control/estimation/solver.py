@@ -3,8 +3,9 @@
 Linear solution
     At the operating point the readings are ``d = d0 + J0 (pose - pose0)``; with six sensors
     for six DOF ``J0`` is square and invertible (condition number ~41 for the shipped layout),
-    so ``pose = pose0 + J0^-1 (d - d0)``. Over the travel (3 x 3 x 4 mm, +-5 mrad) that linear
-    answer is off by up to ~1 % of the displacement (tens of micrometres).
+    so ``pose = pose0 + J0^-1 (d - d0)``. At the travel's corners (3 x 3 x 4 mm, +-5 mrad) that
+    linear answer is off by up to 19 um (x, y), 15 um (z) and 25 urad (psi, phi): ten times
+    the sensor noise, hence the refinement.
 
 Exact refinement
     Gauss-Newton on ``r(pose) = d - forward(pose)`` with a cached inverse Jacobian (chord
