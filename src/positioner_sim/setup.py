@@ -8,6 +8,7 @@ package_name = 'positioner_sim'
 # One 'exe = module:function' per line; add yours here.
 CONSOLE_SCRIPTS = [
     # 'my_node = positioner_sim.my_node:main',
+    'sim = positioner_sim.sim_node:main',
 ]
 
 setup(

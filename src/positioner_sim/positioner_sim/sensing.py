@@ -21,40 +21,57 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_description import SensorStatus, Stage
+from positioner_sim._jit import njit
 from positioner_sim.config import SimConfig
+from positioner_sim.dynamics import rotation
 
 FloatArray = npt.NDArray[np.float64]
 StatusArray = npt.NDArray[np.uint8]
 
 
-def rotation_matrices(angles: FloatArray) -> FloatArray:
-    """``Rz(theta) Ry(phi) Rx(psi)`` for each row of ``angles`` (n, 3), shape (n, 3, 3)."""
-    cx, sx = np.cos(angles[:, 0]), np.sin(angles[:, 0])
-    cy, sy = np.cos(angles[:, 1]), np.sin(angles[:, 1])
-    cz, sz = np.cos(angles[:, 2]), np.sin(angles[:, 2])
-    rot = np.empty((len(angles), 3, 3))
-    rot[:, 0, 0] = cz * cy
-    rot[:, 0, 1] = cz * sy * sx - sz * cx
-    rot[:, 0, 2] = cz * sy * cx + sz * sx
-    rot[:, 1, 0] = sz * cy
-    rot[:, 1, 1] = sz * sy * sx + cz * cx
-    rot[:, 1, 2] = sz * sy * cx - cz * sx
-    rot[:, 2, 0] = -sy
-    rot[:, 2, 1] = cy * sx
-    rot[:, 2, 2] = cy * cx
-    return rot
+@njit
+def _distances(
+    poses: FloatArray,
+    mount: FloatArray,
+    beam: FloatArray,
+    target: FloatArray,
+    normal: FloatArray,
+    out: FloatArray,
+) -> None:
+    rot = np.empty((3, 3))
+    for n in range(poses.shape[0]):
+        rotation(poses[n, 3], poses[n, 4], poses[n, 5], rot)
+        for k in range(mount.shape[0]):
+            numerator = 0.0
+            denominator = 0.0
+            for i in range(3):
+                point = poses[n, i]
+                direction = 0.0
+                for j in range(3):
+                    point += rot[i, j] * target[k, j]
+                    direction += rot[i, j] * normal[k, j]
+                numerator += (point - mount[k, i]) * direction
+                denominator += beam[k, i] * direction
+            out[n, k] = numerator / denominator
 
 
 def exact_readings(stage: Stage, poses: FloatArray) -> FloatArray:
-    """Noise-free readings (n, 6) for poses (n, 6): ``d = ((p + R q - s) . R n) / (m . R n)``."""
+    """Noise-free readings (n, 6) for poses (n, 6): ``d = ((p + R q - s) . R n) / (m . R n)``.
+
+    The description's ray-plane model (``positioner_description.sensor_readings``), compiled
+    for many poses at once.
+    """
     arrays = stage.sensor_arrays
-    rot = rotation_matrices(poses[:, 3:])
-    points = poses[:, None, :3] + np.einsum('nij,sj->nsi', rot, arrays.target_point_body_m)
-    normals = np.einsum('nij,sj->nsi', rot, arrays.target_normal_body)
-    numerator = np.einsum('nsi,nsi->ns', points - arrays.mount_m, normals)
-    denominator = np.einsum('si,nsi->ns', arrays.beam_dir, normals)
-    result: FloatArray = numerator / denominator
-    return result
+    out = np.empty((len(poses), len(stage.sensors)))
+    _distances(
+        np.ascontiguousarray(poses, dtype=np.float64),
+        arrays.mount_m,
+        arrays.beam_dir,
+        arrays.target_point_body_m,
+        arrays.target_normal_body,
+        out,
+    )
+    return out
 
 
 class SensorModel:

@@ -7,8 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import Stage, load_stage
 
+from positioner_description import Stage, load_stage
 from positioner_sim import SimConfig, Simulator, equilibrium_currents
 
 

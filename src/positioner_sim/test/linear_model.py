@@ -10,6 +10,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
+
 from positioner_description import (
     Stage,
     air_gaps,

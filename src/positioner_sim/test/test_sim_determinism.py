@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
-import positioner_description
 import pytest
-from positioner_description import Stage
 
+import positioner_description
 import positioner_sim
+from positioner_description import Stage
 from positioner_sim import BatchResult, CoilFault, SensorFault, SimConfig, Simulator
 from positioner_sim._jit import HAVE_NUMBA
 

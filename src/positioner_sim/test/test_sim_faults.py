@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import SensorStatus, Stage
 
+from positioner_description import SensorStatus, Stage
 from positioner_sim import (
     CoilFault,
     Mismatch,

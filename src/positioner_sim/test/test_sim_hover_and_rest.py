@@ -7,8 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import Stage, coil_power
 
+from positioner_description import Stage, coil_power
 from positioner_sim import SimConfig, Simulator, equilibrium_currents
 from positioner_sim.errors import SimError
 

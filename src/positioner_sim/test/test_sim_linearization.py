@@ -9,8 +9,8 @@ from types import ModuleType
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import Stage, allocation_matrix, input_matrix
 
+from positioner_description import Stage, allocation_matrix, input_matrix
 from positioner_sim import dynamics as dyn
 from positioner_sim import linearize
 from positioner_sim.plant import build_params, disturbance_table, state_vector

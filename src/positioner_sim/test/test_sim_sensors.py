@@ -7,8 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import SensorStatus, Stage, sensor_readings
 
+from positioner_description import SensorStatus, Stage, sensor_readings
 from positioner_sim import SimConfig, Simulator
 from positioner_sim.sensing import exact_readings
 

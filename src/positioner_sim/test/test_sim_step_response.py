@@ -11,8 +11,8 @@ from types import ModuleType
 import numpy as np
 import numpy.typing as npt
 import pytest
-from positioner_description import Stage, allocation_matrix
 
+from positioner_description import Stage, allocation_matrix
 from positioner_sim import Simulator
 
 FloatArray = npt.NDArray[np.float64]

@@ -1,0 +1,194 @@
+"""The sim node's parameters as plain data, and their translation into a SimConfig (no rclpy).
+
+Each parameter is declared once by the node from :data:`PARAMETERS` (name, default, unit-bearing
+description, range or choices); :func:`config_from_parameters` turns the values into the
+frozen :class:`positioner_sim.config.SimConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from positioner_sim.config import (
+    CoilFault,
+    Mismatch,
+    SensorFault,
+    SimConfig,
+    WrenchDisturbance,
+)
+from positioner_sim.errors import ConfigError
+
+ParamValue = bool | int | float | str | tuple[float, ...]
+CLOCK_MODES = ('realtime', 'lockstep')
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter: name, default (fixes the type), description with unit, limits."""
+
+    name: str
+    default: ParamValue
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec('rate_hz', 1000.0, 'sample and control rate [Hz]', 1.0, 10_000.0),
+    ParameterSpec(
+        'clock_mode',
+        'realtime',
+        'realtime: drift-free wall-clock schedule; lockstep: publish /clock and '
+        'advance when the command answering the last sample arrives',
+        choices=CLOCK_MODES,
+    ),
+    ParameterSpec(
+        'lockstep_timeout_s',
+        1.0,
+        'lockstep: hold the last command after waiting this long for an answer [s]',
+        1e-3,
+        60.0,
+    ),
+    ParameterSpec(
+        'duration_s',
+        0.0,
+        'stop cleanly after this much simulated time; 0 = run forever [s]',
+        0.0,
+        1e7,
+    ),
+    ParameterSpec(
+        'wait_for_peers_s',
+        10.0,
+        'lockstep: wait this long for a sensors subscriber and a commands publisher '
+        'before the first sample [s]',
+        0.0,
+        600.0,
+    ),
+    ParameterSpec(
+        'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')
+    ),
+    ParameterSpec('stage_path', '', 'stage description YAML; empty = the installed one'),
+    ParameterSpec(
+        'seed', 0, 'seed of all random streams (noise, dropouts, spikes) [1]', 0, 2**31 - 1
+    ),
+    ParameterSpec(
+        'noise_rms_m', -1.0, 'sensor white noise [m RMS]; < 0 = the stage value', -1.0, 1e-3
+    ),
+    ParameterSpec(
+        'quantization_m',
+        -1.0,
+        'sensor resolution [m]; < 0 = the stage value, 0 = none',
+        -1.0,
+        1e-3,
+    ),
+    ParameterSpec('latency_samples', 0, 'sensor latency [samples]', 0, 1000),
+    ParameterSpec(
+        'initial_pose',
+        (0.0,) * 6,
+        'start pose x y z [m], psi phi theta [rad]; zeros = resting on the stops',
+    ),
+    ParameterSpec(
+        'initial_currents',
+        (0.0,) * 8,
+        'actual coil currents at the start, coil order x1 x2 y1 y2 z1 z2 z3 z4 [A]',
+    ),
+    ParameterSpec('mass_scale', 1.0, 'plant mismatch: mass and inertia scale [1]', 0.05, 20.0),
+    ParameterSpec('damping_scale', 1.0, 'plant mismatch: damping scale [1]', 0.05, 20.0),
+    ParameterSpec('k_u_scale', 1.0, 'plant mismatch: coil current gain scale [1]', 0.05, 20.0),
+    ParameterSpec(
+        'disturbance_kind',
+        'none',
+        'external wrench on the platen',
+        choices=('none', 'constant', 'step', 'sine'),
+    ),
+    ParameterSpec(
+        'disturbance_wrench',
+        (0.0,) * 6,
+        'disturbance fx fy fz [N], tau_psi tau_phi tau_theta [N m]',
+    ),
+    ParameterSpec('disturbance_start_s', 0.0, 'disturbance onset [s]', 0.0, 1e7),
+    ParameterSpec('disturbance_frequency_hz', 1.0, 'sine disturbance frequency [Hz]', 1e-6, 1e4),
+    ParameterSpec('sensor_drift_m_s', (0.0,) * 6, 'thermal drift of sensors s1..s6 [m/s]'),
+    ParameterSpec(
+        'sensor_fault_kind',
+        'none',
+        'fault of one sensor',
+        choices=('none', 'dropout', 'stuck', 'spikes'),
+    ),
+    ParameterSpec('sensor_fault_index', 0, 'faulty sensor, 0..5 = s1..s6 [1]', 0, 5),
+    ParameterSpec('sensor_fault_start_s', 0.0, 'sensor fault onset [s]', 0.0, 1e7),
+    ParameterSpec('sensor_fault_end_s', 0.0, 'sensor fault end [s]; 0 = never ends', 0.0, 1e7),
+    ParameterSpec(
+        'sensor_fault_probability',
+        1.0,
+        'per-sample probability of a dropout / spike [1]',
+        0.0,
+        1.0,
+    ),
+    ParameterSpec('sensor_fault_amplitude_m', 50e-6, 'spike amplitude [m]', 0.0, 1e-2),
+    ParameterSpec(
+        'coil_fault_index', -1, 'open-circuit coil 0..7 (coil order); -1 = none [1]', -1, 7
+    ),
+    ParameterSpec('coil_fault_start_s', 0.0, 'open-circuit onset [s]', 0.0, 1e7),
+)
+
+
+def _floats(value: Any, size: int, name: str) -> tuple[float, ...]:
+    values = tuple(float(v) for v in value)
+    if len(values) != size:
+        raise ConfigError(f'{name}: expected {size} numbers, got {len(values)}')
+    return values
+
+
+def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
+    """Build the SimConfig from the node's parameter values (missing ones take defaults)."""
+    v = {spec.name: spec.default for spec in PARAMETERS}
+    v.update(values)
+    disturbances: tuple[WrenchDisturbance, ...] = ()
+    kind = str(v['disturbance_kind'])
+    if kind != 'none':
+        disturbances = (
+            WrenchDisturbance(
+                kind,
+                _floats(v['disturbance_wrench'], 6, 'disturbance_wrench'),
+                start_s=float(v['disturbance_start_s']),
+                frequency_hz=float(v['disturbance_frequency_hz']) if kind == 'sine' else 0.0,
+            ),
+        )
+    sensor_faults: tuple[SensorFault, ...] = ()
+    fault = str(v['sensor_fault_kind'])
+    if fault != 'none':
+        end = float(v['sensor_fault_end_s'])
+        sensor_faults = (
+            SensorFault(
+                fault,
+                int(v['sensor_fault_index']),
+                start_s=float(v['sensor_fault_start_s']),
+                end_s=end if end > 0.0 else math.inf,
+                probability=float(v['sensor_fault_probability']),
+                amplitude_m=float(v['sensor_fault_amplitude_m']),
+            ),
+        )
+    coil = int(v['coil_fault_index'])
+    coil_faults = (CoilFault(coil, float(v['coil_fault_start_s'])),) if coil >= 0 else ()
+    noise, quant = float(v['noise_rms_m']), float(v['quantization_m'])
+    return SimConfig(
+        rate_hz=float(v['rate_hz']),
+        seed=int(v['seed']),
+        noise_rms_m=None if noise < 0.0 else noise,
+        quantization_m=None if quant < 0.0 else quant,
+        latency_samples=int(v['latency_samples']),
+        initial_pose=_floats(v['initial_pose'], 6, 'initial_pose'),
+        initial_currents=_floats(v['initial_currents'], 8, 'initial_currents'),
+        disturbances=disturbances,
+        sensor_drift_m_s=_floats(v['sensor_drift_m_s'], 6, 'sensor_drift_m_s'),
+        sensor_faults=sensor_faults,
+        coil_faults=coil_faults,
+        mismatch=Mismatch(
+            float(v['mass_scale']), float(v['damping_scale']), float(v['k_u_scale'])
+        ),
+    )

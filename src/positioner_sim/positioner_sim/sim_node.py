@@ -1,0 +1,282 @@
+"""Sim node: stands in for the driver on the same topics, with a realtime or lockstep clock.
+
+Subscribes ``/positioner/coil_currents`` and publishes ``/positioner/sensors`` and the ground
+truth ``/positioner/sim/true_state`` (plus ``/clock`` in lockstep). Two clocks
+(parameter ``clock_mode``):
+
+* ``realtime``: sample ``k`` is taken at ``start + k / rate_hz`` on the monotonic clock (an
+  absolute, drift-free schedule, not an rclpy timer); the newest received command is held
+  (ZOH). A sample taken more than one period late counts as an overrun.
+* ``lockstep``: sim time only; ``/clock`` is published with each sample, and the plant advances
+  when the command answering the last ``sample_index`` has arrived, or after
+  ``lockstep_timeout_s`` with the last command held (counted as a timeout).
+
+The loop is single-threaded: it spins the executor with finite timeouts between samples.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from positioner_description import load_stage
+from positioner_description.topics import (
+    CLOCK,
+    COIL_CURRENTS,
+    SENSORS,
+    SIM_TRUE_STATE,
+    TopicSpec,
+)
+from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
+from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
+from positioner_sim.simulator import SensorSample, Simulator
+
+MAX_BACKLOG_PERIODS = 100
+"""Realtime: when this far behind schedule, restart the schedule instead of bursting."""
+
+
+def qos_from_spec(spec: TopicSpec) -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        durability=DurabilityPolicy[spec.durability.upper()],
+    )
+
+
+def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=spec.name, description=spec.description, read_only=True)
+    if spec.low is not None and spec.high is not None:
+        if isinstance(spec.default, bool) or isinstance(spec.default, str):
+            pass
+        elif isinstance(spec.default, int):
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+            ]
+        elif isinstance(spec.default, float):
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
+            ]
+    if spec.choices:
+        descriptor.additional_constraints = f'one of {spec.choices}'
+    return descriptor
+
+
+def _make_executor(kind: str) -> Any:
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover
+        return SingleThreadedExecutor()
+
+
+class SimNode(Node):
+    """The simulator behind the driver's topics. ``run()`` drives it until done."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('sim', **kwargs)
+        values: dict[str, Any] = {}
+        for spec in PARAMETERS:
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            values[spec.name] = self.declare_parameter(spec.name, default, _descriptor(spec)).value
+        self.clock_mode = str(values['clock_mode'])
+        if self.clock_mode not in ('realtime', 'lockstep'):
+            raise ValueError(
+                f"clock_mode must be 'realtime' or 'lockstep', got {self.clock_mode!r}"
+            )
+        self.timeout_s = float(values['lockstep_timeout_s'])
+        self.duration_s = float(values['duration_s'])
+        self.wait_for_peers_s = float(values['wait_for_peers_s'])
+        stage = load_stage(str(values['stage_path']) or None)
+        self.executor_kind = str(values['executor'])
+        self.sim = Simulator(stage, config_from_parameters(values))
+        Simulator(stage, self.sim.config).run(np.zeros((2, 8)))  # JIT/cache load, not in loop
+        self.loop_started = math.nan
+        self.period_s = self.sim.config.period_s
+        self.command: npt.NDArray[np.float64] = np.zeros(8)
+        self.command_index = -1
+        self.stats = {
+            'commands': 0,
+            'rejected': 0,
+            'stale': 0,
+            'overruns': 0,
+            'timeouts': 0,
+            'resyncs': 0,
+        }
+        self.max_lateness_s = 0.0
+        self._sensors_pub = self.create_publisher(
+            SensorReadings, SENSORS.name, qos_from_spec(SENSORS)
+        )
+        self._truth_pub = self.create_publisher(
+            PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE)
+        )
+        self._clock_pub = (
+            self.create_publisher(Clock, CLOCK.name, qos_from_spec(CLOCK))
+            if self.clock_mode == 'lockstep'
+            else None
+        )
+        self._commands_sub = self.create_subscription(
+            CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+        )
+        self._sensors_msg = SensorReadings()
+        self._sensors_msg.header.frame_id = 'stator'
+        self._truth_msg = PlatenState()
+        self._truth_msg.header.frame_id = 'stator'
+        self._truth_msg.valid = True
+        self._clock_msg = Clock()
+        self.get_logger().info(
+            f'ready: sim {self.clock_mode} at {self.sim.config.rate_hz} Hz, seed '
+            f'{self.sim.config.seed}, duration {self.duration_s or math.inf} s'
+        )
+
+    # -- commands ----------------------------------------------------------------------------
+    def _on_command(self, msg: CoilCurrents) -> None:
+        currents = np.asarray(msg.current, dtype=np.float64)
+        if currents.shape != (8,) or not np.all(np.isfinite(currents)):
+            self.stats['rejected'] += 1
+            return
+        index = int(msg.sample_index)
+        if index < self.command_index:
+            self.stats['stale'] += 1
+            return
+        self.command = currents
+        self.command_index = index
+        self.stats['commands'] += 1
+
+    # -- output ------------------------------------------------------------------------------
+    def publish(self, sample: SensorSample) -> None:
+        """Publish ``/clock`` (lockstep), the sensor sample and the true state."""
+        if self._clock_pub is not None:
+            seconds = int(sample.time_s)
+            nanoseconds = int(round((sample.time_s - seconds) * 1e9))
+            self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = seconds, nanoseconds
+            self._clock_pub.publish(self._clock_msg)
+            stamp = self._clock_msg.clock
+        else:
+            stamp = self.get_clock().now().to_msg()
+        msg = self._sensors_msg
+        msg.header.stamp = stamp
+        msg.distance = sample.distance
+        msg.status = sample.status
+        msg.sample_index = sample.sample_index
+        self._sensors_pub.publish(msg)
+        truth = self._truth_msg
+        truth.header.stamp = stamp
+        truth.pose = self.sim.true_pose
+        truth.velocity = self.sim.true_velocity
+        truth.sample_index = sample.sample_index
+        truth.sensor_status = sample.status
+        self._truth_pub.publish(truth)
+
+    def finished(self) -> bool:
+        """True once ``duration_s`` of simulated time has run (never when it is 0)."""
+        return self.duration_s > 0.0 and self.sim.time_s >= self.duration_s - 0.5 * self.period_s
+
+    def peers_ready(self) -> bool:
+        """A sensors subscriber and a commands publisher are matched."""
+        return (
+            self._sensors_pub.get_subscription_count() > 0
+            and self._commands_sub.get_publisher_count() > 0
+        )
+
+
+def _spin_until(executor: Any, deadline: float, done: Any = None) -> bool:
+    """Spin until the monotonic ``deadline`` or until ``done()``; True if done."""
+    while done is None or not done():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return done is not None and bool(done())
+        executor.spin_once(timeout_sec=remaining)
+    return True
+
+
+def run_realtime(node: SimNode, executor: Any) -> None:
+    """Sample on the absolute schedule ``start + k * period``; apply the newest command."""
+    period = node.period_s
+    node.loop_started = time.monotonic()
+    node.publish(node.sim.sample())
+    start, k = node.loop_started, 0
+    while rclpy.ok() and not node.finished():
+        k += 1
+        deadline = start + k * period
+        _spin_until(executor, deadline)
+        lateness = time.monotonic() - deadline
+        node.max_lateness_s = max(node.max_lateness_s, lateness)
+        if lateness > period:
+            node.stats['overruns'] += 1
+        if lateness > MAX_BACKLOG_PERIODS * period:
+            node.stats['resyncs'] += 1
+            start, k = time.monotonic() - k * period, k
+        node.publish(node.sim.step(node.command))
+
+
+def run_lockstep(node: SimNode, executor: Any) -> None:
+    """Advance one period per answered sample (or per timeout, holding the last command)."""
+    if node.wait_for_peers_s > 0.0:
+        if not _spin_until(executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready):
+            node.get_logger().warning('lockstep: no peers matched; starting anyway')
+        _spin_until(executor, time.monotonic() + 0.2)  # let the reverse matches settle
+    node.loop_started = time.monotonic()
+    node.publish(node.sim.sample())
+    while rclpy.ok() and not node.finished():
+        index = node.sim.sample_index
+        answered = _spin_until(
+            executor,
+            time.monotonic() + node.timeout_s,
+            lambda index=index: node.command_index >= index,
+        )
+        if not answered:
+            node.stats['timeouts'] += 1
+        node.publish(node.sim.step(node.command))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``sim``."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = SimNode()
+    executor = _make_executor(node.executor_kind)
+    executor.add_node(node)
+    wall = time.monotonic()
+    code = 0
+    loop = math.nan
+    try:
+        if node.clock_mode == 'lockstep':
+            run_lockstep(node, executor)
+        else:
+            run_realtime(node, executor)
+        loop = time.monotonic() - node.loop_started
+        _spin_until(executor, time.monotonic() + 0.2)  # let reliable deliveries finish
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        wall = time.monotonic() - wall
+        samples = node.sim.sample_index
+        node.get_logger().info(
+            f'sim done: {samples} samples, {node.sim.time_s:.3f} s simulated in {wall:.3f} s '
+            f'wall, loop {loop:.3f} s ({samples / loop if loop > 0 else 0.0:.1f} samples/s), '
+            f'stats {node.stats}, '
+            f'max lateness {node.max_lateness_s * 1e3:.3f} ms'
+        )
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
