@@ -15,6 +15,7 @@ CONSOLE_SCRIPTS = [
     'smoke_listener = positioner_bringup.smoke_node:listener_main',
     'recorder = positioner_bringup.bag.recorder_node:main',
     'player = positioner_bringup.bag.player_node:main',
+    'composed = positioner_bringup.composed_node:main',
 ]
 
 setup(

@@ -1,0 +1,10 @@
+# positioner_driver/driver: DAQ + safety (lifecycle node, autostart). Every parameter:
+# positioner_driver/parameters.py. Lab PC: backend nidaqmx and the lab calibration file.
+driver:
+  ros__parameters:
+    backend: sim              # sim | nidaqmx
+    rate_hz: 1000.0           # sample clock [Hz]
+    calibration_file: ''      # '' = shipped config/calibration_sim.yaml (sim backend only)
+    autostart: true           # configure + activate (arm) at start-up
+    watchdog_periods: 20      # periods without a fresh command before landing [1]
+    true_state_decimation: 1  # sim backend: /positioner/sim/true_state every N samples

@@ -1,0 +1,10 @@
+# positioner_bringup/player: replays a recorded sensor stream (positioner replay).
+player:
+  ros__parameters:
+    mode: lockstep                        # realtime | fast | lockstep
+    topics: [/positioner/sensors]         # what is played back
+    lockstep_topic: /positioner/sensors   # paced topic
+    answer_topic: /positioner/coil_currents
+    answer_timeout_s: 1.0                 # wait for the answer to each sample [s]
+    wait_for_subscribers: 1
+    wait_timeout_s: 20.0

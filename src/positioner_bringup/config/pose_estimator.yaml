@@ -1,0 +1,5 @@
+# positioner_control/pose_estimator: sensors -> pose, velocity (exact inverse of the sensor
+# model, Gauss-Newton). Shared by the runner and the launch files. SI units.
+pose_estimator:
+  ros__parameters:
+    use_sim_time: false       # the runner sets true in lockstep

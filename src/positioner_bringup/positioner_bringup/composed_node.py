@@ -1,0 +1,175 @@
+"""Composed topology: every node of a run in ONE process on ONE executor.
+
+``python -m positioner_bringup.composed_node PLAN.json`` (written by
+:class:`positioner_bringup.graph.ProcessGraph`; also the ``composed`` executable). The node
+classes are instantiated as they are (``SimNode()``, ``PoseEstimatorNode()``, ...) and get
+their parameters exactly as separate processes do: the same params files, passed as the
+context's ``--params-file`` arguments (each file is keyed by node name). One EventsExecutor
+(spun with finite timeouts only) serves all nodes; the simulator's own lockstep / realtime loop
+drives it, so in lockstep a round trip never leaves the process' middleware.
+
+Prints ``composed ready`` once every node is constructed, ``PROGRESS t=<sim s>`` twice a
+second (wall), and closes the recorder's bag on SIGINT / SIGTERM or at the end.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+PROGRESS_PERIOD_S = 0.5
+
+
+def _node_class(module: str, class_name: str) -> Any:
+    return getattr(importlib.import_module(module), class_name)
+
+
+def _executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+def _ros_args(plan: dict[str, Any]) -> list[str]:
+    """Every node's params file, then the run's overrides file (so that it wins)."""
+    files = list(dict.fromkeys(p for key in plan['nodes'] for p in plan['params_files'][key]))
+    last = [p for p in files if p.endswith(OVERRIDES_NAME)]
+    args = ['--ros-args']
+    for path in [p for p in files if p not in last] + last:
+        args += ['--params-file', path]
+    return args
+
+
+OVERRIDES_NAME = 'parameters.yaml'
+
+
+def _raise_interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
+def build_nodes(plan: dict[str, Any]) -> dict[str, Any]:
+    """Construct every node of the plan (their own classes, no arguments)."""
+    from positioner_bringup.graph import NODES
+
+    nodes: dict[str, Any] = {}
+    # the recorder last: it then finds every topic of the graph when it is constructed
+    order = [k for k in plan['nodes'] if k != 'recorder'] + [
+        k for k in plan['nodes'] if k == 'recorder']
+    for key in order:
+        spec = NODES[key]
+        nodes[key] = _node_class(spec.module, spec.class_name)()
+    if 'trajectory' in nodes:
+        nodes['trajectory'].prepare()
+    driver = nodes.get('driver')
+    if driver is not None and driver.get_parameter('autostart').value:
+        driver.trigger_configure()
+        driver.trigger_activate()
+    return nodes
+
+
+def run(plan: dict[str, Any]) -> int:
+    """Build, run until the stage is done (or interrupted), close the bag. Exit code."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=_ros_args(plan), signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    nodes: dict[str, Any] = {}
+    executor = _executor()
+    code = 0
+    try:
+        nodes = build_nodes(plan)
+        for node in nodes.values():
+            executor.add_node(node)
+        clock_node = rclpy.create_node('composed_progress')
+        stage = nodes[plan['stage_node']]
+        clock_node.create_timer(PROGRESS_PERIOD_S, lambda: _progress(stage))
+        executor.add_node(clock_node)
+        print('composed ready: ' + ', '.join(nodes), flush=True)
+        wall = time.monotonic()
+        _run_stage(plan, stage, executor)
+        wall = time.monotonic() - wall
+        _progress(stage)
+        if plan['stage_node'] == 'sim':
+            samples = stage.sim.sample_index
+            print(f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
+                  f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
+                  f'stats {stage.stats}', flush=True)
+    except KeyboardInterrupt:
+        print('composed: interrupted', flush=True)
+    except Exception as exc:  # noqa: BLE001 - report any node's failure as one line
+        print(f'composed: error: {type(exc).__name__}: {exc}', flush=True)
+        code = 1
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _close(nodes, executor)
+    return code
+
+
+def _progress(stage: Any) -> None:
+    t = stage.sim.time_s if hasattr(stage, 'sim') else time.monotonic() - _T0
+    print(f'PROGRESS t={t:.3f}', flush=True)
+
+
+_T0 = time.monotonic()
+
+
+def _run_stage(plan: dict[str, Any], stage: Any, executor: Any) -> None:
+    import rclpy
+
+    if plan['stage_node'] == 'sim':
+        from positioner_sim.sim_node import run_lockstep, run_realtime
+
+        (run_lockstep if stage.clock_mode == 'lockstep' else run_realtime)(stage, executor)
+        end = time.monotonic() + 0.2  # let reliable deliveries finish
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        return
+    end = time.monotonic() + float(plan['duration_s']) + 0.3
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _close(nodes: dict[str, Any], executor: Any) -> None:
+    import rclpy
+
+    recorder = nodes.get('recorder')
+    if recorder is not None:
+        recorder.close()
+    driver = nodes.get('driver')
+    if driver is not None and hasattr(driver, '_stop'):
+        driver._stop()  # zero the outputs (what the driver's own main does)
+    try:
+        executor.shutdown()
+    except Exception:  # noqa: BLE001 - shutting down anyway
+        pass
+    for node in nodes.values():
+        node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``composed PLAN.json``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    plan_args = [a for a in argv if a.endswith('.json')]
+    if len(plan_args) != 1:
+        print('usage: composed PLAN.json (written by positioner run --topology composed)',
+              file=sys.stderr)
+        return 2
+    plan = json.loads(Path(plan_args[0]).read_text('utf8'))
+    return run(plan)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,244 @@
+"""Run one experiment end to end: graph up, trajectory, bag, graph down, analysis, report.
+
+``run_experiment(ExperimentRequest('z_ramp'))`` creates ``runs/<UTC time>-z_ramp/`` with
+``bag/``, ``logs/`` (one log per process, ``parameters.yaml``), ``metrics.json``,
+``report.md``, ``report.html``, ``plots/``, ``timeseries.csv``. Everything is checked before
+anything starts (experiment / profile name, trajectory inside the travel and motion limits,
+parameter syntax).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from positioner_bringup.errors import BringupError
+from positioner_bringup.graph import GraphPlan, ProcessGraph, plan_graph
+from positioner_bringup.processes import ParamValue
+
+PAPER_EXPERIMENTS = ('z_ramp', 'y_sine', 'spiral')
+VALIDATION_DT_S = 1e-3
+
+
+class ExperimentError(BringupError):
+    """An experiment cannot be run as asked (unknown name, bad trajectory, failed run)."""
+
+
+@dataclass(frozen=True)
+class TrajectoryChoice:
+    """What the trajectory node is told, and how long it lasts."""
+
+    name: str
+    node_parameters: Mapping[str, ParamValue]
+    duration_s: float
+    description: str
+
+
+def _split_profile_params(overrides: Mapping[str, ParamValue]) -> tuple[dict[str, Any],
+                                                                         dict[str, ParamValue]]:
+    """Profile parameters (``param.*`` and the ``params`` mapping) vs other node parameters."""
+    import yaml
+
+    profile: dict[str, Any] = {}
+    rest: dict[str, ParamValue] = {}
+    for name, value in overrides.items():
+        if name.startswith('param.'):
+            profile[name[len('param.'):]] = value
+        elif name == 'params':
+            loaded = yaml.safe_load(str(value)) or {}
+            if not isinstance(loaded, dict):
+                raise ExperimentError(f'trajectory.params must be a mapping, got {value!r}')
+            profile.update(loaded)
+        else:
+            rest[name] = value
+    return profile, rest
+
+
+def resolve_trajectory(name: str, overrides: Mapping[str, ParamValue] | None = None
+                       ) -> tuple[TrajectoryChoice, dict[str, ParamValue]]:
+    """Build and validate the named experiment (preset) or profile before anything starts.
+
+    Returns the choice and the remaining trajectory-node overrides.
+    """
+    from positioner_control.errors import ControlError
+    from positioner_control.trajectory import (
+        build_profile,
+        experiment_presets,
+        profile_names,
+        validate_trajectory,
+    )
+    from positioner_description import DescriptionError, load_stage
+
+    stage = load_stage()
+    presets = experiment_presets()
+    profile_params, rest = _split_profile_params(overrides or {})
+    try:
+        if name in presets:
+            if profile_params:
+                raise ExperimentError(f'experiment {name!r} takes no profile parameters, got '
+                                      f'{", ".join(sorted(profile_params))}')
+            trajectory = presets[name].factory(stage)
+            node: dict[str, ParamValue] = {'preset': name}
+            description = presets[name].description
+        elif name in profile_names():
+            trajectory = build_profile(name, stage, **profile_params)
+            node = {'profile': name, 'params': json.dumps(profile_params), 'preset': ''}
+            description = f'profile {name} {json.dumps(profile_params)}'
+        else:
+            raise ExperimentError(
+                f'unknown experiment or profile {name!r}; experiments: '
+                f'{", ".join(presets)}; profiles: {", ".join(profile_names())}')
+        validate_trajectory(stage, trajectory, VALIDATION_DT_S, name=name)
+    except (ControlError, DescriptionError, TypeError) as exc:
+        raise ExperimentError(f'{name}: trajectory rejected before moving: {exc}') from exc
+    return TrajectoryChoice(name, node, float(trajectory.duration_s), description), rest
+
+
+@dataclass(frozen=True)
+class ExperimentRequest:
+    """What ``positioner run`` asks for (SI units)."""
+
+    name: str
+    controller: str = 'asmc'
+    topology: str = 'processes'
+    clock: str = 'lockstep'
+    stage: str = 'sim'
+    duration_s: float | None = None
+    seed: int = 0
+    overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
+    runs_dir: Path = Path('runs')
+    run_dir: Path | None = None
+    """Use this folder instead of a new ``runs_dir/<UTC time>-<name>/``."""
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """One finished run."""
+
+    run_dir: Path
+    report: Path | None
+    metrics: dict[str, Any]
+    wall_s: float
+    running_wall_s: float
+    sim_s: float
+    loop_rate_hz: float | None
+    request: ExperimentRequest
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                             text=True, timeout=5, cwd=Path(__file__).resolve().parent)
+        return out.stdout.strip() or 'unknown'
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+
+
+def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Path]:
+    """Check the request, create the run folder, plan the graph."""
+    from positioner_bringup.analysis.outputs import make_run_dir
+
+    overrides = {k: dict(v) for k, v in request.overrides.items()}
+    choice, rest = resolve_trajectory(request.name, overrides.pop('trajectory', {}))
+    duration = request.duration_s if request.duration_s is not None else choice.duration_s
+    if not math.isfinite(duration) or duration <= 0:
+        raise ExperimentError(f'{request.name} lasts {choice.duration_s} s; give --duration S')
+    run_dir = request.run_dir or _new_run_dir(make_run_dir, request)
+    custom = {
+        'experiment': request.name, 'controller': request.controller,
+        'topology': request.topology, 'clock': request.clock, 'stage': request.stage,
+        'seed': str(request.seed), 'duration_s': f'{duration:g}',
+        'trajectory_duration_s': f'{choice.duration_s:g}',
+        'trajectory': json.dumps(dict(choice.node_parameters)),
+        'overrides': json.dumps(request.overrides), 'git_commit': _git_commit(),
+    }
+    plan = plan_graph(
+        trajectory={**choice.node_parameters, **rest}, duration_s=duration,
+        bag_dir=run_dir / 'bag', log_dir=run_dir / 'logs', controller=request.controller,
+        topology=request.topology, clock=request.clock, stage=request.stage,
+        seed=request.seed, description=f'{choice.description}; controller {request.controller}',
+        custom_data=custom, overrides=overrides)
+    return plan, choice, run_dir
+
+
+def _new_run_dir(make: Callable[..., Path], request: ExperimentRequest) -> Path:
+    for _ in range(3):
+        try:
+            return make(request.runs_dir, request.name)
+        except BringupError:
+            time.sleep(1.0)  # same second as another run of the same name
+    return make(request.runs_dir, request.name)
+
+
+def progress_printer(label: str, stream: Any = None) -> Callable[[float, float], None]:
+    """One updating line on a terminal, else a line every ~5 s (to stderr)."""
+    out = stream or sys.stderr
+    tty = bool(getattr(out, 'isatty', lambda: False)())
+    last = [-math.inf]
+    done = [False]
+
+    def report(sim_s: float, duration_s: float) -> None:
+        if done[0]:
+            return
+        now = time.monotonic()
+        finished = sim_s >= duration_s
+        text = f'{label}: t = {min(sim_s, duration_s):6.2f} / {duration_s:.2f} s (sim time)'
+        if tty:
+            out.write('\r' + text + ('\n' if finished else ''))
+            out.flush()
+        elif now - last[0] >= 5.0 or finished:
+            last[0] = now
+            print(text, file=out, flush=True)
+        done[0] = finished
+
+    return report
+
+
+def run_experiment(request: ExperimentRequest,
+                   progress: Callable[[float, float], None] | None = None) -> ExperimentResult:
+    """Run the graph for the experiment, then analyse the bag and write the report."""
+    t0 = time.monotonic()
+    plan, choice, run_dir = prepare(request)
+    graph = ProcessGraph(plan)
+    try:
+        graph.start()
+        running = graph.run(progress)
+    finally:
+        _stop_ignoring_interrupts(graph)
+    rate = graph.loop_rate_hz()
+    report, metrics = analyse(run_dir / 'bag', run_dir, request.name, request.controller)
+    return ExperimentResult(run_dir, report, metrics, time.monotonic() - t0, running,
+                            graph.sim_time_s, rate, request)
+
+
+def _stop_ignoring_interrupts(graph: ProcessGraph) -> None:
+    """Stop every child; a second Ctrl-C must not leave the bag open or a child alive."""
+    import signal
+
+    old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    old_term = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        graph.stop()
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+
+
+def analyse(bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
+            ) -> tuple[Path, dict[str, Any]]:
+    """``load_run`` + ``write_run_outputs`` into ``out_dir``; returns (report.md, metrics)."""
+    from positioner_bringup.analysis import load_run
+    from positioner_bringup.analysis.outputs import METRICS_FILE, write_run_outputs
+
+    run = load_run(bag, experiment=experiment, controller=controller)
+    name = experiment or run.experiment or 'generic'
+    report = write_run_outputs(out_dir, run, name, controller or run.controller or 'unknown')
+    metrics: dict[str, Any] = json.loads((out_dir / METRICS_FILE).read_text('utf8'))
+    return report, metrics
