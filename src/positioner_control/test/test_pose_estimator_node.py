@@ -55,9 +55,10 @@ def _reading(index: int, pose: np.ndarray, status: np.ndarray | None = None) -> 
     return msg
 
 
-@pytest.fixture
-def connected(start_node: Any, probe: Node) -> tuple[Any, list[PlatenState]]:
-    node = start_node('positioner_control', 'pose_estimator')
+def _connect(
+    start_node: Any, probe: Node, parameters: dict[str, Any] | None = None
+) -> tuple[Any, list[PlatenState]]:
+    node = start_node('positioner_control', 'pose_estimator', parameters=parameters or {})
     node.wait_for_log('ready', timeout_s=20.0)
     states: list[PlatenState] = []
     publisher = probe.create_publisher(SensorReadings, SENSORS.name, qos_from_spec(SENSORS))
@@ -66,6 +67,11 @@ def connected(start_node: Any, probe: Node) -> tuple[Any, list[PlatenState]]:
     assert _spin_until(probe, lambda: probe.count_publishers(STATE.name) > 0, 15.0)
     time.sleep(0.5)
     return publisher, states
+
+
+@pytest.fixture
+def connected(start_node: Any, probe: Node) -> tuple[Any, list[PlatenState]]:
+    return _connect(start_node, probe)
 
 
 def _publish_and_wait(
@@ -102,10 +108,13 @@ def test_every_sample_gives_a_state_with_its_index_stamp_and_the_right_pose(
     assert list(final.sensor_status) == [0] * 6
 
 
+@pytest.mark.parametrize('invalid_after_s', [None, 0.005])
 def test_flagged_sensor_keeps_the_pose_and_goes_invalid_after_the_timeout(
-    connected: tuple[Any, list[PlatenState]], probe: Node
+    start_node: Any, probe: Node, invalid_after_s: float | None
 ) -> None:
-    publisher, states = connected
+    parameters = {} if invalid_after_s is None else {'invalid_after_s': invalid_after_s}
+    publisher, states = _connect(start_node, probe, parameters)
+    valid_samples = round((invalid_after_s or 0.02) / 1e-3)
     pose = np.array(STAGE.operating_pose)
     for index in range(10):
         _publish_and_wait(probe, publisher, states, _reading(index, pose))
@@ -118,8 +127,8 @@ def test_flagged_sensor_keeps_the_pose_and_goes_invalid_after_the_timeout(
         assert np.all(np.isfinite(state.pose))
         assert np.max(np.abs(np.array(state.pose) - pose)) < 1e-9
         assert state.sensor_status[2] == SensorStatus.DROPOUT
-    # last accepted at index 9; invalid_after_s = 20 ms -> indices 10..29 valid, 30.. invalid
-    assert [s.valid for s in flagged] == [True] * 20 + [False] * 10
+    # last accepted at index 9: valid while at most invalid_after_s has passed since
+    assert [s.valid for s in flagged] == [True] * valid_samples + [False] * (30 - valid_samples)
 
 
 def test_reset_service_forgets_the_state(
