@@ -22,16 +22,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from positioner_description import load_stage
-from positioner_description.topics import (
-    COIL_CURRENTS,
-    DIAGNOSTICS,
-    DRIVER_STATUS,
-    SENSORS,
-    SIM_TRUE_STATE,
-    TopicSpec,
-)
-from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -42,12 +32,22 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from positioner_description import load_stage
+from positioner_description.topics import (
+    COIL_CURRENTS,
+    DIAGNOSTICS,
+    DRIVER_STATUS,
+    SENSORS,
+    SIM_TRUE_STATE,
+    TopicSpec,
+)
 from positioner_driver.calibration import load_calibration
 from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.driver import CycleResult, Driver
 from positioner_driver.errors import DriverError
 from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_from_parameters
 from positioner_driver.safety import DriverState
+from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from positioner_description import Stage, load_stage
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

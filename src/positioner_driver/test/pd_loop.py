@@ -43,7 +43,6 @@ class PdLoop:
         self._kp = inertia * wn**2
         self._kd = inertia * 2.0 * 0.8 * wn
         self._ki = self._kp * wn / 10.0
-        self._alpha = period_s / (period_s + 1.0 / (2.0 * np.pi * 60.0))
         self._last: FloatArray | None = None
         self._vel = np.zeros(6)
         self._integral = np.zeros(6)
@@ -53,17 +52,19 @@ class PdLoop:
         """Linearized pose estimate [m, rad] from the six distances [m]."""
         return self._op + self._j_inv @ (distance - self._d_op)  # type: ignore[no-any-return]
 
-    def command(self, distance: FloatArray) -> FloatArray:
-        """Coil currents [A] for one sample of distances [m]."""
+    def command(self, distance: FloatArray, periods: int = 1) -> FloatArray:
+        """Coil currents [A] for one sample of distances [m], ``periods`` after the last."""
+        dt = self.period_s * max(1, periods)
         pose = self.pose(distance)
         if self._last is not None:
-            raw = (pose - self._last) / self.period_s
-            self._vel += self._alpha * (raw - self._vel)
+            raw = (pose - self._last) / dt
+            alpha = dt / (dt + 1.0 / (2.0 * np.pi * 60.0))
+            self._vel += alpha * (raw - self._vel)
         self._last = pose
-        self.time_s += self.period_s
+        self.time_s += dt
         setpoint = np.zeros(6)
         setpoint[2] = self.target_z_m * min(1.0, self.time_s / self.ramp_s)
         error = pose - setpoint
-        self._integral += error * self.period_s
+        self._integral += error * dt
         wrench = -(self._kp * error + self._kd * self._vel + self._ki * self._integral)
         return self._alloc @ (self._bias + self._bu_inv @ wrench)  # type: ignore[no-any-return]

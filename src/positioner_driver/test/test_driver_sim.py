@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 from pd_loop import PdLoop
-from positioner_description import SensorStatus, Stage
 
+from positioner_description import SensorStatus, Stage
 from positioner_driver.calibration import Calibration
 from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.driver import CycleResult, Driver, DriverConfig

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from positioner_description import Stage
 
+from positioner_description import Stage
 from positioner_driver.errors import SafetyError
 from positioner_driver.safety import DriverState, SafetyConfig, SafetySupervisor
 

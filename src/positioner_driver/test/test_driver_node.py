@@ -1,0 +1,139 @@
+"""The driver node over real DDS: a PD loop in this process levitates the simulated platen
+through the driver process, and stopping the loop (controller killed) lands it.
+
+Ground truth: ``/positioner/sim/true_state``, published by the driver with the sim backend.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from pd_loop import PdLoop
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from positioner_bringup.processes import NodeProcess
+from positioner_description import load_stage
+from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
+
+QOS1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+QOS50 = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Loop:
+    """This process's node: PD controller on /positioner/sensors, recorder of truth/status."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.pd = PdLoop(load_stage(), 1e-3, bandwidth_hz=4.0)
+        self.last_index = -1
+        self.executor = EventsExecutor()
+        self.executor.add_node(node)
+        self.enabled = True
+        self.truth: list[tuple[float, np.ndarray]] = []
+        self.status: list[DriverStatus] = []
+        self.samples = 0
+        self.pub = node.create_publisher(CoilCurrents, '/positioner/coil_currents', QOS1)
+        node.create_subscription(SensorReadings, '/positioner/sensors', self.on_sensors, QOS1)
+        node.create_subscription(PlatenState, '/positioner/sim/true_state', self.on_truth, QOS50)
+        node.create_subscription(DriverStatus, '/positioner/driver/status', self.status.append,
+                                 QOSProfile_10())
+
+    def on_sensors(self, msg: SensorReadings) -> None:
+        self.samples += 1
+        if not self.enabled:
+            return
+        out = CoilCurrents()
+        out.header.stamp = msg.header.stamp
+        periods = msg.sample_index - self.last_index if self.last_index >= 0 else 1
+        self.last_index = msg.sample_index
+        out.current = [float(x) for x in self.pd.command(np.array(msg.distance), periods)]
+        out.sample_index = msg.sample_index
+        self.pub.publish(out)
+
+    def on_truth(self, msg: PlatenState) -> None:
+        self.truth.append((time.monotonic(), np.array(msg.pose)))
+
+    def spin(self, seconds: float, until: Callable[[], bool] | None = None) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not (until and until()):
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def z_m(self) -> float:
+        return float(self.truth[-1][1][2]) if self.truth else float('nan')
+
+
+def QOSProfile_10() -> QoSProfile:  # noqa: N802 - reads like the constant it stands for
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture()
+def loop(tmp_path: Path) -> Iterator[tuple[Loop, NodeProcess]]:
+    os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 90)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    rclpy.init()
+    node = rclpy.create_node('driver_node_test')
+    driver = NodeProcess('positioner_driver', 'driver', log_dir=tmp_path,
+                         parameters={'sim.seed': 5, 'status_rate_hz': 20.0})
+    try:
+        driver.start()
+        driver.wait_for_log('driver ready', timeout_s=20.0)
+        yield Loop(node), driver
+    finally:
+        driver.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def call(rig: Loop, name: str) -> Any:
+    client = rig.node.create_client(Trigger, name)
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(Trigger.Request())
+    rig.spin(5.0, until=future.done)
+    return future.result()
+
+
+def test_driver_levitates_and_holds_then_lands_when_the_controller_stops(
+        loop: tuple[Loop, NodeProcess]) -> None:
+    rig, driver = loop
+    rig.spin(10.0, until=lambda: rig.samples > 100)
+    rig.spin(2.5)
+    held = [pose for t, pose in rig.truth if t > time.monotonic() - 0.5]
+    assert held, driver.log_tail()
+    z = np.array([p[2] for p in held])
+    last = rig.status[-1]
+    assert np.abs(z - 2.0e-3).max() < 50e-6, (last.state, last.fault_reason, rig.samples,
+                                             driver.log_tail())
+    period = [s.period_mean for s in rig.status[-10:]]
+    print(f'loop period mean {np.mean(period) * 1e3:.3f} ms, max '
+          f'{max(s.period_max for s in rig.status[-10:]) * 1e3:.2f} ms, lateness max '
+          f'{max(s.lateness_max for s in rig.status[-10:]) * 1e3:.2f} ms, overruns '
+          f'{rig.status[-1].overruns}, rejected {rig.status[-1].rejected_commands}')
+    assert rig.status[-1].state == DriverStatus.ARMED
+    rig.enabled = False  # the controller dies
+    rig.spin(2.0)
+    assert rig.z_m() < 20e-6, driver.log_tail()
+    assert rig.status[-1].state == DriverStatus.DISARMED
+    assert rig.status[-1].coil_power == 0.0
+
+
+def test_services_arm_disarm_and_land_change_the_state(loop: tuple[Loop, NodeProcess]) -> None:
+    rig, _ = loop
+    rig.enabled = False
+    rig.spin(5.0, until=lambda: bool(rig.status))
+    assert call(rig, '/driver/disarm').success
+    rig.spin(0.3)
+    assert rig.status[-1].state == DriverStatus.DISARMED
+    assert call(rig, '/driver/arm').success
+    rig.spin(0.3)
+    assert rig.status[-1].state == DriverStatus.ARMED
+    assert call(rig, '/driver/land').success
