@@ -77,24 +77,67 @@ class AdaptiveEstimates:
 
 
 class Adaptation:
-    """The adaptive laws of eq. 24 with sigma-modification, projection and freezing."""
+    """The adaptive laws of eq. 24 with sigma-modification, projection and freezing.
+
+    A0_hat, B_d0_hat and W_c0_hat are stored packed in one (6, 15) matrix
+    ``Theta = [A0_hat | B_d0_hat | W_c0_hat]`` with the regressor ``phi = [dX; dD; 1]``, so the
+    bracket of eq. 19 needs one product ``Theta phi`` and eq. 24 one outer product per step;
+    :attr:`estimates` exposes views of it. Per element the Euler step is rewritten as
+    ``theta <- theta (1 - dt g s) + dt g s theta_ref + dt g S_i phi_j`` (same arithmetic).
+    """
 
     def __init__(self, nominal: AdaptiveEstimates, config: ControllerConfig, dt_s: float) -> None:
         if not dt_s > 0.0:
             raise ConfigError(f'dt_s must be > 0, got {dt_s}')
         self.nominal = nominal.copy()
-        self.estimates = nominal.copy()
         self.dt_s = dt_s
+        inputs = nominal.a0.shape[1] + nominal.bd0.shape[1] + 1
+        self._theta = np.empty((6, inputs))
+        self._outer = np.empty((6, inputs))
+        self._bu0 = np.empty(6)
+        self._estimates = self._views()
+        self.estimates = nominal
         self.configure(config)
+
+    def _views(self) -> AdaptiveEstimates:
+        a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
+        theta = self._theta
+        return AdaptiveEstimates(theta[:, :a], theta[:, a:a + d], self._bu0, theta[:, a + d])
+
+    @property
+    def estimates(self) -> AdaptiveEstimates:
+        """The current estimates (views of the packed storage, updated in place)."""
+        return self._estimates
+
+    @estimates.setter
+    def estimates(self, values: AdaptiveEstimates) -> None:
+        for name in _FIELDS:
+            getattr(self._estimates, name)[...] = getattr(values, name)
+
+    @property
+    def packed(self) -> FloatArray:
+        """``Theta = [A0_hat | B_d0_hat | W_c0_hat]``, (6, 15), live (do not modify)."""
+        return self._theta
 
     def configure(self, config: ControllerConfig) -> None:
         """Take new gains (estimates kept)."""
-        self._gamma = [config.array(name) for name in
-                       ('gamma_a', 'gamma_bd', 'gamma_bu', 'gamma_wc')]
-        self._sigma = [config.array(name) for name in
-                       ('sigma_a', 'sigma_bd', 'sigma_bu', 'sigma_wc')]
+        a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
+        gamma = np.empty_like(self._theta)
+        sigma = np.empty_like(self._theta)
+        for (name, cols) in (('a', slice(0, a)), ('bd', slice(a, a + d)),
+                             ('wc', slice(a + d, a + d + 1))):
+            gamma[:, cols] = config.array(f'gamma_{name}')[:, None]
+            sigma[:, cols] = config.array(f'sigma_{name}')[:, None]
         ref = self.nominal if config.leak_to_nominal else _zeros_like(self.nominal)
         self._ref = ref
+        ref_theta = np.hstack([ref.a0, ref.bd0, ref.wc0[:, None]])
+        self._step_gain = self.dt_s * gamma
+        self._keep = 1.0 - self._step_gain * sigma
+        self._leak = self._step_gain * sigma * ref_theta
+        gamma_bu, sigma_bu = config.array('gamma_bu'), config.array('sigma_bu')
+        self._bu_step_gain = self.dt_s * gamma_bu
+        self._bu_keep = 1.0 - self._bu_step_gain * sigma_bu
+        self._bu_leak = self._bu_step_gain * sigma_bu * ref.bu0
         magnitude = np.abs(self.nominal.bu0)
         sign = np.sign(self.nominal.bu0)
         bounds = (sign * magnitude * config.bu_lower_fraction,
@@ -104,21 +147,40 @@ class Adaptation:
 
     def reset(self) -> None:
         """Back to the nominal estimates."""
-        self.estimates = self.nominal.copy()
+        self.estimates = self.nominal
 
     def update(self, surface: FloatArray, velocity: FloatArray, gap_deviation: FloatArray,
                control: FloatArray) -> None:
         """One explicit-Euler step of eq. 24, then the B_u0 projection."""
-        est, ref, dt = self.estimates, self._ref, self.dt_s
-        g_a, g_bd, g_bu, g_wc = self._gamma
-        s_a, s_bd, s_bu, s_wc = self._sigma
-        est.a0 += (dt * g_a)[:, None] * (np.outer(surface, velocity)
-                                         - s_a[:, None] * (est.a0 - ref.a0))
-        est.bd0 += (dt * g_bd)[:, None] * (np.outer(surface, gap_deviation)
-                                           - s_bd[:, None] * (est.bd0 - ref.bd0))
-        est.bu0 += dt * g_bu * (surface * control - s_bu * (est.bu0 - ref.bu0))
-        est.wc0 += dt * g_wc * (surface - s_wc * (est.wc0 - ref.wc0))
-        np.clip(est.bu0, self._bu_low, self._bu_high, out=est.bu0)
+        a = self.nominal.a0.shape[1]
+        regressor = np.empty(self._theta.shape[1])
+        regressor[:a] = velocity
+        regressor[a:-1] = gap_deviation
+        regressor[-1] = 1.0
+        self.update_packed(surface, regressor, control)
+
+    def update_packed(self, surface: FloatArray, regressor: FloatArray,
+                      control: FloatArray) -> None:
+        """:meth:`update` with the regressor ``phi = [dX; dD; 1]`` (15,) already packed."""
+        theta, outer = self._theta, self._outer
+        np.multiply.outer(surface, regressor, out=outer)
+        outer *= self._step_gain
+        theta *= self._keep
+        theta += self._leak
+        theta += outer
+        bu0 = self._bu0
+        bu0 *= self._bu_keep
+        bu0 += self._bu_leak
+        bu0 += self._bu_step_gain * surface * control
+        np.maximum(bu0, self._bu_low, out=bu0)
+        np.minimum(bu0, self._bu_high, out=bu0)
+
+    def norms(self) -> tuple[float, float, float, float]:
+        """Frobenius norms of (A0_hat, B_d0_hat, B_u0_hat, W_c0_hat), cheaply."""
+        a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
+        columns = np.einsum('ij,ij->j', self._theta, self._theta).tolist()
+        return (math.sqrt(math.fsum(columns[:a])), math.sqrt(math.fsum(columns[a:a + d])),
+                math.sqrt(float(self._bu0 @ self._bu0)), math.sqrt(columns[a + d]))
 
     def save(self, path: str | Path) -> None:
         """Write the estimates to ``path`` as JSON."""

@@ -100,13 +100,21 @@ def limit_currents(stage: Stage, bias_currents: FloatArray,
     Raises
     ------
     AllocationError
-        When the bias currents alone violate a limit (nothing can be commanded then).
+        When the demand must be limited and the bias currents alone violate a limit (nothing
+        can be commanded then). A demand within every limit is returned unscaled without
+        further checks (the cheap common case).
     """
     coils = stage.coils
     limit = coils.current_limit_a
+    demanded = bias_currents + control_currents
+    if (float(demanded.max()) <= limit and float(demanded.min()) >= -limit
+            and float(demanded @ demanded) * coils.resistance_ohm <= coils.total_power_limit_w):
+        # the demand is met: no scaling (the common case, kept cheap)
+        return AllocationResult(currents=demanded, demanded=demanded.copy(),
+                                coil_saturated=np.zeros(demanded.shape, dtype=bool), scale=1.0,
+                                power_limited=False)
     if float(np.max(np.abs(bias_currents))) > limit:
         raise AllocationError(f'bias currents {bias_currents} exceed the limit {limit} A')
-    demanded = bias_currents + control_currents
     coil_saturated = np.abs(demanded) > limit
     scale = _current_limit_scale(bias_currents, control_currents, limit)
     power_scale = _power_limit_scale(bias_currents, control_currents, scale,

@@ -40,12 +40,12 @@ class ControllerConfig:
     epsilon: Vector6 = _six(1.0e-3, 3.0e-2)
     gamma_a: Vector6 = _six(2.0e3, 2.0e3)
     gamma_bd: Vector6 = _six(2.0e3, 2.0e3)
-    gamma_bu: Vector6 = _six(50.0, 50.0)
+    gamma_bu: Vector6 = _six(2.0, 2.0)
     gamma_wc: Vector6 = _six(400.0, 400.0)
     sigma_a: Vector6 = _six(1.0e-3, 1.0e-3)
     sigma_bd: Vector6 = _six(1.0e-3, 1.0e-3)
     sigma_bu: Vector6 = _six(1.0e-2, 1.0e-2)
-    sigma_wc: Vector6 = _six(1.0e-4, 1.0e-4)
+    sigma_wc: Vector6 = _six(1.0e-6, 1.0e-6)
     bu_lower_fraction: float = 0.3
     bu_upper_fraction: float = 3.0
     leak_to_nominal: bool = True

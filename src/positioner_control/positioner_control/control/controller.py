@@ -29,7 +29,7 @@ from positioner_control.control.sliding import (
     tracking_error,
 )
 from positioner_control.errors import ConfigError
-from positioner_description import Stage, coil_power, current_gains, force_kinematics_matrix
+from positioner_description import Stage, current_gains, force_kinematics_matrix
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,10 @@ class Controller:
         self._wrench_of_currents = force_kinematics_matrix(stage, self.model.operating_pose) * (
             current_gains(stage, np.full(len(stage.actuators), stage.air_gap_m)))
         self._integral = np.zeros(6)
+        self._regressor = np.zeros(self.adaptation.packed.shape[1])
+        self._regressor[-1] = 1.0
         self._user_frozen = False
+        self._resistance = stage.coils.resistance_ohm
         self.configure(config)
 
     @property
@@ -101,6 +104,7 @@ class Controller:
         names = ('lambda_gain', 'k_gain', 'n_gain', 'epsilon', 'pid_kp', 'pid_ki', 'pid_kd',
                  'pid_integral_limit')
         self._gains = {name: config.array(name) for name in names}
+        self._inverse_epsilon = 1.0 / self._gains['epsilon']
 
     def reset(self) -> None:
         """Estimates back to nominal, PID integrator to zero."""
@@ -128,6 +132,8 @@ class Controller:
         """
         x = np.asarray(pose, dtype=np.float64)
         dx = np.asarray(velocity, dtype=np.float64)
+        if valid and self.kind == 'asmc':
+            return self._asmc_step(x, dx, setpoint)
         error = tracking_error(x, setpoint.pose)
         error_rate = dx - setpoint.velocity
         surface = sliding_surface(error, error_rate, self._gains['lambda_gain'])
@@ -145,6 +151,34 @@ class Controller:
             self.adaptation.update(surface, dx, gap, applied)
         if valid and self.kind == 'pid' and not result.saturated:
             self._integrate(error)
+        return self._output(result, applied, error, surface, frozen=not adapt)
+
+    def _asmc_step(self, x: FloatArray, dx: FloatArray,
+                   setpoint: SetpointSample) -> ControlOutput:
+        """The ASMC period with the packed estimates (same law as the generic path, fewer ops).
+
+        Eq. 17: ``S = dE + Lambda E``; eq. 19: ``U = B_u0_hat^-1 (ddX_d - Theta phi - Lambda dE
+        - K S - N sat(S/eps))`` with ``Theta phi = A0_hat dX + B_d0_hat dD + W_c0_hat``; eq. 9
+        allocation, limiting; eq. 24 on the packed ``Theta`` unless limited or frozen.
+        """
+        g, adaptation = self._gains, self.adaptation
+        error = x - setpoint.pose
+        error_rate = dx - setpoint.velocity
+        surface = error_rate + g['lambda_gain'] * error
+        regressor = self._regressor
+        regressor[:6] = dx
+        np.matmul(self.model.gap_jacobian, x - self.model.operating_pose, out=regressor[6:-1])
+        layer = surface * self._inverse_epsilon
+        np.maximum(layer, -1.0, out=layer)
+        np.minimum(layer, 1.0, out=layer)
+        demand = (setpoint.acceleration - adaptation.packed @ regressor
+                  - g['lambda_gain'] * error_rate - g['k_gain'] * surface - g['n_gain'] * layer)
+        control = demand / adaptation.estimates.bu0
+        result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
+        applied = control if result.scale == 1.0 else result.scale * control
+        adapt = not result.saturated and not self._user_frozen
+        if adapt:
+            adaptation.update_packed(surface, regressor, applied)
         return self._output(result, applied, error, surface, frozen=not adapt)
 
     def _sliding_mode_control(self, gap: FloatArray, dx: FloatArray, setpoint: SetpointSample,
@@ -175,8 +209,8 @@ class Controller:
             wrench_command=self._wrench_of_currents @ result.currents,
             tracking_error=error, sliding_surface=surface, saturated=result.saturated,
             coil_saturated=result.coil_saturated, saturation_scale=result.scale,
-            estimate_norms=self.adaptation.estimates.norms(), adaptation_frozen=frozen,
-            coil_power_w=coil_power(self.stage, result.currents),
+            estimate_norms=self.adaptation.norms(), adaptation_frozen=frozen,
+            coil_power_w=float(result.currents @ result.currents) * self._resistance,
         )
 
 
