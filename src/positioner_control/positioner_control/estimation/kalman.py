@@ -4,7 +4,8 @@ Only positions are measured (the solved pose). Each DOF gets a state ``(position
 acceleration)`` driven by white jerk of spectral density ``q``; the measurement is the solved
 pose with white noise of variance ``r`` (the sensors' noise mapped through the inverse sensor
 Jacobian). The gains are the steady-state ones (discrete Riccati equation, solved once), so an
-update costs a few small array operations.
+update costs a few small array operations. The solved pose's noise is correlated between z and
+psi (both use s1..s3); the per-DOF filters ignore that: slightly suboptimal, not biased.
 
 Tuning by bandwidth: for a triple integrator the steady-state filter is a third-order
 Butterworth low-pass of the measurement with corner ``omega = (q / r_c)^(1/6)``, where

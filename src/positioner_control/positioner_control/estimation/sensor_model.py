@@ -74,15 +74,25 @@ class SensorModel:
         self._normal: FloatArray = np.array(arrays.target_normal_body)
         self._target_offset: FloatArray = (self._target * self._normal).sum(axis=1)
         self.sensor_count = len(stage.sensors)
+        # rows s_k (x) n_k and m_k (x) n_k: their dot with vec(R) is s_k . R n_k, m_k . R n_k
+        self._mount_and_beam_terms: FloatArray = np.vstack(
+            [
+                np.einsum('ki,kj->kij', self._mount, self._normal).reshape(self.sensor_count, 9),
+                np.einsum('ki,kj->kij', self._beam, self._normal).reshape(self.sensor_count, 9),
+            ]
+        )
 
     def readings(self, pose: FloatArray) -> FloatArray:
         """Noise-free distances [m] of the sensors at ``pose`` (x, y, z, psi, phi, theta).
 
-        Uses ``(R q) . (R n) = q . n``: ``d = ((p - s) . R n + q . n) / (m . R n)``.
+        Uses ``(R q) . (R n) = q . n``: ``d = (p . R n - s . R n + q . n) / (m . R n)``, the
+        ``s`` and ``m`` terms as one product with ``vec(R)`` (fewer array operations).
         """
-        normals = self._normal @ body_rotation(pose[3:]).T
-        numerator = ((pose[:3] - self._mount) * normals).sum(axis=1) + self._target_offset
-        result: FloatArray = numerator / (self._beam * normals).sum(axis=1)
+        rot = body_rotation(pose[3:])
+        terms = self._mount_and_beam_terms @ rot.ravel()
+        count = self.sensor_count
+        numerator = self._normal @ (pose[:3] @ rot) - terms[:count] + self._target_offset
+        result: FloatArray = numerator / terms[count:]
         return result
 
     def readings_and_jacobian(self, pose: FloatArray) -> tuple[FloatArray, FloatArray]:
