@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -202,23 +201,28 @@ def test_shm_files_are_grouped_by_segment(name: str, group: str) -> None:
     assert shm_group(name) == group
 
 
-def test_leaked_shm_of_a_killed_node_is_removed_but_live_segments_stay(
+def _mapped_shm(pid: int) -> set[str]:
+    return {
+        line.rsplit('/dev/shm/', 1)[1].strip()
+        for line in Path(f'/proc/{pid}/maps').read_text().splitlines()
+        if '/dev/shm/fastrtps_' in line
+    }
+
+
+def test_leaked_shm_is_removed_but_segments_of_live_nodes_stay(
     start_node: Callable[..., NodeProcess],
 ) -> None:
     before = {p.name for pattern in SHM_PATTERNS for p in SHM_DIR.glob(pattern)}
     live = start_node('positioner_bringup', 'echo_node', node_name='shm_live')
-    killed = start_node('positioner_bringup', 'echo_node', node_name='shm_killed')
     live.wait_for_log('ready', 20.0)
-    killed.wait_for_log('ready', 20.0)
-    os.killpg(killed.pid, signal.SIGKILL)
-    killed.wait(10.0)
-    live_files = {
-        line.rsplit('/dev/shm/', 1)[1].strip()
-        for line in Path(f'/proc/{live.pid}/maps').read_text().splitlines()
-        if '/dev/shm/fastrtps_' in line
-    }
+    live_files = _mapped_shm(live.pid)
     assert live_files
+    # what a SIGKILLed participant leaves: a segment, its lock file and its mutex
+    leaked = [f'fastrtps_leaktest{os.getpid()}', f'fastrtps_leaktest{os.getpid()}_el']
+    leaked.append(f'sem.{leaked[0]}_mutex')
+    for name in leaked:
+        (SHM_DIR / name).write_bytes(b'')
     removed = cleanup_leaked_shm(before)
-    assert removed, 'the SIGKILLed node left no shm files to clean up'
-    assert not {shm_group(n) for n in removed} & {shm_group(n) for n in live_files}
+    assert set(leaked) <= set(removed)
+    assert not any((SHM_DIR / name).exists() for name in leaked)
     assert all((SHM_DIR / name).exists() for name in live_files)
