@@ -41,8 +41,9 @@ def test_projection_keeps_bu_hat_invertible_under_adversarial_adaptation(
 
 def _long_noisy_adaptation(stage: Stage, sigma: float, steps: int) -> list[tuple[float, ...]]:
     rng = np.random.default_rng(7)
+    # the law's own gains, pinned (independent of the tuned defaults)
     config = ControllerConfig().replaced(sigma_a=sigma, sigma_bd=sigma, sigma_bu=sigma,
-                                         sigma_wc=sigma)
+                                         sigma_wc=sigma, gamma_bu=50.0, gamma_wc=400.0)
     adaptation = Adaptation(nominal_estimates(nominal_model(stage)), config, 1e-3)
     norms = []
     for k in range(steps):

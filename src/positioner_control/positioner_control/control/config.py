@@ -41,7 +41,7 @@ class ControllerConfig:
     gamma_a: Vector6 = _six(2.0e3, 2.0e3)
     gamma_bd: Vector6 = _six(2.0e3, 2.0e3)
     gamma_bu: Vector6 = _six(2.0, 2.0)
-    gamma_wc: Vector6 = _six(400.0, 400.0)
+    gamma_wc: Vector6 = _six(600.0, 600.0)
     sigma_a: Vector6 = _six(1.0e-3, 1.0e-3)
     sigma_bd: Vector6 = _six(1.0e-3, 1.0e-3)
     sigma_bu: Vector6 = _six(1.0e-2, 1.0e-2)
