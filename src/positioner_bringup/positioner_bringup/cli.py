@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from positioner_bringup import run_cli
 from positioner_bringup.bag.cli import add_bag_arguments, run_bag
 from positioner_bringup.errors import BringupError
 from positioner_bringup.processes import NodeProcess
@@ -66,18 +67,21 @@ def run_smoke(args: argparse.Namespace) -> int:
     return code
 
 
-def run_demo(args: argparse.Namespace) -> int:
-    """The main job. For now: the smoke graph (later: the paper's experiments)."""
-    print('positioner demo: running the smoke graph (talker -> echo -> listener)')
-    return run_smoke(args)
-
-
 Command = tuple[
     str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]
 ]
 
 COMMANDS: dict[str, Command] = {
-    'demo': ('run the main job (currently: the smoke graph)', _add_smoke_args, run_demo),
+    'demo': ("the main job: the paper's three experiments (sim, ASMC), one combined report",
+             run_cli.add_demo_arguments, run_cli.run_demo),
+    'run': ('run one experiment or trajectory profile end to end (graph, bag, report)',
+            run_cli.add_run_arguments, run_cli.run_run),
+    'analyze': ('metrics, plots and report of any bag', run_cli.add_analyze_arguments,
+                run_cli.run_analyze),
+    'compare': ('one table of several runs side by side (e.g. asmc vs pid)',
+                run_cli.add_compare_arguments, run_cli.run_compare),
+    'replay': ('drive pose_estimator + controller from a recorded sensor stream (lockstep)',
+               run_cli.add_replay_arguments, run_cli.run_replay),
     'smoke': ('run a 3-process smoke graph over Fast DDS', _add_smoke_args, run_smoke),
     'bag': ('inspect (info) or reindex a rosbag2 MCAP bag', add_bag_arguments, run_bag),
 }

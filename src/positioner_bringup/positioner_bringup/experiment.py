@@ -150,6 +150,16 @@ def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Pa
     duration = request.duration_s if request.duration_s is not None else choice.duration_s
     if not math.isfinite(duration) or duration <= 0:
         raise ExperimentError(f'{request.name} lasts {choice.duration_s} s; give --duration S')
+    def plan_in(run_dir: Path, custom: dict[str, str]) -> GraphPlan:
+        return plan_graph(
+            trajectory={**choice.node_parameters, **rest}, duration_s=duration,
+            bag_dir=run_dir / 'bag', log_dir=run_dir / 'logs', controller=request.controller,
+            topology=request.topology, clock=request.clock, stage=request.stage,
+            seed=request.seed,
+            description=f'{choice.description}; controller {request.controller}',
+            custom_data=custom, overrides=overrides)
+
+    plan_in(Path('unused'), {})  # every check before the run folder exists
     run_dir = request.run_dir or _new_run_dir(make_run_dir, request)
     custom = {
         'experiment': request.name, 'controller': request.controller,
@@ -159,13 +169,7 @@ def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Pa
         'trajectory': json.dumps(dict(choice.node_parameters)),
         'overrides': json.dumps(request.overrides), 'git_commit': _git_commit(),
     }
-    plan = plan_graph(
-        trajectory={**choice.node_parameters, **rest}, duration_s=duration,
-        bag_dir=run_dir / 'bag', log_dir=run_dir / 'logs', controller=request.controller,
-        topology=request.topology, clock=request.clock, stage=request.stage,
-        seed=request.seed, description=f'{choice.description}; controller {request.controller}',
-        custom_data=custom, overrides=overrides)
-    return plan, choice, run_dir
+    return plan_in(run_dir, custom), choice, run_dir
 
 
 def _new_run_dir(make: Callable[..., Path], request: ExperimentRequest) -> Path:
@@ -238,6 +242,9 @@ def analyse(bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
     from positioner_bringup.analysis.outputs import METRICS_FILE, write_run_outputs
 
     run = load_run(bag, experiment=experiment, controller=controller)
+    if run.t_s.size == 0:
+        raise ExperimentError(f'{bag}: no readable /positioner/state messages to analyse'
+                              + (f' ({"; ".join(run.notes[:3])})' if run.notes else ''))
     name = experiment or run.experiment or 'generic'
     report = write_run_outputs(out_dir, run, name, controller or run.controller or 'unknown')
     metrics: dict[str, Any] = json.loads((out_dir / METRICS_FILE).read_text('utf8'))

@@ -1,0 +1,94 @@
+"""``positioner replay BAG``: a recorded sensor stream drives pose_estimator + controller.
+
+The player publishes the bag's ``/positioner/sensors`` and ``/positioner/setpoint`` in
+lockstep (each sample waits for the controller's answer); the recorder records the fresh
+estimator and controller outputs into ``runs/<UTC time>-replay-<experiment>/bag``, which is
+then analysed like any run. No simulator: the recorded stream is the plant.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import yaml
+
+from positioner_bringup.errors import BringupError
+from positioner_bringup.experiment import analyse
+from positioner_bringup.graph import NODES, GraphError
+from positioner_bringup.processes import NodeProcess, ParamValue
+
+REPLAYED = ('/positioner/sensors', '/positioner/setpoint')
+RECORDED = ('/positioner/sensors', '/positioner/setpoint', '/positioner/state',
+            '/positioner/coil_currents', '/positioner/controller/status')
+
+
+def replay(bag: Path, controller: str | None,
+           overrides: Mapping[str, Mapping[str, ParamValue]], runs_dir: Path,
+           progress: Callable[[float, float], None] | None = None,
+           timeout_s: float = 1800.0) -> Path:
+    """Replay ``bag``; return the new run folder (bag, report, metrics)."""
+    from positioner_bringup.analysis.outputs import make_run_dir
+    from positioner_bringup.bag.errors import BagError
+    from positioner_bringup.bag.reader import open_bag
+
+    try:
+        source = open_bag(bag)
+    except BagError as exc:
+        raise BringupError(f'cannot replay {bag}: {exc}') from exc
+    sensors = source.topics.get('/positioner/sensors')
+    if sensors is None or not sensors.message_count:
+        raise BringupError(f'cannot replay {bag}: it has no /positioner/sensors messages')
+    experiment = source.custom_data.get('experiment', '') or 'generic'
+    kind = controller or source.custom_data.get('controller', '') or 'asmc'
+    extra = set(overrides) - {'pose_estimator', 'controller'}
+    if extra:
+        raise GraphError(f'replay takes --param only for pose_estimator, controller; got '
+                         f'{", ".join(sorted(extra))}')
+    run_dir = make_run_dir(runs_dir, f'replay-{experiment}')
+    logs = run_dir / 'logs'
+    logs.mkdir(parents=True)
+    params = {
+        'recorder': {'output': str(run_dir / 'bag'), 'topics': list(RECORDED),
+                     'description': f'replay of {bag} ({experiment}) with {kind}',
+                     'custom_data': [f'experiment={experiment}', f'controller={kind}',
+                                     f'replay_of={Path(bag).resolve()}',
+                                     f'overrides={json.dumps(overrides)}']},
+        'controller': {'controller': kind, **overrides.get('controller', {})},
+        'pose_estimator': {**overrides.get('pose_estimator', {})},
+        'player': {'bag': str(Path(bag).resolve()), 'mode': 'lockstep',
+                   'topics': list(REPLAYED), 'wait_for_subscribers': 2},
+    }
+    overrides_file = logs / 'parameters.yaml'
+    overrides_file.write_text(yaml.safe_dump(
+        {k: {'ros__parameters': v} for k, v in params.items() if v}, sort_keys=False), 'utf8')
+    procs = {key: NodeProcess(NODES[key].package, NODES[key].executable, label=key,
+                              params_files=[NODES[key].params_path, overrides_file],
+                              log_dir=logs)
+             for key in ('recorder', 'controller', 'pose_estimator', 'player')}
+    total = sensors.message_count
+    try:
+        for key in ('recorder', 'controller', 'pose_estimator', 'player'):
+            procs[key].start().wait_for_log('ready', timeout_s=60.0)
+        _wait_player(procs['player'], total, progress, timeout_s)
+    finally:
+        for key in ('player', 'controller', 'pose_estimator', 'recorder'):
+            if procs[key].returncode is not None or procs[key].is_running():
+                procs[key].stop(sigint_timeout_s=10.0)
+    analyse(run_dir / 'bag', run_dir, experiment, kind)
+    return run_dir
+
+
+def _wait_player(player: NodeProcess, total: int,
+                 progress: Callable[[float, float], None] | None, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while player.is_running():
+        if time.monotonic() > end:
+            raise GraphError(f'replay did not finish within {timeout_s:g} s')
+        time.sleep(0.5)
+    if player.returncode != 0 or 'player: done' not in player.log_text():
+        raise GraphError(f'player failed ({player.returncode}):\n{player.log_tail(10)}')
+    if progress is not None:
+        progress(float(total), float(total))
