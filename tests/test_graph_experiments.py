@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
 from positioner_bringup.bag.reader import open_bag
+from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
 
 PAPER_HOVER_POWER_W = 0.0477
 

@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from tests.graph_helpers import REPO, artifact_dir, processes_mentioning
 from positioner_bringup.bag.reader import open_bag
+from tests.graph_helpers import REPO, artifact_dir, processes_mentioning
 
 pytestmark = pytest.mark.ros
 

@@ -67,15 +67,17 @@ def _rows(result: ExperimentResult) -> list[str]:
         if ref is None:
             continue
         unit = ref['unit']
-        lines.append(f'| {name} | {_fmt(ours and ours["value"], unit)} | '
-                     f'{_fmt(truth and truth["value"], unit)} | {_fmt(ref.get("paper"), unit)} '
+        ours_v = None if ours is None else float(ours['value'])
+        truth_v = None if truth is None else float(truth['value'])
+        lines.append(f'| {name} | {_fmt(ours_v, unit)} | '
+                     f'{_fmt(truth_v, unit)} | {_fmt(ref.get("paper"), unit)} '
                      f'| {_verdict(ours)} |')
     return lines
 
 
 def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s: float) -> Path:
     """Write ``folder/report.md``; returns its path."""
-    lines = ['# positioner demo: the paper\'s experiments on the simulated stage', '',
+    lines = ["# positioner demo: the paper's experiments on the simulated stage", '',
              f'Total wall time {wall_s:.1f} s. Each experiment ran closed loop over DDS in '
              'lockstep sim time; "estimate" metrics use the pose estimator\'s output (what the '
              'paper\'s sensors saw), "true pose" the simulator\'s ground truth.', '',

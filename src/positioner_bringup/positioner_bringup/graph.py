@@ -159,7 +159,7 @@ class GraphPlan:
         doc = {key: {'ros__parameters': dict(self.parameters.get(key, {}))}
                for key in self.nodes if self.parameters.get(key)}
         self.overrides_path.write_text(
-            '# this run\'s parameter overrides (on top of config/<node>.yaml)\n'
+            "# this run's parameter overrides (on top of config/<node>.yaml)\n"
             + yaml.safe_dump(doc, sort_keys=False), 'utf8')
         return self.overrides_path
 

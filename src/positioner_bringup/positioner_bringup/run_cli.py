@@ -206,7 +206,7 @@ def run_compare(args: argparse.Namespace) -> int:
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', type=Path, help='a recorded run (its sensors and setpoints)')
     parser.add_argument('--controller', choices=CONTROLLERS, default=None,
-                        help='control law (default: the recorded run\'s)')
+                        help="control law (default: the recorded run's)")
     parser.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
                         help='parameter override for pose_estimator / controller')
     parser.add_argument('--runs-dir', type=Path, default=Path('runs'))

@@ -18,7 +18,7 @@ from typing import Any
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from .errors import BagError
@@ -51,7 +51,10 @@ class PlayerNode(Node):
         self.bag = open_bag(str(self.get_parameter('bag').value))
         listed = [t for t in self.get_parameter('topics').value or [] if t]
         chosen = listed or list(self.bag.topics)
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # transient local matches volatile AND latched subscribers (e.g. /positioner/setpoint)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        answer_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs: dict[str, Any] = {}
         self.classes: dict[str, Any] = {}
         for topic in chosen:
@@ -68,7 +71,8 @@ class PlayerNode(Node):
             answer = str(self.get_parameter('answer_topic').value)
             graph = dict(self.get_topic_names_and_types())
             answer_type = (graph.get(answer) or ['positioner_msgs/msg/CoilCurrents'])[0]
-            self.create_subscription(message_class(answer_type), answer, self.on_answer, qos)
+            self.create_subscription(message_class(answer_type), answer, self.on_answer,
+                                     answer_qos)
         self.get_logger().info(f'player ready: {self.bag.path} mode={self.mode} '
                                f'topics={list(self.pubs)}')
 
