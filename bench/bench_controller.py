@@ -111,18 +111,21 @@ def robustness() -> dict[tuple[str, str], dict[str, float]]:
     return table
 
 
+def _cell(value: float, nominal: float | None) -> str:
+    return f'{value:.2f}' if nominal is None else f'{value:.2f} ({value / nominal:.1f}x)'
+
+
 def robustness_markdown(table: dict[tuple[str, str], dict[str, float]]) -> str:
     """The table as Markdown; ratios to the same law's nominal run in parentheses."""
     lines = ['| law | case | X,Y max err [um] | Z RMS err [um] | hover power [mW] '
              '| Y sine RMS err [um] |', '|---|---|---|---|---|---|']
     for (kind, case), m in table.items():
-        nom = table[kind, 'nominal']
-
-        def cell(name: str, m: dict[str, float] = m, nom: dict[str, float] = nom) -> str:
-            return f'{m[name]:.2f}' if case == 'nominal' else (
-                f'{m[name]:.2f} ({m[name] / nom[name]:.1f}x)')
-        lines.append(f'| {kind.upper()} | {case} | {cell("xy_max_um")} | {cell("z_rms_um")} | '
-                     f'{m["power_mw"]:.0f} | {cell("y_rms_um")} |')
+        nom = None if case == 'nominal' else table[kind, 'nominal']
+        cells = [_cell(m[name], None if nom is None else nom[name])
+                 for name in ('xy_max_um', 'z_rms_um')]
+        lines.append(f'| {kind.upper()} | {case} | {cells[0]} | {cells[1]} | '
+                     f'{m["power_mw"]:.0f} | '
+                     f'{_cell(m["y_rms_um"], None if nom is None else nom["y_rms_um"])} |')
     return '\n'.join(lines)
 
 
