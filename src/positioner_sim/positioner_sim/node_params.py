@@ -63,8 +63,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'wait_for_peers_s',
         10.0,
-        'lockstep: wait this long for a sensors subscriber and a commands publisher '
-        'before the first sample [s]',
+        'wait this long for a sensors subscriber and a commands publisher before the first '
+        'sample; 0 = start at once [s]',
         0.0,
         600.0,
     ),

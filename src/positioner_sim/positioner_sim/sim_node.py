@@ -6,7 +6,9 @@ truth ``/positioner/sim/true_state`` (plus ``/clock`` in lockstep). Two clocks
 
 * ``realtime``: sample ``k`` is taken at ``start + k / rate_hz`` on the monotonic clock (an
   absolute, drift-free schedule, not an rclpy timer); the newest received command is held
-  (ZOH). A sample taken more than one period late counts as an overrun.
+  (ZOH). A sample taken more than one period late counts as an overrun; the schedule is never
+  shifted, so after a stall the missed samples follow back to back (as a hardware-clocked
+  acquisition delivers its buffered samples) and sim time stays locked to wall time.
 * ``lockstep``: sim time only; ``/clock`` is published with each sample, and the plant advances
   when the command answering the last ``sample_index`` has arrived, or after
   ``lockstep_timeout_s`` with the last command held (counted as a timeout).
@@ -41,9 +43,6 @@ from positioner_description.topics import (
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator
-
-MAX_BACKLOG_PERIODS = 100
-"""Realtime: when this far behind schedule, restart the schedule instead of bursting."""
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -116,7 +115,6 @@ class SimNode(Node):
             'stale': 0,
             'overruns': 0,
             'timeouts': 0,
-            'resyncs': 0,
         }
         self.max_lateness_s = 0.0
         self._sensors_pub = self.create_publisher(
@@ -205,8 +203,20 @@ def _spin_until(executor: Any, deadline: float, done: Any = None) -> bool:
     return True
 
 
+def wait_for_peers(node: SimNode, executor: Any) -> None:
+    """Wait up to ``wait_for_peers_s`` for a sensors subscriber and a commands publisher."""
+    if node.wait_for_peers_s <= 0.0:
+        return
+    if not _spin_until(executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready):
+        node.get_logger().warning(
+            'no sensors subscriber / commands publisher matched; starting anyway'
+        )
+    _spin_until(executor, time.monotonic() + 0.2)  # let the reverse matches settle
+
+
 def run_realtime(node: SimNode, executor: Any) -> None:
     """Sample on the absolute schedule ``start + k * period``; apply the newest command."""
+    wait_for_peers(node, executor)
     period = node.period_s
     node.loop_started = time.monotonic()
     node.publish(node.sim.sample())
@@ -219,18 +229,12 @@ def run_realtime(node: SimNode, executor: Any) -> None:
         node.max_lateness_s = max(node.max_lateness_s, lateness)
         if lateness > period:
             node.stats['overruns'] += 1
-        if lateness > MAX_BACKLOG_PERIODS * period:
-            node.stats['resyncs'] += 1
-            start, k = time.monotonic() - k * period, k
         node.publish(node.sim.step(node.command))
 
 
 def run_lockstep(node: SimNode, executor: Any) -> None:
     """Advance one period per answered sample (or per timeout, holding the last command)."""
-    if node.wait_for_peers_s > 0.0:
-        if not _spin_until(executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready):
-            node.get_logger().warning('lockstep: no peers matched; starting anyway')
-        _spin_until(executor, time.monotonic() + 0.2)  # let the reverse matches settle
+    wait_for_peers(node, executor)
     node.loop_started = time.monotonic()
     node.publish(node.sim.sample())
     while rclpy.ok() and not node.finished():

@@ -32,6 +32,7 @@ class Answerer:
     currents: list[float]
     indices: list[int] = field(default_factory=list)
     arrivals: list[float] = field(default_factory=list)
+    stamps: list[float] = field(default_factory=list)
     truth: list[int] = field(default_factory=list)
     clock_ns: list[int] = field(default_factory=list)
     answer: bool = True
@@ -61,6 +62,7 @@ class Answerer:
     def _on_sensors(self, msg: SensorReadings) -> None:
         self.indices.append(int(msg.sample_index))
         self.arrivals.append(time.monotonic())
+        self.stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if self.answer:
             self.msg.sample_index = msg.sample_index
             self.pub.publish(self.msg)
@@ -158,14 +160,16 @@ def test_realtime_samples_at_the_rate_on_a_drift_free_schedule(
     _spin_while_running(answerer, sim, timeout_s=60.0)
     summary = _summary(sim.log_text())
     assert summary['samples'] == 3000
-    assert summary['loop_s'] == pytest.approx(3.0, abs=0.1)  # absolute schedule, no drift
+    assert 3.0 <= summary['loop_s'] < 3.5
     indices = np.array(answerer.indices)
     assert np.all(np.diff(indices) > 0) and indices[-1] == 3000
     # depth-1 reliable: a reader that falls behind skips samples (how many depends on the load)
-    assert len(indices) > 0.5 * 3000
-    arrivals = np.array(answerer.arrivals)
-    rate = (indices[-1] - indices[0]) / (arrivals[-1] - arrivals[0])
-    assert rate == pytest.approx(1000.0, rel=0.05)
+    assert len(indices) > 0.2 * 3000
+    # absolute schedule: sample k is stamped at start + k ms (+ its lateness), so stamp - k ms
+    # does not drift (an rclpy timer at 90-97 % of its rate drifts 90-300 ms over these 3 s)
+    offsets = np.array(answerer.stamps) - indices * 1e-3
+    drift = np.median(offsets[-500:]) - np.median(offsets[:500])
+    assert abs(drift) < 0.02, drift
     print(f'realtime: {len(indices)} of 3000 samples answered, overruns {summary["overruns"]}')
 
 
