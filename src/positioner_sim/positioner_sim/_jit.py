@@ -19,7 +19,7 @@ try:  # pragma: no cover - which branch runs depends on the environment
 
     def njit(function: F) -> F:
         """Compile ``function`` in nopython mode with an on-disk cache."""
-        compiled: F = _numba.njit(cache=True, fastmath=False)(function)
+        compiled: F = _numba.njit(cache=True)(function)  # type: ignore[assignment]
         return compiled
 
 except ImportError:  # pragma: no cover

@@ -146,7 +146,7 @@ def _floats(value: Any, size: int, name: str) -> tuple[float, ...]:
 
 def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
     """Build the SimConfig from the node's parameter values (missing ones take defaults)."""
-    v = {spec.name: spec.default for spec in PARAMETERS}
+    v: dict[str, Any] = {spec.name: spec.default for spec in PARAMETERS}
     v.update(values)
     disturbances: tuple[WrenchDisturbance, ...] = ()
     kind = str(v['disturbance_kind'])

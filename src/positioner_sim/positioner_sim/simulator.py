@@ -181,7 +181,7 @@ class Simulator:
             currents,
         )
         indices = np.arange(self._index + 1, self._index + n + 1, dtype=np.int64)
-        times = indices * self.config.period_s
+        times = np.asarray(indices * self.config.period_s, dtype=np.float64)
         distance, status = self._sensors.measure(poses, times)
         self._index += n
         if n:
