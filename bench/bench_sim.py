@@ -46,7 +46,7 @@ def _batch_rows() -> list[dict[str, Any]]:
     step_us = (time.perf_counter() - start) / 2000 * 1e6
     return [
         {
-            'name': 'sim batch 60 s at 1 kHz: wall time',
+            'name': 'batch 60 s at 1 kHz: wall time',
             'value': wall,
             'unit': 's',
             'target': '< 2 s',
@@ -54,21 +54,21 @@ def _batch_rows() -> list[dict[str, Any]]:
             f' first-call compile/cache load {warmup:.2f} s',
         },
         {
-            'name': 'sim batch: simulated s per wall s',
+            'name': 'batch: simulated s per wall s',
             'value': BATCH_SECONDS / wall,
             'unit': 'x realtime',
             'target': '> 30',
             'note': 'numba RK4, 4 sub-steps, sensors',
         },
         {
-            'name': 'sim single step()',
+            'name': 'single step()',
             'value': step_us,
             'unit': 'us',
             'target': '< 500',
             'note': 'Python per-call overhead incl. sensor model',
         },
         {
-            'name': 'sim hover drift at z = 2 mm over 60 s',
+            'name': 'hover drift at z = 2 mm over 60 s',
             'value': drift * 1e6,
             'unit': 'um',
             'target': '< 0.1',
@@ -131,7 +131,7 @@ def _lockstep_rows() -> list[dict[str, Any]]:
     samples, wall = int(head.group(1)), float(head.group(3))
     return [
         {
-            'name': 'sim lockstep over DDS: samples per wall s',
+            'name': 'lockstep over DDS: samples per wall s',
             'value': samples / wall,
             'unit': 'Hz',
             'target': '> 1000',
@@ -139,7 +139,7 @@ def _lockstep_rows() -> list[dict[str, Any]]:
             f'process, timeouts {stats.group(1)}; loop time, after peer matching',
         },
         {
-            'name': 'sim lockstep: simulated s per wall s',
+            'name': 'lockstep: simulated s per wall s',
             'value': LOCKSTEP_SECONDS / wall,
             'unit': 'x realtime',
             'target': '> 1',

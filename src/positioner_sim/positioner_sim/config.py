@@ -157,8 +157,9 @@ class SimConfig:
         Actual coil currents at the start [A] (the amplifiers' state), e.g. the equilibrium
         currents when starting levitated.
     substeps
-        RK4 sub-steps per period (4: the fastest mode, the tilt on the stops, ~2200 rad/s,
-        gives ``omega h`` = 0.55, well inside RK4's accuracy region).
+        RK4 sub-steps per period. 4 (h = 0.25 ms): the fastest oscillation, the tilt on the
+        stops (~1000 rad/s), gives omega h = 0.25 and the stops' damping pole (~-4000 /s)
+        lambda h = -1, well inside RK4's accuracy and stability regions.
     contact_substeps
         RK4 sub-steps of a period in which a stop pad makes or breaks contact.
     disturbances

@@ -104,6 +104,8 @@ class Simulator:
         self._index = 0
         self._sensors = SensorModel(self.stage, self.config, p)
         distance, status = self._sensors.measure(p[None, :], np.zeros(1))
+        distance.setflags(write=False)
+        status.setflags(write=False)
         self._sample = SensorSample(distance[0], status[0], 0, 0.0)
         return self._sample
 
@@ -183,6 +185,8 @@ class Simulator:
         indices = np.arange(self._index + 1, self._index + n + 1, dtype=np.int64)
         times = np.asarray(indices * self.config.period_s, dtype=np.float64)
         distance, status = self._sensors.measure(poses, times)
+        for array in (times, distance, status, poses, rates, currents, indices):
+            array.setflags(write=False)  # results are records: shared, never edited
         self._index += n
         if n:
             self._sample = SensorSample(distance[-1], status[-1], self._index, float(times[-1]))

@@ -84,3 +84,26 @@ def test_platen_takes_off_and_rises_with_more_than_hover_current(
     assert np.max(z) > 3e-3
     assert np.min(z[300:]) > 1e-3  # off the stops for good (z is stable: it settles)
     assert abs(z[-1] - z[-2]) < 1e-6
+
+
+def test_default_sub_steps_match_a_fine_reference_through_landing_and_take_off(
+    stage: Stage, hover_currents: FloatArray
+) -> None:
+    cmds = np.zeros((3000, 8))
+    cmds[1500:] = 1.6 * hover_currents
+
+    def trajectory(substeps: int, contact_substeps: int) -> FloatArray:
+        config = SimConfig(
+            initial_pose=stage.operating_pose,
+            initial_currents=hover_currents,
+            noise_rms_m=0.0,
+            substeps=substeps,
+            contact_substeps=contact_substeps,
+        )
+        return Simulator(stage, config).run(cmds).true_pose
+
+    default, reference = SimConfig(), trajectory(128, 128)
+    error = np.abs(trajectory(default.substeps, default.contact_substeps) - reference)
+    assert np.max(error[:, 2]) < 0.5e-6
+    coarse = np.abs(trajectory(default.substeps, default.substeps) - reference)
+    assert np.max(coarse[:, 2]) > 1e-6  # without contact refinement the impact is off
