@@ -1,0 +1,318 @@
+"""Real-time loop: rate, missed cycles and sample -> command latency, composed and 3 processes.
+
+``run()`` returns rows ``{'name', 'value', 'unit', 'target', 'note'}`` (``python -m bench
+realtime``). Every measurement runs in fresh child processes (``python -m
+bench.bench_realtime --child ...``) on Fast DDS with a private ``ROS_DOMAIN_ID``:
+
+* composed: ``SimNode`` + ``PoseEstimatorNode`` + ``ControllerNode`` on ONE EventsExecutor in
+  one process, the simulator's own loop (realtime absolute schedule, or lockstep) driving it;
+* processes: the instrumented sim in one child, ``pose_estimator`` and ``controller`` as the
+  installed executables.
+
+The sim is instrumented by subclassing (``TimedSim``): the monotonic time just before sample
+``k`` is published and the time the first command answering ``k`` arrives in the sim, both on
+the sim's clock, matched by ``sample_index``. A cycle is *missed* when its command arrived
+after the next sample was taken (or never): that sample then applied an older command.
+
+Environment: ``BENCH_REALTIME_S`` (wall seconds per realtime measurement, default 10),
+``BENCH_LOCKSTEP_S`` (simulated seconds per lockstep measurement, default 10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+REALTIME_S = float(os.environ.get('BENCH_REALTIME_S', '10'))
+LOCKSTEP_S = float(os.environ.get('BENCH_LOCKSTEP_S', '10'))
+COMPUTE_SAMPLES = 5000
+
+
+# --------------------------------------------------------------------------- child side
+def _sim_overrides(mode: str, rate_hz: float, duration_s: float) -> list[Any]:
+    from rclpy.parameter import Parameter
+
+    from positioner_description import load_stage
+    from positioner_sim import equilibrium_currents
+
+    stage = load_stage()
+    hover = [float(c) for c in equilibrium_currents(stage)]
+    return [
+        Parameter('clock_mode', value=mode),
+        Parameter('rate_hz', value=float(rate_hz)),
+        Parameter('duration_s', value=float(duration_s)),
+        Parameter('initial_pose', value=[float(v) for v in stage.operating_pose]),
+        Parameter('initial_currents', value=hover),
+        Parameter('seed', value=1),
+    ]
+
+
+def _node_overrides(mode: str, rate_hz: float) -> list[Any]:
+    from rclpy.parameter import Parameter
+
+    return [Parameter('dt_s', value=1.0 / rate_hz),
+            Parameter('use_sim_time', value=mode == 'lockstep')]
+
+
+def _timed_sim_class() -> Any:
+    from positioner_sim.sim_node import SimNode
+
+    class TimedSim(SimNode):  # type: ignore[misc]
+        """SimNode recording publish / answer times per ``sample_index``."""
+
+        def __init__(self, capacity: int, **kwargs: Any) -> None:
+            self.published_at = np.full(capacity, np.nan)
+            self.answered_at = np.full(capacity, np.nan)
+            super().__init__(**kwargs)
+
+        def publish(self, sample: Any) -> None:
+            k = sample.sample_index
+            if k < self.published_at.size:
+                self.published_at[k] = time.monotonic()
+            super().publish(sample)
+
+        def _on_command(self, msg: Any) -> None:
+            now = time.monotonic()
+            k = int(msg.sample_index)
+            if 0 <= k < self.answered_at.size and math.isnan(self.answered_at[k]):
+                self.answered_at[k] = now
+            super()._on_command(msg)
+
+    return TimedSim
+
+
+def _summary(sim: Any, loop_s: float) -> dict[str, Any]:
+    n = int(sim.sim.sample_index) + 1  # samples published: 0..sample_index
+    pub = sim.published_at[:n]
+    ans = sim.answered_at[:n]
+    latency = ans - pub
+    answered = np.isfinite(latency)
+    # cycle k is missed if its command was not there when sample k+1 was taken
+    late = ~(ans[:-1] <= pub[1:])
+    start = pub[0]
+    lateness = pub - (start + np.arange(n) * sim.period_s)
+    lat = latency[answered] * 1e3
+    return {
+        'samples': n,
+        'loop_s': loop_s,
+        'rate_hz': (n - 1) / (pub[-1] - pub[0]) if n > 1 else 0.0,
+        'sim_s': float(sim.sim.time_s),
+        'missed': int(np.count_nonzero(late)),
+        'unanswered': int(n - np.count_nonzero(answered)),
+        'latency_ms_p50': float(np.percentile(lat, 50)) if lat.size else math.nan,
+        'latency_ms_p99': float(np.percentile(lat, 99)) if lat.size else math.nan,
+        'latency_ms_max': float(np.max(lat)) if lat.size else math.nan,
+        'lateness_ms_p99': float(np.percentile(lateness, 99) * 1e3),
+        'lateness_ms_max': float(np.max(lateness) * 1e3),
+        'stats': dict(sim.stats),
+    }
+
+
+def child_sim(mode: str, rate_hz: float, duration_s: float, composed: bool, out: Path,
+              profile: Path | None = None) -> None:
+    """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from positioner_sim.sim_node import run_lockstep, run_realtime
+
+    rclpy.init(args=[])
+    executor = EventsExecutor()
+    nodes: list[Any] = []
+    try:
+        capacity = int(duration_s * rate_hz) + 100
+        sim = _timed_sim_class()(capacity, parameter_overrides=_sim_overrides(
+            mode, rate_hz, duration_s))
+        nodes.append(sim)
+        if composed:
+            from positioner_control.controller_node import ControllerNode
+            from positioner_control.pose_estimator_node import PoseEstimatorNode
+
+            nodes.append(PoseEstimatorNode(parameter_overrides=_node_overrides(mode, rate_hz)))
+            nodes.append(ControllerNode(parameter_overrides=_node_overrides(mode, rate_hz)))
+        for node in nodes:
+            executor.add_node(node)
+        loop = run_lockstep if mode == 'lockstep' else run_realtime
+        cpu0 = time.process_time()
+        if profile is not None:
+            import cProfile
+
+            cProfile.runctx('loop(sim, executor)', globals(), locals(), str(profile))
+        else:
+            loop(sim, executor)
+        loop_s = time.monotonic() - sim.loop_started
+        summary = _summary(sim, loop_s)
+        summary['cpu_us_per_cycle'] = (time.process_time() - cpu0) / summary['samples'] * 1e6
+        summary['loadavg'] = os.getloadavg()[0]
+        out.write_text(json.dumps(summary), encoding='utf8')
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+# --------------------------------------------------------------------------- parent side
+def _env() -> dict[str, str]:
+    domain = 1 + (os.getpid() * 7 + int(time.monotonic() * 1000)) % 101
+    return {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+            'PYTHONPATH': os.pathsep.join(filter(None, [str(ROOT),
+                                                        os.environ.get('PYTHONPATH', '')]))}
+
+
+def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict[str, Any]:
+    """One measurement in child processes; the sim's summary dict (see ``_summary``)."""
+    from positioner_bringup.processes import NodeProcess
+
+    log_dir = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
+    out = log_dir / 'summary.json'
+    env = _env()
+    composed = topology == 'composed'
+    command = [sys.executable, '-m', 'bench.bench_realtime', '--child', mode,
+               '--rate', str(rate_hz), '--duration', str(duration_s), '--out', str(out)]
+    if composed:
+        command.append('--composed')
+    params = {'dt_s': 1.0 / rate_hz, 'use_sim_time': mode == 'lockstep'}
+    others = [] if composed else [
+        NodeProcess('positioner_control', name, parameters=params, log_dir=log_dir, env=env)
+        for name in ('controller', 'pose_estimator')]
+    sim = NodeProcess('bench', 'timed_sim', command=command, log_dir=log_dir, env=env)
+    timeout = 60.0 + (duration_s * 5 if mode == 'lockstep' else duration_s * 2)
+    try:
+        for proc in others:
+            proc.start()
+        sim.start()
+        deadline = time.monotonic() + timeout
+        while sim.is_running() and time.monotonic() < deadline:
+            time.sleep(0.1)
+    finally:
+        sim.stop()
+        for proc in others:
+            proc.stop()
+    if not out.is_file():
+        raise RuntimeError(f'{topology} {mode} {rate_hz} Hz: no summary; sim log:\n'
+                           f'{sim.log_text()[-2000:]}')
+    result: dict[str, Any] = json.loads(out.read_text('utf8'))
+    result['log_dir'] = str(log_dir)
+    return result
+
+
+def _realtime_rows(label: str, r: dict[str, Any], rate_hz: float,
+                   lost_target: str, latency_target: str) -> list[dict[str, Any]]:
+    missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
+    return [
+        {'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate', 'value': r['rate_hz'],
+         'unit': 'Hz', 'target': f'>= {rate_hz - 1:.0f}',
+         'note': f"{r['samples']} samples in {r['loop_s']:.1f} s; absolute schedule, "
+                 f"lateness p99 {r['lateness_ms_p99']:.3f} ms, max "
+                 f"{r['lateness_ms_max']:.2f} ms, overruns {r['stats']['overruns']}; sim "
+                 f"process CPU {r['cpu_us_per_cycle']:.0f} us/cycle, load avg "
+                 f"{r['loadavg']:.1f}"},
+        {'name': f'{label} {rate_hz:.0f} Hz: missed cycles', 'value': missed_pct,
+         'unit': '%', 'target': lost_target,
+         'note': f"{r['missed']} commands after the next sample ({r['unanswered']} never "
+                 f"arrived); sim stats {r['stats']}"},
+        {'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',
+         'value': f"{r['latency_ms_p50']:.3f} / {r['latency_ms_p99']:.3f}", 'unit': 'ms',
+         'target': latency_target,
+         'note': f"sensor publish -> CoilCurrents arrival in the sim, by sample_index; max "
+                 f"{r['latency_ms_max']:.2f} ms"},
+    ]
+
+
+def _lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
+    return {'name': f'lockstep {label}: sim s per wall s', 'value': r['sim_s'] / r['loop_s'],
+            'unit': 'x realtime', 'target': target,
+            'note': f"{r['sim_s']:.1f} sim s in {r['loop_s']:.2f} s wall; round trip p50 "
+                    f"{r['latency_ms_p50']:.3f} ms, p99 {r['latency_ms_p99']:.3f} ms; "
+                    f"timeouts {r['stats']['timeouts']}; sim process CPU {r['cpu_us_per_cycle']:.0f} "
+                    f"us/cycle, load avg {r['loadavg']:.1f}"}
+
+
+def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
+    """Estimator update + controller step per cycle, in-process, no DDS, on a sim stream."""
+    from positioner_control.control import SetpointSample, make_controller
+    from positioner_control.estimation import PoseEstimator
+    from positioner_description import load_stage
+    from positioner_sim import SimConfig, Simulator, equilibrium_currents
+
+    stage = load_stage()
+    hover = equilibrium_currents(stage)
+    sim = Simulator(stage, SimConfig(initial_pose=tuple(stage.operating_pose),
+                                     initial_currents=tuple(hover), seed=1))
+    estimator = PoseEstimator(stage)
+    controller = make_controller('asmc', stage)
+    setpoint = SetpointSample.hold(stage.operating_pose)
+    est_t, ctl_t = np.empty(samples), np.empty(samples)
+    sample = sim.sample()
+    currents = hover
+    for k in range(samples + 500):
+        t0 = time.perf_counter()
+        estimate = estimator.update(sample.distance, sample.status, sample.time_s)
+        t1 = time.perf_counter()
+        out = controller.step(estimate.pose, estimate.velocity, setpoint, estimate.valid)
+        t2 = time.perf_counter()
+        if k >= 500:  # after warm-up
+            est_t[k - 500], ctl_t[k - 500] = t1 - t0, t2 - t1
+        currents = out.currents
+        sample = sim.step(currents)
+    total = (est_t + ctl_t) * 1e6
+    return [{'name': 'estimator + controller compute per cycle p50 / p99',
+             'value': f'{np.median(total):.1f} / {np.percentile(total, 99):.1f}',
+             'unit': 'us', 'target': '< 50 (p50)',
+             'note': f'estimator {np.median(est_t) * 1e6:.1f} us + ASMC controller '
+                     f'{np.median(ctl_t) * 1e6:.1f} us (p50), {samples} closed-loop samples, '
+                     'core only (no messages, no DDS)'}]
+
+
+def run() -> list[dict[str, Any]]:
+    """Benchmark rows of the real-time loop (about 1.5 min wall)."""
+    rows = compute_rows()
+    r = measure('realtime', 1000.0, REALTIME_S, 'composed')
+    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
+    r = measure('realtime', 500.0, REALTIME_S, 'processes')
+    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
+    r = measure('realtime', 1000.0, REALTIME_S, 'processes')
+    rows += _realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
+    rows.append(_lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'),
+                              '>= 10'))
+    rows.append(_lockstep_row('3 processes',
+                              measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1'))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--child', choices=('realtime', 'lockstep'))
+    parser.add_argument('--rate', type=float, default=1000.0)
+    parser.add_argument('--duration', type=float, default=REALTIME_S)
+    parser.add_argument('--composed', action='store_true')
+    parser.add_argument('--out', type=Path)
+    parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
+    parser.add_argument('--one', nargs=3, metavar=('MODE', 'RATE', 'TOPOLOGY'),
+                        help='one measurement, e.g. --one realtime 1000 composed')
+    args = parser.parse_args(argv)
+    if args.child:
+        child_sim(args.child, args.rate, args.duration, args.composed, args.out, args.profile)
+        return 0
+    if args.one:
+        mode, rate, topology = args.one
+        print(json.dumps(measure(mode, float(rate), args.duration, topology), indent=1))
+        return 0
+    for row in run():
+        print(row)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
