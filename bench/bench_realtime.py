@@ -235,8 +235,8 @@ def _lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
             'unit': 'x realtime', 'target': target,
             'note': f"{r['sim_s']:.1f} sim s in {r['loop_s']:.2f} s wall; round trip p50 "
                     f"{r['latency_ms_p50']:.3f} ms, p99 {r['latency_ms_p99']:.3f} ms; "
-                    f"timeouts {r['stats']['timeouts']}; sim process CPU {r['cpu_us_per_cycle']:.0f} "
-                    f"us/cycle, load avg {r['loadavg']:.1f}"}
+                    f"timeouts {r['stats']['timeouts']}; sim process CPU "
+                    f"{r['cpu_us_per_cycle']:.0f} us/cycle, load avg {r['loadavg']:.1f}"}
 
 
 def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
