@@ -207,7 +207,10 @@ def wait_for_peers(node: SimNode, executor: Any) -> None:
     """Wait up to ``wait_for_peers_s`` for a sensors subscriber and a commands publisher."""
     if node.wait_for_peers_s <= 0.0:
         return
-    if not _spin_until(executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready):
+    deadline = time.monotonic() + node.wait_for_peers_s
+    while not node.peers_ready() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)  # graph changes do not wake the executor
+    if not node.peers_ready():
         node.get_logger().warning(
             'no sensors subscriber / commands publisher matched; starting anyway'
         )
