@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -18,26 +19,28 @@ pytestmark = pytest.mark.ros
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_a_run_leaves_no_child_and_a_readable_bag(sig: signal.Signals) -> None:
     runs = artifact_dir(f'interrupt-{sig.name}')
-    proc = subprocess.Popen(['positioner', 'run', 'y_sine', '--runs-dir', str(runs)],
-                            cwd=REPO, env=dict(os.environ), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    log = runs / 'cli-output.txt'
+    with log.open('w') as out:
+        proc = subprocess.Popen(['positioner', 'run', 'y_sine', '--runs-dir', str(runs)],
+                                cwd=REPO, env=dict(os.environ), stdout=out,
+                                stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 90.0
         children: list[int] = []
         while time.monotonic() < deadline and proc.poll() is None:
-            children = processes_mentioning(str(runs))
-            bag_dir = next(runs.glob('*/bag'), None)
-            if len(children) >= 5 and bag_dir is not None and (bag_dir / 'bag.mcap').exists():
+            match = re.findall(r't = +([0-9.]+) /', log.read_text())
+            if match and float(match[-1]) > 0.5:  # mid-run: the loop is going
+                children = processes_mentioning(str(runs))
                 break
             time.sleep(0.2)
-        assert proc.poll() is None, proc.communicate()[0]
+        assert proc.poll() is None, log.read_text()
         assert len(children) >= 5, f'expected 5 node processes, found {children}'
-        time.sleep(2.0)  # mid-run
         proc.send_signal(sig)
-        output, _ = proc.communicate(timeout=60.0)
+        proc.wait(timeout=60.0)
     finally:
         if proc.poll() is None:
             proc.kill()
+    output = log.read_text()
     assert proc.returncode == 130, output
     assert 'Traceback' not in output, output
     assert processes_mentioning(str(runs)) == []

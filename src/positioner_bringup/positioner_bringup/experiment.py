@@ -216,7 +216,7 @@ def run_experiment(request: ExperimentRequest,
         running = graph.run(progress)
     finally:
         _stop_ignoring_interrupts(graph)
-    rate = graph.loop_rate_hz()
+    rate = loop_rate_from_bag(run_dir / 'bag') or graph.loop_rate_hz()
     report, metrics = analyse(run_dir / 'bag', run_dir, request.name, request.controller)
     return ExperimentResult(run_dir, report, metrics, time.monotonic() - t0, running,
                             graph.sim_time_s, rate, request)
@@ -249,3 +249,24 @@ def analyse(bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
     report = write_run_outputs(out_dir, run, name, controller or run.controller or 'unknown')
     metrics: dict[str, Any] = json.loads((out_dir / METRICS_FILE).read_text('utf8'))
     return report, metrics
+
+
+def loop_rate_from_bag(bag: Path, topic: str = '/positioner/sensors') -> float | None:
+    """Closed-loop samples per wall second: ``topic``'s count over its span of receive times.
+
+    The recorder stamps on the wall clock, the messages carry sim time, so in lockstep this is
+    the measured round-trip rate of the loop (None if it cannot be told).
+    """
+    from positioner_bringup.bag.errors import BagError
+    from positioner_bringup.bag.reader import open_bag
+
+    try:
+        stamps = [m.stamp_ns for m in open_bag(bag).messages([topic], decode=False)]
+    except BagError:
+        return None
+    if len(stamps) < 100:
+        return None
+    # skip the first and last 1 % (start-up matching, shutdown)
+    k = len(stamps) // 100
+    span_s = (stamps[-1 - k] - stamps[k]) * 1e-9
+    return (len(stamps) - 1 - 2 * k) / span_s if span_s > 0 else None

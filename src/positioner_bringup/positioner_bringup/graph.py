@@ -207,7 +207,8 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
         'trajectory': dict(trajectory),
     }
     if stage == 'sim':
-        params['sim'] = {'clock_mode': clock, 'seed': seed, 'duration_s': duration_s + TAIL_S}
+        params['sim'] = {'clock_mode': clock, 'seed': seed, 'duration_s': duration_s + TAIL_S,
+                         'wait_for_peers_s': 120.0}
     else:
         params['driver'] = {'sim.seed': seed}
     for key in ('controller', 'pose_estimator', 'trajectory'):
@@ -221,8 +222,9 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
                              f'({", ".join(params)})')
         params[key].update(values)
     # the recorder first and the stage second, so the stage's topics are recorded from their
-    # first sample; the lockstep sim waits for its peers, the estimator (last) completes them
-    order = ('recorder', stage, 'trajectory', 'controller', 'pose_estimator')
+    # first sample; the lockstep sim waits for its peers, the controller (last, the commands
+    # publisher) completes them
+    order = ('recorder', stage, 'trajectory', 'pose_estimator', 'controller')
     return GraphPlan(order, params, duration_s, clock, topology, log_dir, stage_node=stage)
 
 
@@ -259,20 +261,27 @@ class ProcessGraph:
         if self.plan.topology == 'composed':
             self._start_composed(ready_timeout_s)
         else:
-            for key in self.plan.nodes:
-                self._start_node(key, ready_timeout_s)
-                if key == self.plan.stage_node and 'recorder' in self.processes:
-                    self.processes['recorder'].wait_for_log(
-                        'recording /positioner/sensors', timeout_s=ready_timeout_s)
+            # all but the last node start together (Python + rclpy start-up dominates); the
+            # last one (controller) completes the lockstep sim's peers once the recorder
+            # records the stage's sensors, so the bag has the loop from its first sample
+            *first, last = self.plan.nodes
+            for key in first:
+                self._start_node(key)
+            for key in first:
+                self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
+            if 'recorder' in self.processes:
+                self.processes['recorder'].wait_for_log(
+                    'recording /positioner/sensors', timeout_s=ready_timeout_s)
+            self._start_node(last)
+            self.processes[last].wait_for_log('ready', timeout_s=ready_timeout_s)
         return self
 
-    def _start_node(self, key: str, timeout_s: float) -> None:
+    def _start_node(self, key: str) -> None:
         spec = NODES[key]
         proc = NodeProcess(spec.package, spec.executable,
                            params_files=self.plan.params_files(key),
                            log_dir=self.plan.log_dir, label=key)
         self.processes[key] = proc.start()
-        proc.wait_for_log('ready', timeout_s=timeout_s)
 
     def _start_composed(self, timeout_s: float) -> None:
         self.plan.log_dir.mkdir(parents=True, exist_ok=True)
