@@ -34,7 +34,7 @@ def _step_times(kind: str, steps: int = 5000) -> tuple[float, float]:
     rng = np.random.default_rng(0)
     poses = stage.operating_pose + rng.normal(0.0, 2e-6, (steps, 6))
     rates = rng.normal(0.0, 1e-4, (steps, 6))
-    setpoint = SetpointSample.hold(stage.operating_pose)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
     times = np.empty(steps)
     for k in range(steps):
         start = time.perf_counter()
@@ -143,7 +143,7 @@ def long_hold(seconds: float) -> dict[str, Any]:
     estimator = PoseEstimator(stage)
     controller = make_controller('asmc', stage)
     nominal = controller.adaptation.nominal
-    setpoint = SetpointSample.hold(stage.operating_pose)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
     sample = sim.sample()
     steps = int(seconds * 1000)
     norms, drift = np.empty((steps, 4)), np.empty((steps, 4))

@@ -9,7 +9,6 @@ package_name = 'positioner_control'
 CONSOLE_SCRIPTS = [
     # 'my_node = positioner_control.my_node:main',
     'controller = positioner_control.controller_node:main',
-    'pose_estimator = positioner_control.pose_estimator_node:main',
     'trajectory = positioner_control.trajectory_node:main',
     'pose_estimator = positioner_control.pose_estimator_node:main',
 ]

@@ -156,9 +156,9 @@ class ControllerNode(Node):
         finite = bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)))
         valid = bool(msg.valid) and finite
         if self._setpoint is None and valid:
-            self._setpoint, _ = clamp_setpoint(self._stage, SetpointSample.hold(pose))
+            self._setpoint, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
             self.get_logger().info(f'holding the activation pose {self._setpoint.pose.tolist()}')
-        setpoint = self._setpoint or SetpointSample.hold(self._stage.operating_pose)
+        setpoint = self._setpoint or SetpointSample.at_rest(self._stage.operating_pose)
         out = self._controller.step(pose if valid else np.zeros(6),
                                     velocity if valid else np.zeros(6), setpoint, valid)
         stamp = self.get_clock().now().to_msg()

@@ -72,7 +72,7 @@ def _excite(controller_kind: str, stage: Stage, steps: int = 50):
     controller = make_controller(controller_kind, stage)
     pose = np.array(stage.operating_pose)
     pose[:3] += 2e-5
-    setpoint = SetpointSample.hold(stage.operating_pose)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
     for _ in range(steps):
         out = controller.step(pose, np.full(6, 1e-4), setpoint)
     return controller, out
@@ -100,11 +100,11 @@ def test_freeze_stops_adaptation_and_release_resumes_it(stage: Stage) -> None:
     controller.freeze(True)
     before = controller.estimates.copy()
     pose = np.array(stage.operating_pose) + 1e-5
-    out = controller.step(pose, np.zeros(6), SetpointSample.hold(stage.operating_pose))
+    out = controller.step(pose, np.zeros(6), SetpointSample.at_rest(stage.operating_pose))
     assert out.adaptation_frozen
     assert np.array_equal(controller.estimates.wc0, before.wc0)
     controller.freeze(False)
-    out = controller.step(pose, np.zeros(6), SetpointSample.hold(stage.operating_pose))
+    out = controller.step(pose, np.zeros(6), SetpointSample.at_rest(stage.operating_pose))
     assert not out.adaptation_frozen
     assert not np.array_equal(controller.estimates.wc0, before.wc0)
 
@@ -113,7 +113,7 @@ def test_invalid_state_freezes_adaptation_and_outputs_the_bias(stage: Stage) -> 
     controller, _ = _excite('asmc', stage, steps=5)
     before = controller.estimates.copy()
     out = controller.step(np.full(6, 1e-3), np.zeros(6),
-                          SetpointSample.hold(stage.operating_pose), valid=False)
+                          SetpointSample.at_rest(stage.operating_pose), valid=False)
     assert out.adaptation_frozen
     assert np.array_equal(controller.estimates.a0, before.a0)
     assert np.allclose(out.currents, nominal_model(stage).bias_currents)
@@ -123,7 +123,7 @@ def test_saturated_output_freezes_adaptation(stage: Stage) -> None:
     controller = make_controller('asmc', stage)
     pose = np.array(stage.operating_pose)
     pose[0] += 1e-2
-    out = controller.step(pose, np.zeros(6), SetpointSample.hold(stage.operating_pose))
+    out = controller.step(pose, np.zeros(6), SetpointSample.at_rest(stage.operating_pose))
     assert out.saturated and out.adaptation_frozen
     assert np.array_equal(controller.estimates.wc0, np.zeros(6))
 

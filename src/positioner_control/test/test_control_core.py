@@ -142,7 +142,7 @@ def test_setpoint_outside_the_travel_is_clamped_and_reported(stage: Stage) -> No
     assert was_clamped
     assert clamped.pose[0] == stage.travel_upper[0]
     assert clamped.velocity[0] == 0.0 and clamped.velocity[1] == 1e-3
-    same, flag = clamp_setpoint(stage, SetpointSample.hold(stage.operating_pose))
+    same, flag = clamp_setpoint(stage, SetpointSample.at_rest(stage.operating_pose))
     assert not flag and np.array_equal(same.pose, stage.operating_pose)
 
 
@@ -151,7 +151,7 @@ def test_at_rest_on_the_operating_point_every_controller_outputs_the_bias(stage:
                                                                          kind: str) -> None:
     controller = make_controller(kind, stage)
     out = controller.step(stage.operating_pose, np.zeros(6),
-                          SetpointSample.hold(stage.operating_pose))
+                          SetpointSample.at_rest(stage.operating_pose))
     assert np.allclose(out.currents, nominal_model(stage).bias_currents, atol=1e-15)
     assert out.coil_power_w == pytest.approx(47.674e-3, rel=1e-3)
     assert not out.saturated and out.saturation_scale == 1.0
@@ -162,7 +162,7 @@ def test_a_positive_error_commands_a_restoring_wrench(stage: Stage, axis: int) -
     controller = make_controller('asmc', stage)
     pose = np.array(stage.operating_pose)
     pose[axis] += 1e-5
-    out = controller.step(pose, np.zeros(6), SetpointSample.hold(stage.operating_pose))
+    out = controller.step(pose, np.zeros(6), SetpointSample.at_rest(stage.operating_pose))
     restoring = out.wrench_command - net_gravity_wrench(stage)
     assert restoring[axis] < 0.0
 
