@@ -5,7 +5,6 @@ Pure core (no rclpy). Every trajectory maps its own time ``t_s`` to a :class:`Se
 velocity and acceleration are the analytic derivatives of the pose.
 """
 
-from positioner_control.trajectory.contour import contour_error, desired_path
 from positioner_control.trajectory.presets import (
     PAPER_METRICS,
     ExperimentPreset,
@@ -56,8 +55,6 @@ __all__ = [
     'TrajectoryReport',
     'build_profile',
     'chain',
-    'contour_error',
-    'desired_path',
     'experiment_presets',
     'profile_names',
     'profile_parameters',
