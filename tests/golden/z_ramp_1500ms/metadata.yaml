@@ -1,0 +1,178 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    clock: lockstep
+    controller: asmc
+    description: Z ramp 0 -> 2 mm in 2 s from rest, hold 3 s (paper sec. 5.1, 
+      Fig. 6); controller asmc
+    duration_s: '1.5'
+    experiment: z_ramp
+    git_commit: 46f89b1
+    golden_kept_topics: 
+      /positioner/sensors,/positioner/setpoint,/positioner/state,/positioner/coil_currents,/positioner/controller/status
+    golden_name: z_ramp_1500ms
+    golden_order: header stamp, setpoint before sensors at equal stamps
+    overrides: '{}'
+    params_controller: '{"controller": {"ros__parameters": {"controller": "asmc",
+      "dt_s": 0.001}}}'
+    params_driver: '{"driver": {"ros__parameters": {"backend": "sim", "rate_hz": 1000.0,
+      "calibration_file": "", "autostart": true, "watchdog_periods": 20, "true_state_decimation":
+      1}}}'
+    params_player: '{"player": {"ros__parameters": {"mode": "lockstep", "topics":
+      ["/positioner/sensors"], "lockstep_topic": "/positioner/sensors", "answer_topic":
+      "/positioner/coil_currents", "answer_timeout_s": 1.0, "wait_for_subscribers":
+      1, "wait_timeout_s": 20.0}}}'
+    params_pose_estimator: '{"pose_estimator": {"ros__parameters": {"use_sim_time":
+      false}}}'
+    params_recorder: '{"recorder": {"ros__parameters": {"topics": ["/positioner/sensors",
+      "/positioner/state", "/positioner/setpoint", "/positioner/coil_currents", "/positioner/controller/status",
+      "/positioner/sim/true_state", "/positioner/driver/status", "/diagnostics"],
+      "compression": "none", "discovery_period_s": 0.1, "flush_period_s": 0.25}}}'
+    params_sim: '{"sim": {"ros__parameters": {"clock_mode": "lockstep", "rate_hz":
+      1000.0, "seed": 0}}}'
+    params_trajectory: '{"trajectory": {"ros__parameters": {"rate_hz": 1000.0, "on_finish":
+      "hold", "start_delay_s": 0.0}}}'
+    record_command: 'python tests/golden/record.py z_ramp_1500ms  # runs: positioner
+      run z_ramp --duration 1.5 --seed 0 --controller asmc --topology composed --clock
+      lockstep'
+    seed: '0'
+    stage: sim
+    topics: 
+      /positioner/sensors,/positioner/state,/positioner/setpoint,/positioner/coil_currents,/positioner/controller/status,/positioner/sim/true_state,/positioner/driver/status,/diagnostics
+    topology: composed
+    trajectory: '{"preset": "z_ramp"}'
+    trajectory_duration_s: '5'
+  duration:
+    nanoseconds: 2708809138
+  files:
+  - duration:
+      nanoseconds: 2708809138
+    message_count: 9006
+    path: z_ramp_1500ms.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797136046763350355
+  message_count: 9006
+  relative_file_paths:
+  - z_ramp_1500ms.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1797136046763350355
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 1801
+    topic_metadata:
+      name: /positioner/sensors
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: positioner_msgs/msg/SensorReadings
+      type_description_hash: 
+        RIHS01_9e9cec57eac5ad069622db9772e72b1d32ddba39ea6760c50592471fd9b2e609
+  - message_count: 1802
+    topic_metadata:
+      name: /positioner/setpoint
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: positioner_msgs/msg/Setpoint
+      type_description_hash: 
+        RIHS01_a6dd572c526de5b081ca50fbe4416ba11c1261562547f4ae06b50d7d0a28eb97
+  - message_count: 1801
+    topic_metadata:
+      name: /positioner/state
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: positioner_msgs/msg/PlatenState
+      type_description_hash: 
+        RIHS01_82b38acffbfd11d582747a921bbb49b180f2d4c72d3009d87d1b86595a4021cd
+  - message_count: 1801
+    topic_metadata:
+      name: /positioner/coil_currents
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: positioner_msgs/msg/CoilCurrents
+      type_description_hash: 
+        RIHS01_666952194257fa7c9bd26445852478faf0db864671f0c36e6cc1333f5ea95dc2
+  - message_count: 1801
+    topic_metadata:
+      name: /positioner/controller/status
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: positioner_msgs/msg/ControllerStatus
+      type_description_hash: 
+        RIHS01_a735fba3e456f727d9ea0e35d0c8f038f45ea7c67e6850fb2f23c745867ac01f
+  version: 9
