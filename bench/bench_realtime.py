@@ -252,7 +252,7 @@ def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
                                      initial_currents=tuple(hover), seed=1))
     estimator = PoseEstimator(stage)
     controller = make_controller('asmc', stage)
-    setpoint = SetpointSample.hold(stage.operating_pose)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
     est_t, ctl_t = np.empty(samples), np.empty(samples)
     sample = sim.sample()
     currents = hover
