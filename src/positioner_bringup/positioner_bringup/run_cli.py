@@ -25,8 +25,9 @@ from positioner_bringup.experiment import (
 )
 from positioner_bringup.graph import CLOCKS, CONTROLLERS, STAGES, TOPOLOGIES, parse_overrides
 
-DEMO_TOPOLOGY = 'processes'
-"""Measured faster than composed on 2 cores (the loop's compute is spread over both)."""
+DEMO_TOPOLOGY = 'composed'
+"""Measured on 2 cores: composed ~1100-1200 lockstep samples/s (demo 84 s), processes ~430-480
+(demo 180 s): in one process a round trip never leaves the process' middleware."""
 
 
 def _sigterm_as_interrupt() -> None:
