@@ -30,6 +30,7 @@ def _one_line_error(result: object, *needles: str) -> None:
     (['run', 'z_ramp', '--param', 'nonode.x=1'], ['unknown node']),
     (['run', 'z_ramp', '--stage', 'driver', '--clock', 'lockstep'], ['realtime']),
     (['run', 'hold'], ['--duration']),
+    (['run', 'z_ramp', '--topology', 'composed', '--clock', 'realtime'], ['lockstep only']),
 ])
 def test_run_rejects_bad_input_before_starting_anything(args: list[str],
                                                         needles: list[str]) -> None:

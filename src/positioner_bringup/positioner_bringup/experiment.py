@@ -181,7 +181,8 @@ def _new_run_dir(make: Callable[..., Path], request: ExperimentRequest) -> Path:
     return make(request.runs_dir, request.name)
 
 
-def progress_printer(label: str, stream: Any = None) -> Callable[[float, float], None]:
+def progress_printer(label: str, stream: Any = None, clock: str = 'sim time'
+                     ) -> Callable[[float, float], None]:
     """One updating line on a terminal, else a line every ~5 s (to stderr)."""
     out = stream or sys.stderr
     tty = bool(getattr(out, 'isatty', lambda: False)())
@@ -193,7 +194,7 @@ def progress_printer(label: str, stream: Any = None) -> Callable[[float, float],
             return
         now = time.monotonic()
         finished = sim_s >= duration_s
-        text = f'{label}: t = {min(sim_s, duration_s):6.2f} / {duration_s:.2f} s (sim time)'
+        text = f'{label}: t = {min(sim_s, duration_s):6.2f} / {duration_s:.2f} s ({clock})'
         if tty:
             out.write('\r' + text + ('\n' if finished else ''))
             out.flush()

@@ -195,6 +195,11 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
         raise GraphError(f'duration must be a positive number of seconds, got {duration_s}')
     if stage == 'driver' and clock == 'lockstep':
         raise GraphError('the driver stage runs on its own sample clock: use --clock realtime')
+    if topology == 'composed' and clock == 'realtime':
+        # the trajectory node streams wall-clock setpoints from its own loop, which cannot
+        # share the one thread with the stage's loop
+        raise GraphError('the composed topology runs lockstep only; use --topology processes '
+                         'for --clock realtime')
     sim_time = clock == 'lockstep'
     params: dict[str, dict[str, ParamValue]] = {
         'recorder': {

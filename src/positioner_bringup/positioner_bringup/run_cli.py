@@ -104,7 +104,8 @@ def run_run(args: argparse.Namespace) -> int:
     _sigterm_as_interrupt()
     request = _request(args, args.experiment, stage=args.stage, duration_s=args.duration)
     try:
-        result = run_experiment(request, progress_printer(args.experiment))
+        clock = 'sim time' if args.clock == 'lockstep' else 'wall time'
+        result = run_experiment(request, progress_printer(args.experiment, clock=clock))
     except KeyboardInterrupt:
         print('positioner run: interrupted; every node stopped, bag closed', file=sys.stderr)
         return 130
@@ -220,7 +221,7 @@ def run_replay(args: argparse.Namespace) -> int:
     _sigterm_as_interrupt()
     try:
         run_dir = replay(args.bag, args.controller, parse_overrides(args.param), args.runs_dir,
-                         progress_printer('replay'))
+                         progress_printer('replay', clock='samples'))
     except KeyboardInterrupt:
         print('positioner replay: interrupted; every node stopped', file=sys.stderr)
         return 130
