@@ -22,8 +22,14 @@ def artifact_dir(name: str) -> Path:
 
 def positioner(*args: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:
     """Run the installed ``positioner`` CLI (inherits this run's ROS_DOMAIN_ID)."""
-    return subprocess.run(['positioner', *args], capture_output=True, text=True,
-                          timeout=timeout_s, cwd=REPO, env=dict(os.environ))
+    return subprocess.run(
+        ['positioner', *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=REPO,
+        env=dict(os.environ),
+    )
 
 
 def run_folder(result: subprocess.CompletedProcess[str]) -> Path:
@@ -41,8 +47,9 @@ def metric(folder: Path, name: str, source: str = 'sensors') -> float:
     for item in data['metrics']:
         if item['name'] == name and item['source'] == source:
             return float(item['value'])
-    raise AssertionError(f'{name} ({source}) not in {folder}/metrics.json: '
-                         f'{data.get("not_computed")}')
+    raise AssertionError(
+        f'{name} ({source}) not in {folder}/metrics.json: {data.get("not_computed")}'
+    )
 
 
 def processes_mentioning(text: str) -> list[int]:

@@ -22,24 +22,36 @@ pytestmark = pytest.mark.ros
 
 def _run(name: str, *extra: str) -> object:
     out = artifact_dir(f'graph-{name}')
-    return run_folder(positioner('run', name, '--runs-dir', str(out), '--clock', 'lockstep',
-                                 *extra))
+    return run_folder(
+        positioner('run', name, '--runs-dir', str(out), '--clock', 'lockstep', *extra)
+    )
 
 
 def _assert_run_folder(folder: object) -> None:
     from pathlib import Path
 
     folder = Path(str(folder))
-    for item in ('bag/metadata.yaml', 'report.md', 'report.html', 'metrics.json', 'plots',
-                 'logs/parameters.yaml'):
+    for item in (
+        'bag/metadata.yaml',
+        'report.md',
+        'report.html',
+        'metrics.json',
+        'plots',
+        'logs/parameters.yaml',
+    ):
         assert (folder / item).exists(), f'{item} missing in {folder}'
     bag = open_bag(folder / 'bag')
     assert not bag.problems, bag.problems
     assert bag.description
     assert bag.custom_data['controller'] == 'asmc'
-    for topic in ('/positioner/sensors', '/positioner/state', '/positioner/setpoint',
-                  '/positioner/coil_currents', '/positioner/controller/status',
-                  '/positioner/sim/true_state'):
+    for topic in (
+        '/positioner/sensors',
+        '/positioner/state',
+        '/positioner/setpoint',
+        '/positioner/coil_currents',
+        '/positioner/controller/status',
+        '/positioner/sim/true_state',
+    ):
         assert bag.topics[topic].message_count > 0, topic
 
 

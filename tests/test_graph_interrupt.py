@@ -21,9 +21,14 @@ def test_interrupting_a_run_leaves_no_child_and_a_readable_bag(sig: signal.Signa
     runs = artifact_dir(f'interrupt-{sig.name}')
     log = runs / 'cli-output.txt'
     with log.open('w') as out:
-        proc = subprocess.Popen(['positioner', 'run', 'y_sine', '--runs-dir', str(runs)],
-                                cwd=REPO, env=dict(os.environ), stdout=out,
-                                stderr=subprocess.STDOUT, text=True)
+        proc = subprocess.Popen(
+            ['positioner', 'run', 'y_sine', '--runs-dir', str(runs)],
+            cwd=REPO,
+            env=dict(os.environ),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
     try:
         deadline = time.monotonic() + 90.0
         children: list[int] = []
@@ -45,8 +50,10 @@ def test_interrupting_a_run_leaves_no_child_and_a_readable_bag(sig: signal.Signa
     assert 'Traceback' not in output, output
     assert processes_mentioning(str(runs)) == []
     for pid in children:
-        assert not os.path.exists(f'/proc/{pid}') or \
-            open(f'/proc/{pid}/stat').read().split(') ', 1)[1][0] == 'Z'
+        assert (
+            not os.path.exists(f'/proc/{pid}')
+            or open(f'/proc/{pid}/stat').read().split(') ', 1)[1][0] == 'Z'
+        )
     bag = open_bag(next(runs.glob('*/bag')))
     assert not bag.problems, bag.problems
     assert bag.topics['/positioner/sensors'].message_count > 0

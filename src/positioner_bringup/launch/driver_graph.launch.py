@@ -18,41 +18,85 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 RECORDED = [
-    '/positioner/sensors', '/positioner/state', '/positioner/setpoint',
-    '/positioner/coil_currents', '/positioner/controller/status', '/positioner/sim/true_state',
-    '/positioner/driver/status', '/diagnostics',
+    '/positioner/sensors',
+    '/positioner/state',
+    '/positioner/setpoint',
+    '/positioner/coil_currents',
+    '/positioner/controller/status',
+    '/positioner/sim/true_state',
+    '/positioner/driver/status',
+    '/diagnostics',
 ]
 
 
 def _config(name):
-    return os.path.join(get_package_share_directory('positioner_bringup'), 'config',
-                        f'{name}.yaml')
+    return os.path.join(
+        get_package_share_directory('positioner_bringup'), 'config', f'{name}.yaml'
+    )
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument('backend', default_value='sim', description='sim | nidaqmx'),
-        DeclareLaunchArgument('calibration_file', default_value='',
-                              description="calibration YAML; '' = shipped sim calibration"),
-        DeclareLaunchArgument('preset', default_value='z_ramp',
-                              description='paper experiment: z_ramp | y_sine | spiral'),
-        DeclareLaunchArgument('controller', default_value='asmc',
-                              description='asmc | smc | pid'),
-        DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
-        DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
-        Node(package='positioner_bringup', executable='recorder', name='recorder',
-             condition=IfCondition(LaunchConfiguration('record')),
-             parameters=[_config('recorder'), {'output': LaunchConfiguration('bag'),
-                                               'topics': RECORDED}]),
-        Node(package='positioner_control', executable='controller', name='controller',
-             parameters=[_config('controller'),
-                         {'controller': LaunchConfiguration('controller')}]),
-        Node(package='positioner_control', executable='pose_estimator', name='pose_estimator',
-             parameters=[_config('pose_estimator')]),
-        Node(package='positioner_control', executable='trajectory', name='trajectory',
-             parameters=[_config('trajectory'), {'preset': LaunchConfiguration('preset')}]),
-        Node(package='positioner_driver', executable='driver', name='driver', output='screen',
-             parameters=[_config('driver'), {
-                 'backend': LaunchConfiguration('backend'),
-                 'calibration_file': LaunchConfiguration('calibration_file')}]),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument('backend', default_value='sim', description='sim | nidaqmx'),
+            DeclareLaunchArgument(
+                'calibration_file',
+                default_value='',
+                description="calibration YAML; '' = shipped sim calibration",
+            ),
+            DeclareLaunchArgument(
+                'preset',
+                default_value='z_ramp',
+                description='paper experiment: z_ramp | y_sine | spiral',
+            ),
+            DeclareLaunchArgument(
+                'controller', default_value='asmc', description='asmc | smc | pid'
+            ),
+            DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
+            DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
+            Node(
+                package='positioner_bringup',
+                executable='recorder',
+                name='recorder',
+                condition=IfCondition(LaunchConfiguration('record')),
+                parameters=[
+                    _config('recorder'),
+                    {'output': LaunchConfiguration('bag'), 'topics': RECORDED},
+                ],
+            ),
+            Node(
+                package='positioner_control',
+                executable='controller',
+                name='controller',
+                parameters=[
+                    _config('controller'),
+                    {'controller': LaunchConfiguration('controller')},
+                ],
+            ),
+            Node(
+                package='positioner_control',
+                executable='pose_estimator',
+                name='pose_estimator',
+                parameters=[_config('pose_estimator')],
+            ),
+            Node(
+                package='positioner_control',
+                executable='trajectory',
+                name='trajectory',
+                parameters=[_config('trajectory'), {'preset': LaunchConfiguration('preset')}],
+            ),
+            Node(
+                package='positioner_driver',
+                executable='driver',
+                name='driver',
+                output='screen',
+                parameters=[
+                    _config('driver'),
+                    {
+                        'backend': LaunchConfiguration('backend'),
+                        'calibration_file': LaunchConfiguration('calibration_file'),
+                    },
+                ],
+            ),
+        ]
+    )

@@ -17,15 +17,21 @@ from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 RECORDED = [
-    '/positioner/sensors', '/positioner/state', '/positioner/setpoint',
-    '/positioner/coil_currents', '/positioner/controller/status', '/positioner/sim/true_state',
-    '/positioner/driver/status', '/diagnostics',
+    '/positioner/sensors',
+    '/positioner/state',
+    '/positioner/setpoint',
+    '/positioner/coil_currents',
+    '/positioner/controller/status',
+    '/positioner/sim/true_state',
+    '/positioner/driver/status',
+    '/diagnostics',
 ]
 
 
 def _config(name):
-    return os.path.join(get_package_share_directory('positioner_bringup'), 'config',
-                        f'{name}.yaml')
+    return os.path.join(
+        get_package_share_directory('positioner_bringup'), 'config', f'{name}.yaml'
+    )
 
 
 def generate_launch_description():
@@ -33,31 +39,77 @@ def generate_launch_description():
     controller = LaunchConfiguration('controller')
     clock_mode = LaunchConfiguration('clock_mode')
     sim_time = PythonExpression(["'", clock_mode, "' == 'lockstep'"])
-    return LaunchDescription([
-        DeclareLaunchArgument('preset', default_value='z_ramp',
-                              description='paper experiment: z_ramp | y_sine | spiral'),
-        DeclareLaunchArgument('controller', default_value='asmc',
-                              description='asmc | smc | pid'),
-        DeclareLaunchArgument('clock_mode', default_value='lockstep',
-                              description='lockstep (sim time, /clock) | realtime'),
-        DeclareLaunchArgument('duration_s', default_value='0.0',
-                              description='sim stops after this sim time [s]; 0 = never'),
-        DeclareLaunchArgument('seed', default_value='0', description='sim seed'),
-        DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
-        DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
-        Node(package='positioner_bringup', executable='recorder', name='recorder',
-             condition=IfCondition(LaunchConfiguration('record')),
-             parameters=[_config('recorder'), {'output': LaunchConfiguration('bag'),
-                                               'topics': RECORDED, 'use_sim_time': False}]),
-        Node(package='positioner_sim', executable='sim', name='sim', output='screen',
-             parameters=[_config('sim'), {'clock_mode': clock_mode,
-                                          'duration_s': LaunchConfiguration('duration_s'),
-                                          'seed': LaunchConfiguration('seed')}]),
-        Node(package='positioner_control', executable='trajectory', name='trajectory',
-             parameters=[_config('trajectory'), {'preset': preset, 'use_sim_time': sim_time}]),
-        Node(package='positioner_control', executable='controller', name='controller',
-             parameters=[_config('controller'), {'controller': controller,
-                                                 'use_sim_time': sim_time}]),
-        Node(package='positioner_control', executable='pose_estimator', name='pose_estimator',
-             parameters=[_config('pose_estimator'), {'use_sim_time': sim_time}]),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'preset',
+                default_value='z_ramp',
+                description='paper experiment: z_ramp | y_sine | spiral',
+            ),
+            DeclareLaunchArgument(
+                'controller', default_value='asmc', description='asmc | smc | pid'
+            ),
+            DeclareLaunchArgument(
+                'clock_mode',
+                default_value='lockstep',
+                description='lockstep (sim time, /clock) | realtime',
+            ),
+            DeclareLaunchArgument(
+                'duration_s',
+                default_value='0.0',
+                description='sim stops after this sim time [s]; 0 = never',
+            ),
+            DeclareLaunchArgument('seed', default_value='0', description='sim seed'),
+            DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
+            DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
+            Node(
+                package='positioner_bringup',
+                executable='recorder',
+                name='recorder',
+                condition=IfCondition(LaunchConfiguration('record')),
+                parameters=[
+                    _config('recorder'),
+                    {
+                        'output': LaunchConfiguration('bag'),
+                        'topics': RECORDED,
+                        'use_sim_time': False,
+                    },
+                ],
+            ),
+            Node(
+                package='positioner_sim',
+                executable='sim',
+                name='sim',
+                output='screen',
+                parameters=[
+                    _config('sim'),
+                    {
+                        'clock_mode': clock_mode,
+                        'duration_s': LaunchConfiguration('duration_s'),
+                        'seed': LaunchConfiguration('seed'),
+                    },
+                ],
+            ),
+            Node(
+                package='positioner_control',
+                executable='trajectory',
+                name='trajectory',
+                parameters=[_config('trajectory'), {'preset': preset, 'use_sim_time': sim_time}],
+            ),
+            Node(
+                package='positioner_control',
+                executable='controller',
+                name='controller',
+                parameters=[
+                    _config('controller'),
+                    {'controller': controller, 'use_sim_time': sim_time},
+                ],
+            ),
+            Node(
+                package='positioner_control',
+                executable='pose_estimator',
+                name='pose_estimator',
+                parameters=[_config('pose_estimator'), {'use_sim_time': sim_time}],
+            ),
+        ]
+    )

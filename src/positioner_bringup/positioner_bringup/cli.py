@@ -72,16 +72,31 @@ Command = tuple[
 ]
 
 COMMANDS: dict[str, Command] = {
-    'demo': ("the main job: the paper's three experiments (sim, ASMC), one combined report",
-             run_cli.add_demo_arguments, run_cli.run_demo),
-    'run': ('run one experiment or trajectory profile end to end (graph, bag, report)',
-            run_cli.add_run_arguments, run_cli.run_run),
-    'analyze': ('metrics, plots and report of any bag', run_cli.add_analyze_arguments,
-                run_cli.run_analyze),
-    'compare': ('one table of several runs side by side (e.g. asmc vs pid)',
-                run_cli.add_compare_arguments, run_cli.run_compare),
-    'replay': ('drive pose_estimator + controller from a recorded sensor stream (lockstep)',
-               run_cli.add_replay_arguments, run_cli.run_replay),
+    'demo': (
+        "the main job: the paper's three experiments (sim, ASMC), one combined report",
+        run_cli.add_demo_arguments,
+        run_cli.run_demo,
+    ),
+    'run': (
+        'run one experiment or trajectory profile end to end (graph, bag, report)',
+        run_cli.add_run_arguments,
+        run_cli.run_run,
+    ),
+    'analyze': (
+        'metrics, plots and report of any bag',
+        run_cli.add_analyze_arguments,
+        run_cli.run_analyze,
+    ),
+    'compare': (
+        'one table of several runs side by side (e.g. asmc vs pid)',
+        run_cli.add_compare_arguments,
+        run_cli.run_compare,
+    ),
+    'replay': (
+        'drive pose_estimator + controller from a recorded sensor stream (lockstep)',
+        run_cli.add_replay_arguments,
+        run_cli.run_replay,
+    ),
     'smoke': ('run a 3-process smoke graph over Fast DDS', _add_smoke_args, run_smoke),
     'bag': ('inspect (info) or reindex a rosbag2 MCAP bag', add_bag_arguments, run_bag),
 }

@@ -64,7 +64,8 @@ def build_nodes(plan: dict[str, Any]) -> dict[str, Any]:
     nodes: dict[str, Any] = {}
     # the recorder last: it then finds every topic of the graph when it is constructed
     order = [k for k in plan['nodes'] if k != 'recorder'] + [
-        k for k in plan['nodes'] if k == 'recorder']
+        k for k in plan['nodes'] if k == 'recorder'
+    ]
     for key in order:
         spec = NODES[key]
         nodes[key] = _node_class(spec.module, spec.class_name)()
@@ -102,9 +103,12 @@ def run(plan: dict[str, Any]) -> int:
         _progress(stage)
         if plan['stage_node'] == 'sim':
             samples = stage.sim.sample_index
-            print(f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
-                  f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
-                  f'stats {stage.stats}', flush=True)
+            print(
+                f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
+                f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
+                f'stats {stage.stats}',
+                flush=True,
+            )
     except KeyboardInterrupt:
         print('composed: interrupted', flush=True)
     except Exception as exc:  # noqa: BLE001 - report any node's failure as one line
@@ -164,8 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     plan_args = [a for a in argv if a.endswith('.json')]
     if len(plan_args) != 1:
-        print('usage: composed PLAN.json (written by positioner run --topology composed)',
-              file=sys.stderr)
+        print(
+            'usage: composed PLAN.json (written by positioner run --topology composed)',
+            file=sys.stderr,
+        )
         return 2
     plan = json.loads(Path(plan_args[0]).read_text('utf8'))
     return run(plan)

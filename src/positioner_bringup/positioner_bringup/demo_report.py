@@ -16,10 +16,10 @@ from positioner_bringup.experiment import ExperimentResult
 
 FIGURES = {
     'z_ramp': 'sec. 5.1, Fig. 6: Z ramp 0 -> 2 mm; X, Y steady-state errors within +-8 um; '
-              'hover power 4 x 0.055^2 A^2 x 3.94 Ohm = 47.7 mW',
+    'hover power 4 x 0.055^2 A^2 x 3.94 Ohm = 47.7 mW',
     'y_sine': 'sec. 5.2, Fig. 7: Y sine at 0.25 Hz; RMS tracking error 6.1 um',
     'spiral': 'sec. 5.2, Fig. 8: 3-D spiral at 0.1 Hz, final amplitude 0.5 mm; RMS contour '
-              'error 24 um',
+    'error 24 um',
 }
 EXTRA = {
     'z_ramp': ('z_steady_state_error_max', 'z_settling_time', 'z_overshoot'),
@@ -42,25 +42,39 @@ def _fmt(value: float | None, unit: str) -> str:
 
 
 def _metric(result: ExperimentResult, name: str, source: str) -> dict[str, Any] | None:
-    return next((m for m in result.metrics.get('metrics', [])
-                 if m['name'] == name and m['source'] == source), None)
+    return next(
+        (
+            m
+            for m in result.metrics.get('metrics', [])
+            if m['name'] == name and m['source'] == source
+        ),
+        None,
+    )
 
 
 def _verdict(metric: dict[str, Any] | None) -> str:
     if metric is None or metric.get('paper') in (None, 0):
         return '-'
     ratio = metric['value'] / metric['paper']
-    ok = abs(ratio - 1.0) <= metric.get('rel_tol', 0.25) if metric.get('compare') == 'close' \
+    ok = (
+        abs(ratio - 1.0) <= metric.get('rel_tol', 0.25)
+        if metric.get('compare') == 'close'
         else ratio <= 1.0
+    )
     return 'meets' if ok else 'misses'
 
 
 def _rows(result: ExperimentResult) -> list[str]:
-    names = [m['name'] for m in result.metrics.get('metrics', [])
-             if m.get('paper') is not None and m['source'] == 'sensors']
+    names = [
+        m['name']
+        for m in result.metrics.get('metrics', [])
+        if m.get('paper') is not None and m['source'] == 'sensors'
+    ]
     names += [n for n in EXTRA.get(result.request.name, ()) if n not in names]
-    lines = ['| metric | ours (estimate) | ours (true pose) | paper | vs paper |',
-             '| --- | --- | --- | --- | --- |']
+    lines = [
+        '| metric | ours (estimate) | ours (true pose) | paper | vs paper |',
+        '| --- | --- | --- | --- | --- |',
+    ]
     for name in names:
         ours, truth = _metric(result, name, 'sensors'), _metric(result, name, 'truth')
         ref = ours or truth
@@ -69,29 +83,44 @@ def _rows(result: ExperimentResult) -> list[str]:
         unit = ref['unit']
         ours_v = None if ours is None else float(ours['value'])
         truth_v = None if truth is None else float(truth['value'])
-        lines.append(f'| {name} | {_fmt(ours_v, unit)} | '
-                     f'{_fmt(truth_v, unit)} | {_fmt(ref.get("paper"), unit)} '
-                     f'| {_verdict(ours)} |')
+        lines.append(
+            f'| {name} | {_fmt(ours_v, unit)} | '
+            f'{_fmt(truth_v, unit)} | {_fmt(ref.get("paper"), unit)} '
+            f'| {_verdict(ours)} |'
+        )
     return lines
 
 
 def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s: float) -> Path:
     """Write ``folder/report.md``; returns its path."""
-    lines = ["# positioner demo: the paper's experiments on the simulated stage", '',
-             f'Total wall time {wall_s:.1f} s. Each experiment ran closed loop over DDS in '
-             'lockstep sim time; "estimate" metrics use the pose estimator\'s output (what the '
-             'paper\'s sensors saw), "true pose" the simulator\'s ground truth.', '',
-             '| experiment | controller | topology | sim time | wall time | loop rate |',
-             '| --- | --- | --- | --- | --- | --- |']
+    lines = [
+        "# positioner demo: the paper's experiments on the simulated stage",
+        '',
+        f'Total wall time {wall_s:.1f} s. Each experiment ran closed loop over DDS in '
+        'lockstep sim time; "estimate" metrics use the pose estimator\'s output (what the '
+        'paper\'s sensors saw), "true pose" the simulator\'s ground truth.',
+        '',
+        '| experiment | controller | topology | sim time | wall time | loop rate |',
+        '| --- | --- | --- | --- | --- | --- |',
+    ]
     for r in results:
         rate = f'{r.loop_rate_hz:.0f} samples/s' if r.loop_rate_hz else '-'
-        lines.append(f'| {r.request.name} | {r.request.controller} | {r.request.topology} | '
-                     f'{r.sim_s:.2f} s | {r.wall_s:.1f} s | {rate} |')
+        lines.append(
+            f'| {r.request.name} | {r.request.controller} | {r.request.topology} | '
+            f'{r.sim_s:.2f} s | {r.wall_s:.1f} s | {rate} |'
+        )
     for r in results:
         rel = Path(os.path.relpath(r.run_dir, folder))
-        lines += ['', f'## {r.request.name}', '', f'Paper: {FIGURES.get(r.request.name, "")}.',
-                  '', *_rows(r), '',
-                  f'Run folder: [{rel}]({rel}/report.md) (bag, plots, metrics.json, logs).']
+        lines += [
+            '',
+            f'## {r.request.name}',
+            '',
+            f'Paper: {FIGURES.get(r.request.name, "")}.',
+            '',
+            *_rows(r),
+            '',
+            f'Run folder: [{rel}]({rel}/report.md) (bag, plots, metrics.json, logs).',
+        ]
         for plot in ('pose', 'tracking_error', 'path', 'coil_currents'):
             if (r.run_dir / 'plots' / f'{plot}.png').is_file():
                 lines.append(f'![{r.request.name} {plot}]({rel}/plots/{plot}.png)')

@@ -41,8 +41,9 @@ class TrajectoryChoice:
     description: str
 
 
-def _split_profile_params(overrides: Mapping[str, ParamValue]) -> tuple[dict[str, Any],
-                                                                         dict[str, ParamValue]]:
+def _split_profile_params(
+    overrides: Mapping[str, ParamValue],
+) -> tuple[dict[str, Any], dict[str, ParamValue]]:
     """Profile parameters (``param.*`` and the ``params`` mapping) vs other node parameters."""
     import yaml
 
@@ -50,7 +51,7 @@ def _split_profile_params(overrides: Mapping[str, ParamValue]) -> tuple[dict[str
     rest: dict[str, ParamValue] = {}
     for name, value in overrides.items():
         if name.startswith('param.'):
-            profile[name[len('param.'):]] = value
+            profile[name[len('param.') :]] = value
         elif name == 'params':
             loaded = yaml.safe_load(str(value)) or {}
             if not isinstance(loaded, dict):
@@ -61,8 +62,9 @@ def _split_profile_params(overrides: Mapping[str, ParamValue]) -> tuple[dict[str
     return profile, rest
 
 
-def resolve_trajectory(name: str, overrides: Mapping[str, ParamValue] | None = None
-                       ) -> tuple[TrajectoryChoice, dict[str, ParamValue]]:
+def resolve_trajectory(
+    name: str, overrides: Mapping[str, ParamValue] | None = None
+) -> tuple[TrajectoryChoice, dict[str, ParamValue]]:
     """Build and validate the named experiment (preset) or profile before anything starts.
 
     Returns the choice and the remaining trajectory-node overrides.
@@ -82,8 +84,10 @@ def resolve_trajectory(name: str, overrides: Mapping[str, ParamValue] | None = N
     try:
         if name in presets:
             if profile_params:
-                raise ExperimentError(f'experiment {name!r} takes no profile parameters, got '
-                                      f'{", ".join(sorted(profile_params))}')
+                raise ExperimentError(
+                    f'experiment {name!r} takes no profile parameters, got '
+                    f'{", ".join(sorted(profile_params))}'
+                )
             trajectory = presets[name].factory(stage)
             node: dict[str, ParamValue] = {'preset': name}
             description = presets[name].description
@@ -94,7 +98,8 @@ def resolve_trajectory(name: str, overrides: Mapping[str, ParamValue] | None = N
         else:
             raise ExperimentError(
                 f'unknown experiment or profile {name!r}; experiments: '
-                f'{", ".join(presets)}; profiles: {", ".join(profile_names())}')
+                f'{", ".join(presets)}; profiles: {", ".join(profile_names())}'
+            )
         validate_trajectory(stage, trajectory, VALIDATION_DT_S, name=name)
     except (ControlError, DescriptionError, TypeError) as exc:
         raise ExperimentError(f'{name}: trajectory rejected before moving: {exc}') from exc
@@ -134,8 +139,13 @@ class ExperimentResult:
 
 def _git_commit() -> str:
     try:
-        out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                             text=True, timeout=5, cwd=Path(__file__).resolve().parent)
+        out = subprocess.run(
+            ['git', 'rev-parse', '--short', 'HEAD'],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=Path(__file__).resolve().parent,
+        )
         return out.stdout.strip() or 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
@@ -150,24 +160,37 @@ def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Pa
     duration = request.duration_s if request.duration_s is not None else choice.duration_s
     if not math.isfinite(duration) or duration <= 0:
         raise ExperimentError(f'{request.name} lasts {choice.duration_s} s; give --duration S')
+
     def plan_in(run_dir: Path, custom: dict[str, str]) -> GraphPlan:
         return plan_graph(
-            trajectory={**choice.node_parameters, **rest}, duration_s=duration,
-            bag_dir=run_dir / 'bag', log_dir=run_dir / 'logs', controller=request.controller,
-            topology=request.topology, clock=request.clock, stage=request.stage,
+            trajectory={**choice.node_parameters, **rest},
+            duration_s=duration,
+            bag_dir=run_dir / 'bag',
+            log_dir=run_dir / 'logs',
+            controller=request.controller,
+            topology=request.topology,
+            clock=request.clock,
+            stage=request.stage,
             seed=request.seed,
             description=f'{choice.description}; controller {request.controller}',
-            custom_data=custom, overrides=overrides)
+            custom_data=custom,
+            overrides=overrides,
+        )
 
     plan_in(Path('unused'), {})  # every check before the run folder exists
     run_dir = request.run_dir or _new_run_dir(make_run_dir, request)
     custom = {
-        'experiment': request.name, 'controller': request.controller,
-        'topology': request.topology, 'clock': request.clock, 'stage': request.stage,
-        'seed': str(request.seed), 'duration_s': f'{duration:g}',
+        'experiment': request.name,
+        'controller': request.controller,
+        'topology': request.topology,
+        'clock': request.clock,
+        'stage': request.stage,
+        'seed': str(request.seed),
+        'duration_s': f'{duration:g}',
         'trajectory_duration_s': f'{choice.duration_s:g}',
         'trajectory': json.dumps(dict(choice.node_parameters)),
-        'overrides': json.dumps(request.overrides), 'git_commit': _git_commit(),
+        'overrides': json.dumps(request.overrides),
+        'git_commit': _git_commit(),
     }
     return plan_in(run_dir, custom), choice, run_dir
 
@@ -181,8 +204,9 @@ def _new_run_dir(make: Callable[..., Path], request: ExperimentRequest) -> Path:
     return make(request.runs_dir, request.name)
 
 
-def progress_printer(label: str, stream: Any = None, clock: str = 'sim time'
-                     ) -> Callable[[float, float], None]:
+def progress_printer(
+    label: str, stream: Any = None, clock: str = 'sim time'
+) -> Callable[[float, float], None]:
     """One updating line on a terminal, else a line every ~5 s (to stderr)."""
     out = stream or sys.stderr
     tty = bool(getattr(out, 'isatty', lambda: False)())
@@ -206,8 +230,9 @@ def progress_printer(label: str, stream: Any = None, clock: str = 'sim time'
     return report
 
 
-def run_experiment(request: ExperimentRequest,
-                   progress: Callable[[float, float], None] | None = None) -> ExperimentResult:
+def run_experiment(
+    request: ExperimentRequest, progress: Callable[[float, float], None] | None = None
+) -> ExperimentResult:
     """Run the graph for the experiment, then analyse the bag and write the report."""
     t0 = time.monotonic()
     plan, choice, run_dir = prepare(request)
@@ -219,8 +244,9 @@ def run_experiment(request: ExperimentRequest,
         _stop_ignoring_interrupts(graph)
     rate = loop_rate_from_bag(run_dir / 'bag') or graph.loop_rate_hz()
     report, metrics = analyse(run_dir / 'bag', run_dir, request.name, request.controller)
-    return ExperimentResult(run_dir, report, metrics, time.monotonic() - t0, running,
-                            graph.sim_time_s, rate, request)
+    return ExperimentResult(
+        run_dir, report, metrics, time.monotonic() - t0, running, graph.sim_time_s, rate, request
+    )
 
 
 def _stop_ignoring_interrupts(graph: ProcessGraph) -> None:
@@ -236,16 +262,19 @@ def _stop_ignoring_interrupts(graph: ProcessGraph) -> None:
         signal.signal(signal.SIGTERM, old_term)
 
 
-def analyse(bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
-            ) -> tuple[Path, dict[str, Any]]:
+def analyse(
+    bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
+) -> tuple[Path, dict[str, Any]]:
     """``load_run`` + ``write_run_outputs`` into ``out_dir``; returns (report.md, metrics)."""
     from positioner_bringup.analysis import load_run
     from positioner_bringup.analysis.outputs import METRICS_FILE, write_run_outputs
 
     run = load_run(bag, experiment=experiment, controller=controller)
     if run.t_s.size == 0:
-        raise ExperimentError(f'{bag}: no readable /positioner/state messages to analyse'
-                              + (f' ({"; ".join(run.notes[:3])})' if run.notes else ''))
+        raise ExperimentError(
+            f'{bag}: no readable /positioner/state messages to analyse'
+            + (f' ({"; ".join(run.notes[:3])})' if run.notes else '')
+        )
     name = experiment or run.experiment or 'generic'
     report = write_run_outputs(out_dir, run, name, controller or run.controller or 'unknown')
     metrics: dict[str, Any] = json.loads((out_dir / METRICS_FILE).read_text('utf8'))

@@ -34,9 +34,14 @@ STAGES = ('sim', 'driver')
 CONTROLLERS = ('asmc', 'pid', 'smc')
 
 RECORDED_TOPICS: tuple[str, ...] = (
-    '/positioner/sensors', '/positioner/state', '/positioner/setpoint',
-    '/positioner/coil_currents', '/positioner/controller/status', '/positioner/sim/true_state',
-    '/positioner/driver/status', '/diagnostics',
+    '/positioner/sensors',
+    '/positioner/state',
+    '/positioner/setpoint',
+    '/positioner/coil_currents',
+    '/positioner/controller/status',
+    '/positioner/sim/true_state',
+    '/positioner/driver/status',
+    '/diagnostics',
 )
 """What every run records (the recorder subscribes to those that appear)."""
 
@@ -62,22 +67,57 @@ class NodeSpec:
 
 
 NODES: Mapping[str, NodeSpec] = {
-    spec.key: spec for spec in (
-        NodeSpec('sim', 'positioner_sim', 'sim', 'positioner_sim.sim_node', 'SimNode',
-                 'sim.yaml'),
-        NodeSpec('driver', 'positioner_driver', 'driver', 'positioner_driver.driver_node',
-                 'DriverNode', 'driver.yaml'),
-        NodeSpec('pose_estimator', 'positioner_control', 'pose_estimator',
-                 'positioner_control.pose_estimator_node', 'PoseEstimatorNode',
-                 'pose_estimator.yaml'),
-        NodeSpec('controller', 'positioner_control', 'controller',
-                 'positioner_control.controller_node', 'ControllerNode', 'controller.yaml'),
-        NodeSpec('trajectory', 'positioner_control', 'trajectory',
-                 'positioner_control.trajectory_node', 'TrajectoryNode', 'trajectory.yaml'),
-        NodeSpec('recorder', 'positioner_bringup', 'recorder',
-                 'positioner_bringup.bag.recorder_node', 'RecorderNode', 'recorder.yaml'),
-        NodeSpec('player', 'positioner_bringup', 'player',
-                 'positioner_bringup.bag.player_node', 'PlayerNode', 'player.yaml'),
+    spec.key: spec
+    for spec in (
+        NodeSpec('sim', 'positioner_sim', 'sim', 'positioner_sim.sim_node', 'SimNode', 'sim.yaml'),
+        NodeSpec(
+            'driver',
+            'positioner_driver',
+            'driver',
+            'positioner_driver.driver_node',
+            'DriverNode',
+            'driver.yaml',
+        ),
+        NodeSpec(
+            'pose_estimator',
+            'positioner_control',
+            'pose_estimator',
+            'positioner_control.pose_estimator_node',
+            'PoseEstimatorNode',
+            'pose_estimator.yaml',
+        ),
+        NodeSpec(
+            'controller',
+            'positioner_control',
+            'controller',
+            'positioner_control.controller_node',
+            'ControllerNode',
+            'controller.yaml',
+        ),
+        NodeSpec(
+            'trajectory',
+            'positioner_control',
+            'trajectory',
+            'positioner_control.trajectory_node',
+            'TrajectoryNode',
+            'trajectory.yaml',
+        ),
+        NodeSpec(
+            'recorder',
+            'positioner_bringup',
+            'recorder',
+            'positioner_bringup.bag.recorder_node',
+            'RecorderNode',
+            'recorder.yaml',
+        ),
+        NodeSpec(
+            'player',
+            'positioner_bringup',
+            'player',
+            'positioner_bringup.bag.player_node',
+            'PlayerNode',
+            'player.yaml',
+        ),
     )
 }
 """Every node the runner knows, by key (= node name = params file stem)."""
@@ -89,8 +129,9 @@ def config_dir() -> Path:
     if source.is_dir():
         return source
     try:
-        return find_package_prefix('positioner_bringup') / 'share' / 'positioner_bringup' / \
-            'config'
+        return (
+            find_package_prefix('positioner_bringup') / 'share' / 'positioner_bringup' / 'config'
+        )
     except BringupError as exc:
         raise GraphError(f'no config directory found ({source}): {exc}') from exc
 
@@ -106,11 +147,11 @@ def parse_overrides(items: Sequence[str]) -> dict[str, dict[str, ParamValue]]:
         target, sep, text = item.partition('=')
         node, dot, name = target.partition('.')
         if not sep or not dot or not name:
-            raise GraphError(f'--param {item!r}: expected node.name=value, '
-                             f'e.g. controller.controller=pid')
+            raise GraphError(
+                f'--param {item!r}: expected node.name=value, e.g. controller.controller=pid'
+            )
         if node not in NODES:
-            raise GraphError(f'--param {item!r}: unknown node {node!r}; known: '
-                             f'{", ".join(NODES)}')
+            raise GraphError(f'--param {item!r}: unknown node {node!r}; known: {", ".join(NODES)}')
         try:
             value = yaml.safe_load(text) if text.strip() else ''
         except yaml.YAMLError as exc:
@@ -156,33 +197,52 @@ class GraphPlan:
     def write_overrides(self) -> Path:
         """Write :attr:`overrides_path` (ROS params-file layout, keyed by node name)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        doc = {key: {'ros__parameters': dict(self.parameters.get(key, {}))}
-               for key in self.nodes if self.parameters.get(key)}
+        doc = {
+            key: {'ros__parameters': dict(self.parameters.get(key, {}))}
+            for key in self.nodes
+            if self.parameters.get(key)
+        }
         self.overrides_path.write_text(
             "# this run's parameter overrides (on top of config/<node>.yaml)\n"
-            + yaml.safe_dump(doc, sort_keys=False), 'utf8')
+            + yaml.safe_dump(doc, sort_keys=False),
+            'utf8',
+        )
         return self.overrides_path
 
     def params_files(self, key: str) -> tuple[Path, ...]:
         """The node's params file, its extras, then the run's overrides (last wins)."""
-        return (NODES[key].params_path, *self.extra_params_files.get(key, ()),
-                self.overrides_path)
+        return (NODES[key].params_path, *self.extra_params_files.get(key, ()), self.overrides_path)
 
     def to_json(self) -> str:
         """The plan as JSON (read by :mod:`positioner_bringup.composed_node`)."""
-        return json.dumps({
-            'nodes': list(self.nodes),
-            'parameters': {k: dict(v) for k, v in self.parameters.items()},
-            'params_files': {k: [str(p) for p in self.params_files(k)] for k in self.nodes},
-            'duration_s': self.duration_s, 'clock': self.clock, 'stage_node': self.stage_node,
-        }, indent=1)
+        return json.dumps(
+            {
+                'nodes': list(self.nodes),
+                'parameters': {k: dict(v) for k, v in self.parameters.items()},
+                'params_files': {k: [str(p) for p in self.params_files(k)] for k in self.nodes},
+                'duration_s': self.duration_s,
+                'clock': self.clock,
+                'stage_node': self.stage_node,
+            },
+            indent=1,
+        )
 
 
-def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_dir: Path,
-               log_dir: Path, controller: str = 'asmc', topology: str = 'processes',
-               clock: str = 'lockstep', stage: str = 'sim', seed: int = 0,
-               description: str = '', custom_data: Mapping[str, str] | None = None,
-               overrides: Mapping[str, Mapping[str, ParamValue]] | None = None) -> GraphPlan:
+def plan_graph(
+    *,
+    trajectory: Mapping[str, ParamValue],
+    duration_s: float,
+    bag_dir: Path,
+    log_dir: Path,
+    controller: str = 'asmc',
+    topology: str = 'processes',
+    clock: str = 'lockstep',
+    stage: str = 'sim',
+    seed: int = 0,
+    description: str = '',
+    custom_data: Mapping[str, str] | None = None,
+    overrides: Mapping[str, Mapping[str, ParamValue]] | None = None,
+) -> GraphPlan:
     """The closed-loop graph of a run: stage + pose_estimator + controller + trajectory + recorder.
 
     ``overrides`` (from ``--param``) win over everything the runner sets.
@@ -198,12 +258,15 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
     if topology == 'composed' and clock == 'realtime':
         # the trajectory node streams wall-clock setpoints from its own loop, which cannot
         # share the one thread with the stage's loop
-        raise GraphError('the composed topology runs lockstep only; use --topology processes '
-                         'for --clock realtime')
+        raise GraphError(
+            'the composed topology runs lockstep only; use --topology processes '
+            'for --clock realtime'
+        )
     sim_time = clock == 'lockstep'
     params: dict[str, dict[str, ParamValue]] = {
         'recorder': {
-            'output': str(bag_dir), 'topics': list(RECORDED_TOPICS),
+            'output': str(bag_dir),
+            'topics': list(RECORDED_TOPICS),
             'description': description,
             'custom_data': [f'{k}={v}' for k, v in (custom_data or {}).items()] or [''],
         },
@@ -212,8 +275,12 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
         'trajectory': dict(trajectory),
     }
     if stage == 'sim':
-        params['sim'] = {'clock_mode': clock, 'seed': seed, 'duration_s': duration_s + TAIL_S,
-                         'wait_for_peers_s': 120.0}
+        params['sim'] = {
+            'clock_mode': clock,
+            'seed': seed,
+            'duration_s': duration_s + TAIL_S,
+            'wait_for_peers_s': 120.0,
+        }
     else:
         params['driver'] = {'sim.seed': seed}
     for key in ('controller', 'pose_estimator', 'trajectory'):
@@ -223,8 +290,9 @@ def plan_graph(*, trajectory: Mapping[str, ParamValue], duration_s: float, bag_d
     params['recorder']['use_sim_time'] = False
     for key, values in (overrides or {}).items():
         if key not in params:
-            raise GraphError(f'--param for {key!r}, which is not in this graph '
-                             f'({", ".join(params)})')
+            raise GraphError(
+                f'--param for {key!r}, which is not in this graph ({", ".join(params)})'
+            )
         params[key].update(values)
     # the recorder first and the stage second, so the stage's topics are recorded from their
     # first sample; the lockstep sim waits for its peers, the controller (last, the commands
@@ -276,26 +344,34 @@ class ProcessGraph:
                 self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
             if 'recorder' in self.processes:
                 self.processes['recorder'].wait_for_log(
-                    'recording /positioner/sensors', timeout_s=ready_timeout_s)
+                    'recording /positioner/sensors', timeout_s=ready_timeout_s
+                )
             self._start_node(last)
             self.processes[last].wait_for_log('ready', timeout_s=ready_timeout_s)
         return self
 
     def _start_node(self, key: str) -> None:
         spec = NODES[key]
-        proc = NodeProcess(spec.package, spec.executable,
-                           params_files=self.plan.params_files(key),
-                           log_dir=self.plan.log_dir, label=key)
+        proc = NodeProcess(
+            spec.package,
+            spec.executable,
+            params_files=self.plan.params_files(key),
+            log_dir=self.plan.log_dir,
+            label=key,
+        )
         self.processes[key] = proc.start()
 
     def _start_composed(self, timeout_s: float) -> None:
         self.plan.log_dir.mkdir(parents=True, exist_ok=True)
         plan_file = self.plan.log_dir / 'composed_plan.json'
         plan_file.write_text(self.plan.to_json(), 'utf8')
-        proc = NodeProcess('positioner_bringup', 'composed', label='composed',
-                           command=[sys.executable, '-m', 'positioner_bringup.composed_node',
-                                    str(plan_file)],
-                           log_dir=self.plan.log_dir)
+        proc = NodeProcess(
+            'positioner_bringup',
+            'composed',
+            label='composed',
+            command=[sys.executable, '-m', 'positioner_bringup.composed_node', str(plan_file)],
+            log_dir=self.plan.log_dir,
+        )
         self.processes['composed'] = proc.start()
         proc.wait_for_log('composed ready', timeout_s=timeout_s)
 
@@ -325,12 +401,15 @@ class ProcessGraph:
                 break
             self._check_alive()
             if wall - last_change > STALL_S:
-                raise GraphError(f'no progress for {STALL_S:g} s at t = {self.sim_time_s:.3f} '
-                                 f's; logs in {self.plan.log_dir}')
+                raise GraphError(
+                    f'no progress for {STALL_S:g} s at t = {self.sim_time_s:.3f} '
+                    f's; logs in {self.plan.log_dir}'
+                )
             time.sleep(0.1)
         self.wall_running_s = time.monotonic() - t0
-        self.sim_time_s = max(self.sim_time_s, target) if stage.returncode == 0 else \
-            self.sim_time_s
+        self.sim_time_s = (
+            max(self.sim_time_s, target) if stage.returncode == 0 else self.sim_time_s
+        )
         if progress is not None:
             progress(self.sim_time_s, self.plan.duration_s)
         return self.wall_running_s
@@ -353,8 +432,9 @@ class ProcessGraph:
     def _check_alive(self) -> None:
         for key, proc in self.processes.items():
             if not proc.is_running() and key != 'trajectory':
-                raise GraphError(f'{key} exited ({proc.returncode}) during the run; log:\n'
-                                 f'{proc.log_tail(15)}')
+                raise GraphError(
+                    f'{key} exited ({proc.returncode}) during the run; log:\n{proc.log_tail(15)}'
+                )
 
     # ------------------------------------------------------------------ stop
     def stop(self) -> dict[str, int]:
@@ -363,11 +443,22 @@ class ProcessGraph:
         if self._monitor is not None:
             self._monitor.close()
             self._monitor = None
-        order = [k for k in (self.plan.stage_node, 'trajectory', 'controller', 'pose_estimator',
-                             'composed', 'recorder') if k in self.processes]
+        order = [
+            k
+            for k in (
+                self.plan.stage_node,
+                'trajectory',
+                'controller',
+                'pose_estimator',
+                'composed',
+                'recorder',
+            )
+            if k in self.processes
+        ]
         for key in order:
-            codes[key] = self.processes[key].stop(sigint_timeout_s=10.0 if key in (
-                'recorder', 'composed') else 5.0)
+            codes[key] = self.processes[key].stop(
+                sigint_timeout_s=10.0 if key in ('recorder', 'composed') else 5.0
+            )
         return codes
 
     def __enter__(self) -> ProcessGraph:
@@ -392,7 +483,7 @@ def _last_progress(log_path: Path) -> float:
     for line in reversed(tail.splitlines()):
         if line.startswith(PROGRESS_PREFIX):
             try:
-                return float(line[len(PROGRESS_PREFIX):].split()[0])
+                return float(line[len(PROGRESS_PREFIX) :].split()[0])
             except (ValueError, IndexError):
                 continue
     return 0.0
@@ -420,9 +511,13 @@ class ClockMonitor:
             rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node('positioner_run_monitor')
         self._node.create_subscription(
-            Clock, '/clock', self._on_clock,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            Clock,
+            '/clock',
+            self._on_clock,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+        )
         from rclpy.executors import SingleThreadedExecutor
+
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self._node)
 
@@ -439,6 +534,7 @@ class ClockMonitor:
     def close(self) -> None:
         if self._node is not None:
             import rclpy
+
             self._executor.shutdown()
             self._node.destroy_node()
             rclpy.try_shutdown()

@@ -21,14 +21,23 @@ from positioner_bringup.graph import NODES, GraphError
 from positioner_bringup.processes import NodeProcess, ParamValue
 
 REPLAYED = ('/positioner/sensors', '/positioner/setpoint')
-RECORDED = ('/positioner/sensors', '/positioner/setpoint', '/positioner/state',
-            '/positioner/coil_currents', '/positioner/controller/status')
+RECORDED = (
+    '/positioner/sensors',
+    '/positioner/setpoint',
+    '/positioner/state',
+    '/positioner/coil_currents',
+    '/positioner/controller/status',
+)
 
 
-def replay(bag: Path, controller: str | None,
-           overrides: Mapping[str, Mapping[str, ParamValue]], runs_dir: Path,
-           progress: Callable[[float, float], None] | None = None,
-           timeout_s: float = 1800.0) -> Path:
+def replay(
+    bag: Path,
+    controller: str | None,
+    overrides: Mapping[str, Mapping[str, ParamValue]],
+    runs_dir: Path,
+    progress: Callable[[float, float], None] | None = None,
+    timeout_s: float = 1800.0,
+) -> Path:
     """Replay ``bag``; return the new run folder (bag, report, metrics)."""
     from positioner_bringup.analysis.outputs import make_run_dir
     from positioner_bringup.bag.errors import BagError
@@ -45,29 +54,51 @@ def replay(bag: Path, controller: str | None,
     kind = controller or source.custom_data.get('controller', '') or 'asmc'
     extra = set(overrides) - {'pose_estimator', 'controller'}
     if extra:
-        raise GraphError(f'replay takes --param only for pose_estimator, controller; got '
-                         f'{", ".join(sorted(extra))}')
+        raise GraphError(
+            f'replay takes --param only for pose_estimator, controller; got '
+            f'{", ".join(sorted(extra))}'
+        )
     run_dir = make_run_dir(runs_dir, f'replay-{experiment}')
     logs = run_dir / 'logs'
     logs.mkdir(parents=True)
     params = {
-        'recorder': {'output': str(run_dir / 'bag'), 'topics': list(RECORDED),
-                     'description': f'replay of {bag} ({experiment}) with {kind}',
-                     'custom_data': [f'experiment={experiment}', f'controller={kind}',
-                                     f'replay_of={Path(bag).resolve()}',
-                                     f'overrides={json.dumps(overrides)}']},
+        'recorder': {
+            'output': str(run_dir / 'bag'),
+            'topics': list(RECORDED),
+            'description': f'replay of {bag} ({experiment}) with {kind}',
+            'custom_data': [
+                f'experiment={experiment}',
+                f'controller={kind}',
+                f'replay_of={Path(bag).resolve()}',
+                f'overrides={json.dumps(overrides)}',
+            ],
+        },
         'controller': {'controller': kind, **overrides.get('controller', {})},
         'pose_estimator': {**overrides.get('pose_estimator', {})},
-        'player': {'bag': str(Path(bag).resolve()), 'mode': 'lockstep',
-                   'topics': list(REPLAYED), 'wait_for_subscribers': 2},
+        'player': {
+            'bag': str(Path(bag).resolve()),
+            'mode': 'lockstep',
+            'topics': list(REPLAYED),
+            'wait_for_subscribers': 2,
+        },
     }
     overrides_file = logs / 'parameters.yaml'
-    overrides_file.write_text(yaml.safe_dump(
-        {k: {'ros__parameters': v} for k, v in params.items() if v}, sort_keys=False), 'utf8')
-    procs = {key: NodeProcess(NODES[key].package, NODES[key].executable, label=key,
-                              params_files=[NODES[key].params_path, overrides_file],
-                              log_dir=logs)
-             for key in ('recorder', 'controller', 'pose_estimator', 'player')}
+    overrides_file.write_text(
+        yaml.safe_dump(
+            {k: {'ros__parameters': v} for k, v in params.items() if v}, sort_keys=False
+        ),
+        'utf8',
+    )
+    procs = {
+        key: NodeProcess(
+            NODES[key].package,
+            NODES[key].executable,
+            label=key,
+            params_files=[NODES[key].params_path, overrides_file],
+            log_dir=logs,
+        )
+        for key in ('recorder', 'controller', 'pose_estimator', 'player')
+    }
     total = sensors.message_count
     try:
         for key in ('recorder', 'controller', 'pose_estimator', 'player'):
@@ -81,8 +112,12 @@ def replay(bag: Path, controller: str | None,
     return run_dir
 
 
-def _wait_player(player: NodeProcess, total: int,
-                 progress: Callable[[float, float], None] | None, timeout_s: float) -> None:
+def _wait_player(
+    player: NodeProcess,
+    total: int,
+    progress: Callable[[float, float], None] | None,
+    timeout_s: float,
+) -> None:
     end = time.monotonic() + timeout_s
     while player.is_running():
         if time.monotonic() > end:

@@ -58,45 +58,83 @@ def _seed(text: str) -> int:
 
 
 def _add_graph_args(parser: argparse.ArgumentParser, topology: str = 'processes') -> None:
-    parser.add_argument('--controller', choices=CONTROLLERS, default='asmc',
-                        help='control law (default asmc)')
-    parser.add_argument('--topology', choices=TOPOLOGIES, default=topology,
-                        help=f'one process per node, or all in one (default {topology})')
-    parser.add_argument('--clock', choices=CLOCKS, default='lockstep',
-                        help='lockstep sim time (default) or realtime')
+    parser.add_argument(
+        '--controller', choices=CONTROLLERS, default='asmc', help='control law (default asmc)'
+    )
+    parser.add_argument(
+        '--topology',
+        choices=TOPOLOGIES,
+        default=topology,
+        help=f'one process per node, or all in one (default {topology})',
+    )
+    parser.add_argument(
+        '--clock',
+        choices=CLOCKS,
+        default='lockstep',
+        help='lockstep sim time (default) or realtime',
+    )
     parser.add_argument('--seed', type=_seed, default=0, help='simulator seed [1]')
-    parser.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
-                        help='parameter override, repeatable (YAML value), e.g. '
-                             'controller.k_gain=[20,20,20,20,20,20] or trajectory.param.axis=y')
-    parser.add_argument('--runs-dir', type=Path, default=Path('runs'),
-                        help='where run folders are created (default runs/)')
+    parser.add_argument(
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE.NAME=VALUE',
+        help='parameter override, repeatable (YAML value), e.g. '
+        'controller.k_gain=[20,20,20,20,20,20] or trajectory.param.axis=y',
+    )
+    parser.add_argument(
+        '--runs-dir',
+        type=Path,
+        default=Path('runs'),
+        help='where run folders are created (default runs/)',
+    )
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('experiment', metavar='EXPERIMENT_OR_PROFILE',
-                        help=f'paper experiment ({", ".join(PAPER_EXPERIMENTS)}) or a '
-                             'trajectory profile (hold, step, ramp, sine, spiral, ...)')
-    parser.add_argument('--stage', choices=STAGES, default='sim',
-                        help='simulated stage (default) or the driver (realtime only)')
-    parser.add_argument('--duration', type=_seconds, default=None,
-                        help='run length [s] (default: the trajectory duration)')
+    parser.add_argument(
+        'experiment',
+        metavar='EXPERIMENT_OR_PROFILE',
+        help=f'paper experiment ({", ".join(PAPER_EXPERIMENTS)}) or a '
+        'trajectory profile (hold, step, ramp, sine, spiral, ...)',
+    )
+    parser.add_argument(
+        '--stage',
+        choices=STAGES,
+        default='sim',
+        help='simulated stage (default) or the driver (realtime only)',
+    )
+    parser.add_argument(
+        '--duration',
+        type=_seconds,
+        default=None,
+        help='run length [s] (default: the trajectory duration)',
+    )
     _add_graph_args(parser)
 
 
 def _request(args: argparse.Namespace, name: str, **extra: Any) -> ExperimentRequest:
     extra.setdefault('runs_dir', args.runs_dir)
     return ExperimentRequest(
-        name=name, controller=args.controller, topology=args.topology, clock=args.clock,
-        seed=args.seed, overrides=parse_overrides(args.param), **extra)
+        name=name,
+        controller=args.controller,
+        topology=args.topology,
+        clock=args.clock,
+        seed=args.seed,
+        overrides=parse_overrides(args.param),
+        **extra,
+    )
 
 
 def _summary(result: ExperimentResult) -> str:
     rows = [m for m in result.metrics.get('metrics', []) if m.get('paper') is not None]
-    parts = [f'{m["name"]} ({m["source"]}) {m["value"]:.4g} vs paper {m["paper"]:.4g}'
-             for m in rows]
+    parts = [
+        f'{m["name"]} ({m["source"]}) {m["value"]:.4g} vs paper {m["paper"]:.4g}' for m in rows
+    ]
     rate = f', loop {result.loop_rate_hz:.0f} samples/s' if result.loop_rate_hz else ''
-    return (f'{result.request.name}: {result.sim_s:.2f} s sim in {result.wall_s:.1f} s wall'
-            f'{rate}; ' + ('; '.join(parts) or 'no paper figure'))
+    return (
+        f'{result.request.name}: {result.sim_s:.2f} s sim in {result.wall_s:.1f} s wall'
+        f'{rate}; ' + ('; '.join(parts) or 'no paper figure')
+    )
 
 
 def run_run(args: argparse.Namespace) -> int:
@@ -116,8 +154,13 @@ def run_run(args: argparse.Namespace) -> int:
 
 def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
     _add_graph_args(parser, topology=DEMO_TOPOLOGY)
-    parser.add_argument('--experiments', nargs='+', choices=PAPER_EXPERIMENTS,
-                        default=list(PAPER_EXPERIMENTS), help='which experiments (default all)')
+    parser.add_argument(
+        '--experiments',
+        nargs='+',
+        choices=PAPER_EXPERIMENTS,
+        default=list(PAPER_EXPERIMENTS),
+        help='which experiments (default all)',
+    )
 
 
 def _private_domain() -> None:
@@ -139,8 +182,11 @@ def run_demo(args: argparse.Namespace) -> int:
     try:
         for name in args.experiments:
             request = _request(args, name, runs_dir=folder)
-            print(f'positioner demo: {name} ({args.controller}, {args.topology}, '
-                  f'{args.clock})', file=sys.stderr, flush=True)
+            print(
+                f'positioner demo: {name} ({args.controller}, {args.topology}, {args.clock})',
+                file=sys.stderr,
+                flush=True,
+            )
             results.append(run_experiment(request, progress_printer(name)))
             print(_summary(results[-1]), flush=True)
     except KeyboardInterrupt:
@@ -154,13 +200,20 @@ def run_demo(args: argparse.Namespace) -> int:
 
 def add_analyze_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', type=Path, help='rosbag2 directory, metadata.yaml or .mcap')
-    parser.add_argument('--experiment', default='',
-                        help='experiment whose windows / paper figures apply (default: '
-                             "the bag's custom_data, else generic)")
+    parser.add_argument(
+        '--experiment',
+        default='',
+        help='experiment whose windows / paper figures apply (default: '
+        "the bag's custom_data, else generic)",
+    )
     parser.add_argument('--controller', default='', help='controller name for the report')
-    parser.add_argument('--out', type=Path, default=None,
-                        help="output folder (default: the run folder if the bag is its 'bag/', "
-                             'else runs/<UTC time>-analyze-<bag name>)')
+    parser.add_argument(
+        '--out',
+        type=Path,
+        default=None,
+        help="output folder (default: the run folder if the bag is its 'bag/', "
+        'else runs/<UTC time>-analyze-<bag name>)',
+    )
 
 
 def run_analyze(args: argparse.Namespace) -> int:
@@ -185,8 +238,13 @@ def run_analyze(args: argparse.Namespace) -> int:
 
 
 def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('run_dirs', nargs='+', type=Path, metavar='RUN_DIR',
-                        help='run folders (with metrics.json), e.g. an asmc and a pid run')
+    parser.add_argument(
+        'run_dirs',
+        nargs='+',
+        type=Path,
+        metavar='RUN_DIR',
+        help='run folders (with metrics.json), e.g. an asmc and a pid run',
+    )
     parser.add_argument('--metrics', nargs='*', default=None, help='only these metric names')
 
 
@@ -207,10 +265,19 @@ def run_compare(args: argparse.Namespace) -> int:
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bag', type=Path, help='a recorded run (its sensors and setpoints)')
-    parser.add_argument('--controller', choices=CONTROLLERS, default=None,
-                        help="control law (default: the recorded run's)")
-    parser.add_argument('--param', action='append', default=[], metavar='NODE.NAME=VALUE',
-                        help='parameter override for pose_estimator / controller')
+    parser.add_argument(
+        '--controller',
+        choices=CONTROLLERS,
+        default=None,
+        help="control law (default: the recorded run's)",
+    )
+    parser.add_argument(
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE.NAME=VALUE',
+        help='parameter override for pose_estimator / controller',
+    )
     parser.add_argument('--runs-dir', type=Path, default=Path('runs'))
 
 
@@ -220,8 +287,13 @@ def run_replay(args: argparse.Namespace) -> int:
 
     _sigterm_as_interrupt()
     try:
-        run_dir = replay(args.bag, args.controller, parse_overrides(args.param), args.runs_dir,
-                         progress_printer('replay', clock='samples'))
+        run_dir = replay(
+            args.bag,
+            args.controller,
+            parse_overrides(args.param),
+            args.runs_dir,
+            progress_printer('replay', clock='samples'),
+        )
     except KeyboardInterrupt:
         print('positioner replay: interrupted; every node stopped', file=sys.stderr)
         return 130
