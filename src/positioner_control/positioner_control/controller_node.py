@@ -4,11 +4,14 @@ Thin shell around :mod:`positioner_control.control`: converts messages to arrays
 ``Controller.step`` and publishes the currents (with the state's ``sample_index``) and a
 ControllerStatus. No timer is in the loop. With no setpoint received it holds the pose of the
 first valid state. Setpoints outside the travel are clamped (logged once per setpoint).
+Each state gets the newest setpoint stamped not later than the state (``SetpointBuffer``,
+contract in ``docs/setpoints.md``); unstamped setpoints apply from their arrival.
 """
 
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +27,7 @@ from std_srvs.srv import SetBool, Trigger
 from positioner_control.control import (
     ControllerConfig,
     ControlOutput,
+    SetpointBuffer,
     SetpointSample,
     clamp_setpoint,
     make_controller,
@@ -39,6 +43,9 @@ from positioner_description import load_stage
 from positioner_description.topics import TopicSpec, topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
+
+SETPOINT_BUFFER_SIZE = 64
+"""Setpoints buffered by stamp (and the setpoint subscription's queue depth)."""
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -80,7 +87,11 @@ class ControllerNode(Node):
         changes = {name: self._param(name) for name in GAIN_NAMES}
         self._config = config_with_changes(ControllerConfig(), changes)
         self._controller = make_controller(self._kind, self._stage, self._config, self._dt_s)
-        self._setpoint: SetpointSample | None = None
+        # (setpoint, clamped) by stamp; the activation hold until the first one is due
+        self._setpoints: SetpointBuffer[tuple[SetpointSample, bool]] = SetpointBuffer(
+            SETPOINT_BUFFER_SIZE)
+        self._activation_hold: tuple[SetpointSample, bool] | None = None
+        self._no_state_hold = (SetpointSample.at_rest(self._stage.operating_pose), False)
         self._setpoint_clamped = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._currents_pub = self.create_publisher(
@@ -89,8 +100,9 @@ class ControllerNode(Node):
         self._status_pub = self.create_publisher(
             ControllerStatus, '/positioner/controller/status',
             qos_from_spec(topic_by_name('/positioner/controller/status')))
+        setpoint_qos = replace(topic_by_name('/positioner/setpoint'), depth=SETPOINT_BUFFER_SIZE)
         self.create_subscription(Setpoint, '/positioner/setpoint', self._on_setpoint,
-                                 qos_from_spec(topic_by_name('/positioner/setpoint')))
+                                 qos_from_spec(setpoint_qos))
         self.create_subscription(PlatenState, '/positioner/state', self._on_state,
                                  qos_from_spec(topic_by_name('/positioner/state')))
         self._create_services()
@@ -148,17 +160,23 @@ class ControllerNode(Node):
         if clamped:
             self.get_logger().warning(f'setpoint {requested.pose.tolist()} outside the travel, '
                                       f'clamped to {setpoint.pose.tolist()}')
-        self._setpoint, self._setpoint_clamped = setpoint, clamped
+        stamp = msg.header.stamp
+        self._setpoints.add(stamp.sec * 1_000_000_000 + stamp.nanosec, (setpoint, clamped))
 
     def _on_state(self, msg: PlatenState) -> None:
         pose = np.array(msg.pose, dtype=np.float64)
         velocity = np.array(msg.velocity, dtype=np.float64)
         finite = bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)))
         valid = bool(msg.valid) and finite
-        if self._setpoint is None and valid:
-            self._setpoint, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
-            self.get_logger().info(f'holding the activation pose {self._setpoint.pose.tolist()}')
-        setpoint = self._setpoint or SetpointSample.at_rest(self._stage.operating_pose)
+        state_stamp = msg.header.stamp
+        chosen = self._setpoints.select(state_stamp.sec * 1_000_000_000 + state_stamp.nanosec)
+        if chosen is None:  # no setpoint due yet
+            if self._activation_hold is None and valid:
+                held, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
+                self._activation_hold = (held, False)
+                self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
+            chosen = self._activation_hold or self._no_state_hold
+        setpoint, self._setpoint_clamped = chosen
         out = self._controller.step(pose if valid else np.zeros(6),
                                     velocity if valid else np.zeros(6), setpoint, valid)
         stamp = self.get_clock().now().to_msg()

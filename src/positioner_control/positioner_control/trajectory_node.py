@@ -4,12 +4,16 @@ Thin shell around :mod:`positioner_control.trajectory` (contract: ``docs/setpoin
 The profile is built and checked against the travel and motion limits *before* anything
 moves; a rejected profile logs the reason and exits with status 2.
 
-Timing. Wall clock (default): an absolute schedule ``t0 + k / rate_hz`` on the monotonic
-clock (no drift; a tick more than one period late is skipped and counted), each setpoint
-stamped with its tick time. Simulated time (``use_sim_time: true``, a lockstep simulator
-publishing /clock): one setpoint per /clock advance that reaches the next tick of
-``rate_hz``, sampled at and stamped with that clock time. Profile time 0 is the first tick
-(plus ``start_delay_s``; before it the first setpoint is held).
+Every setpoint is stamped with the time it is *for* (the controller applies the newest
+setpoint not later than each state's stamp). Wall clock (default): an absolute schedule
+``t0 + k / rate_hz`` on the monotonic clock (no drift; a tick more than one period late is
+skipped and counted), each setpoint published at and stamped with its tick time. Simulated
+time (``use_sim_time: true``, a lockstep simulator publishing /clock): published ahead; when
+/clock reaches ``t`` the node publishes every not yet published tick of ``rate_hz`` up to
+``t + sim_lead_ticks / rate_hz`` (at 1 kHz: the setpoint for the next sample ``t + 1 ms``;
+on the first /clock also the one for ``t``), each sampled at and stamped with its tick time,
+so the setpoint for a sample is there before the sample (no race with the loop). Profile
+time 0 is the first tick (plus ``start_delay_s``; before it the first setpoint is held).
 """
 
 from __future__ import annotations
@@ -46,6 +50,9 @@ EXIT_REJECTED = 2
 INDIVIDUAL_PREFIX = 'param'
 """Individual profile parameters are given as ``param.<name>`` (e.g. ``param.axis:=y``)."""
 ON_FINISH = ('hold', 'exit')
+MAX_LEAD_TICKS = 32
+"""Most ticks published ahead of /clock (below the controller's 64-setpoint buffer); a clock
+jump of more ticks than this skips the passed ones (counted as missed)."""
 
 PARAMETERS: Mapping[str, tuple[Any, str]] = {
     'profile': (
@@ -60,6 +67,10 @@ PARAMETERS: Mapping[str, tuple[Any, str]] = {
         "after the profile: 'hold' (keep publishing the last setpoint) or 'exit'",
     ),
     'start_delay_s': (0.0, 'time [s] the first setpoint is held before the profile starts'),
+    'sim_lead_ticks': (
+        1,
+        'with sim time: setpoints are published this many ticks (of rate_hz) ahead of /clock',
+    ),
     'stage_file': ('', 'stage description YAML (empty: the shipped one)'),
 }
 
@@ -151,6 +162,7 @@ class TrajectoryNode(Node):
         self._exit_requested = False
         self._clock_base_ns: int | None = None
         self._next_tick_ns = 0
+        self._lead_ns = 0
         self.published = 0
         self.missed = 0
 
@@ -167,6 +179,12 @@ class TrajectoryNode(Node):
         self._delay_ns = round(1e9 * float(self._value('start_delay_s')))
         if self._delay_ns < 0:
             raise TrajectoryError('start_delay_s must be >= 0')
+        lead_ticks = int(self._value('sim_lead_ticks'))
+        if not 0 <= lead_ticks <= MAX_LEAD_TICKS:
+            raise TrajectoryError(
+                f'sim_lead_ticks must be in [0, {MAX_LEAD_TICKS}], got {lead_ticks}'
+            )
+        self._lead_ns = lead_ticks * self._period_ns
         self._on_finish = str(self._value('on_finish'))
         if self._on_finish not in ON_FINISH:
             raise TrajectoryError(f'on_finish must be one of {ON_FINISH}, got {self._on_finish!r}')
@@ -224,11 +242,16 @@ class TrajectoryNode(Node):
         if self._clock_base_ns is None:
             self._clock_base_ns = now_ns
             self._next_tick_ns = now_ns
-        if now_ns < self._next_tick_ns:
-            return
         base = self._clock_base_ns
-        self._publish(now_ns, (now_ns - base - self._delay_ns) * 1e-9)
-        self._next_tick_ns = base + ((now_ns - base) // self._period_ns + 1) * self._period_ns
+        due_ns = now_ns + self._lead_ns
+        late = (now_ns - self._next_tick_ns) // self._period_ns  # ticks the clock passed
+        if late > MAX_LEAD_TICKS:  # a jump of the clock: no burst of stale setpoints
+            self._next_tick_ns += late * self._period_ns
+            self.missed += late
+        while self._next_tick_ns <= due_ns:  # normally one: the tick after ``now``
+            tick_ns = self._next_tick_ns
+            self._publish(tick_ns, (tick_ns - base - self._delay_ns) * 1e-9)
+            self._next_tick_ns = tick_ns + self._period_ns
 
     @property
     def done(self) -> bool:

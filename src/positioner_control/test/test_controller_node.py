@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from typing import Any
 
 import pytest
@@ -16,7 +17,7 @@ from std_srvs.srv import Trigger
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
 from positioner_description.topics import topic_by_name
-from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 
 pytestmark = pytest.mark.ros
 
@@ -102,3 +103,61 @@ def test_a_bad_gain_is_rejected_with_a_reason_and_reset_answers(start_node: Any,
     reset = probe.create_client(Trigger, '/controller/reset_adaptation')
     response = _call(probe, reset, Trigger.Request())
     assert response.success
+
+
+def _setpoint_at(y_m: float, stamp_ns: int) -> Setpoint:
+    msg = Setpoint()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    pose = [float(v) for v in load_stage().operating_pose]
+    pose[1] = y_m
+    msg.pose = pose
+    return msg
+
+
+def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(start_node: Any,
+                                                                       probe: Node) -> None:
+    """Exact stamp match; future setpoints wait until due; unstamped ones apply at once."""
+    stage = load_stage()
+    node = start_node('positioner_control', 'controller')
+    node.wait_for_log('ready', timeout_s=20.0)
+    statuses: list[ControllerStatus] = []
+    state_pub = probe.create_publisher(PlatenState, '/positioner/state',
+                                       qos_from_spec(topic_by_name('/positioner/state')))
+    setpoint_pub = probe.create_publisher(
+        Setpoint, '/positioner/setpoint',
+        qos_from_spec(replace(topic_by_name('/positioner/setpoint'), depth=10)))
+    probe.create_subscription(ControllerStatus, '/positioner/controller/status',
+                              statuses.append,
+                              qos_from_spec(topic_by_name('/positioner/controller/status')))
+    assert _spin_until(probe, lambda: state_pub.get_subscription_count() > 0
+                       and setpoint_pub.get_subscription_count() > 0
+                       and probe.count_publishers('/positioner/controller/status') > 0, 15.0)
+    ms = 1_000_000
+    base = 50 * 1_000_000_000
+    # (setpoints published before the state: (y, stamp)), state stamp, the y it must track
+    plan = [
+        ([(1e-4, 0), (2e-4, base + 3 * ms), (3e-4, base + 5 * ms)], base + 1 * ms, 1e-4),
+        ([], base + 2 * ms, 1e-4),   # the stamped ones are still in the future
+        ([], base + 3 * ms, 2e-4),   # exact stamp match
+        ([], base + 4 * ms, 2e-4),   # held between stamps
+        ([], base + 5 * ms, 3e-4),
+        ([(-1e-4, 0)], base + 6 * ms, -1e-4),  # unstamped: applies at once
+        ([(-2e-4, base + 6 * ms)], base + 6 * ms, -2e-4),  # same stamp, newer: it wins
+        ([(5e-4, base + 9 * ms)], base + 8 * ms, -2e-4),
+    ]
+    time.sleep(0.3)
+    for index, (setpoints, stamp_ns, y_m) in enumerate(plan):
+        for y, stamp in setpoints:
+            setpoint_pub.publish(_setpoint_at(y, stamp))
+        _spin_until(probe, lambda: False, 0.2)  # the setpoints arrive first
+        state = PlatenState()
+        state.header.stamp.sec, state.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        state.pose = [float(v) for v in stage.operating_pose]
+        state.valid = True
+        state.sample_index = index
+        state_pub.publish(state)
+        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in statuses),
+                           5.0)
+        status = next(m for m in statuses if m.sample_index == index)
+        tracked = stage.operating_pose[1] - status.tracking_error[1]  # E = X - X_d
+        assert tracked == pytest.approx(y_m, abs=1e-12), f'state {index}'

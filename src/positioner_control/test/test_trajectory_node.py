@@ -103,7 +103,7 @@ def test_the_node_publishes_a_sine_at_its_rate_on_a_drift_free_schedule(
     assert np.abs(fd[both] - velocity[1:-1, 1][both]).max() < 2e-3 * peak
 
 
-def test_under_sim_time_each_clock_advance_gets_the_setpoint_for_that_time(
+def test_under_sim_time_each_clock_advance_publishes_the_setpoint_for_the_next_tick(
     start_node: Any, probe: Node
 ) -> None:
     received = _subscribe(probe)
@@ -124,19 +124,22 @@ def test_under_sim_time_each_clock_advance_gets_the_setpoint_for_that_time(
     node.wait_for_log('ready', timeout_s=20.0)
     assert _spin_until(probe, lambda: clock_pub.get_subscription_count() >= 2, 10.0)
     assert _spin_until(probe, lambda: len(received) > 0, 10.0)  # the latched start setpoint
+    assert _stamp_ns(received[0]) == 0  # unstamped: it applies at once
     expected = build_profile('sine', load_stage(), **SINE)
     base_ns = 100 * 1_000_000_000
-    half_ms = 500_000
+    half_ms, one_ms = 500_000, 1_000_000
     published: list[int] = []
-    for k in range(600):  # 0.5 ms sim steps: a setpoint at every second (1 ms) advance
+    for k in range(600):  # 0.5 ms sim steps: the next 1 ms tick at every second advance
         now_ns = base_ns + k * half_ms
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = divmod(now_ns, 1_000_000_000)
         count = len(received)
         clock_pub.publish(msg)
         if k % 2 == 0:
-            assert _spin_until(probe, lambda c=count: len(received) > c, 5.0), f'step {k}'
-            published.append(now_ns)
+            want = count + (2 if k == 0 else 1)  # the first clock: its own tick and the next
+            assert _spin_until(probe, lambda w=want: len(received) >= w, 5.0), f'step {k}'
+            published.extend([now_ns, now_ns + one_ms] if k == 0 else [now_ns + one_ms])
+            assert _stamp_ns(received[-1]) == now_ns + one_ms  # one tick ahead of /clock
         else:
             _spin_until(probe, lambda c=count: len(received) > c, 0.005)
     stamps = [_stamp_ns(m) for m in received[1:]]
@@ -146,6 +149,30 @@ def test_under_sim_time_each_clock_advance_gets_the_setpoint_for_that_time(
     assert np.array_equal(np.array([m.pose for m in received[1:]]), series.pose)
     assert np.array_equal(np.array([m.velocity for m in received[1:]]), series.velocity)
     assert np.abs(series.velocity[:, 1]).max() > 0.0
+
+
+def test_under_sim_time_skipped_clock_ticks_are_filled_in(start_node: Any, probe: Node) -> None:
+    received = _subscribe(probe)
+    clock_pub = probe.create_publisher(
+        Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    node = start_node(
+        'positioner_control',
+        'trajectory',
+        parameters={'profile': 'sine', 'params': json.dumps(SINE), 'use_sim_time': True},
+    )
+    node.wait_for_log('ready', timeout_s=20.0)
+    assert _spin_until(probe, lambda: clock_pub.get_subscription_count() >= 2, 10.0)
+    assert _spin_until(probe, lambda: len(received) > 0, 10.0)
+    base_ns, one_ms = 7 * 1_000_000_000, 1_000_000
+    for tick in (0, 1, 4, 5):  # the trajectory never sees clocks 2 and 3
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(base_ns + tick * one_ms, 1_000_000_000)
+        clock_pub.publish(msg)
+        assert _spin_until(
+            probe, lambda t=tick: _stamp_ns(received[-1]) == base_ns + (t + 1) * one_ms, 5.0
+        ), f'tick {tick}'
+    assert [_stamp_ns(m) - base_ns for m in received[1:]] == [k * one_ms for k in range(7)]
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ from positioner_control.control.controller import (
 )
 from positioner_control.control.model import NominalModel, damping_matrix, nominal_model
 from positioner_control.control.setpoint import SetpointSample, clamp_setpoint
+from positioner_control.control.setpoint_buffer import SetpointBuffer, select_setpoint
 from positioner_control.control.sliding import (
     boundary_layer_saturation,
     sliding_mode_acceleration,
@@ -25,8 +26,9 @@ from positioner_control.control.sliding import (
 
 __all__ = [
     'CONTROLLER_KINDS', 'Adaptation', 'AdaptiveEstimates', 'AllocationResult', 'ControlOutput',
-    'Controller', 'ControllerConfig', 'NominalModel', 'SetpointSample', 'allocate_currents',
-    'boundary_layer_saturation', 'clamp_setpoint', 'damping_matrix', 'limit_currents',
-    'make_controller', 'nominal_estimates', 'nominal_model', 'sliding_mode_acceleration',
+    'Controller', 'ControllerConfig', 'NominalModel', 'SetpointBuffer', 'SetpointSample',
+    'allocate_currents', 'boundary_layer_saturation', 'clamp_setpoint', 'damping_matrix',
+    'limit_currents', 'make_controller', 'nominal_estimates', 'nominal_model',
+    'select_setpoint', 'sliding_mode_acceleration',
     'sliding_mode_control', 'sliding_surface', 'tracking_error',
 ]
