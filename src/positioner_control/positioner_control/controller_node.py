@@ -2,15 +2,19 @@
 
 Thin shell around :mod:`positioner_control.control`: converts messages to arrays, calls
 ``Controller.step`` and publishes the currents (with the state's ``sample_index``) and a
-ControllerStatus. No timer is in the loop. With no setpoint received it holds the pose of the
-first valid state. Setpoints outside the travel are clamped (logged once per setpoint).
+ControllerStatus (only while the status topic has a subscriber, re-checked every
+``STATUS_CHECK_PERIOD_S`` of wall time). No timer is in the loop. With no setpoint received it
+holds the pose of the first valid state. Setpoints outside the travel are clamped (logged once
+per setpoint).
 Each state gets the newest setpoint stamped not later than the state (``SetpointBuffer``,
 contract in ``docs/setpoints.md``); unstamped setpoints apply from their arrival.
 """
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -46,6 +50,9 @@ from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 
 SETPOINT_BUFFER_SIZE = 64
 """Setpoints buffered by stamp (and the setpoint subscription's queue depth)."""
+
+STATUS_CHECK_PERIOD_S = 0.5
+"""Wall time between re-checks of the status topic's subscriber count [s]."""
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -108,6 +115,8 @@ class ControllerNode(Node):
         self._create_services()
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
+        self._status_checked_at = -math.inf
+        self._status_subscribed = True
         self.get_logger().info(f'ready: controller {self._kind} at dt {self._dt_s} s')
 
     def _param(self, name: str) -> Any:
@@ -182,22 +191,30 @@ class ControllerNode(Node):
         stamp = self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
-        currents.current = out.currents.tolist()
+        currents.current = out.currents  # float64 arrays go in as they are (no list round trip)
         currents.sample_index = msg.sample_index
         self._currents_pub.publish(currents)
-        self._publish_status(out, msg.sample_index, stamp)
+        if self._status_wanted():
+            self._publish_status(out, msg.sample_index, stamp)
+
+    def _status_wanted(self) -> bool:
+        now = time.monotonic()
+        if now - self._status_checked_at >= STATUS_CHECK_PERIOD_S:
+            self._status_checked_at = now
+            self._status_subscribed = self._status_pub.get_subscription_count() > 0
+        return self._status_subscribed
 
     def _publish_status(self, out: ControlOutput, sample_index: int, stamp: Any) -> None:
         status = self._status_msg
         status.header.stamp = stamp
         status.sample_index = sample_index
         status.controller = self._kind
-        status.tracking_error = out.tracking_error.tolist()
-        status.sliding_surface = out.sliding_surface.tolist()
-        status.wrench_command = out.wrench_command.tolist()
-        status.virtual_control = out.virtual_control.tolist()
+        status.tracking_error = out.tracking_error
+        status.sliding_surface = out.sliding_surface
+        status.wrench_command = out.wrench_command
+        status.virtual_control = out.virtual_control
         status.saturated = out.saturated
-        status.coil_saturated = [bool(v) for v in out.coil_saturated]
+        status.coil_saturated = out.coil_saturated.tolist()  # bool[N] wants Python bools
         status.saturation_scale = out.saturation_scale
         (status.norm_a_hat, status.norm_bd_hat, status.norm_bu_hat,
          status.norm_wc_hat) = out.estimate_norms

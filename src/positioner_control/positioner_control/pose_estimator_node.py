@@ -4,7 +4,9 @@ Thin shell around :class:`positioner_control.estimation.PoseEstimator`: SensorRe
 arrays -> ``update`` -> PlatenState, with the sample's header (stamp, frame_id) and
 ``sample_index`` carried through. The estimator's clock is the message stamp (relative to the
 first stamp seen, in integer nanoseconds, so it works under lockstep ``/clock`` and keeps full
-precision). Parameters are read-only (declared once); ``~/reset`` forgets the state.
+precision); the node's own clock is never read, so ``use_sim_time`` is switched off at start
+(it would only add a ``/clock`` subscription, one callback per lockstep sample). Parameters are
+read-only (declared once); ``~/reset`` forgets the state.
 Distances arrive in metres: calibration is the driver's job.
 """
 
@@ -19,6 +21,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
@@ -116,6 +119,10 @@ class PoseEstimatorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('pose_estimator', **kwargs)
+        if self.get_parameter('use_sim_time').value:
+            # the clock is the sample stamp: drop the time source's /clock subscription
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
+            self.get_logger().info('use_sim_time not needed (the clock is the sample stamp): off')
         self._declare_parameters()
         stage_path = str(self.get_parameter('stage_path').value)
         self._estimator = PoseEstimator(load_stage(stage_path or None), self._config())
@@ -192,12 +199,12 @@ class PoseEstimatorNode(Node):
             return
         state = self._state_msg
         state.header = msg.header
-        state.pose = estimate.pose.tolist()
-        state.velocity = estimate.velocity.tolist()
+        state.pose = estimate.pose  # float64 arrays go in as they are (no list round trip)
+        state.velocity = estimate.velocity
         state.fit_residual = estimate.fit_residual_m
         state.valid = estimate.valid
         state.sample_index = msg.sample_index
-        state.sensor_status = estimate.sensor_status.tolist()
+        state.sensor_status = estimate.sensor_status
         self._state_pub.publish(state)
 
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

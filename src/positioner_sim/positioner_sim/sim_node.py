@@ -13,7 +13,14 @@ truth ``/positioner/sim/true_state`` (plus ``/clock`` in lockstep). Two clocks
   when the command answering the last ``sample_index`` has arrived, or after
   ``lockstep_timeout_s`` with the last command held (counted as a timeout).
 
-The loop is single-threaded: it spins the executor with finite timeouts between samples.
+The loop is single-threaded: it spins the executor with finite timeouts between samples. In
+realtime, with a commands publisher matched, it spins only until the command answering the last
+sample has arrived and then sleeps (``time.sleep``) to the next deadline: one wake-up fewer per
+cycle than spinning to the deadline, and a sleep costs less CPU than the executor's timed wait
+(docs/realtime.md). Anything else arriving meanwhile (setpoints, service calls) is handled at
+the start of the next cycle, at most one period later. ``/positioner/sim/true_state`` is only
+published while it has a subscriber (re-checked every ``GRAPH_CHECK_PERIOD_S`` of wall time and
+when the loop starts).
 """
 
 from __future__ import annotations
@@ -43,6 +50,9 @@ from positioner_description.topics import (
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator
+
+GRAPH_CHECK_PERIOD_S = 0.5
+"""Wall time between re-checks of the truth subscribers / commands publishers [s]."""
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -137,6 +147,9 @@ class SimNode(Node):
         self._truth_msg.header.frame_id = 'stator'
         self._truth_msg.valid = True
         self._clock_msg = Clock()
+        self._graph_checked_at = -math.inf
+        self._truth_subscribed = True
+        self._commands_published = True
         self.get_logger().info(
             f'ready: sim {self.clock_mode} at {self.sim.config.rate_hz} Hz, seed '
             f'{self.sim.config.seed}, duration {self.duration_s or math.inf} s'
@@ -156,9 +169,27 @@ class SimNode(Node):
         self.command_index = index
         self.stats['commands'] += 1
 
+    # -- graph -------------------------------------------------------------------------------
+    def check_graph(self, now: float | None = None) -> None:
+        """Re-read who subscribes to the truth and who publishes commands (cheap, ~1 us)."""
+        self._graph_checked_at = time.monotonic() if now is None else now
+        self._truth_subscribed = self._truth_pub.get_subscription_count() > 0
+        self._commands_published = self._commands_sub.get_publisher_count() > 0
+
+    def _graph_check_due(self) -> None:
+        now = time.monotonic()
+        if now - self._graph_checked_at >= GRAPH_CHECK_PERIOD_S:
+            self.check_graph(now)
+
+    @property
+    def expects_commands(self) -> bool:
+        """A commands publisher was matched at the last graph check."""
+        return self._commands_published
+
     # -- output ------------------------------------------------------------------------------
     def publish(self, sample: SensorSample) -> None:
-        """Publish ``/clock`` (lockstep), the sensor sample and the true state."""
+        """Publish ``/clock`` (lockstep), the sensor sample and (if subscribed) the true state."""
+        self._graph_check_due()
         if self._clock_pub is not None:
             seconds = int(sample.time_s)
             nanoseconds = int(round((sample.time_s - seconds) * 1e9))
@@ -173,6 +204,8 @@ class SimNode(Node):
         msg.status = sample.status
         msg.sample_index = sample.sample_index
         self._sensors_pub.publish(msg)
+        if not self._truth_subscribed:
+            return
         truth = self._truth_msg
         truth.header.stamp = stamp
         truth.pose = self.sim.true_pose
@@ -215,6 +248,19 @@ def wait_for_peers(node: SimNode, executor: Any) -> None:
             'no sensors subscriber / commands publisher matched; starting anyway'
         )
     _spin_until(executor, time.monotonic() + 0.2)  # let the reverse matches settle
+    node.check_graph()
+
+
+def _wait_realtime(node: SimNode, executor: Any, deadline: float) -> None:
+    """Until the monotonic ``deadline``: spin until the answering command, then sleep."""
+    if not node.expects_commands:  # nothing to wait for: one timed wait serves any callbacks
+        _spin_until(executor, deadline)
+        return
+    index = node.sim.sample_index
+    if _spin_until(executor, deadline, lambda: node.command_index >= index):
+        remaining = deadline - time.monotonic()
+        if remaining > 0.0:
+            time.sleep(remaining)
 
 
 def run_realtime(node: SimNode, executor: Any) -> None:
@@ -227,7 +273,7 @@ def run_realtime(node: SimNode, executor: Any) -> None:
     while rclpy.ok() and not node.finished():
         k += 1
         deadline = start + k * period
-        _spin_until(executor, deadline)
+        _wait_realtime(node, executor, deadline)
         lateness = time.monotonic() - deadline
         node.max_lateness_s = max(node.max_lateness_s, lateness)
         if lateness > period:
