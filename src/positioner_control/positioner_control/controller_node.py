@@ -8,6 +8,10 @@ holds the pose of the first valid state. Setpoints outside the travel are clampe
 per setpoint).
 Each state gets the newest setpoint stamped not later than the state (``SetpointBuffer``,
 contract in ``docs/setpoints.md``); unstamped setpoints apply from their arrival.
+Under ``use_sim_time`` (lockstep) the currents carry the state's stamp: sim time stands still
+until the command is in, so that is the sim time of the computation, and the node needs no
+``/clock`` subscription (one callback and one wake-up per sample fewer): ``use_sim_time`` is
+switched off at start. With wall time the stamp is the node clock's ``now()``.
 """
 
 from __future__ import annotations
@@ -85,6 +89,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
+        self._stamp_from_state = bool(self.get_parameter('use_sim_time').value)
+        if self._stamp_from_state:  # see the module docstring
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
         for spec in PARAMETERS:
             self.declare_parameter(spec.name, _declared_value(spec), _descriptor(spec))
         stage_path = str(self.get_parameter('stage_path').value)
@@ -117,7 +124,9 @@ class ControllerNode(Node):
         self._status_msg = ControllerStatus()
         self._status_checked_at = -math.inf
         self._status_subscribed = True
-        self.get_logger().info(f'ready: controller {self._kind} at dt {self._dt_s} s')
+        stamps = 'the states (sim time)' if self._stamp_from_state else 'now'
+        self.get_logger().info(
+            f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}')
 
     def _param(self, name: str) -> Any:
         value = self.get_parameter(name).value
@@ -188,7 +197,7 @@ class ControllerNode(Node):
         setpoint, self._setpoint_clamped = chosen
         out = self._controller.step(pose if valid else np.zeros(6),
                                     velocity if valid else np.zeros(6), setpoint, valid)
-        stamp = self.get_clock().now().to_msg()
+        stamp = msg.header.stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
         currents.current = out.currents  # float64 arrays go in as they are (no list round trip)
