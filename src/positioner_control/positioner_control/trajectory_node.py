@@ -23,6 +23,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -152,8 +153,10 @@ class TrajectoryNode(Node):
         for name, (default, description) in PARAMETERS.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        # a queue for the ticks published at once (lead, filled gaps): KEEP_LAST 1 would drop them
+        spec = replace(topic_by_name('/positioner/setpoint'), depth=MAX_LEAD_TICKS + 1)
         self._publisher = self.create_publisher(
-            Setpoint, '/positioner/setpoint', qos_from_spec(topic_by_name('/positioner/setpoint'))
+            Setpoint, '/positioner/setpoint', qos_from_spec(spec)
         )
         self._msg = Setpoint()
         self._msg.header.frame_id = 'stator'
