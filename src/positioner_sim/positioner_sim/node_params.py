@@ -54,6 +54,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         60.0,
     ),
     ParameterSpec(
+        'lockstep_wait_for_setpoint',
+        True,
+        'lockstep: before publishing the sample for time t, wait (up to lockstep_timeout_s) '
+        'until a setpoint stamped >= t has been published, whenever a setpoint publisher '
+        'exists, so every controller sees the setpoint for its sample (deterministic graphs)',
+    ),
+    ParameterSpec(
         'duration_s',
         0.0,
         'stop cleanly after this much simulated time; 0 = run forever [s]',

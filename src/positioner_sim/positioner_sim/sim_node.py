@@ -44,10 +44,11 @@ from positioner_description.topics import (
     CLOCK,
     COIL_CURRENTS,
     SENSORS,
+    SETPOINT,
     SIM_TRUE_STATE,
     TopicSpec,
 )
-from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
+from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
 from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator
 
@@ -109,6 +110,7 @@ class SimNode(Node):
                 f"clock_mode must be 'realtime' or 'lockstep', got {self.clock_mode!r}"
             )
         self.timeout_s = float(values['lockstep_timeout_s'])
+        self.wait_for_setpoint = bool(values['lockstep_wait_for_setpoint'])
         self.duration_s = float(values['duration_s'])
         self.wait_for_peers_s = float(values['wait_for_peers_s'])
         stage = load_stage(str(values['stage_path']) or None)
@@ -125,6 +127,7 @@ class SimNode(Node):
             'stale': 0,
             'overruns': 0,
             'timeouts': 0,
+            'setpoint_timeouts': 0,
         }
         self.max_lateness_s = 0.0
         self._sensors_pub = self.create_publisher(
@@ -141,6 +144,19 @@ class SimNode(Node):
         self._commands_sub = self.create_subscription(
             CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
         )
+        # lockstep: the newest setpoint stamp published, so a sample never overtakes its setpoint
+        self.setpoint_stamp_ns = -1
+        self._setpoint_sub = (
+            self.create_subscription(
+                Setpoint, SETPOINT.name, self._on_setpoint,
+                QoSProfile(depth=64, history=HistoryPolicy.KEEP_LAST,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            )
+            if self.clock_mode == 'lockstep' and self.wait_for_setpoint
+            else None
+        )
+        self._setpoints_published = False
         self._sensors_msg = SensorReadings()
         self._sensors_msg.header.frame_id = 'stator'
         self._truth_msg = PlatenState()
@@ -169,12 +185,25 @@ class SimNode(Node):
         self.command_index = index
         self.stats['commands'] += 1
 
+    def _on_setpoint(self, msg: Setpoint) -> None:
+        stamp = msg.header.stamp
+        self.setpoint_stamp_ns = max(self.setpoint_stamp_ns,
+                                     int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
+
+    def setpoint_due(self, time_s: float) -> bool:
+        """True when no setpoint is awaited for ``time_s`` (or it has been published)."""
+        if self._setpoint_sub is None or not self._setpoints_published:
+            return True
+        return self.setpoint_stamp_ns >= round(time_s * 1e9) - 1000  # 1 us of stamp rounding
+
     # -- graph -------------------------------------------------------------------------------
     def check_graph(self, now: float | None = None) -> None:
         """Re-read who subscribes to the truth and who publishes commands (cheap, ~1 us)."""
         self._graph_checked_at = time.monotonic() if now is None else now
         self._truth_subscribed = self._truth_pub.get_subscription_count() > 0
         self._commands_published = self._commands_sub.get_publisher_count() > 0
+        if self._setpoint_sub is not None:
+            self._setpoints_published = self._setpoint_sub.get_publisher_count() > 0
 
     def _graph_check_due(self) -> None:
         now = time.monotonic()
@@ -295,7 +324,11 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
         )
         if not answered:
             node.stats['timeouts'] += 1
-        node.publish(node.sim.step(node.command))
+        sample = node.sim.step(node.command)
+        if not _spin_until(executor, time.monotonic() + node.timeout_s,
+                           lambda t=sample.time_s: node.setpoint_due(t)):
+            node.stats['setpoint_timeouts'] += 1
+        node.publish(sample)
 
 
 def main(argv: list[str] | None = None) -> int:
