@@ -165,10 +165,11 @@ def test_realtime_samples_at_the_rate_on_a_drift_free_schedule(
     assert np.all(np.diff(indices) > 0) and indices[-1] == 3000
     # depth-1 reliable: a reader that falls behind skips samples (how many depends on the load)
     assert len(indices) > 0.2 * 3000
-    # absolute schedule: sample k is stamped at start + k ms (+ its lateness), so stamp - k ms
-    # does not drift (an rclpy timer at 90-97 % of its rate drifts 90-300 ms over these 3 s)
+    # absolute schedule: sample k is stamped at start + k ms + its lateness, so the least
+    # offset stamp - k ms of a window (a sample published on time) does not drift; load only
+    # adds lateness (an rclpy timer at 90-97 % of its rate drifts 90-300 ms over these 3 s)
     offsets = np.array(answerer.stamps) - indices * 1e-3
-    drift = np.median(offsets[-500:]) - np.median(offsets[:500])
+    drift = np.min(offsets[-500:]) - np.min(offsets[:500])
     assert abs(drift) < 0.02, drift
     print(f'realtime: {len(indices)} of 3000 samples answered, overruns {summary["overruns"]}')
 
