@@ -42,10 +42,15 @@ def _format_value(value: Any) -> str:
 def _table(rows: list[dict[str, Any]]) -> str:
     lines = ['| benchmark | value | unit | target | note |', '|---|---|---|---|---|']
     for row in rows:
-        lines.append('| {name} | {value} | {unit} | {target} | {note} |'.format(
-            name=row.get('name', ''), value=_format_value(row.get('value', '')),
-            unit=row.get('unit', ''), target=row.get('target', ''),
-            note=row.get('note', '')))
+        lines.append(
+            '| {name} | {value} | {unit} | {target} | {note} |'.format(
+                name=row.get('name', ''),
+                value=_format_value(row.get('value', '')),
+                unit=row.get('unit', ''),
+                target=row.get('target', ''),
+                note=row.get('note', ''),
+            )
+        )
     return '\n'.join(lines)
 
 
@@ -64,15 +69,24 @@ def main(argv: list[str] | None = None) -> int:
         except Exception:  # a broken benchmark is reported, the others still run
             failed += 1
             traceback.print_exc()
-            module_rows = [{'name': name, 'value': 'FAILED', 'unit': '', 'target': '',
-                            'note': 'see the traceback on stderr'}]
+            module_rows = [
+                {
+                    'name': name,
+                    'value': 'FAILED',
+                    'unit': '',
+                    'target': '',
+                    'note': 'see the traceback on stderr',
+                }
+            ]
         for row in module_rows:
-            row['name'] = f"{name.removeprefix('bench_')}: {row.get('name', '')}"
+            row['name'] = f'{name.removeprefix("bench_")}: {row.get("name", "")}'
         rows.extend(module_rows)
         print(f'{name}: {time.perf_counter() - start:.1f} s', file=sys.stderr)
-    header = (f'Measured {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC on '
-              f'{platform.node() or "?"}: {os.cpu_count()} cores, Python '
-              f'{platform.python_version()}, {platform.machine()}.')
+    header = (
+        f'Measured {dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC on '
+        f'{platform.node() or "?"}: {os.cpu_count()} cores, Python '
+        f'{platform.python_version()}, {platform.machine()}.'
+    )
     table = _table(rows)
     print(header)
     print(table)
@@ -80,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         '# Benchmarks\n\nReproduce with `make bench` (or `source ros2_ws/activate && '
         'python -m bench [names]`).\nThe machine is shared and noisy: ratios measured side '
         f'by side in one run are the robust figures.\n\n{header}\n\n{table}\n',
-        encoding='utf-8')
+        encoding='utf-8',
+    )
     return 1 if failed else 0
 
 

@@ -84,30 +84,36 @@ def _closed_loop(stage: Stage, kind: str, trajectory: str, mismatch: Any) -> dic
     sample = sim.sample()
     for k in range(steps):
         est = estimator.update(sample.distance, sample.status, sample.time_s)
-        out = controller.step(est.pose, est.velocity, _setpoint(stage, trajectory, sample.time_s),
-                              est.valid)
+        out = controller.step(
+            est.pose, est.velocity, _setpoint(stage, trajectory, sample.time_s), est.valid
+        )
         sample = sim.step(out.currents)
         errors[k] = sim.true_pose - _setpoint(stage, trajectory, sample.time_s).pose
         power[k] = out.coil_power_w
     if trajectory == 'ramp':
         settled = errors[-1000:]
-        return {'xy_max_um': float(np.max(np.abs(settled[:, :2])) * 1e6),
-                'z_rms_um': float(np.sqrt(np.mean(settled[:, 2] ** 2)) * 1e6),
-                'power_mw': float(np.mean(power[-1000:]) * 1e3)}
+        return {
+            'xy_max_um': float(np.max(np.abs(settled[:, :2])) * 1e6),
+            'z_rms_um': float(np.sqrt(np.mean(settled[:, 2] ** 2)) * 1e6),
+            'power_mw': float(np.mean(power[-1000:]) * 1e3),
+        }
     return {'y_rms_um': float(np.sqrt(np.mean(errors[1000:, 1] ** 2)) * 1e6)}
 
 
 def robustness() -> dict[tuple[str, str], dict[str, float]]:
     """{(kind, case): metrics} for every law and mismatch case (Z ramp and Y sine)."""
     base = load_stage()
-    combined = dataclasses.replace(base, coils=dataclasses.replace(
-        base.coils, total_power_limit_w=COMBINED_POWER_LIMIT_W))
+    combined = dataclasses.replace(
+        base, coils=dataclasses.replace(base.coils, total_power_limit_w=COMBINED_POWER_LIMIT_W)
+    )
     table: dict[tuple[str, str], dict[str, float]] = {}
     for kind in KINDS:
         for case, mismatch in _cases().items():
             stage = combined if case == 'all together' else base
-            table[kind, case] = {**_closed_loop(stage, kind, 'ramp', mismatch),
-                                 **_closed_loop(stage, kind, 'sine', mismatch)}
+            table[kind, case] = {
+                **_closed_loop(stage, kind, 'ramp', mismatch),
+                **_closed_loop(stage, kind, 'sine', mismatch),
+            }
     return table
 
 
@@ -117,15 +123,22 @@ def _cell(value: float, nominal: float | None) -> str:
 
 def robustness_markdown(table: dict[tuple[str, str], dict[str, float]]) -> str:
     """The table as Markdown; ratios to the same law's nominal run in parentheses."""
-    lines = ['| law | case | X,Y max err [um] | Z RMS err [um] | hover power [mW] '
-             '| Y sine RMS err [um] |', '|---|---|---|---|---|---|']
+    lines = [
+        '| law | case | X,Y max err [um] | Z RMS err [um] | hover power [mW] '
+        '| Y sine RMS err [um] |',
+        '|---|---|---|---|---|---|',
+    ]
     for (kind, case), m in table.items():
         nom = None if case == 'nominal' else table[kind, 'nominal']
-        cells = [_cell(m[name], None if nom is None else nom[name])
-                 for name in ('xy_max_um', 'z_rms_um')]
-        lines.append(f'| {kind.upper()} | {case} | {cells[0]} | {cells[1]} | '
-                     f'{m["power_mw"]:.0f} | '
-                     f'{_cell(m["y_rms_um"], None if nom is None else nom["y_rms_um"])} |')
+        cells = [
+            _cell(m[name], None if nom is None else nom[name])
+            for name in ('xy_max_um', 'z_rms_um')
+        ]
+        lines.append(
+            f'| {kind.upper()} | {case} | {cells[0]} | {cells[1]} | '
+            f'{m["power_mw"]:.0f} | '
+            f'{_cell(m["y_rms_um"], None if nom is None else nom["y_rms_um"])} |'
+        )
     return '\n'.join(lines)
 
 
@@ -155,17 +168,22 @@ def long_hold(seconds: float) -> dict[str, Any]:
         norms[k] = out.estimate_norms
         if k % 100 == 0 or k == steps - 1:
             e = controller.estimates
-            drift[k] = [float(np.linalg.norm(getattr(e, n) - getattr(nominal, n)))
-                        for n in ('a0', 'bd0', 'bu0', 'wc0')]
+            drift[k] = [
+                float(np.linalg.norm(getattr(e, n) - getattr(nominal, n)))
+                for n in ('a0', 'bd0', 'bu0', 'wc0')
+            ]
         else:
             drift[k] = drift[k - 1]
         errors[k] = sim.true_pose[:2] - setpoint.pose[:2]
     minute = min(steps - 1, 60_000)
     half = steps // 2
     return {
-        'norm_start': norms[0].tolist(), 'norm_1min': norms[minute].tolist(),
-        'norm_end': norms[-1].tolist(), 'norm_max': norms.max(axis=0).tolist(),
-        'drift_1min': drift[minute].tolist(), 'drift_end': drift[-1].tolist(),
+        'norm_start': norms[0].tolist(),
+        'norm_1min': norms[minute].tolist(),
+        'norm_end': norms[-1].tolist(),
+        'norm_max': norms.max(axis=0).tolist(),
+        'drift_1min': drift[minute].tolist(),
+        'drift_end': drift[-1].tolist(),
         'drift_max': drift.max(axis=0).tolist(),
         'norm_growth': float(np.max(norms[half:].max(axis=0) / norms[:half].max(axis=0))),
         'xy_rms_um': float(np.sqrt(np.mean(errors[half:] ** 2)) * 1e6),
@@ -177,30 +195,65 @@ def run() -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for kind in KINDS:
         median, p99 = _step_times(kind)
-        rows.append({'name': f'controller step {kind} median', 'value': round(median, 1),
-                     'unit': 'us', 'target': '< 50', 'note': 'law + adaptation + allocation'})
-        rows.append({'name': f'controller step {kind} p99', 'value': round(p99, 1),
-                     'unit': 'us', 'target': '', 'note': 'shared 2-core machine'})
+        rows.append(
+            {
+                'name': f'controller step {kind} median',
+                'value': round(median, 1),
+                'unit': 'us',
+                'target': '< 50',
+                'note': 'law + adaptation + allocation',
+            }
+        )
+        rows.append(
+            {
+                'name': f'controller step {kind} p99',
+                'value': round(p99, 1),
+                'unit': 'us',
+                'target': '',
+                'note': 'shared 2-core machine',
+            }
+        )
     if os.environ.get('BENCH_ROBUSTNESS', '1') != '0':
         table = robustness()
         for (kind, case), m in table.items():
-            rows.append({'name': f'{kind} {case}: ramp XY max / Z RMS / sine Y RMS',
-                         'value': f"{m['xy_max_um']:.2f} / {m['z_rms_um']:.2f} / "
-                                  f"{m['y_rms_um']:.2f}",
-                         'unit': 'um', 'target': '<= 2x nominal (asmc)',
-                         'note': f"hover {m['power_mw']:.0f} mW; 3 s runs"})
+            rows.append(
+                {
+                    'name': f'{kind} {case}: ramp XY max / Z RMS / sine Y RMS',
+                    'value': f'{m["xy_max_um"]:.2f} / {m["z_rms_um"]:.2f} / {m["y_rms_um"]:.2f}',
+                    'unit': 'um',
+                    'target': '<= 2x nominal (asmc)',
+                    'note': f'hover {m["power_mw"]:.0f} mW; 3 s runs',
+                }
+            )
     seconds = float(os.environ.get('BENCH_LONG_S', '60'))
     long = long_hold(seconds)
-    rows.append({'name': 'asmc hold: late/early max estimate norm', 'value':
-                 round(long['norm_growth'], 3), 'unit': '1', 'target': '<= 1.1',
-                 'note': f'{seconds:.0f} s simulated hold, sigma-modification boundedness'})
-    rows.append({'name': 'asmc hold: max |hat - nominal| (A0, Bd0, Bu0, Wc0)', 'value':
-                 ' / '.join(f'{v:.3g}' for v in long['drift_max']), 'unit': 'SI',
-                 'target': 'bounded', 'note': f'{seconds:.0f} s; end: ' + ' / '.join(
-                     f'{v:.3g}' for v in long['drift_end'])})
-    rows.append({'name': 'asmc hold: XY RMS error (second half)', 'value':
-                 round(long['xy_rms_um'], 2), 'unit': 'um', 'target': '<= 4',
-                 'note': f'{seconds:.0f} s, simulator + estimator, default noise'})
+    rows.append(
+        {
+            'name': 'asmc hold: late/early max estimate norm',
+            'value': round(long['norm_growth'], 3),
+            'unit': '1',
+            'target': '<= 1.1',
+            'note': f'{seconds:.0f} s simulated hold, sigma-modification boundedness',
+        }
+    )
+    rows.append(
+        {
+            'name': 'asmc hold: max |hat - nominal| (A0, Bd0, Bu0, Wc0)',
+            'value': ' / '.join(f'{v:.3g}' for v in long['drift_max']),
+            'unit': 'SI',
+            'target': 'bounded',
+            'note': f'{seconds:.0f} s; end: ' + ' / '.join(f'{v:.3g}' for v in long['drift_end']),
+        }
+    )
+    rows.append(
+        {
+            'name': 'asmc hold: XY RMS error (second half)',
+            'value': round(long['xy_rms_um'], 2),
+            'unit': 'um',
+            'target': '<= 4',
+            'note': f'{seconds:.0f} s, simulator + estimator, default noise',
+        }
+    )
     return rows
 
 

@@ -31,25 +31,44 @@ NOT_INSTALLED = {'cdr_test', 'bag_with_topics_and_service_events'}
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(['positioner', *args], capture_output=True, text=True,
-                          timeout=TIMEOUT_S, cwd=REPO, env=dict(os.environ))
+    return subprocess.run(
+        ['positioner', *args],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        cwd=REPO,
+        env=dict(os.environ),
+    )
 
 
 def player(bag: Path, *params: str) -> subprocess.CompletedProcess[str]:
-    command = [str(find_executable('positioner_bringup', 'player')), '--ros-args',
-               '-p', f'bag:={bag}', '-p', 'mode:=fast']
+    command = [
+        str(find_executable('positioner_bringup', 'player')),
+        '--ros-args',
+        '-p',
+        f'bag:={bag}',
+        '-p',
+        'mode:=fast',
+    ]
     for param in params:
         command += ['-p', param]
-    return subprocess.run(command, capture_output=True, text=True, timeout=TIMEOUT_S,
-                          env=dict(os.environ))
+    return subprocess.run(
+        command, capture_output=True, text=True, timeout=TIMEOUT_S, env=dict(os.environ)
+    )
 
 
 def assert_no_traceback(result: subprocess.CompletedProcess[str]) -> None:
     assert 'Traceback' not in result.stdout + result.stderr, result.stdout + result.stderr
 
 
-def variant(tmp_path: Path, name: str, *, drop: tuple[str, ...] = (), extra: bool = False,
-            reverse_every: int = 0) -> Path:
+def variant(
+    tmp_path: Path,
+    name: str,
+    *,
+    drop: tuple[str, ...] = (),
+    extra: bool = False,
+    reverse_every: int = 0,
+) -> Path:
     """A copy of the golden bag: ``drop`` topics, an extra ``/chatter``, swapped pairs."""
     source = open_bag(GOLDEN)
     items = [m for m in source.messages(decode=False) if m.topic not in drop]
@@ -57,9 +76,12 @@ def variant(tmp_path: Path, name: str, *, drop: tuple[str, ...] = (), extra: boo
         for i in range(0, len(items) - 1, reverse_every):
             items[i], items[i + 1] = items[i + 1], items[i]
     target = tmp_path / name
-    with BagWriter(target, compression='zstd', description=f'{name} of {GOLDEN.name}',
-                   custom_data={k: v for k, v in source.custom_data.items()
-                                if k != 'description'}) as out:
+    with BagWriter(
+        target,
+        compression='zstd',
+        description=f'{name} of {GOLDEN.name}',
+        custom_data={k: v for k, v in source.custom_data.items() if k != 'description'},
+    ) as out:
         for topic, info in source.topics.items():
             if topic not in drop:
                 out.add_topic(topic, info.msgtype, info.qos_profiles)
@@ -68,8 +90,9 @@ def variant(tmp_path: Path, name: str, *, drop: tuple[str, ...] = (), extra: boo
         for i, m in enumerate(items):
             out.write_serialized(m.topic, bytes(m.data), m.stamp_ns)
             if extra and i % 10 == 0:
-                out.write_serialized('/chatter', b'\x00\x01\x00\x00\x03\x00\x00\x00hi\x00',
-                                     m.stamp_ns)
+                out.write_serialized(
+                    '/chatter', b'\x00\x01\x00\x00\x03\x00\x00\x00hi\x00', m.stamp_ns
+                )
     return target
 
 
@@ -87,7 +110,8 @@ def test_bag_info_on_a_rosbag2_made_bag_lists_its_topics(name: str) -> None:
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('name', SHARED_BAGS)
 def test_analyze_on_a_bag_without_positioner_topics_says_so_in_one_line(
-        name: str, tmp_path: Path) -> None:
+    name: str, tmp_path: Path
+) -> None:
     result = cli('analyze', str(MADE / name), '--out', str(tmp_path / 'out'))
     assert_no_traceback(result)
     assert result.returncode == 2
@@ -118,14 +142,16 @@ def test_player_plays_only_the_chosen_topics_of_a_bag() -> None:
     result = player(bag, 'topics:=["/topic"]')
     assert_no_traceback(result)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert f"player: done, {topics['/topic']} messages sent" in result.stdout + result.stderr
+    assert f'player: done, {topics["/topic"]} messages sent' in result.stdout + result.stderr
 
 
 @pytest.mark.timeout(300)
 def test_analyze_without_currents_and_status_still_reports_the_pose_metrics(
-        tmp_path: Path) -> None:
-    bag = variant(tmp_path, 'no_outputs',
-                  drop=('/positioner/coil_currents', '/positioner/controller/status'))
+    tmp_path: Path,
+) -> None:
+    bag = variant(
+        tmp_path, 'no_outputs', drop=('/positioner/coil_currents', '/positioner/controller/status')
+    )
     result = cli('analyze', str(bag), '--out', str(tmp_path / 'out'))
     assert_no_traceback(result)
     assert result.returncode == 0, result.stderr
@@ -136,7 +162,8 @@ def test_analyze_without_currents_and_status_still_reports_the_pose_metrics(
 
 @pytest.mark.timeout(300)
 def test_analyze_and_info_agree_on_the_golden_bag_with_an_extra_topic_and_swapped_stamps(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     plain = cli('analyze', str(GOLDEN), '--out', str(tmp_path / 'plain'))
     odd = variant(tmp_path, 'odd', extra=True, reverse_every=7)
     other = cli('analyze', str(odd), '--out', str(tmp_path / 'odd_out'))

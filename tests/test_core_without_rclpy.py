@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # the runner and CLI only start processes).
 PLUMBING: set[str] = set()
 
-BLOCKER = '''
+BLOCKER = """
 import importlib, importlib.abc, json, sys
 class BlockRclpy(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
@@ -32,7 +32,7 @@ for module in json.loads(sys.argv[1]):
     except Exception as error:
         failures[module] = f'{type(error).__name__}: {error}'
 print(json.dumps(failures))
-'''
+"""
 
 
 def core_modules() -> list[str]:
@@ -56,11 +56,15 @@ def core_modules() -> list[str]:
 
 def test_there_are_core_modules_to_check() -> None:
     modules = core_modules()
-    for expected in ('positioner_description.stage', 'positioner_sim.plant',
-                     'positioner_control.control.controller',
-                     'positioner_control.estimation.estimator',
-                     'positioner_driver.safety', 'positioner_bringup.analysis.metrics',
-                     'positioner_bringup.bag.reader'):
+    for expected in (
+        'positioner_description.stage',
+        'positioner_sim.plant',
+        'positioner_control.control.controller',
+        'positioner_control.estimation.estimator',
+        'positioner_driver.safety',
+        'positioner_bringup.analysis.metrics',
+        'positioner_bringup.bag.reader',
+    ):
         assert expected in modules
 
 
@@ -70,7 +74,10 @@ def test_core_modules_import_with_rclpy_blocked() -> None:
     env_path = ':'.join(paths)
     result = subprocess.run(
         [sys.executable, '-c', BLOCKER, json.dumps(modules)],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
         env={**__import__('os').environ, 'PYTHONPATH': env_path},
     )
     assert result.returncode == 0, result.stderr

@@ -18,8 +18,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/calibration_sim.yaml',
-                                               'config/calibration_lab_example.yaml']),
+        (
+            'share/' + package_name + '/config',
+            ['config/calibration_sim.yaml', 'config/calibration_lab_example.yaml'],
+        ),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

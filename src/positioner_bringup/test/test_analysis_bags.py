@@ -30,8 +30,9 @@ ALL = ('state', 'truth', 'setpoint', 'currents', 'sensors', 'status')
 def typestore() -> Typestore:
     store = get_typestore(Stores.ROS2_JAZZY)
     for path in sorted(MSG_DIR.glob('*.msg')):
-        store.register(get_types_from_msg(path.read_text('utf8'),
-                                          f'positioner_msgs/msg/{path.stem}'))
+        store.register(
+            get_types_from_msg(path.read_text('utf8'), f'positioner_msgs/msg/{path.stem}')
+        )
     return store
 
 
@@ -49,8 +50,9 @@ TYPES = {
 def header(stamp_ns: int) -> Any:
     std = STORE.types
     return std['std_msgs/msg/Header'](
-        stamp=std['builtin_interfaces/msg/Time'](sec=stamp_ns // 10**9,
-                                                 nanosec=stamp_ns % 10**9), frame_id='stator')
+        stamp=std['builtin_interfaces/msg/Time'](sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9),
+        frame_id='stator',
+    )
 
 
 def sine_y(t: float) -> float:
@@ -66,29 +68,75 @@ def messages(k: int) -> Iterator[tuple[str, Any, int]]:
     zeros6 = np.zeros(6)
     pose = sp + np.array([0.0, OFFSET_M, 0.0, 0.0, 0.0, 0.0])
     truth = sp + np.array([0.0, TRUTH_OFFSET_M, 0.0, 0.0, 0.0, 0.0])
-    yield 'sensors', types[TYPES['sensors'][1]](
-        header=header(ns), distance=np.full(6, 5e-3), status=np.zeros(6, dtype=np.uint8),
-        sample_index=k + 1), ns
+    yield (
+        'sensors',
+        types[TYPES['sensors'][1]](
+            header=header(ns),
+            distance=np.full(6, 5e-3),
+            status=np.zeros(6, dtype=np.uint8),
+            sample_index=k + 1,
+        ),
+        ns,
+    )
     for kind, p in (('state', pose), ('truth', truth)):
-        yield kind, types[TYPES[kind][1]](
-            header=header(ns), pose=p, velocity=zeros6, fit_residual=0.0, valid=True,
-            sample_index=k + 1, sensor_status=np.zeros(6, dtype=np.uint8)), ns
-    yield 'setpoint', types[TYPES['setpoint'][1]](header=header(ns), pose=sp, velocity=zeros6,
-                                                  acceleration=zeros6), ns
+        yield (
+            kind,
+            types[TYPES[kind][1]](
+                header=header(ns),
+                pose=p,
+                velocity=zeros6,
+                fit_residual=0.0,
+                valid=True,
+                sample_index=k + 1,
+                sensor_status=np.zeros(6, dtype=np.uint8),
+            ),
+            ns,
+        )
+    yield (
+        'setpoint',
+        types[TYPES['setpoint'][1]](
+            header=header(ns), pose=sp, velocity=zeros6, acceleration=zeros6
+        ),
+        ns,
+    )
     cmd_ns = ns + round(LATENCY_S * 1e9)
-    yield 'currents', types[TYPES['currents'][1]](
-        header=header(cmd_ns), current=np.array([0, 0, 0, 0, .055, .055, .055, .055]),
-        sample_index=k + 1), cmd_ns
-    yield 'status', types[TYPES['status'][1]](
-        header=header(cmd_ns), sample_index=k + 1, controller='asmc', tracking_error=zeros6,
-        sliding_surface=zeros6, wrench_command=zeros6, virtual_control=zeros6,
-        saturated=k % 4 == 0, coil_saturated=np.zeros(8, dtype=bool), saturation_scale=1.0,
-        norm_a_hat=k * 1e-3, norm_bd_hat=0.0, norm_bu_hat=1.0, norm_wc_hat=0.5,
-        adaptation_frozen=False, coil_power=0.0477, setpoint_clamped=False), cmd_ns
+    yield (
+        'currents',
+        types[TYPES['currents'][1]](
+            header=header(cmd_ns),
+            current=np.array([0, 0, 0, 0, 0.055, 0.055, 0.055, 0.055]),
+            sample_index=k + 1,
+        ),
+        cmd_ns,
+    )
+    yield (
+        'status',
+        types[TYPES['status'][1]](
+            header=header(cmd_ns),
+            sample_index=k + 1,
+            controller='asmc',
+            tracking_error=zeros6,
+            sliding_surface=zeros6,
+            wrench_command=zeros6,
+            virtual_control=zeros6,
+            saturated=k % 4 == 0,
+            coil_saturated=np.zeros(8, dtype=bool),
+            saturation_scale=1.0,
+            norm_a_hat=k * 1e-3,
+            norm_bd_hat=0.0,
+            norm_bu_hat=1.0,
+            norm_wc_hat=0.5,
+            adaptation_frozen=False,
+            coil_power=0.0477,
+            setpoint_clamped=False,
+        ),
+        cmd_ns,
+    )
 
 
-def make_bag(path: Path, kinds: tuple[str, ...] = ALL, extra: bool = False,
-             shuffle_states: bool = False) -> Path:
+def make_bag(
+    path: Path, kinds: tuple[str, ...] = ALL, extra: bool = False, shuffle_states: bool = False
+) -> Path:
     """Write a Y-sine bag with the given topics; optionally extra topics, shuffled states."""
     rng = np.random.default_rng(11)
     order = np.arange(int(DURATION_S * RATE_HZ))
@@ -106,8 +154,11 @@ def make_bag(path: Path, kinds: tuple[str, ...] = ALL, extra: bool = False,
                 writer.write(conns[kind], ns, STORE.serialize_cdr(msg, TYPES[kind][1]))
             if extra and k % 10 == 0:
                 text = STORE.types['std_msgs/msg/String'](data=f'tick {k}')
-                writer.write(chatter, T0_NS + int(k) * 5_000_000,
-                             STORE.serialize_cdr(text, 'std_msgs/msg/String'))
+                writer.write(
+                    chatter,
+                    T0_NS + int(k) * 5_000_000,
+                    STORE.serialize_cdr(text, 'std_msgs/msg/String'),
+                )
         for i in rng.permutation(len(states)):
             msg, ns = states[i]
             writer.write(conns['state'], ns, STORE.serialize_cdr(msg, TYPES['state'][1]))
@@ -125,25 +176,30 @@ def test_complete_bag_gives_the_offsets_latency_and_adaptive_norms(complete_bag:
     assert run.notes == ()
     assert result.controller == 'asmc'
     assert result.value('y_rms_tracking_error') == pytest.approx(OFFSET_M, rel=1e-6)
-    assert result.value('y_rms_tracking_error', 'truth') == pytest.approx(TRUTH_OFFSET_M,
-                                                                          rel=1e-6)
+    assert result.value('y_rms_tracking_error', 'truth') == pytest.approx(TRUTH_OFFSET_M, rel=1e-6)
     assert result.value('control_latency_mean') == pytest.approx(LATENCY_S, abs=1e-9)
     assert result.value('sensor_period_mean') == pytest.approx(1 / RATE_HZ, rel=1e-6)
     assert result.value('saturation_time_fraction') == pytest.approx(0.25, abs=1e-3)
-    assert result.value('norm_a_hat_max') == pytest.approx(
-        (DURATION_S * RATE_HZ - 1) * 1e-3)
+    assert result.value('norm_a_hat_max') == pytest.approx((DURATION_S * RATE_HZ - 1) * 1e-3)
     assert result.value('lost_sensor_samples') == 0
 
 
-@pytest.mark.parametrize(('kinds', 'mentioned', 'missing_metric'), [
-    (('state', 'setpoint', 'currents'), '/positioner/sim/true_state', 'norm_*_hat_*'),
-    (('state', 'truth', 'currents', 'sensors', 'status'), '/positioner/setpoint',
-     'y_rms_tracking_error'),
-    (('setpoint', 'currents', 'sensors'), '/positioner/state', 'y_rms_tracking_error'),
-    (('state', 'setpoint'), '/positioner/coil_currents', 'command_*'),
-])
+@pytest.mark.parametrize(
+    ('kinds', 'mentioned', 'missing_metric'),
+    [
+        (('state', 'setpoint', 'currents'), '/positioner/sim/true_state', 'norm_*_hat_*'),
+        (
+            ('state', 'truth', 'currents', 'sensors', 'status'),
+            '/positioner/setpoint',
+            'y_rms_tracking_error',
+        ),
+        (('setpoint', 'currents', 'sensors'), '/positioner/state', 'y_rms_tracking_error'),
+        (('state', 'setpoint'), '/positioner/coil_currents', 'command_*'),
+    ],
+)
 def test_bag_missing_topics_says_what_could_not_be_computed(
-        tmp_path: Path, kinds: tuple[str, ...], mentioned: str, missing_metric: str) -> None:
+    tmp_path: Path, kinds: tuple[str, ...], mentioned: str, missing_metric: str
+) -> None:
     run = load_run(make_bag(tmp_path / 'partial', kinds))
     result = compute_metrics(run, 'y_sine')
     assert any(mentioned in note for note in result.notes), result.notes
@@ -152,15 +208,15 @@ def test_bag_missing_topics_says_what_could_not_be_computed(
     assert mentioned in report.read_text('utf8')
 
 
-def test_bag_with_extra_topics_gives_the_same_metrics(tmp_path: Path,
-                                                      complete_bag: Path) -> None:
+def test_bag_with_extra_topics_gives_the_same_metrics(tmp_path: Path, complete_bag: Path) -> None:
     extra = compute_metrics(load_run(make_bag(tmp_path / 'extra', extra=True)), 'y_sine')
     plain = compute_metrics(load_run(complete_bag), 'y_sine')
     assert extra.metrics == plain.metrics
 
 
 def test_bag_with_out_of_order_stamps_is_sorted_noted_and_gives_the_same_metrics(
-        tmp_path: Path, complete_bag: Path) -> None:
+    tmp_path: Path, complete_bag: Path
+) -> None:
     run = load_run(make_bag(tmp_path / 'shuffled', shuffle_states=True))
     assert any('out-of-order' in note for note in run.notes), run.notes
     assert np.all(np.diff(run.t_s) >= 0)
@@ -175,7 +231,8 @@ def test_a_path_that_is_not_a_bag_raises_a_clear_error(tmp_path: Path) -> None:
 
 
 def test_run_outputs_of_a_bag_have_every_file_and_valid_metrics_json(
-        tmp_path: Path, complete_bag: Path) -> None:
+    tmp_path: Path, complete_bag: Path
+) -> None:
     report = write_run_outputs(tmp_path / 'run', load_run(complete_bag), 'y_sine', 'asmc')
     folder = report.parent
     data = json.loads((folder / 'metrics.json').read_text('utf8'))

@@ -25,8 +25,7 @@ def test_points_off_a_circle_are_their_radial_offset_away(offset_m: float) -> No
 
 def test_a_point_between_vertices_is_measured_to_the_segment_not_the_vertex() -> None:
     path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
-    errors = contour_errors(np.array([[0.5, 0.1], [2.5, 0.0], [-1.0, 0.0]]), path,
-                            max_spacing=0.5)
+    errors = contour_errors(np.array([[0.5, 0.1], [2.5, 0.0], [-1.0, 0.0]]), path, max_spacing=0.5)
     assert errors == pytest.approx([0.1, 0.5, 1.0])
 
 

@@ -38,8 +38,9 @@ def y_sine_run(offset_m: float, amp_m: float, truth_offset_m: float = 0.0) -> Ru
 
 
 @pytest.mark.parametrize(('offset_m', 'amp_m'), [(5e-6, 0.0), (0.0, 4e-6), (3e-6, 4e-6)])
-def test_y_rms_tracking_error_of_offset_plus_sine_is_analytic(offset_m: float,
-                                                              amp_m: float) -> None:
+def test_y_rms_tracking_error_of_offset_plus_sine_is_analytic(
+    offset_m: float, amp_m: float
+) -> None:
     result = compute_metrics(y_sine_run(offset_m, amp_m, truth_offset_m=2e-6))
     expected = math.sqrt(offset_m**2 + amp_m**2 / 2)
     assert result.value('y_rms_tracking_error') == pytest.approx(expected, rel=2e-3)
@@ -54,16 +55,18 @@ def test_y_sine_window_drops_one_period_at_each_end_of_the_sine() -> None:
     assert win.end_s == pytest.approx(run.t_s[-1] - 4.0)
 
 
-def circle(radius_m: float, n: int, z_m: float = 2e-3, turns: float = 1.0
-           ) -> npt.NDArray[np.float64]:
+def circle(
+    radius_m: float, n: int, z_m: float = 2e-3, turns: float = 1.0
+) -> npt.NDArray[np.float64]:
     a = np.linspace(0.0, 2 * np.pi * turns, n)
     return np.column_stack([radius_m * np.cos(a), radius_m * np.sin(a), np.full(n, z_m)])
 
 
 @pytest.mark.parametrize('offset_m', [10e-6, -7e-6, 24e-6])
 @pytest.mark.parametrize('n_path', [400, 5000])
-def test_contour_error_of_a_circle_with_a_radial_offset_is_the_offset(offset_m: float,
-                                                                      n_path: int) -> None:
+def test_contour_error_of_a_circle_with_a_radial_offset_is_the_offset(
+    offset_m: float, n_path: int
+) -> None:
     rng = np.random.default_rng(7)
     angles = rng.uniform(0, 2 * np.pi, 300)
     r = 0.5e-3 + offset_m
@@ -76,7 +79,8 @@ def test_contour_error_of_a_circle_with_a_radial_offset_is_the_offset(offset_m: 
 def test_contour_error_counts_the_out_of_plane_offset_too() -> None:
     points = circle(0.5e-3 + 3e-6, 100, z_m=2e-3 + 4e-6)
     assert m.contour_errors(points, circle(0.5e-3, 2000)) == pytest.approx(
-        np.full(100, 5e-6), abs=5e-9)
+        np.full(100, 5e-6), abs=5e-9
+    )
 
 
 def test_spiral_contour_rms_ignores_a_lag_along_the_path() -> None:
@@ -113,8 +117,7 @@ def z_ramp_run(xy_band_m: float, early_error_m: float) -> RunData:
 
 
 @pytest.mark.parametrize('band_m', [2e-6, 8e-6, 20e-6])
-def test_xy_steady_state_band_is_the_largest_error_in_the_final_two_seconds(
-        band_m: float) -> None:
+def test_xy_steady_state_band_is_the_largest_error_in_the_final_two_seconds(band_m: float) -> None:
     result = compute_metrics(z_ramp_run(band_m, early_error_m=1e-3), 'z_ramp')
     assert result.value('xy_steady_state_error_max') == pytest.approx(band_m, rel=1e-6)
     assert result.get('xy_steady_state_error_max').passed is (band_m <= 8e-6)
@@ -136,8 +139,9 @@ def test_coil_powers_are_sum_of_squares_times_resistance(currents: list[float]) 
 
 
 @pytest.mark.parametrize(('e0', 'tau', 'band'), [(1e-3, 0.2, 10e-6), (50e-6, 0.5, 10e-6)])
-def test_settling_time_of_an_exponential_decay_is_tau_log_ratio(e0: float, tau: float,
-                                                                band: float) -> None:
+def test_settling_time_of_an_exponential_decay_is_tau_log_ratio(
+    e0: float, tau: float, band: float
+) -> None:
     t = np.arange(0.0, 6.0, DT)
     got = m.settling_time(t, e0 * np.exp(-t / tau), band, 0.0)
     assert got == pytest.approx(tau * math.log(e0 / band), abs=1.5 * DT)
@@ -148,11 +152,13 @@ def test_settling_time_is_nan_when_the_error_ends_outside_the_band() -> None:
     assert math.isnan(m.settling_time(t, np.full(t.size, 20e-6), 10e-6, 0.0))
 
 
-@pytest.mark.parametrize(('target', 'start', 'peak', 'expected'),
-                         [(2e-3, 0.0, 2.05e-3, 0.05e-3), (0.0, 1e-3, -3e-6, 3e-6),
-                          (2e-3, 0.0, 1.9e-3, 0.0)])
-def test_overshoot_is_the_excursion_past_the_target(target: float, start: float, peak: float,
-                                                    expected: float) -> None:
+@pytest.mark.parametrize(
+    ('target', 'start', 'peak', 'expected'),
+    [(2e-3, 0.0, 2.05e-3, 0.05e-3), (0.0, 1e-3, -3e-6, 3e-6), (2e-3, 0.0, 1.9e-3, 0.0)],
+)
+def test_overshoot_is_the_excursion_past_the_target(
+    target: float, start: float, peak: float, expected: float
+) -> None:
     actual = np.array([start, peak, target])
     assert m.overshoot(actual, target, start) == pytest.approx(expected)
 
@@ -192,8 +198,9 @@ def test_tracking_lag_of_a_delayed_sine(delay_s: float) -> None:
     assert m.tracking_lag(t, actual, desired) == pytest.approx(delay_s, abs=DT)
 
 
-@pytest.mark.parametrize('window', [Window('motion', axes=(0,)), Window('final_hold',
-                                                                         last_s=30.0)])
+@pytest.mark.parametrize(
+    'window', [Window('motion', axes=(0,)), Window('final_hold', last_s=30.0)]
+)
 def test_windows_that_do_not_exist_in_the_run_raise_missing_data(window: Window) -> None:
     t = np.arange(0.0, 1.0, DT)
     sp = np.zeros((t.size, 6))

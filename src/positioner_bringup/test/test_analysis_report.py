@@ -40,14 +40,22 @@ def spiral_run(contour_offset_m: float, seed: int = 5, rise_m: float = 0.0) -> R
     pose = sp.copy()
     pose[:, 2] += contour_offset_m
     currents = np.abs(rng.normal(0.05, 0.005, (t.size, 8)))
-    return RunData.from_arrays(t, pose, sp, currents=currents, truth_pose=sp.copy(),
-                               status={'norm_a_hat': np.linspace(0, 2, t.size)},
-                               experiment='spiral', controller='asmc')
+    return RunData.from_arrays(
+        t,
+        pose,
+        sp,
+        currents=currents,
+        truth_pose=sp.copy(),
+        status={'norm_a_hat': np.linspace(0, 2, t.size)},
+        experiment='spiral',
+        controller='asmc',
+    )
 
 
 @pytest.mark.parametrize('offset_m', [10e-6, 30e-6])
-def test_spiral_run_folder_has_report_plots_csv_and_metrics(tmp_path: Path,
-                                                            offset_m: float) -> None:
+def test_spiral_run_folder_has_report_plots_csv_and_metrics(
+    tmp_path: Path, offset_m: float
+) -> None:
     folder = make_run_dir(tmp_path / 'runs', 'spiral')
     report = write_run_outputs(folder, spiral_run(offset_m), 'spiral', 'asmc')
     assert report == folder / 'report.md'
@@ -111,14 +119,23 @@ def test_timeseries_csv_and_dataframe_have_the_same_columns(tmp_path: Path) -> N
 
 
 def test_dataframe_export_without_pandas_says_how_to_get_it(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     monkeypatch.setitem(sys.modules, 'pandas', None)
     with pytest.raises(OptionalDependencyError, match='pip install pandas'):
         to_dataframe(spiral_run(1e-6))
 
 
-@pytest.mark.parametrize(('value', 'unit', 'text'), [
-    (6.1e-6, 'm', '6.1 um'), (0.0477, 'W', '47.7 mW'), (2e-3, 'm', '2 mm'),
-    (0.5e-3, 's', '500 us'), (0.25, '1', '0.25'), (None, 'm', '-')])
+@pytest.mark.parametrize(
+    ('value', 'unit', 'text'),
+    [
+        (6.1e-6, 'm', '6.1 um'),
+        (0.0477, 'W', '47.7 mW'),
+        (2e-3, 'm', '2 mm'),
+        (0.5e-3, 's', '500 us'),
+        (0.25, '1', '0.25'),
+        (None, 'm', '-'),
+    ],
+)
 def test_values_are_shown_in_readable_units(value: float | None, unit: str, text: str) -> None:
     assert format_value(value, unit) == text

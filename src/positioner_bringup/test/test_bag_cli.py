@@ -18,15 +18,17 @@ def test_bag_info_prints_topics_and_counts(capsys: pytest.CaptureFixture[str]) -
     assert '/topic' in out and 'std_msgs/msg/String' in out and 'Messages:     20' in out
 
 
-def test_bag_info_on_a_missing_path_fails_with_one_line(capsys: pytest.CaptureFixture[str],
-                                                        tmp_path: Path) -> None:
+def test_bag_info_on_a_missing_path_fails_with_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     assert main(['bag', 'info', str(tmp_path / 'nope')]) == 1
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'does not exist' in err
 
 
-def test_bag_reindex_writes_metadata_for_a_bag_without_it(capsys: pytest.CaptureFixture[str],
-                                                          tmp_path: Path) -> None:
+def test_bag_reindex_writes_metadata_for_a_bag_without_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     copy = tmp_path / 'mf'
     shutil.copytree(MADE / 'multiple_files', copy)
     for path in [copy, *copy.iterdir()]:

@@ -67,8 +67,13 @@ def ros_env() -> Iterator[dict[str, str]]:
 
 
 def start(args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, *args], env=env, stdout=log.open('wb'),
-                            stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, *args],
+        env=env,
+        stdout=log.open('wb'),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
 
 
 def wait_for(log: Path, text: str, timeout_s: float = 20.0) -> None:
@@ -92,12 +97,24 @@ def stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> int:
 
 @pytest.mark.timeout(90)
 def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mcap(
-        tmp_path: Path, ros_env: dict[str, str]) -> None:
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
     out = tmp_path / 'recorded'
-    recorder = start(['-m', 'positioner_bringup.bag.recorder_node', '--ros-args',
-                      '-p', 'topics:=[/bagtest/chatter, /bagtest/late]',
-                      '-p', f'output:={out}', '-p', 'description:=recorder test'],
-                     ros_env, tmp_path / 'recorder.log')
+    recorder = start(
+        [
+            '-m',
+            'positioner_bringup.bag.recorder_node',
+            '--ros-args',
+            '-p',
+            'topics:=[/bagtest/chatter, /bagtest/late]',
+            '-p',
+            f'output:={out}',
+            '-p',
+            'description:=recorder test',
+        ],
+        ros_env,
+        tmp_path / 'recorder.log',
+    )
     try:
         wait_for(tmp_path / 'recorder.log', 'recorder ready')
         publisher = start(['-c', PUBLISHER, str(N)], ros_env, tmp_path / 'publisher.log')
@@ -113,8 +130,12 @@ def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mca
         texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
     assert texts == [f'msg {i}' for i in range(N)]
     with (out / 'recorded.mcap').open('rb') as stream:
-        decoded = [m.data for _, _, _, m in make_reader(
-            stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+        decoded = [
+            m.data
+            for _, _, _, m in make_reader(
+                stream, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages()
+        ]
     assert decoded == [f'msg {i}' for i in range(N)]
     stamps = [m.stamp_ns for m in bag.messages()]
     assert stamps == sorted(stamps) and abs(stamps[0] / 1e9 - time.time()) < 120
@@ -123,7 +144,8 @@ def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mca
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize('mode', ['fast', 'realtime'])
 def test_player_republishes_a_bag_and_another_process_receives_all_in_order(
-        tmp_path: Path, ros_env: dict[str, str], mode: str) -> None:
+    tmp_path: Path, ros_env: dict[str, str], mode: str
+) -> None:
     path = tmp_path / 'source'
     with BagWriter(path, description='player source') as bag:
         string = bag.typestore.types['std_msgs/msg/String']
@@ -135,9 +157,21 @@ def test_player_republishes_a_bag_and_another_process_receives_all_in_order(
     try:
         wait_for(tmp_path / 'sub.log', 'ready')
         t0 = time.monotonic()
-        player = start(['-m', 'positioner_bringup.bag.player_node', '--ros-args',
-                        '-p', f'bag:={path}', '-p', f'mode:={mode}',
-                        '-p', 'wait_for_subscribers:=1'], ros_env, tmp_path / 'player.log')
+        player = start(
+            [
+                '-m',
+                'positioner_bringup.bag.player_node',
+                '--ros-args',
+                '-p',
+                f'bag:={path}',
+                '-p',
+                f'mode:={mode}',
+                '-p',
+                'wait_for_subscribers:=1',
+            ],
+            ros_env,
+            tmp_path / 'player.log',
+        )
         assert player.wait(60) == 0, (tmp_path / 'player.log').read_text()
         elapsed = time.monotonic() - t0
         assert subscriber.wait(30) == 0

@@ -40,7 +40,8 @@ def chunk_offsets(mcap: Path) -> list[tuple[int, int]]:
 @pytest.mark.parametrize('repair', [False, True])
 @pytest.mark.parametrize('cut_chunk', [3, 9])
 def test_bag_truncated_mid_chunk_reindexes_to_every_message_of_complete_chunks(
-        tmp_path: Path, cut_chunk: int, repair: bool) -> None:
+    tmp_path: Path, cut_chunk: int, repair: bool
+) -> None:
     path = tmp_path / 'bag'
     write_chunked_bag(path)
     mcap = path / 'bag.mcap'
@@ -89,13 +90,15 @@ with BagWriter(sys.argv[1], description='killed') as bag:
 
 
 @pytest.mark.timeout(60)
-def test_sigkilled_recording_loses_under_a_second_at_1khz_on_three_topics(
-        tmp_path: Path) -> None:
+def test_sigkilled_recording_loses_under_a_second_at_1khz_on_three_topics(tmp_path: Path) -> None:
     path = tmp_path / 'bag'
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(PACKAGE_ROOT), os.environ.get('PYTHONPATH', '')]))
-    child = subprocess.Popen([sys.executable, '-c', CHILD, str(path)], stdout=subprocess.PIPE,
-                             env=env, text=True)
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(PACKAGE_ROOT), os.environ.get('PYTHONPATH', '')]),
+    )
+    child = subprocess.Popen(
+        [sys.executable, '-c', CHILD, str(path)], stdout=subprocess.PIPE, env=env, text=True
+    )
     assert child.stdout is not None
     last = 0
     deadline = time.monotonic() + 30

@@ -15,8 +15,7 @@ from positioner_bringup.bag import BagMessage, open_bag
 from positioner_bringup.bag.cli import info
 from positioner_bringup.bag.reindex import reindex_bag
 
-SHARED = Path(os.environ.get('POSITIONER_SHARED',
-                             Path(__file__).resolve().parents[4] / 'shared'))
+SHARED = Path(os.environ.get('POSITIONER_SHARED', Path(__file__).resolve().parents[4] / 'shared'))
 MADE = SHARED / 'testdata' / 'rosbag2-made'
 
 # bag -> (files, messages, decoded messages, topics with messages, problem text or '')
@@ -55,8 +54,15 @@ def test_shared_rosbag2_bag_opens_and_decodes_as_expected(name: str) -> None:
 def test_wbag_split_files_keep_per_topic_counts_of_its_metadata() -> None:
     bag = open_bag(MADE / 'wbag')
     assert {t.name: t.message_count for t in bag.topics.values()} == {
-        'AAA': 804, 'BBB': 742, 'CCC': 742, 'DDD': 753,
-        'EEE': 804, 'FFF': 772, 'GGG': 731, 'HHH': 726}
+        'AAA': 804,
+        'BBB': 742,
+        'CCC': 742,
+        'DDD': 753,
+        'EEE': 804,
+        'FFF': 772,
+        'GGG': 731,
+        'HHH': 726,
+    }
     assert all(isinstance(m.data.data, str) for m in bag.messages())
 
 
@@ -122,6 +128,7 @@ def test_reindex_of_a_read_only_shared_bag_fails_with_one_clear_line(tmp_path: P
         path.chmod(0o444)
     readonly.chmod(0o555)
     from positioner_bringup.bag.cli import reindex
+
     err = io.StringIO()
     try:
         code = reindex(readonly, out=io.StringIO(), err=err)

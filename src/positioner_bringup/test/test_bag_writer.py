@@ -27,24 +27,36 @@ PARAMS = {'gain_k1': '3.5', 'rate_hz': '1000'}
 
 
 def write_state_bag(path: Path, compression: str = 'none') -> None:
-    with BagWriter(path, compression=compression, description='hold 2 mm',  # type: ignore[arg-type]
-                   custom_data=PARAMS) as bag:
+    with BagWriter(
+        path,
+        compression=compression,
+        description='hold 2 mm',  # type: ignore[arg-type]
+        custom_data=PARAMS,
+    ) as bag:
         types = bag.typestore.types
         bag.add_topic('/positioner/state', 'positioner_msgs/msg/PlatenState')
         bag.add_topic('/chatter', 'std_msgs/msg/String')
         for i in range(N):
             header = types['std_msgs/msg/Header'](
-                stamp=types['builtin_interfaces/msg/Time'](sec=i // 1000,
-                                                           nanosec=(i % 1000) * 1_000_000),
-                frame_id='stator')
+                stamp=types['builtin_interfaces/msg/Time'](
+                    sec=i // 1000, nanosec=(i % 1000) * 1_000_000
+                ),
+                frame_id='stator',
+            )
             state = types['positioner_msgs/msg/PlatenState'](
-                header=header, pose=np.full(6, 1e-6 * i), velocity=np.arange(6.0) * i,
-                fit_residual=1e-7, valid=True, sample_index=i,
-                sensor_status=np.zeros(6, np.uint8))
+                header=header,
+                pose=np.full(6, 1e-6 * i),
+                velocity=np.arange(6.0) * i,
+                fit_residual=1e-7,
+                valid=True,
+                sample_index=i,
+                sensor_status=np.zeros(6, np.uint8),
+            )
             bag.write('/positioner/state', state, 1_000_000 * i)
             if i % 10 == 0:
-                bag.write('/chatter', types['std_msgs/msg/String'](data=f'n{i}'),
-                          1_000_000 * i + 1)
+                bag.write(
+                    '/chatter', types['std_msgs/msg/String'](data=f'n{i}'), 1_000_000 * i + 1
+                )
 
 
 def test_positioner_msgs_are_found_and_every_msg_file_is_registered() -> None:
@@ -56,8 +68,9 @@ def test_positioner_msgs_are_found_and_every_msg_file_is_registered() -> None:
 
 
 @pytest.mark.parametrize('compression', ['none', 'zstd'])
-def test_written_bag_decodes_fully_in_our_reader_rosbags_and_mcap(tmp_path: Path,
-                                                                  compression: str) -> None:
+def test_written_bag_decodes_fully_in_our_reader_rosbags_and_mcap(
+    tmp_path: Path, compression: str
+) -> None:
     path = tmp_path / 'bag'
     write_state_bag(path, compression)
     bag = open_bag(path)
@@ -72,8 +85,9 @@ def test_written_bag_decodes_fully_in_our_reader_rosbags_and_mcap(tmp_path: Path
 
     with (path / 'bag.mcap').open('rb') as stream:
         mcap = make_reader(stream, decoder_factories=[DecoderFactory()])
-        states = [m for _, ch, _, m in mcap.iter_decoded_messages()
-                  if ch.topic == '/positioner/state']
+        states = [
+            m for _, ch, _, m in mcap.iter_decoded_messages() if ch.topic == '/positioner/state'
+        ]
         records = {m.name: m.metadata for m in mcap.iter_metadata()}
     assert [s.sample_index for s in states] == list(range(N))
     assert records['positioner_experiment']['description'] == 'hold 2 mm'
@@ -87,8 +101,9 @@ def test_written_bag_decodes_fully_in_our_reader_rosbags_and_mcap(tmp_path: Path
 def test_topic_to_arrays_stacks_pose_and_velocity_with_receive_stamps(tmp_path: Path) -> None:
     path = tmp_path / 'bag'
     write_state_bag(path)
-    arrays = topic_to_arrays(path, '/positioner/state', fields=('pose', 'velocity',
-                                                                 'header.stamp.nanosec'))
+    arrays = topic_to_arrays(
+        path, '/positioner/state', fields=('pose', 'velocity', 'header.stamp.nanosec')
+    )
     assert arrays['pose'].shape == (N, 6) and arrays['velocity'].shape == (N, 6)
     np.testing.assert_allclose(arrays['pose'][:, 0], 1e-6 * np.arange(N))
     np.testing.assert_array_equal(arrays['stamp_ns'], 1_000_000 * np.arange(N))
@@ -98,7 +113,8 @@ def test_topic_to_arrays_stacks_pose_and_velocity_with_receive_stamps(tmp_path: 
 
 
 def test_writer_refuses_an_existing_path_an_unadded_topic_and_an_unknown_type(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     (tmp_path / 'exists').mkdir()
     with pytest.raises(BagWriteError, match='exists already'):
         BagWriter(tmp_path / 'exists')

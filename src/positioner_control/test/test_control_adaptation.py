@@ -26,7 +26,8 @@ def stage() -> Stage:
 
 @pytest.mark.parametrize('leak_to_nominal', [True, False])
 def test_projection_keeps_bu_hat_invertible_under_adversarial_adaptation(
-        stage: Stage, leak_to_nominal: bool) -> None:
+    stage: Stage, leak_to_nominal: bool
+) -> None:
     config = ControllerConfig(leak_to_nominal=leak_to_nominal).replaced(gamma_bu=1e6)
     nominal = nominal_estimates(nominal_model(stage))
     adaptation = Adaptation(nominal, config, 1e-3)
@@ -42,14 +43,24 @@ def test_projection_keeps_bu_hat_invertible_under_adversarial_adaptation(
 def _long_noisy_adaptation(stage: Stage, sigma: float, steps: int) -> list[tuple[float, ...]]:
     rng = np.random.default_rng(7)
     # the law's own gains, pinned (independent of the tuned defaults)
-    config = ControllerConfig().replaced(sigma_a=sigma, sigma_bd=sigma, sigma_bu=sigma,
-                                         sigma_wc=sigma, gamma_bu=50.0, gamma_wc=400.0)
+    config = ControllerConfig().replaced(
+        sigma_a=sigma,
+        sigma_bd=sigma,
+        sigma_bu=sigma,
+        sigma_wc=sigma,
+        gamma_bu=50.0,
+        gamma_wc=400.0,
+    )
     adaptation = Adaptation(nominal_estimates(nominal_model(stage)), config, 1e-3)
     norms = []
     for k in range(steps):
         surface = rng.normal(0.0, 1e-3, 6) + 2e-4
-        adaptation.update(surface, rng.normal(0.0, 1e-3, 6) + 1e-4, rng.normal(0.0, 1e-4, 8),
-                          rng.normal(0.0, 0.05, 6))
+        adaptation.update(
+            surface,
+            rng.normal(0.0, 1e-3, 6) + 1e-4,
+            rng.normal(0.0, 1e-4, 8),
+            rng.normal(0.0, 0.05, 6),
+        )
         if k % 500 == 499:
             norms.append(adaptation.estimates.norms())
     return norms
@@ -112,8 +123,9 @@ def test_freeze_stops_adaptation_and_release_resumes_it(stage: Stage) -> None:
 def test_invalid_state_freezes_adaptation_and_outputs_the_bias(stage: Stage) -> None:
     controller, _ = _excite('asmc', stage, steps=5)
     before = controller.estimates.copy()
-    out = controller.step(np.full(6, 1e-3), np.zeros(6),
-                          SetpointSample.at_rest(stage.operating_pose), valid=False)
+    out = controller.step(
+        np.full(6, 1e-3), np.zeros(6), SetpointSample.at_rest(stage.operating_pose), valid=False
+    )
     assert out.adaptation_frozen
     assert np.array_equal(controller.estimates.a0, before.a0)
     assert np.allclose(out.currents, nominal_model(stage).bias_currents)
@@ -140,8 +152,9 @@ def test_estimates_survive_a_save_load_round_trip(stage: Stage, tmp_path: Path) 
 
 
 @pytest.mark.parametrize('content', ['not json', '{"a0": [1, 2]}', '{}'])
-def test_loading_a_malformed_estimates_file_is_rejected(stage: Stage, tmp_path: Path,
-                                                        content: str) -> None:
+def test_loading_a_malformed_estimates_file_is_rejected(
+    stage: Stage, tmp_path: Path, content: str
+) -> None:
     path = tmp_path / 'bad.json'
     path.write_text(content, encoding='utf-8')
     with pytest.raises(ConfigError):

@@ -107,13 +107,15 @@ def test_quick_plant_hovers_at_the_operating_point_with_the_bias_currents(stage:
 
 
 @pytest.mark.parametrize('axis', [0, 1, 2])
-def test_quick_plant_accelerates_along_a_positive_translation_command(stage: Stage,
-                                                                      axis: int) -> None:
+def test_quick_plant_accelerates_along_a_positive_translation_command(
+    stage: Stage, axis: int
+) -> None:
     plant = QuickPlant(stage, pose=np.array(stage.operating_pose), noise_m=0.0)
     model = nominal_model(stage)
     control = np.zeros(6)
     control[axis] = 0.01
     from positioner_control.control import allocate_currents
+
     plant.step(model.bias_currents + allocate_currents(control))
     expected = model.input_matrix[axis, axis] * 0.01 / stage.mass_kg
     assert plant.velocity[axis] == pytest.approx(expected * plant.dt_s, rel=1e-6)

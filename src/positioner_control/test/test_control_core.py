@@ -48,11 +48,20 @@ def test_tracking_error_is_pose_minus_setpoint() -> None:
     assert np.array_equal(tracking_error(np.full(6, 3.0), np.full(6, 1.0)), np.full(6, 2.0))
 
 
-@pytest.mark.parametrize(('surface', 'expected'), [
-    (0.5e-3, 0.5), (-0.25e-3, -0.25), (1e-3, 1.0), (5e-3, 1.0), (-7e-3, -1.0), (0.0, 0.0),
-])
-def test_boundary_layer_saturation_is_linear_inside_and_sign_outside(surface: float,
-                                                                     expected: float) -> None:
+@pytest.mark.parametrize(
+    ('surface', 'expected'),
+    [
+        (0.5e-3, 0.5),
+        (-0.25e-3, -0.25),
+        (1e-3, 1.0),
+        (5e-3, 1.0),
+        (-7e-3, -1.0),
+        (0.0, 0.0),
+    ],
+)
+def test_boundary_layer_saturation_is_linear_inside_and_sign_outside(
+    surface: float, expected: float
+) -> None:
     result = boundary_layer_saturation(np.full(6, surface), np.full(6, 1e-3))
     assert np.allclose(result, expected)
 
@@ -147,11 +156,13 @@ def test_setpoint_outside_the_travel_is_clamped_and_reported(stage: Stage) -> No
 
 
 @pytest.mark.parametrize('kind', ['asmc', 'smc', 'pid'])
-def test_at_rest_on_the_operating_point_every_controller_outputs_the_bias(stage: Stage,
-                                                                         kind: str) -> None:
+def test_at_rest_on_the_operating_point_every_controller_outputs_the_bias(
+    stage: Stage, kind: str
+) -> None:
     controller = make_controller(kind, stage)
-    out = controller.step(stage.operating_pose, np.zeros(6),
-                          SetpointSample.at_rest(stage.operating_pose))
+    out = controller.step(
+        stage.operating_pose, np.zeros(6), SetpointSample.at_rest(stage.operating_pose)
+    )
     assert np.allclose(out.currents, nominal_model(stage).bias_currents, atol=1e-15)
     assert out.coil_power_w == pytest.approx(47.674e-3, rel=1e-3)
     assert not out.saturated and out.saturation_scale == 1.0
@@ -167,9 +178,17 @@ def test_a_positive_error_commands_a_restoring_wrench(stage: Stage, axis: int) -
     assert restoring[axis] < 0.0
 
 
-@pytest.mark.parametrize('change', [{'lambda_gain': -1.0}, {'epsilon': 0.0},
-                                    {'gamma_a': -1.0}, {'bu_lower_fraction': 1.5},
-                                    {'k_gain': float('nan')}, {'no_such_gain': 1.0}])
+@pytest.mark.parametrize(
+    'change',
+    [
+        {'lambda_gain': -1.0},
+        {'epsilon': 0.0},
+        {'gamma_a': -1.0},
+        {'bu_lower_fraction': 1.5},
+        {'k_gain': float('nan')},
+        {'no_such_gain': 1.0},
+    ],
+)
 def test_invalid_gains_are_rejected(change: dict[str, float]) -> None:
     with pytest.raises(ConfigError):
         ControllerConfig().replaced(**change)

@@ -43,8 +43,9 @@ def stage() -> Stage:
 
 
 def _with_power_limit(stage: Stage, limit_w: float) -> Stage:
-    return dataclasses.replace(stage, coils=dataclasses.replace(stage.coils,
-                                                                total_power_limit_w=limit_w))
+    return dataclasses.replace(
+        stage, coils=dataclasses.replace(stage.coils, total_power_limit_w=limit_w)
+    )
 
 
 def _stage_for(stage: Stage, case: str) -> Stage:
@@ -77,16 +78,22 @@ def _metrics(stage: Stage, trajectory: str, mismatch: Mismatch) -> dict[str, flo
     sample = sim.sample()
     for k in range(steps):
         estimate = estimator.update(sample.distance, sample.status, sample.time_s)
-        out = controller.step(estimate.pose, estimate.velocity,
-                              _setpoint(stage, trajectory, sample.time_s), estimate.valid)
+        out = controller.step(
+            estimate.pose,
+            estimate.velocity,
+            _setpoint(stage, trajectory, sample.time_s),
+            estimate.valid,
+        )
         sample = sim.step(out.currents)
         errors[k] = sim.true_pose - _setpoint(stage, trajectory, sample.time_s).pose
         power[k] = out.coil_power_w
     if trajectory == 'ramp':
         settled = errors[-1000:]
-        return {'xy_max': float(np.max(np.abs(settled[:, :2]))),
-                'z_rms': float(np.sqrt(np.mean(settled[:, 2] ** 2))),
-                'power_w': float(np.mean(power[-1000:]))}
+        return {
+            'xy_max': float(np.max(np.abs(settled[:, :2]))),
+            'z_rms': float(np.sqrt(np.mean(settled[:, 2] ** 2))),
+            'power_w': float(np.mean(power[-1000:])),
+        }
     return {'y_rms': float(np.sqrt(np.mean(errors[1000:, 1] ** 2)))}
 
 
@@ -97,7 +104,8 @@ def nominal(stage: Stage) -> dict[str, dict[str, float]]:
 
 @pytest.mark.parametrize('case', list(CASES))
 def test_asmc_z_ramp_errors_stay_within_twice_nominal_under_mismatch(
-        stage: Stage, nominal: dict[str, dict[str, float]], case: str) -> None:
+    stage: Stage, nominal: dict[str, dict[str, float]], case: str
+) -> None:
     perturbed = _metrics(_stage_for(stage, case), 'ramp', CASES[case])
     for name in ('xy_max', 'z_rms'):
         assert perturbed[name] <= 2.0 * max(nominal['ramp'][name], FLOOR_M), name
@@ -107,7 +115,8 @@ def test_asmc_z_ramp_errors_stay_within_twice_nominal_under_mismatch(
 
 @pytest.mark.parametrize('case', list(CASES))
 def test_asmc_y_sine_rms_error_stays_within_twice_nominal_under_mismatch(
-        stage: Stage, nominal: dict[str, dict[str, float]], case: str) -> None:
+    stage: Stage, nominal: dict[str, dict[str, float]], case: str
+) -> None:
     perturbed = _metrics(_stage_for(stage, case), 'sine', CASES[case])
     assert perturbed['y_rms'] <= 2.0 * max(nominal['sine']['y_rms'], FLOOR_M)
 

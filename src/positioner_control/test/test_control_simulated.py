@@ -32,8 +32,9 @@ def _z_ramp(stage: Stage, t: float) -> SetpointSample:
     return SetpointSample(pose, velocity, np.zeros(6))
 
 
-def _y_sine(stage: Stage, t: float, amplitude: float = 1e-3, freq_hz: float = 0.25
-            ) -> SetpointSample:
+def _y_sine(
+    stage: Stage, t: float, amplitude: float = 1e-3, freq_hz: float = 0.25
+) -> SetpointSample:
     omega = 2.0 * np.pi * freq_hz
     pose, velocity, accel = np.array(stage.operating_pose), np.zeros(6), np.zeros(6)
     pose[1] = amplitude * np.sin(omega * t)
@@ -42,8 +43,9 @@ def _y_sine(stage: Stage, t: float, amplitude: float = 1e-3, freq_hz: float = 0.
     return SetpointSample(pose, velocity, accel)
 
 
-def _closed_loop(stage: Stage, kind: str, trajectory: str, seconds: float,
-                 mismatch: Mismatch | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _closed_loop(
+    stage: Stage, kind: str, trajectory: str, seconds: float, mismatch: Mismatch | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     setpoint_at = _z_ramp if trajectory == 'ramp' else _y_sine
     start = np.zeros(6) if trajectory == 'ramp' else np.array(stage.operating_pose)
     sim = Simulator(stage, SimConfig(initial_pose=tuple(start), mismatch=mismatch or Mismatch()))
@@ -54,8 +56,9 @@ def _closed_loop(stage: Stage, kind: str, trajectory: str, seconds: float,
     sample = sim.sample()
     for k in range(steps):
         estimate = estimator.update(sample.distance, sample.status, sample.time_s)
-        out = controller.step(estimate.pose, estimate.velocity,
-                              setpoint_at(stage, sample.time_s), estimate.valid)
+        out = controller.step(
+            estimate.pose, estimate.velocity, setpoint_at(stage, sample.time_s), estimate.valid
+        )
         sample = sim.step(out.currents)
         errors[k] = sim.true_pose - setpoint_at(stage, sample.time_s).pose
         power[k] = out.coil_power_w
@@ -75,11 +78,18 @@ def test_y_sine_at_a_quarter_hertz_tracks_within_three_micrometres_rms(stage: St
     assert np.sqrt(np.mean(errors[1000:, 1] ** 2)) <= 3e-6
 
 
-@pytest.mark.parametrize('mismatch', [Mismatch(damping_scale=2.0), Mismatch(k_u_scale=0.8),
-                                      Mismatch(damping_scale=2.0, k_u_scale=0.8)],
-                         ids=['damping_x2', 'k_u_minus_20', 'both'])
-def test_asmc_stays_within_twice_its_nominal_errors_under_mismatch(stage: Stage,
-                                                                   mismatch: Mismatch) -> None:
+@pytest.mark.parametrize(
+    'mismatch',
+    [
+        Mismatch(damping_scale=2.0),
+        Mismatch(k_u_scale=0.8),
+        Mismatch(damping_scale=2.0, k_u_scale=0.8),
+    ],
+    ids=['damping_x2', 'k_u_minus_20', 'both'],
+)
+def test_asmc_stays_within_twice_its_nominal_errors_under_mismatch(
+    stage: Stage, mismatch: Mismatch
+) -> None:
     nominal, _ = _closed_loop(stage, 'asmc', 'sine', 3.0)
     perturbed, _ = _closed_loop(stage, 'asmc', 'sine', 3.0, mismatch)
     rms_nominal = np.sqrt(np.mean(nominal[1000:, :3] ** 2, axis=0))

@@ -15,7 +15,6 @@ from positioner_description.kinematics import (
     rotation_matrix,
 )
 from positioner_description.sensors import sensor_jacobian, sensor_readings
-from positioner_description.status import SensorStatus
 from positioner_description.stage import (
     AXIS_NAMES,
     COIL_NAMES,
@@ -23,12 +22,28 @@ from positioner_description.stage import (
     default_stage_path,
     load_stage,
 )
+from positioner_description.status import SensorStatus
 
 __all__ = [
-    'AXIS_NAMES', 'COIL_NAMES', 'ConfigError', 'DescriptionError', 'SensorStatus', 'Stage', 'air_gaps',
-    'allocation_matrix', 'coil_power', 'current_gains', 'default_stage_path',
-    'force_kinematics_matrix', 'gain_gap_slopes', 'input_matrix', 'load_stage',
-    'magnet_positions', 'net_gravity_wrench', 'paper_force_kinematics_matrix',
-    'rotation_matrix', 'sensor_jacobian',
+    'AXIS_NAMES',
+    'COIL_NAMES',
+    'ConfigError',
+    'DescriptionError',
+    'SensorStatus',
+    'Stage',
+    'air_gaps',
+    'allocation_matrix',
+    'coil_power',
+    'current_gains',
+    'default_stage_path',
+    'force_kinematics_matrix',
+    'gain_gap_slopes',
+    'input_matrix',
+    'load_stage',
+    'magnet_positions',
+    'net_gravity_wrench',
+    'paper_force_kinematics_matrix',
+    'rotation_matrix',
+    'sensor_jacobian',
     'sensor_readings',
 ]

@@ -24,11 +24,13 @@ def rotation_matrix(angles: npt.ArrayLike) -> FloatArray:
     cx, sx = np.cos(psi), np.sin(psi)
     cy, sy = np.cos(phi), np.sin(phi)
     cz, sz = np.cos(theta), np.sin(theta)
-    return np.array([
-        [cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
-        [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
-        [-sy, cy * sx, cy * cx],
-    ])
+    return np.array(
+        [
+            [cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
+            [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
+            [-sy, cy * sx, cy * cx],
+        ]
+    )
 
 
 def magnet_positions(stage: Stage, pose: npt.ArrayLike) -> FloatArray:
@@ -51,8 +53,9 @@ def current_gains(stage: Stage, gaps: npt.ArrayLike) -> FloatArray:
     """Current gain ``k_u(g) = k_u0 exp(-(g - g0) / lambda)`` of each coil [N/A] (eq. 5)."""
     arrays = stage.actuator_arrays
     g = np.asarray(gaps, dtype=np.float64)
-    result: FloatArray = arrays.k_u0_n_a * np.exp(-(g - stage.air_gap_m)
-                                                  / arrays.gap_decay_length_m)
+    result: FloatArray = arrays.k_u0_n_a * np.exp(
+        -(g - stage.air_gap_m) / arrays.gap_decay_length_m
+    )
     return result
 
 
@@ -77,14 +80,16 @@ def force_kinematics_matrix(stage: Stage, pose: npt.ArrayLike) -> FloatArray:
 
 def paper_force_kinematics_matrix(d_a: float, d_b: float) -> FloatArray:
     """The constant force kinematics of the paper, eq. 6, for lever arms ``d_a``, ``d_b``."""
-    return np.array([
-        [1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -d_b, d_b],
-        [0.0, 0.0, 0.0, 0.0, -d_b, d_b, 0.0, 0.0],
-        [d_a, -d_a, d_a, -d_a, 0.0, 0.0, 0.0, 0.0],
-    ])
+    return np.array(
+        [
+            [1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -d_b, d_b],
+            [0.0, 0.0, 0.0, 0.0, -d_b, d_b, 0.0, 0.0],
+            [d_a, -d_a, d_a, -d_a, 0.0, 0.0, 0.0, 0.0],
+        ]
+    )
 
 
 def allocation_matrix() -> FloatArray:
@@ -93,16 +98,18 @@ def allocation_matrix() -> FloatArray:
     Shape (8, 6). It is the minimum-norm (minimum coil power) right inverse of eq. 6's
     structure for equal gains.
     """
-    return np.array([
-        [0.5, 0.0, 0.0, 0.0, 0.0, 0.25],
-        [0.5, 0.0, 0.0, 0.0, 0.0, -0.25],
-        [0.0, 0.5, 0.0, 0.0, 0.0, 0.25],
-        [0.0, 0.5, 0.0, 0.0, 0.0, -0.25],
-        [0.0, 0.0, 0.25, 0.0, -0.5, 0.0],
-        [0.0, 0.0, 0.25, 0.0, 0.5, 0.0],
-        [0.0, 0.0, 0.25, -0.5, 0.0, 0.0],
-        [0.0, 0.0, 0.25, 0.5, 0.0, 0.0],
-    ])
+    return np.array(
+        [
+            [0.5, 0.0, 0.0, 0.0, 0.0, 0.25],
+            [0.5, 0.0, 0.0, 0.0, 0.0, -0.25],
+            [0.0, 0.5, 0.0, 0.0, 0.0, 0.25],
+            [0.0, 0.5, 0.0, 0.0, 0.0, -0.25],
+            [0.0, 0.0, 0.25, 0.0, -0.5, 0.0],
+            [0.0, 0.0, 0.25, 0.0, 0.5, 0.0],
+            [0.0, 0.0, 0.25, -0.5, 0.0, 0.0],
+            [0.0, 0.0, 0.25, 0.5, 0.0, 0.0],
+        ]
+    )
 
 
 def input_matrix(stage: Stage, pose: npt.ArrayLike | None = None) -> FloatArray:

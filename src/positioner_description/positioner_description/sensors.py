@@ -35,5 +35,6 @@ def sensor_jacobian(stage: Stage, pose: npt.ArrayLike, step: float = 1e-7) -> Fl
         delta = np.zeros(6)
         delta[k] = step
         jac[:, k] = (sensor_readings(stage, p + delta) - sensor_readings(stage, p - delta)) / (
-            2.0 * step)
+            2.0 * step
+        )
     return jac

@@ -206,8 +206,10 @@ class Stage:
     @property
     def operating_immersion_m(self) -> float:
         """Immersed length of each cylinder at the operating point [m] (95 % offload there)."""
-        volume = self.buoyancy.offload_fraction * self.weight_n / (
-            self.buoyancy.fluid_density_kg_m3 * self.gravity_m_s2
+        volume = (
+            self.buoyancy.offload_fraction
+            * self.weight_n
+            / (self.buoyancy.fluid_density_kg_m3 * self.gravity_m_s2)
         )
         count = len(self.buoyancy.cylinder_positions_m)
         return volume / (count * self.buoyancy.cylinder_area_m2)
@@ -240,24 +242,29 @@ class Stage:
     @cached_property
     def actuator_arrays(self) -> ActuatorArrays:
         """The actuators' data stacked into arrays (coil order), for vectorized kinematics."""
+
         def stack(name: str) -> FloatArray:
             return np.array([getattr(a, name) for a in self.actuators], dtype=np.float64)
 
         return ActuatorArrays(
-            magnet_body_m=stack('magnet_body_m'), force_dir=stack('force_dir'),
+            magnet_body_m=stack('magnet_body_m'),
+            force_dir=stack('force_dir'),
             coil_face_normal=stack('coil_face_normal'),
-            coil_face_point_m=stack('coil_face_point_m'), k_u0_n_a=stack('k_u0_n_a'),
+            coil_face_point_m=stack('coil_face_point_m'),
+            k_u0_n_a=stack('k_u0_n_a'),
             gap_decay_length_m=stack('gap_decay_length_m'),
         )
 
     @cached_property
     def sensor_arrays(self) -> SensorArrays:
         """The sensors' data stacked into arrays (sensor order), for the forward model."""
+
         def stack(name: str) -> FloatArray:
             return np.array([getattr(s, name) for s in self.sensors], dtype=np.float64)
 
         return SensorArrays(
-            mount_m=stack('mount_m'), beam_dir=stack('beam_dir'),
+            mount_m=stack('mount_m'),
+            beam_dir=stack('beam_dir'),
             target_point_body_m=stack('target_point_body_m'),
             target_normal_body=stack('target_normal_body'),
         )
@@ -268,8 +275,9 @@ class Stage:
         return bool(np.all(p >= self.travel_lower) and np.all(p <= self.travel_upper))
 
 
-def _coil_face_point(magnet_body: FloatArray, normal: FloatArray, op_pose: FloatArray,
-                     gap: float) -> FloatArray:
+def _coil_face_point(
+    magnet_body: FloatArray, normal: FloatArray, op_pose: FloatArray, gap: float
+) -> FloatArray:
     from positioner_description.kinematics import rotation_matrix
 
     magnet_world = op_pose[:3] + rotation_matrix(op_pose[3:]) @ magnet_body
@@ -280,21 +288,25 @@ def _coil_face_point(magnet_body: FloatArray, normal: FloatArray, op_pose: Float
 
 def _hover_gain(raw: dict[str, Any], weight: float, count: int) -> float:
     offload = float(raw['buoyancy']['offload_fraction'])
-    current = _positive(raw['operating_point']['vertical_hover_current_a'],
-                        'operating_point.vertical_hover_current_a')
+    current = _positive(
+        raw['operating_point']['vertical_hover_current_a'],
+        'operating_point.vertical_hover_current_a',
+    )
     return (1.0 - offload) * weight / (count * current)
 
 
-def _build_actuators(raw: dict[str, Any], op_pose: FloatArray, gap: float,
-                     weight: float) -> tuple[Actuator, ...]:
+def _build_actuators(
+    raw: dict[str, Any], op_pose: FloatArray, gap: float, weight: float
+) -> tuple[Actuator, ...]:
     section = raw['actuators']
     layout = section['layout']
     if [a.get('name') for a in layout] != list(COIL_NAMES):
         raise ConfigError(f'actuators.layout: names must be {COIL_NAMES} in that order')
     vertical = sum(1 for a in layout if a['kind'] == 'cylindrical')
     gains = {
-        'rectangular': _positive(section['rectangular']['k_u0_n_a'],
-                                 'actuators.rectangular.k_u0_n_a'),
+        'rectangular': _positive(
+            section['rectangular']['k_u0_n_a'], 'actuators.rectangular.k_u0_n_a'
+        ),
         'cylindrical': _hover_gain(raw, weight, vertical),
     }
     actuators = []
@@ -304,15 +316,20 @@ def _build_actuators(raw: dict[str, Any], op_pose: FloatArray, gap: float,
             raise ConfigError(f'actuator {name}: kind must be one of {ACTUATOR_KINDS}')
         magnet = _frozen_array(entry['magnet_m'], (3,), f'actuator {name}.magnet_m')
         normal = _unit_vector(entry['coil_face_normal'], f'actuator {name}.coil_face_normal')
-        actuators.append(Actuator(
-            name=name, kind=kind, magnet_body_m=magnet,
-            force_dir=_unit_vector(entry['force_dir'], f'actuator {name}.force_dir'),
-            coil_face_normal=normal,
-            coil_face_point_m=_coil_face_point(magnet, normal, op_pose, gap),
-            k_u0_n_a=gains[kind],
-            gap_decay_length_m=_positive(section[kind]['gap_decay_length_m'],
-                                         f'actuators.{kind}.gap_decay_length_m'),
-        ))
+        actuators.append(
+            Actuator(
+                name=name,
+                kind=kind,
+                magnet_body_m=magnet,
+                force_dir=_unit_vector(entry['force_dir'], f'actuator {name}.force_dir'),
+                coil_face_normal=normal,
+                coil_face_point_m=_coil_face_point(magnet, normal, op_pose, gap),
+                k_u0_n_a=gains[kind],
+                gap_decay_length_m=_positive(
+                    section[kind]['gap_decay_length_m'], f'actuators.{kind}.gap_decay_length_m'
+                ),
+            )
+        )
     return tuple(actuators)
 
 
@@ -323,15 +340,19 @@ def _build_sensors(raw: dict[str, Any]) -> tuple[Sensor, ...]:
     sensors = []
     for entry in layout:
         name = entry['name']
-        sensors.append(Sensor(
-            name=name,
-            mount_m=_frozen_array(entry['mount_m'], (3,), f'sensor {name}.mount_m'),
-            beam_dir=_unit_vector(entry['beam_dir'], f'sensor {name}.beam_dir'),
-            target_point_body_m=_frozen_array(entry['target_point_m'], (3,),
-                                              f'sensor {name}.target_point_m'),
-            target_normal_body=_unit_vector(entry['target_normal'],
-                                            f'sensor {name}.target_normal'),
-        ))
+        sensors.append(
+            Sensor(
+                name=name,
+                mount_m=_frozen_array(entry['mount_m'], (3,), f'sensor {name}.mount_m'),
+                beam_dir=_unit_vector(entry['beam_dir'], f'sensor {name}.beam_dir'),
+                target_point_body_m=_frozen_array(
+                    entry['target_point_m'], (3,), f'sensor {name}.target_point_m'
+                ),
+                target_normal_body=_unit_vector(
+                    entry['target_normal'], f'sensor {name}.target_normal'
+                ),
+            )
+        )
     return tuple(sensors)
 
 
@@ -346,44 +367,68 @@ def _build_motion_limits(section: dict[str, Any]) -> MotionLimits:
 
 
 def _build_stage(raw: dict[str, Any], source: str) -> Stage:
-    platen, op, buoy, damp, coils = (raw['platen'], raw['operating_point'], raw['buoyancy'],
-                                     raw['damping'], raw['coils'])
+    platen, op, buoy, damp, coils = (
+        raw['platen'],
+        raw['operating_point'],
+        raw['buoyancy'],
+        raw['damping'],
+        raw['coils'],
+    )
     gravity = _positive(raw['gravity_m_s2'], 'gravity_m_s2')
     mass = _positive(platen['mass_kg'], 'platen.mass_kg')
     op_pose = _frozen_array(op['pose'], (6,), 'operating_point.pose')
     gap = _positive(op['air_gap_m'], 'operating_point.air_gap_m')
     sensors_raw = raw['sensors']
     return Stage(
-        gravity_m_s2=gravity, mass_kg=mass,
+        gravity_m_s2=gravity,
+        mass_kg=mass,
         inertia_kg_m2=_frozen_array(platen['inertia_kg_m2'], (3,), 'platen.inertia_kg_m2'),
         platen_size_m=_frozen_array(platen['size_m'], (3,), 'platen.size_m'),
         travel_lower=_frozen_array(raw['travel']['lower'], (6,), 'travel.lower'),
         travel_upper=_frozen_array(raw['travel']['upper'], (6,), 'travel.upper'),
-        operating_pose=op_pose, air_gap_m=gap,
-        vertical_hover_current_a=_positive(op['vertical_hover_current_a'],
-                                           'operating_point.vertical_hover_current_a'),
+        operating_pose=op_pose,
+        air_gap_m=gap,
+        vertical_hover_current_a=_positive(
+            op['vertical_hover_current_a'], 'operating_point.vertical_hover_current_a'
+        ),
         buoyancy=Buoyancy(
             offload_fraction=_positive(buoy['offload_fraction'], 'buoyancy.offload_fraction'),
-            fluid_density_kg_m3=_positive(buoy['fluid_density_kg_m3'],
-                                          'buoyancy.fluid_density_kg_m3'),
+            fluid_density_kg_m3=_positive(
+                buoy['fluid_density_kg_m3'], 'buoyancy.fluid_density_kg_m3'
+            ),
             cylinder_radius_m=_positive(buoy['cylinder_radius_m'], 'buoyancy.cylinder_radius_m'),
-            cylinder_positions_m=_frozen_array(buoy['cylinder_positions_m'], (4, 2),
-                                               'buoyancy.cylinder_positions_m'),
+            cylinder_positions_m=_frozen_array(
+                buoy['cylinder_positions_m'], (4, 2), 'buoyancy.cylinder_positions_m'
+            ),
             cylinder_length_m=_positive(buoy['cylinder_length_m'], 'buoyancy.cylinder_length_m'),
         ),
         damping=Damping(
-            linear_per_cylinder_n_s_m=_frozen_array(damp['linear_per_cylinder_n_s_m'], (3,),
-                                                    'damping.linear_per_cylinder_n_s_m'),
-            rotational_n_m_s_rad=_frozen_array(damp['rotational_n_m_s_rad'], (3,),
-                                               'damping.rotational_n_m_s_rad'),
+            linear_per_cylinder_n_s_m=_frozen_array(
+                damp['linear_per_cylinder_n_s_m'], (3,), 'damping.linear_per_cylinder_n_s_m'
+            ),
+            rotational_n_m_s_rad=_frozen_array(
+                damp['rotational_n_m_s_rad'], (3,), 'damping.rotational_n_m_s_rad'
+            ),
             quadratic_per_cylinder_n_s2_m2=_frozen_array(
-                damp['quadratic_per_cylinder_n_s2_m2'], (3,),
-                'damping.quadratic_per_cylinder_n_s2_m2'),
+                damp['quadratic_per_cylinder_n_s2_m2'],
+                (3,),
+                'damping.quadratic_per_cylinder_n_s2_m2',
+            ),
             couple_depth_m=_positive(damp['couple_depth_m'], 'damping.couple_depth_m'),
         ),
-        coils=Coils(**{key: _positive(coils[key], f'coils.{key}') for key in (
-            'resistance_ohm', 'inductance_h', 'amplifier_bandwidth_hz', 'current_limit_a',
-            'slew_limit_a_s', 'total_power_limit_w')}),
+        coils=Coils(
+            **{
+                key: _positive(coils[key], f'coils.{key}')
+                for key in (
+                    'resistance_ohm',
+                    'inductance_h',
+                    'amplifier_bandwidth_hz',
+                    'current_limit_a',
+                    'slew_limit_a_s',
+                    'total_power_limit_w',
+                )
+            }
+        ),
         actuators=_build_actuators(raw, op_pose, gap, mass * gravity),
         sensors=_build_sensors(raw),
         sensor_noise_rms_m=float(sensors_raw['noise_rms_m']),
@@ -408,15 +453,16 @@ def _validate(stage: Stage) -> None:
     if not stage.in_travel(stage.operating_pose):
         raise ConfigError('operating_point.pose lies outside the travel')
     rest_margin = stage.hydrostatic_stiffness_n_m * (
-        float(stage.operating_pose[2]) - float(stage.travel_lower[2]))
+        float(stage.operating_pose[2]) - float(stage.travel_lower[2])
+    )
     if rest_margin >= (1.0 - stage.buoyancy.offload_fraction) * stage.weight_n:
         raise ConfigError('buoyancy would float the unpowered platen off its rest at z = 0')
     if stage.operating_immersion_m >= stage.buoyancy.cylinder_length_m:
         raise ConfigError('cylinders too short for the immersion the offload requires')
-    expected = paper_force_kinematics_matrix(stage.lever_arm_horizontal_m,
-                                             stage.lever_arm_vertical_m)
-    if not np.allclose(force_kinematics_matrix(stage, stage.operating_pose), expected,
-                       atol=1e-12):
+    expected = paper_force_kinematics_matrix(
+        stage.lever_arm_horizontal_m, stage.lever_arm_vertical_m
+    )
+    if not np.allclose(force_kinematics_matrix(stage, stage.operating_pose), expected, atol=1e-12):
         raise ConfigError('actuators.layout does not reproduce the force kinematics of eq. 6')
     low, high = stage.sensor_range_m
     for z in (float(stage.travel_lower[2]), float(stage.travel_upper[2])):
@@ -439,12 +485,15 @@ def _validate_motion_limits(stage: Stage) -> None:
 
     pose = stage.operating_pose
     per_amp = np.abs(force_kinematics_matrix(stage, pose)) * current_gains(
-        stage, air_gaps(stage, pose))
+        stage, air_gaps(stage, pose)
+    )
     capacity = per_amp.sum(axis=1) * stage.coils.current_limit_a - net_gravity_wrench(stage)
     needed = np.diag(stage.mass_matrix) * stage.motion_limits.max_acceleration
     if np.any(needed > capacity):
-        raise ConfigError(f'motion_limits.max_acceleration needs wrench {needed}, more than the '
-                          f'coils can give within current_limit_a: {capacity}')
+        raise ConfigError(
+            f'motion_limits.max_acceleration needs wrench {needed}, more than the '
+            f'coils can give within current_limit_a: {capacity}'
+        )
 
 
 def default_stage_path() -> Path:

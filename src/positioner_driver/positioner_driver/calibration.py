@@ -103,8 +103,9 @@ class SensorChannel:
 
     def metres(self, volts: FloatArray | float) -> FloatArray:
         """Distance [m] for a voltage [V] (any shape)."""
-        return np.asarray(np.polynomial.polynomial.polyval(volts, self.coefficients),
-                          dtype=np.float64)
+        return np.asarray(
+            np.polynomial.polynomial.polyval(volts, self.coefficients), dtype=np.float64
+        )
 
     def slope(self, volts: FloatArray) -> FloatArray:
         """d(distance)/d(volts) [m/V] at ``volts``."""
@@ -142,11 +143,14 @@ class Calibration:
 
     def __post_init__(self) -> None:
         if len(self.sensors) != SENSOR_COUNT:
-            raise CalibrationError(f'sensors: expected {SENSOR_COUNT} channels, '
-                                   f'got {len(self.sensors)}')
+            raise CalibrationError(
+                f'sensors: expected {SENSOR_COUNT} channels, got {len(self.sensors)}'
+            )
         if tuple(c.name for c in self.coils) != COIL_NAMES:
-            raise CalibrationError(f'coils: names must be {COIL_NAMES} in that order, got '
-                                   f'{tuple(c.name for c in self.coils)}')
+            raise CalibrationError(
+                f'coils: names must be {COIL_NAMES} in that order, got '
+                f'{tuple(c.name for c in self.coils)}'
+            )
         _voltage_range(list(self.sensor_voltage_range_v), 'sensors.voltage_range_v')
         _voltage_range(list(self.coil_voltage_range_v), 'coils.voltage_range_v')
         if self.terminal_config not in TERMINAL_CONFIGS:
@@ -159,8 +163,10 @@ class Calibration:
         for sensor in self.sensors:
             slope = sensor.slope(grid)
             if not (np.all(slope > 0.0) or np.all(slope < 0.0)):
-                raise CalibrationError(f'sensor {sensor.name}: transfer function must be '
-                                       'strictly monotonic over sensors.voltage_range_v')
+                raise CalibrationError(
+                    f'sensor {sensor.name}: transfer function must be '
+                    'strictly monotonic over sensors.voltage_range_v'
+                )
 
     def physical_channel(self, channel: str) -> str:
         """Full DAQ channel name: ``channel`` as is if it names a device, else ``device/ch``."""
@@ -181,8 +187,10 @@ class Calibration:
     def volts_to_metres(self, volts: npt.ArrayLike) -> FloatArray:
         """Sensor distances [m], shape (6,), from the six AI voltages [V]."""
         v = np.asarray(volts, dtype=np.float64)
-        return np.array([_horner(s.coefficients, float(v[k]))
-                         for k, s in enumerate(self.sensors)], dtype=np.float64)
+        return np.array(
+            [_horner(s.coefficients, float(v[k])) for k, s in enumerate(self.sensors)],
+            dtype=np.float64,
+        )
 
     def metres_to_volts(self, metres: npt.ArrayLike) -> FloatArray:
         """Inverse sensor calibration [V] (used by the simulated DAQ), clipped to the AI range.
@@ -239,16 +247,19 @@ class Calibration:
                 raise CalibrationError(
                     f'{self.source}: sensor {sensor.name}: the AI range {low}..{high} V maps '
                     f'to {ends[0]:.6g}..{ends[1]:.6g} m, which does not cover the sensor '
-                    f'range {lo_m:.6g}..{hi_m:.6g} m (out-of-range could go undetected)')
+                    f'range {lo_m:.6g}..{hi_m:.6g} m (out-of-range could go undetected)'
+                )
         limit = stage.coils.current_limit_a
         ao_low, ao_high = self.coil_voltage_range_v
-        volts = np.concatenate([self.amps_to_volts(np.full(COIL_COUNT, s * limit))
-                                for s in (-1.0, 1.0)])
+        volts = np.concatenate(
+            [self.amps_to_volts(np.full(COIL_COUNT, s * limit)) for s in (-1.0, 1.0)]
+        )
         if np.any(volts < ao_low) or np.any(volts > ao_high):
             raise CalibrationError(
                 f'{self.source}: coils: the current limit +-{limit} A needs '
                 f'{volts.min():.4g}..{volts.max():.4g} V, outside the AO range '
-                f'{ao_low}..{ao_high} V')
+                f'{ao_low}..{ao_high} V'
+            )
 
 
 def _horner(coefficients: tuple[float, ...], x: float) -> float:
@@ -306,7 +317,8 @@ def _build_sensor(entry: dict[str, Any], where: str) -> SensorChannel:
     if not poly and 'gain_m_per_v' not in entry:
         raise CalibrationError(f'{where}: needs gain_m_per_v (+ offset_m) or polynomial_m')
     return SensorChannel(
-        name=str(entry.get('name', '')), channel=str(entry.get('channel', '')),
+        name=str(entry.get('name', '')),
+        channel=str(entry.get('channel', '')),
         gain_m_per_v=_finite(entry.get('gain_m_per_v', 0.0), f'{where}.gain_m_per_v'),
         offset_m=_finite(entry.get('offset_m', 0.0), f'{where}.offset_m'),
         polynomial_m=tuple(_finite(c, f'{where}.polynomial_m[{k}]') for k, c in enumerate(poly)),
@@ -321,7 +333,8 @@ def _build_coil(entry: dict[str, Any], where: str) -> CoilChannel:
     if 'gain_v_per_a' not in entry:
         raise CalibrationError(f'{where}: key gain_v_per_a is missing')
     return CoilChannel(
-        name=str(entry.get('name', '')), channel=str(entry.get('channel', '')),
+        name=str(entry.get('name', '')),
+        channel=str(entry.get('channel', '')),
         gain_v_per_a=_finite(entry['gain_v_per_a'], f'{where}.gain_v_per_a'),
         offset_v=_finite(entry.get('offset_v', 0.0), f'{where}.offset_v'),
     )
@@ -332,21 +345,27 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
     if not isinstance(raw, dict):
         raise CalibrationError(f'{source}: top level must be a mapping')
     if raw.get('schema_version') != 1:
-        raise CalibrationError(f'{source}: key schema_version: expected 1, got '
-                               f'{raw.get("schema_version")!r}')
+        raise CalibrationError(
+            f'{source}: key schema_version: expected 1, got {raw.get("schema_version")!r}'
+        )
     sensors = _section(raw, 'sensors', source)
     coils = _section(raw, 'coils', source)
     try:
         return Calibration(
-            sensors=tuple(_build_sensor(e, f'{source}: sensors.channels[{k}]')
-                          for k, e in enumerate(_channels(sensors, f'{source}: sensors'))),
-            coils=tuple(_build_coil(e, f'{source}: coils.channels[{k}]')
-                        for k, e in enumerate(_channels(coils, f'{source}: coils'))),
+            sensors=tuple(
+                _build_sensor(e, f'{source}: sensors.channels[{k}]')
+                for k, e in enumerate(_channels(sensors, f'{source}: sensors'))
+            ),
+            coils=tuple(
+                _build_coil(e, f'{source}: coils.channels[{k}]')
+                for k, e in enumerate(_channels(coils, f'{source}: coils'))
+            ),
             sensor_voltage_range_v=_voltage_range(
-                sensors.get('voltage_range_v', [-10.0, 10.0]),
-                f'{source}: sensors.voltage_range_v'),
+                sensors.get('voltage_range_v', [-10.0, 10.0]), f'{source}: sensors.voltage_range_v'
+            ),
             coil_voltage_range_v=_voltage_range(
-                coils.get('voltage_range_v', [-10.0, 10.0]), f'{source}: coils.voltage_range_v'),
+                coils.get('voltage_range_v', [-10.0, 10.0]), f'{source}: coils.voltage_range_v'
+            ),
             device=str(raw.get('device', '')),
             terminal_config=str(sensors.get('terminal_config', 'differential')),
             source=source,

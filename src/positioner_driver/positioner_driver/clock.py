@@ -27,8 +27,12 @@ class SoftwareSampleClock:
         ``time.perf_counter`` and ``time.sleep``.
     """
 
-    def __init__(self, period_s: float, now: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        now: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ConfigError(f'period_s must be positive, got {period_s}')
         self.period_s = period_s
@@ -70,5 +74,6 @@ class SoftwareSampleClock:
         wake = self._now()
         self._index = index + 1
         lateness = max(0.0, wake - self.deadline(index))
-        return SampleTick(index=index, time_s=wake, lateness_s=lateness, late=missed > 0,
-                          missed=missed)
+        return SampleTick(
+            index=index, time_s=wake, lateness_s=lateness, late=missed > 0, missed=missed
+        )

@@ -137,16 +137,19 @@ def create_backend(name: str, config: DaqConfig) -> DaqBackend:
     factory = _REGISTRY.get(name)
     if factory is None:
         raise BackendUnavailableError(
-            f'unknown DAQ backend {name!r}; available: {list(available_backends())}')
+            f'unknown DAQ backend {name!r}; available: {list(available_backends())}'
+        )
     return factory(config)
 
 
 def _register_builtins() -> None:
     if 'sim' not in _REGISTRY:
         from positioner_driver.sim_backend import make_sim_backend
+
         _REGISTRY['sim'] = make_sim_backend
     if 'nidaqmx' not in _REGISTRY:
         from positioner_driver.nidaqmx_backend import make_nidaqmx_backend
+
         _REGISTRY['nidaqmx'] = make_nidaqmx_backend
 
 

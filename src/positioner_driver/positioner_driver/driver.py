@@ -86,16 +86,26 @@ class TimingWindow:
 class Driver:
     """DAQ backend + calibration + safety supervisor, one :meth:`cycle` per sample clock."""
 
-    def __init__(self, backend: DaqBackend, stage: Stage, calibration: Calibration,
-                 config: DriverConfig | None = None) -> None:
+    def __init__(
+        self,
+        backend: DaqBackend,
+        stage: Stage,
+        calibration: Calibration,
+        config: DriverConfig | None = None,
+    ) -> None:
         self.backend = backend
         self.stage = stage
         self.calibration = calibration
         self.config = config or DriverConfig()
         calibration.validate_for_stage(stage)
-        self.safety = SafetySupervisor(SafetyConfig.from_stage(
-            stage, self.config.period_s, self.config.watchdog_periods,
-            self.config.landing_duration_s))
+        self.safety = SafetySupervisor(
+            SafetyConfig.from_stage(
+                stage,
+                self.config.period_s,
+                self.config.watchdog_periods,
+                self.config.landing_duration_s,
+            )
+        )
         self.capabilities: DaqCapabilities | None = None
         self.overruns = 0
         self.missed_ticks = 0
@@ -183,8 +193,15 @@ class Driver:
         self._record_timing(tick, wake)
         distance = self.calibration.volts_to_metres(volts)
         status = self.sensor_status(volts, distance)
-        bad = [f'{self.stage.sensors[k].name} {SensorStatus(int(s)).name}'
-               for k, s in enumerate(status) if s != SensorStatus.OK] if status.any() else []
+        bad = (
+            [
+                f'{self.stage.sensors[k].name} {SensorStatus(int(s)).name}'
+                for k, s in enumerate(status)
+                if s != SensorStatus.OK
+            ]
+            if status.any()
+            else []
+        )
         with self._lock:
             currents = self.safety.step(not bad, ', '.join(bad))
             state = self.safety.state
@@ -231,9 +248,14 @@ class Driver:
         """Latch FAULT and zero the outputs at once (for failures outside :meth:`cycle`)."""
         self._fail(reason)
 
-    def _fail(self, reason: str, tick: SampleTick | None = None, volts: FloatArray | None = None,
-              distance: FloatArray | None = None,
-              status: StatusArray | None = None) -> CycleResult:
+    def _fail(
+        self,
+        reason: str,
+        tick: SampleTick | None = None,
+        volts: FloatArray | None = None,
+        distance: FloatArray | None = None,
+        status: StatusArray | None = None,
+    ) -> CycleResult:
         self.errors += 1
         self.last_error = reason
         with self._lock:
@@ -245,6 +267,10 @@ class Driver:
         nan6 = np.full(6, np.nan)
         return CycleResult(
             tick or SampleTick(index=-1, time_s=math.nan, lateness_s=0.0, late=False),
-            nan6 if volts is None else volts, nan6 if distance is None else distance,
+            nan6 if volts is None else volts,
+            nan6 if distance is None else distance,
             np.full(6, SensorStatus.FAULT, dtype=np.uint8) if status is None else status,
-            np.zeros(8), DriverState.FAULT, error=reason)
+            np.zeros(8),
+            DriverState.FAULT,
+            error=reason,
+        )

@@ -55,22 +55,33 @@ FAILURE = TransitionCallbackReturn.FAILURE
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
     """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy[spec.reliability.upper()],
-                      durability=DurabilityPolicy[spec.durability.upper()])
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        durability=DurabilityPolicy[spec.durability.upper()],
+    )
 
 
-def _descriptor(name: str, description: str, low: float | None, high: float | None,
-                default: Any, choices: tuple[str, ...]) -> ParameterDescriptor:
-    text = description + (f" (one of {', '.join(choices)})" if choices else '')
+def _descriptor(
+    name: str,
+    description: str,
+    low: float | None,
+    high: float | None,
+    default: Any,
+    choices: tuple[str, ...],
+) -> ParameterDescriptor:
+    text = description + (f' (one of {", ".join(choices)})' if choices else '')
     descriptor = ParameterDescriptor(name=name, description=text, read_only=True)
     if low is not None and high is not None:
         if isinstance(default, float):
             descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
         elif isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                     step=1)]
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(low), to_value=int(high), step=1)
+            ]
     return descriptor
 
 
@@ -80,8 +91,13 @@ class DriverNode(LifecycleNode):
     def __init__(self) -> None:
         super().__init__('driver')
         for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(
-                spec.name, spec.description, spec.low, spec.high, spec.default, spec.choices))
+            self.declare_parameter(
+                spec.name,
+                spec.default,
+                _descriptor(
+                    spec.name, spec.description, spec.low, spec.high, spec.default, spec.choices
+                ),
+            )
         self.settings: DriverSettings | None = None
         self.driver: Driver | None = None
         self._thread: threading.Thread | None = None
@@ -92,8 +108,11 @@ class DriverNode(LifecycleNode):
         self._last_power = 0.0
         self._last_error_logged = ''
         self._last_status: DriverStatus | None = None
-        for name, handler in (('~/arm', self._on_arm), ('~/disarm', self._on_disarm),
-                              ('~/land', self._on_land)):
+        for name, handler in (
+            ('~/arm', self._on_arm),
+            ('~/disarm', self._on_disarm),
+            ('~/land', self._on_land),
+        ):
             self.create_service(Trigger, name, handler)
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -104,8 +123,12 @@ class DriverNode(LifecycleNode):
             self.settings = settings_from_parameters(values)
             stage = load_stage(self.settings.stage_file)
             calibration = load_calibration(self.settings.calibration_file)
-            backend = create_backend(self.settings.backend, DaqConfig(
-                stage, calibration, self.settings.driver.rate_hz, self.settings.backend_options))
+            backend = create_backend(
+                self.settings.backend,
+                DaqConfig(
+                    stage, calibration, self.settings.driver.rate_hz, self.settings.backend_options
+                ),
+            )
             driver = Driver(backend, stage, calibration, self.settings.driver)
             capabilities = driver.open()
         except (DriverError, ValueError, OSError) as error:
@@ -114,18 +137,21 @@ class DriverNode(LifecycleNode):
         self.driver = driver
         self.get_logger().info(f'DAQ open: {capabilities}')
         self._pubs = {
-            'sensors': self.create_publisher(SensorReadings, SENSORS.name,
-                                             qos_from_spec(SENSORS)),
-            'status': self.create_publisher(DriverStatus, DRIVER_STATUS.name,
-                                            qos_from_spec(DRIVER_STATUS)),
-            'diagnostics': self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
-                                                 qos_from_spec(DIAGNOSTICS)),
+            'sensors': self.create_publisher(SensorReadings, SENSORS.name, qos_from_spec(SENSORS)),
+            'status': self.create_publisher(
+                DriverStatus, DRIVER_STATUS.name, qos_from_spec(DRIVER_STATUS)
+            ),
+            'diagnostics': self.create_publisher(
+                DiagnosticArray, DIAGNOSTICS.name, qos_from_spec(DIAGNOSTICS)
+            ),
         }
         if self.settings.true_state_decimation > 0 and hasattr(driver.backend, 'true_state'):
             self._pubs['true_state'] = self.create_publisher(
-                PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE))
-        self._sub = self.create_subscription(CoilCurrents, COIL_CURRENTS.name, self._on_command,
-                                             qos_from_spec(COIL_CURRENTS))
+                PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE)
+            )
+        self._sub = self.create_subscription(
+            CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+        )
         self._first_sample.clear()
         self._running.set()
         self._thread = threading.Thread(target=self._loop, name='driver-loop', daemon=True)
@@ -190,8 +216,9 @@ class DriverNode(LifecycleNode):
     # -- commands and services ---------------------------------------------------------------
     def _on_command(self, msg: CoilCurrents) -> None:
         if self.driver is not None:
-            self.driver.submit_command(np.asarray(msg.current, dtype=np.float64),
-                                       int(msg.sample_index))
+            self.driver.submit_command(
+                np.asarray(msg.current, dtype=np.float64), int(msg.sample_index)
+            )
 
     def _service(self, action: str, response: Trigger.Response) -> Trigger.Response:
         if self.driver is None:
@@ -209,8 +236,7 @@ class DriverNode(LifecycleNode):
     def _on_arm(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         return self._service('arm', response)
 
-    def _on_disarm(self, request: Trigger.Request,
-                   response: Trigger.Response) -> Trigger.Response:
+    def _on_disarm(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         return self._service('disarm', response)
 
     def _on_land(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -226,8 +252,9 @@ class DriverNode(LifecycleNode):
         while self._running.is_set():
             try:
                 cycles += 1
-                self._one_cycle(driver, settings, cycles % status_every == 0,
-                                cycles % diag_every == 0)
+                self._one_cycle(
+                    driver, settings, cycles % status_every == 0, cycles % diag_every == 0
+                )
             except Exception as error:  # noqa: BLE001 - any failure here must zero the outputs
                 driver.fail_safe(f'driver loop: {type(error).__name__}: {error}')
                 if not rclpy.ok():
@@ -235,8 +262,9 @@ class DriverNode(LifecycleNode):
                 self._log_error_once(f'driver loop: {error}')
                 time.sleep(settings.driver.period_s)
 
-    def _one_cycle(self, driver: Driver, settings: DriverSettings, status: bool,
-                   diagnostics: bool) -> None:
+    def _one_cycle(
+        self, driver: Driver, settings: DriverSettings, status: bool, diagnostics: bool
+    ) -> None:
         result = driver.cycle()
         if result.error:
             self._log_error_once(result.error)
@@ -300,27 +328,34 @@ class DriverNode(LifecycleNode):
         status.name = f'{self.get_name()}: DAQ and safety'
         status.hardware_id = driver.capabilities.description if driver.capabilities else ''
         state = driver.state
-        status.level = (DiagnosticStatus.ERROR if state == DriverState.FAULT else
-                        DiagnosticStatus.WARN if state == DriverState.LANDING else
-                        DiagnosticStatus.OK)
-        status.message = state.name + (f': {driver.safety.fault_reason}'
-                                       if driver.safety.fault_reason else '')
+        status.level = (
+            DiagnosticStatus.ERROR
+            if state == DriverState.FAULT
+            else DiagnosticStatus.WARN
+            if state == DriverState.LANDING
+            else DiagnosticStatus.OK
+        )
+        status.message = state.name + (
+            f': {driver.safety.fault_reason}' if driver.safety.fault_reason else ''
+        )
         caps = driver.capabilities
         values = {
-            'backend': caps.backend if caps else '', 'hardware_timed':
-                str(caps.hardware_timed if caps else False),
+            'backend': caps.backend if caps else '',
+            'hardware_timed': str(caps.hardware_timed if caps else False),
             'rate_hz': f'{driver.config.rate_hz:g}',
             'period_mean_s': f'{last.period_mean:.6g}' if last else '',
             'period_max_s': f'{last.period_max:.6g}' if last else '',
             'lateness_max_s': f'{last.lateness_max:.6g}' if last else '',
-            'overruns': str(driver.overruns), 'missed_ticks': str(driver.missed_ticks),
+            'overruns': str(driver.overruns),
+            'missed_ticks': str(driver.missed_ticks),
             'rejected_commands': str(driver.safety.rejected_commands),
             'clamped_commands': str(driver.safety.clamped_commands),
             'watchdog_trips': str(driver.safety.watchdog_trips),
             'command_age_s': f'{driver.command_age_s():.6g}',
             'coil_power_w': f'{self._last_power:.6g}',
             'landing_reason': driver.safety.landing_reason,
-            'daq_errors': str(driver.errors), 'last_error': driver.last_error,
+            'daq_errors': str(driver.errors),
+            'last_error': driver.last_error,
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray()

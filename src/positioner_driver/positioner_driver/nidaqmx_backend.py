@@ -35,10 +35,17 @@ from positioner_driver.daq import DaqCapabilities, DaqConfig, FloatArray, Sample
 from positioner_driver.errors import BackendUnavailableError, ConfigError, DaqError
 
 TIMING_MODES = ('auto', 'hw_single_point', 'software')
-INSTALL_HINT = ('install the Python package with `pip install nidaqmx` and the NI-DAQmx '
-                'driver (Windows/Linux: `python -m nidaqmx installdriver`, or from ni.com)')
-_TERMINALS = {'differential': 'DIFF', 'rse': 'RSE', 'nrse': 'NRSE',
-              'pseudo_differential': 'PSEUDO_DIFF', 'default': 'DEFAULT'}
+INSTALL_HINT = (
+    'install the Python package with `pip install nidaqmx` and the NI-DAQmx '
+    'driver (Windows/Linux: `python -m nidaqmx installdriver`, or from ni.com)'
+)
+_TERMINALS = {
+    'differential': 'DIFF',
+    'rse': 'RSE',
+    'nrse': 'NRSE',
+    'pseudo_differential': 'PSEUDO_DIFF',
+    'default': 'DEFAULT',
+}
 
 
 @dataclass(frozen=True)
@@ -64,8 +71,9 @@ class NidaqmxOptions:
         known = {'timing', 'ao_clock_source', 'timeout_s', 'device'}
         unknown = set(options) - known
         if unknown:
-            raise ConfigError(f'nidaqmx backend: unknown options {sorted(unknown)}; known '
-                              f'{sorted(known)}')
+            raise ConfigError(
+                f'nidaqmx backend: unknown options {sorted(unknown)}; known {sorted(known)}'
+            )
         return cls(**dict(options))
 
 
@@ -76,7 +84,8 @@ def import_nidaqmx() -> ModuleType:
     except ImportError as error:
         raise BackendUnavailableError(
             f'DAQ backend "nidaqmx" needs NI\'s nidaqmx package, which is not importable '
-            f'({error}); {INSTALL_HINT}') from error
+            f'({error}); {INSTALL_HINT}'
+        ) from error
 
 
 class NidaqmxBackend:
@@ -113,8 +122,10 @@ class NidaqmxBackend:
             raise
         except Exception as error:
             self.close()
-            raise DaqError(f'NI-DAQmx: opening AI {list(self.ai_channels)} / AO '
-                           f'{list(self.ao_channels)} failed: {error}') from error
+            raise DaqError(
+                f'NI-DAQmx: opening AI {list(self.ai_channels)} / AO '
+                f'{list(self.ao_channels)} failed: {error}'
+            ) from error
         if not self.hardware_timed:
             self._clock.start()
         self._index = -1
@@ -151,8 +162,13 @@ class NidaqmxBackend:
         except Exception as error:
             raise DaqError(f'NI-DAQmx: wait for next sample clock failed: {error}') from error
         self._index += 1
-        return SampleTick(index=self._index, time_s=time.time(), lateness_s=0.0, late=is_late,
-                          missed=1 if is_late else 0)
+        return SampleTick(
+            index=self._index,
+            time_s=time.time(),
+            lateness_s=0.0,
+            late=is_late,
+            missed=1 if is_late else 0,
+        )
 
     def read_sensors(self) -> FloatArray:
         """One sample of the six AI channels [V]."""
@@ -160,8 +176,9 @@ class NidaqmxBackend:
         try:
             data = ai.read(timeout=self.options.timeout_s)
         except Exception as error:
-            raise DaqError(f'NI-DAQmx: AI read of {list(self.ai_channels)} failed: {error}') \
-                from error
+            raise DaqError(
+                f'NI-DAQmx: AI read of {list(self.ai_channels)} failed: {error}'
+            ) from error
         volts = np.asarray(data, dtype=np.float64).reshape(-1)
         if volts.shape != (6,):
             raise DaqError(f'NI-DAQmx: AI read returned {volts.shape} values, expected 6')
@@ -178,8 +195,9 @@ class NidaqmxBackend:
         try:
             self._ao.write([float(x) for x in v], timeout=self.options.timeout_s)
         except Exception as error:
-            raise DaqError(f'NI-DAQmx: AO write to {list(self.ao_channels)} failed: {error}') \
-                from error
+            raise DaqError(
+                f'NI-DAQmx: AO write to {list(self.ao_channels)} failed: {error}'
+            ) from error
 
     def zero_volts(self) -> FloatArray:
         """AO voltages that command 0 A [V]."""
@@ -196,12 +214,14 @@ class NidaqmxBackend:
         except Exception as error:
             raise BackendUnavailableError(
                 f'NI-DAQmx: cannot create a task ({type(error).__name__}: {error}); is the '
-                f'NI-DAQmx driver installed? {INSTALL_HINT}') from error
+                f'NI-DAQmx driver installed? {INSTALL_HINT}'
+            ) from error
         terminal = getattr(ni.constants.TerminalConfiguration, _TERMINALS[cal.terminal_config])
         low, high = cal.sensor_voltage_range_v
         for channel in self.ai_channels:
-            self._ai.ai_channels.add_ai_voltage_chan(channel, min_val=low, max_val=high,
-                                                     terminal_config=terminal)
+            self._ai.ai_channels.add_ai_voltage_chan(
+                channel, min_val=low, max_val=high, terminal_config=terminal
+            )
         low, high = cal.coil_voltage_range_v
         for channel in self.ao_channels:
             self._ao.ao_channels.add_ao_voltage_chan(channel, min_val=low, max_val=high)
@@ -213,18 +233,21 @@ class NidaqmxBackend:
         assert ni is not None
         mode = ni.constants.AcquisitionType.HW_TIMED_SINGLE_POINT
         source = self.options.ao_clock_source or (
-            f'/{self.ai_channels[0].split("/")[0]}/ai/SampleClock')
+            f'/{self.ai_channels[0].split("/")[0]}/ai/SampleClock'
+        )
         try:
             self._ai.timing.cfg_samp_clk_timing(self.config.rate_hz, sample_mode=mode)
-            self._ao.timing.cfg_samp_clk_timing(self.config.rate_hz, source=source,
-                                                sample_mode=mode)
+            self._ao.timing.cfg_samp_clk_timing(
+                self.config.rate_hz, source=source, sample_mode=mode
+            )
             commit = ni.constants.TaskMode.TASK_COMMIT
             self._ao.control(commit)
             self._ai.control(commit)
         except Exception as error:
             if self.options.timing == 'hw_single_point':
-                raise DaqError(f'NI-DAQmx: hardware-timed single point refused: {error}') \
-                    from error
+                raise DaqError(
+                    f'NI-DAQmx: hardware-timed single point refused: {error}'
+                ) from error
             self.close()
             self._create_tasks()
             return False
@@ -241,13 +264,16 @@ class NidaqmxBackend:
 
         timing = 'hardware-timed single point' if self.hardware_timed else 'software-timed'
         return DaqCapabilities(
-            backend='nidaqmx', hardware_timed=self.hardware_timed,
-            ai_range_v=cal.sensor_voltage_range_v, ao_range_v=cal.coil_voltage_range_v,
+            backend='nidaqmx',
+            hardware_timed=self.hardware_timed,
+            ai_range_v=cal.sensor_voltage_range_v,
+            ao_range_v=cal.coil_voltage_range_v,
             ai_resolution_bits=bits(self._ai.ai_channels, 'ai_resolution'),
             ao_resolution_bits=bits(self._ao.ao_channels, 'ao_resolution'),
             rate_hz=self.config.rate_hz,
             description=f'NI-DAQmx {timing}; AI {list(self.ai_channels)}; '
-                        f'AO {list(self.ao_channels)}')
+            f'AO {list(self.ao_channels)}',
+        )
 
     def _require_ai(self) -> Any:
         if self._ai is None:

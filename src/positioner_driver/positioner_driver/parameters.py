@@ -35,42 +35,78 @@ class ParameterSpec:
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('backend', 'sim', 'DAQ backend: sim | nidaqmx | any registered name'),
     ParameterSpec('rate_hz', 1000.0, 'sample clock rate [Hz]', 1.0, 20000.0),
-    ParameterSpec('calibration_file', '', "calibration YAML [path]; '' = the shipped "
-                  'config/calibration_sim.yaml (sim backend only)'),
+    ParameterSpec(
+        'calibration_file',
+        '',
+        "calibration YAML [path]; '' = the shipped config/calibration_sim.yaml (sim backend only)",
+    ),
     ParameterSpec('stage_file', '', "stage description YAML [path]; '' = the package default"),
     ParameterSpec('autostart', True, 'configure + activate (= arm) at start-up [bool]'),
-    ParameterSpec('watchdog_periods', 20, 'periods without a fresh command before landing [1]',
-                  1, 100000),
-    ParameterSpec('landing_duration_s', 0.5, 'vertical current ramp-down time of a landing [s]',
-                  0.01, 10.0),
-    ParameterSpec('stale_samples', 25, 'identical AI readings that mark a sensor STALE '
-                  '(stuck) [1]; 0 disables', 0, 100000),
+    ParameterSpec(
+        'watchdog_periods', 20, 'periods without a fresh command before landing [1]', 1, 100000
+    ),
+    ParameterSpec(
+        'landing_duration_s', 0.5, 'vertical current ramp-down time of a landing [s]', 0.01, 10.0
+    ),
+    ParameterSpec(
+        'stale_samples',
+        25,
+        'identical AI readings that mark a sensor STALE (stuck) [1]; 0 disables',
+        0,
+        100000,
+    ),
     ParameterSpec('status_rate_hz', 10.0, 'rate of /positioner/driver/status [Hz]', 0.1, 100.0),
     ParameterSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]', 0.1, 10.0),
-    ParameterSpec('true_state_decimation', 1, 'sim backend: publish the true state on '
-                  '/positioner/sim/true_state every N samples [1]; 0 disables', 0, 100000),
-    ParameterSpec('sim.realtime', True, 'sim backend: real-time software clock (false = '
-                  'as fast as possible) [bool]'),
+    ParameterSpec(
+        'true_state_decimation',
+        1,
+        'sim backend: publish the true state on '
+        '/positioner/sim/true_state every N samples [1]; 0 disables',
+        0,
+        100000,
+    ),
+    ParameterSpec(
+        'sim.realtime',
+        True,
+        'sim backend: real-time software clock (false = as fast as possible) [bool]',
+    ),
     ParameterSpec('sim.adc_bits', 16, 'sim backend: ADC resolution [bit]; 0 = ideal', 0, 32),
     ParameterSpec('sim.dac_bits', 16, 'sim backend: DAC resolution [bit]; 0 = ideal', 0, 32),
-    ParameterSpec('sim.seed', 0, 'sim backend: random seed of the plant simulator [1]',
-                  0, 2**31 - 1),
-    ParameterSpec('sim.fault_kind', 'none', 'sim backend: injected DAQ fault',
-                  choices=('none', *FAULT_KINDS)),
-    ParameterSpec('sim.fault_sensor', 0, 'sim backend: sensor index 0..5 of the fault [1]',
-                  0, 5),
-    ParameterSpec('sim.fault_start_s', 0.0, 'sim backend: simulated time the fault starts [s]',
-                  0.0, 1.0e6),
-    ParameterSpec('sim.fault_repeat', False, "sim backend: fault 'raise' on every read after "
-                  'the start, not once [bool]'),
-    ParameterSpec('nidaqmx.timing', 'auto', 'nidaqmx backend: sample timing',
-                  choices=('auto', 'hw_single_point', 'software')),
-    ParameterSpec('nidaqmx.device', '', "nidaqmx backend: device prefix overriding the "
-                  "calibration file's (e.g. Dev1); '' = the file's"),
-    ParameterSpec('nidaqmx.ao_clock_source', '', "nidaqmx backend: AO sample clock terminal; "
-                  "'' = /<AI device>/ai/SampleClock"),
-    ParameterSpec('nidaqmx.timeout_s', 1.0, 'nidaqmx backend: read/write/wait timeout [s]',
-                  0.001, 60.0),
+    ParameterSpec(
+        'sim.seed', 0, 'sim backend: random seed of the plant simulator [1]', 0, 2**31 - 1
+    ),
+    ParameterSpec(
+        'sim.fault_kind', 'none', 'sim backend: injected DAQ fault', choices=('none', *FAULT_KINDS)
+    ),
+    ParameterSpec('sim.fault_sensor', 0, 'sim backend: sensor index 0..5 of the fault [1]', 0, 5),
+    ParameterSpec(
+        'sim.fault_start_s', 0.0, 'sim backend: simulated time the fault starts [s]', 0.0, 1.0e6
+    ),
+    ParameterSpec(
+        'sim.fault_repeat',
+        False,
+        "sim backend: fault 'raise' on every read after the start, not once [bool]",
+    ),
+    ParameterSpec(
+        'nidaqmx.timing',
+        'auto',
+        'nidaqmx backend: sample timing',
+        choices=('auto', 'hw_single_point', 'software'),
+    ),
+    ParameterSpec(
+        'nidaqmx.device',
+        '',
+        'nidaqmx backend: device prefix overriding the '
+        "calibration file's (e.g. Dev1); '' = the file's",
+    ),
+    ParameterSpec(
+        'nidaqmx.ao_clock_source',
+        '',
+        "nidaqmx backend: AO sample clock terminal; '' = /<AI device>/ai/SampleClock",
+    ),
+    ParameterSpec(
+        'nidaqmx.timeout_s', 1.0, 'nidaqmx backend: read/write/wait timeout [s]', 0.001, 60.0
+    ),
 )
 
 
@@ -91,14 +127,21 @@ class DriverSettings:
 
 def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
     options: dict[str, Any] = {
-        'realtime': bool(values['sim.realtime']), 'adc_bits': int(values['sim.adc_bits']),
-        'dac_bits': int(values['sim.dac_bits']), 'seed': int(values['sim.seed']),
+        'realtime': bool(values['sim.realtime']),
+        'adc_bits': int(values['sim.adc_bits']),
+        'dac_bits': int(values['sim.dac_bits']),
+        'seed': int(values['sim.seed']),
     }
     kind = str(values['sim.fault_kind'])
     if kind != 'none':
-        options['faults'] = ({'kind': kind, 'sensor': int(values['sim.fault_sensor']),
-                              'start_s': float(values['sim.fault_start_s']),
-                              'repeat': bool(values['sim.fault_repeat'])},)
+        options['faults'] = (
+            {
+                'kind': kind,
+                'sensor': int(values['sim.fault_sensor']),
+                'start_s': float(values['sim.fault_start_s']),
+                'repeat': bool(values['sim.fault_repeat']),
+            },
+        )
     return options
 
 
@@ -111,37 +154,49 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         value = values[spec.name]
         if spec.choices and value not in spec.choices:
             raise ConfigError(f'parameter {spec.name}: {value!r} is not one of {spec.choices}')
-        if spec.low is not None and spec.high is not None and not (
-                spec.low <= float(value) <= spec.high):
-            raise ConfigError(f'parameter {spec.name}: {value!r} outside '
-                              f'[{spec.low}, {spec.high}]')
+        if (
+            spec.low is not None
+            and spec.high is not None
+            and not (spec.low <= float(value) <= spec.high)
+        ):
+            raise ConfigError(
+                f'parameter {spec.name}: {value!r} outside [{spec.low}, {spec.high}]'
+            )
     backend = str(values['backend'])
     calibration = str(values['calibration_file'])
     if not calibration:
         if backend != 'sim':
-            raise ConfigError(f'parameter calibration_file is required with backend '
-                              f'{backend!r} (see config/calibration_lab_example.yaml)')
+            raise ConfigError(
+                f'parameter calibration_file is required with backend '
+                f'{backend!r} (see config/calibration_lab_example.yaml)'
+            )
         calibration_path = default_calibration_path()
     else:
         calibration_path = Path(calibration)
     if backend == 'sim':
         options: dict[str, Any] = _sim_options(values)
     elif backend == 'nidaqmx':
-        options = {'timing': str(values['nidaqmx.timing']),
-                   'device': str(values['nidaqmx.device']),
-                   'ao_clock_source': str(values['nidaqmx.ao_clock_source']),
-                   'timeout_s': float(values['nidaqmx.timeout_s'])}
+        options = {
+            'timing': str(values['nidaqmx.timing']),
+            'device': str(values['nidaqmx.device']),
+            'ao_clock_source': str(values['nidaqmx.ao_clock_source']),
+            'timeout_s': float(values['nidaqmx.timeout_s']),
+        }
     else:
         options = {}
     stage = str(values['stage_file'])
     return DriverSettings(
-        backend=backend, calibration_file=calibration_path,
+        backend=backend,
+        calibration_file=calibration_path,
         stage_file=Path(stage) if stage else None,
-        driver=DriverConfig(rate_hz=float(values['rate_hz']),
-                            watchdog_periods=int(values['watchdog_periods']),
-                            landing_duration_s=float(values['landing_duration_s']),
-                            stale_samples=int(values['stale_samples'])),
-        backend_options=options, autostart=bool(values['autostart']),
+        driver=DriverConfig(
+            rate_hz=float(values['rate_hz']),
+            watchdog_periods=int(values['watchdog_periods']),
+            landing_duration_s=float(values['landing_duration_s']),
+            stale_samples=int(values['stale_samples']),
+        ),
+        backend_options=options,
+        autostart=bool(values['autostart']),
         status_rate_hz=float(values['status_rate_hz']),
         diagnostics_rate_hz=float(values['diagnostics_rate_hz']),
         true_state_decimation=int(values['true_state_decimation']),

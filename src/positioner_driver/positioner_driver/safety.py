@@ -63,29 +63,46 @@ class SafetyConfig:
     landing_duration_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ('period_s', 'current_limit_a', 'slew_limit_a_s', 'total_power_limit_w',
-                     'resistance_ohm', 'landing_duration_s'):
+        for name in (
+            'period_s',
+            'current_limit_a',
+            'slew_limit_a_s',
+            'total_power_limit_w',
+            'resistance_ohm',
+            'landing_duration_s',
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(f'SafetyConfig.{name} must be positive and finite, got {value}')
         if len(self.vertical) != COIL_COUNT or not any(self.vertical):
-            raise ConfigError(f'SafetyConfig.vertical: {COIL_COUNT} flags, some True, '
-                              f'got {self.vertical}')
+            raise ConfigError(
+                f'SafetyConfig.vertical: {COIL_COUNT} flags, some True, got {self.vertical}'
+            )
         if not 1 <= self.watchdog_periods <= 100000:
-            raise ConfigError(f'SafetyConfig.watchdog_periods must be in [1, 100000], '
-                              f'got {self.watchdog_periods}')
+            raise ConfigError(
+                f'SafetyConfig.watchdog_periods must be in [1, 100000], '
+                f'got {self.watchdog_periods}'
+            )
 
     @classmethod
-    def from_stage(cls, stage: Stage, period_s: float, watchdog_periods: int = 20,
-                   landing_duration_s: float = 0.5) -> SafetyConfig:
+    def from_stage(
+        cls,
+        stage: Stage,
+        period_s: float,
+        watchdog_periods: int = 20,
+        landing_duration_s: float = 0.5,
+    ) -> SafetyConfig:
         """Limits from the stage description (coils section, actuator kinds)."""
         coils = stage.coils
         return cls(
-            period_s=period_s, current_limit_a=coils.current_limit_a,
-            slew_limit_a_s=coils.slew_limit_a_s, total_power_limit_w=coils.total_power_limit_w,
+            period_s=period_s,
+            current_limit_a=coils.current_limit_a,
+            slew_limit_a_s=coils.slew_limit_a_s,
+            total_power_limit_w=coils.total_power_limit_w,
             resistance_ohm=coils.resistance_ohm,
             vertical=tuple(a.kind == 'cylindrical' for a in stage.actuators),
-            watchdog_periods=watchdog_periods, landing_duration_s=landing_duration_s,
+            watchdog_periods=watchdog_periods,
+            landing_duration_s=landing_duration_s,
         )
 
     @property
@@ -186,7 +203,8 @@ class SafetySupervisor:
             return False
         limit = self.config.current_limit_a
         if np.any(np.abs(array) > limit) or self.config.power_w(array) > (
-                self.config.total_power_limit_w):
+            self.config.total_power_limit_w
+        ):
             self.clamped_commands += 1
         self._target = array
         self._age_periods = 0

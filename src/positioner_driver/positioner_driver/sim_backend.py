@@ -79,14 +79,24 @@ class SimDaqOptions:
     @classmethod
     def from_mapping(cls, options: Mapping[str, Any]) -> SimDaqOptions:
         """Build from ``DaqConfig.options`` (unknown keys other than ``sim_config`` rejected)."""
-        known = {'realtime', 'adc_bits', 'dac_bits', 'seed', 'max_catch_up_ticks', 'faults',
-                 'sim_config'}
+        known = {
+            'realtime',
+            'adc_bits',
+            'dac_bits',
+            'seed',
+            'max_catch_up_ticks',
+            'faults',
+            'sim_config',
+        }
         unknown = set(options) - known
         if unknown:
-            raise ConfigError(f'sim backend: unknown options {sorted(unknown)}; known '
-                              f'{sorted(known)}')
-        faults = tuple(f if isinstance(f, SimDaqFault) else SimDaqFault(**f)
-                       for f in options.get('faults', ()))
+            raise ConfigError(
+                f'sim backend: unknown options {sorted(unknown)}; known {sorted(known)}'
+            )
+        faults = tuple(
+            f if isinstance(f, SimDaqFault) else SimDaqFault(**f)
+            for f in options.get('faults', ())
+        )
         kwargs = {k: v for k, v in options.items() if k not in ('faults', 'sim_config')}
         return cls(faults=faults, **kwargs)
 
@@ -94,16 +104,18 @@ class SimDaqOptions:
 class SimDaqBackend:
     """Simulated DAQ (see the module docstring). Ground truth: :attr:`simulator`."""
 
-    def __init__(self, config: DaqConfig, options: SimDaqOptions,
-                 sim_config: SimConfig | None = None) -> None:
+    def __init__(
+        self, config: DaqConfig, options: SimDaqOptions, sim_config: SimConfig | None = None
+    ) -> None:
         self.config = config
         self.options = options
         self._sim_config = sim_config
         self.simulator: Simulator | None = None
         self._clock = SoftwareSampleClock(config.period_s)
         cal = config.calibration
-        self._zero = quantize(cal.amps_to_volts(np.zeros(8)), cal.coil_voltage_range_v,
-                              options.dac_bits)
+        self._zero = quantize(
+            cal.amps_to_volts(np.zeros(8)), cal.coil_voltage_range_v, options.dac_bits
+        )
         self._held = self._zero.copy()
         self._sample: SensorSample | None = None
         self._frozen: dict[int, float] = {}
@@ -121,12 +133,16 @@ class SimDaqBackend:
         except ImportError as error:
             raise BackendUnavailableError(
                 'the sim backend needs the positioner_sim package (build the workspace and '
-                f'`source ros2_ws/activate`): {error}') from error
-        sim_config = self._sim_config or SimConfig(rate_hz=self.config.rate_hz,
-                                                   seed=self.options.seed)
+                f'`source ros2_ws/activate`): {error}'
+            ) from error
+        sim_config = self._sim_config or SimConfig(
+            rate_hz=self.config.rate_hz, seed=self.options.seed
+        )
         if not math.isclose(sim_config.rate_hz, self.config.rate_hz):
-            raise ConfigError(f'sim_config.rate_hz {sim_config.rate_hz} differs from the '
-                              f'driver rate {self.config.rate_hz}')
+            raise ConfigError(
+                f'sim_config.rate_hz {sim_config.rate_hz} differs from the '
+                f'driver rate {self.config.rate_hz}'
+            )
         self.simulator = Simulator(self.config.stage, sim_config)
         self._sample = self.simulator.sample()
         self._held = self._zero.copy()
@@ -143,10 +159,15 @@ class SimDaqBackend:
         cal = self.config.calibration
         mode = 'software-timed real time' if self.options.realtime else 'lockstep'
         return DaqCapabilities(
-            backend='sim', hardware_timed=False, ai_range_v=cal.sensor_voltage_range_v,
-            ao_range_v=cal.coil_voltage_range_v, ai_resolution_bits=self.options.adc_bits,
-            ao_resolution_bits=self.options.dac_bits, rate_hz=self.config.rate_hz,
-            description=f'simulated DAQ around positioner_sim ({mode})')
+            backend='sim',
+            hardware_timed=False,
+            ai_range_v=cal.sensor_voltage_range_v,
+            ao_range_v=cal.coil_voltage_range_v,
+            ai_resolution_bits=self.options.adc_bits,
+            ao_resolution_bits=self.options.dac_bits,
+            rate_hz=self.config.rate_hz,
+            description=f'simulated DAQ around positioner_sim ({mode})',
+        )
 
     def close(self) -> None:
         """Outputs to zero current; further reads fail (the simulator stays for inspection)."""
@@ -168,8 +189,13 @@ class SimDaqBackend:
         else:
             sim.run(np.tile(currents, (steps, 1)))
             self._sample = sim.sample()
-        return SampleTick(index=self._sample.sample_index, time_s=self._sample.time_s,
-                          lateness_s=lateness, late=late, missed=missed)
+        return SampleTick(
+            index=self._sample.sample_index,
+            time_s=self._sample.time_s,
+            lateness_s=lateness,
+            late=late,
+            missed=missed,
+        )
 
     def read_sensors(self) -> FloatArray:
         """The six sensor voltages of the current tick [V] (faults applied)."""
@@ -189,8 +215,10 @@ class SimDaqBackend:
                 continue
             if fault.kind == 'raise' and (fault.repeat or k not in self._raised):
                 self._raised.add(k)
-                raise DaqError(f'simulated DAQ: read failed at t = {sample.time_s:.4f} s '
-                               '(injected fault "raise")')
+                raise DaqError(
+                    f'simulated DAQ: read failed at t = {sample.time_s:.4f} s '
+                    '(injected fault "raise")'
+                )
             if fault.kind == 'stuck':
                 volts[fault.sensor] = self._frozen.setdefault(k, float(volts[fault.sensor]))
             elif fault.kind == 'out_of_range':
@@ -203,8 +231,9 @@ class SimDaqBackend:
         v = np.asarray(volts, dtype=np.float64)
         if v.shape != (8,) or not np.all(np.isfinite(v)):
             raise DaqError(f'simulated DAQ: write needs 8 finite voltages, got {v!r}')
-        self._held = quantize(v, self.config.calibration.coil_voltage_range_v,
-                              self.options.dac_bits)
+        self._held = quantize(
+            v, self.config.calibration.coil_voltage_range_v, self.options.dac_bits
+        )
 
     def zero_volts(self) -> FloatArray:
         """AO voltages that command 0 A [V]."""
@@ -231,5 +260,6 @@ class SimDaqBackend:
 
 def make_sim_backend(config: DaqConfig) -> SimDaqBackend:
     """Factory registered as ``sim`` (options: see :class:`SimDaqOptions`, plus ``sim_config``)."""
-    return SimDaqBackend(config, SimDaqOptions.from_mapping(config.options),
-                         config.options.get('sim_config'))
+    return SimDaqBackend(
+        config, SimDaqOptions.from_mapping(config.options), config.options.get('sim_config')
+    )

@@ -107,13 +107,22 @@ def install(monkeypatch: Any) -> types.SimpleNamespace:
     """Put a fresh fake ``nidaqmx`` into sys.modules and return its control namespace."""
     global MODULE
     module = types.ModuleType('nidaqmx')
-    state = types.SimpleNamespace(tasks=[], ai_volts=[1.0] * 6, driver_missing=False,
-                                  refuse_hwtsp=False, read_error=False, waits=0, late_on=set())
+    state = types.SimpleNamespace(
+        tasks=[],
+        ai_volts=[1.0] * 6,
+        driver_missing=False,
+        refuse_hwtsp=False,
+        read_error=False,
+        waits=0,
+        late_on=set(),
+    )
     MODULE = state
     module.Task = Task  # type: ignore[attr-defined]
     module.constants = types.SimpleNamespace(  # type: ignore[attr-defined]
-        AcquisitionType=AcquisitionType, TerminalConfiguration=TerminalConfiguration,
-        TaskMode=TaskMode)
+        AcquisitionType=AcquisitionType,
+        TerminalConfiguration=TerminalConfiguration,
+        TaskMode=TaskMode,
+    )
     module.errors = types.SimpleNamespace(DaqError=DaqError)  # type: ignore[attr-defined]
     monkeypatch.setitem(__import__('sys').modules, 'nidaqmx', module)
     return state

@@ -25,8 +25,14 @@ FloatArray = npt.NDArray[np.float64]
 class PdLoop:
     """PD + bias controller on the distances; :meth:`command` returns coil currents [A]."""
 
-    def __init__(self, stage: Stage, period_s: float, target_z_m: float = 2.0e-3,
-                 ramp_s: float = 0.4, bandwidth_hz: float = 8.0) -> None:
+    def __init__(
+        self,
+        stage: Stage,
+        period_s: float,
+        target_z_m: float = 2.0e-3,
+        ramp_s: float = 0.4,
+        bandwidth_hz: float = 8.0,
+    ) -> None:
         self.stage = stage
         self.period_s = period_s
         self.target_z_m = target_z_m

@@ -30,7 +30,8 @@ def test_shipped_calibration_files_load_and_fit_the_stage(stage: Stage, name: st
 
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_metres_to_volts_inverts_volts_to_metres_to_a_nanometre(
-        stage: Stage, calibration: Calibration, seed: int) -> None:
+    stage: Stage, calibration: Calibration, seed: int
+) -> None:
     rng = np.random.default_rng(seed)
     low, high = stage.sensor_range_m
     distances = rng.uniform(low, high, 6)
@@ -66,22 +67,26 @@ def _set(raw: dict[str, Any], path: tuple[Any, ...], value: Any) -> None:
         node[path[-1]] = value
 
 
-@pytest.mark.parametrize(('path', 'value', 'message'), [
-    (('sensors', 'channels', 0, 'gain_m_per_v'), 0.0, 's1.gain_m_per_v: must be nonzero'),
-    (('sensors', 'channels', 1, 'gain_m_per_v'), KeyError, 'sensors.channels[1]: needs'),
-    (('sensors', 'channels', 2, 'gain_m_per_v'), 'abc', 'expected a number'),
-    (('sensors', 'channels', 3, 'polynomial_m'), [0.0, 1e-3, -1e-3], 'monotonic'),
-    (('sensors', 'channels', 0, 'colour'), 'red', 'unknown keys'),
-    (('sensors', 'channels', 5, 'channel'), 'ai0', 'distinct'),
-    (('sensors', 'voltage_range_v'), [5.0, -5.0], 'min must be below max'),
-    (('sensors', 'terminal_config'), 'single', 'terminal_config'),
-    (('coils', 'channels', 0, 'name'), 'z1', 'coils: names must be'),
-    (('coils', 'channels', 2, 'gain_v_per_a'), KeyError, 'gain_v_per_a is missing'),
-    (('coils',), KeyError, "key 'coils'"),
-    (('schema_version',), 2, 'schema_version'),
-])
-def test_a_malformed_calibration_names_file_key_and_reason(tmp_path: Path, path: tuple[Any, ...],
-                                                          value: Any, message: str) -> None:
+@pytest.mark.parametrize(
+    ('path', 'value', 'message'),
+    [
+        (('sensors', 'channels', 0, 'gain_m_per_v'), 0.0, 's1.gain_m_per_v: must be nonzero'),
+        (('sensors', 'channels', 1, 'gain_m_per_v'), KeyError, 'sensors.channels[1]: needs'),
+        (('sensors', 'channels', 2, 'gain_m_per_v'), 'abc', 'expected a number'),
+        (('sensors', 'channels', 3, 'polynomial_m'), [0.0, 1e-3, -1e-3], 'monotonic'),
+        (('sensors', 'channels', 0, 'colour'), 'red', 'unknown keys'),
+        (('sensors', 'channels', 5, 'channel'), 'ai0', 'distinct'),
+        (('sensors', 'voltage_range_v'), [5.0, -5.0], 'min must be below max'),
+        (('sensors', 'terminal_config'), 'single', 'terminal_config'),
+        (('coils', 'channels', 0, 'name'), 'z1', 'coils: names must be'),
+        (('coils', 'channels', 2, 'gain_v_per_a'), KeyError, 'gain_v_per_a is missing'),
+        (('coils',), KeyError, "key 'coils'"),
+        (('schema_version',), 2, 'schema_version'),
+    ],
+)
+def test_a_malformed_calibration_names_file_key_and_reason(
+    tmp_path: Path, path: tuple[Any, ...], value: Any, message: str
+) -> None:
     raw = copy.deepcopy(_raw())
     _set(raw, path, value)
     file = tmp_path / 'bad.yaml'
@@ -92,11 +97,15 @@ def test_a_malformed_calibration_names_file_key_and_reason(tmp_path: Path, path:
     assert message in str(info.value)
 
 
-@pytest.mark.parametrize(('key', 'value', 'message'), [
-    ('gain_v_per_a', 30.0, 'current limit'),
-])
+@pytest.mark.parametrize(
+    ('key', 'value', 'message'),
+    [
+        ('gain_v_per_a', 30.0, 'current limit'),
+    ],
+)
 def test_a_calibration_that_cannot_command_the_current_limit_is_refused(
-        stage: Stage, key: str, value: float, message: str) -> None:
+    stage: Stage, key: str, value: float, message: str
+) -> None:
     raw = _raw()
     raw['coils']['channels'][0][key] = value
     with pytest.raises(CalibrationError, match=message):

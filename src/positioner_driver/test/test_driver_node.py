@@ -45,8 +45,9 @@ class Loop:
         self.pub = node.create_publisher(CoilCurrents, '/positioner/coil_currents', QOS1)
         node.create_subscription(SensorReadings, '/positioner/sensors', self.on_sensors, QOS1)
         node.create_subscription(PlatenState, '/positioner/sim/true_state', self.on_truth, QOS50)
-        node.create_subscription(DriverStatus, '/positioner/driver/status', self.status.append,
-                                 QOSProfile_10())
+        node.create_subscription(
+            DriverStatus, '/positioner/driver/status', self.status.append, QOSProfile_10()
+        )
 
     def on_sensors(self, msg: SensorReadings) -> None:
         self.samples += 1
@@ -82,8 +83,12 @@ def loop(tmp_path: Path) -> Iterator[tuple[Loop, NodeProcess]]:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init()
     node = rclpy.create_node('driver_node_test')
-    driver = NodeProcess('positioner_driver', 'driver', log_dir=tmp_path,
-                         parameters={'sim.seed': 5, 'status_rate_hz': 20.0})
+    driver = NodeProcess(
+        'positioner_driver',
+        'driver',
+        log_dir=tmp_path,
+        parameters={'sim.seed': 5, 'status_rate_hz': 20.0},
+    )
     try:
         driver.start()
         driver.wait_for_log('driver ready', timeout_s=20.0)
@@ -103,7 +108,8 @@ def call(rig: Loop, name: str) -> Any:
 
 
 def test_driver_levitates_and_holds_then_lands_when_the_controller_stops(
-        loop: tuple[Loop, NodeProcess]) -> None:
+    loop: tuple[Loop, NodeProcess],
+) -> None:
     rig, driver = loop
     rig.spin(10.0, until=lambda: rig.samples > 100)
     rig.spin(2.5)
@@ -111,13 +117,19 @@ def test_driver_levitates_and_holds_then_lands_when_the_controller_stops(
     assert held, driver.log_tail()
     z = np.array([p[2] for p in held])
     last = rig.status[-1]
-    assert np.abs(z - 2.0e-3).max() < 50e-6, (last.state, last.fault_reason, rig.samples,
-                                             driver.log_tail())
+    assert np.abs(z - 2.0e-3).max() < 50e-6, (
+        last.state,
+        last.fault_reason,
+        rig.samples,
+        driver.log_tail(),
+    )
     period = [s.period_mean for s in rig.status[-10:]]
-    print(f'loop period mean {np.mean(period) * 1e3:.3f} ms, max '
-          f'{max(s.period_max for s in rig.status[-10:]) * 1e3:.2f} ms, lateness max '
-          f'{max(s.lateness_max for s in rig.status[-10:]) * 1e3:.2f} ms, overruns '
-          f'{rig.status[-1].overruns}, rejected {rig.status[-1].rejected_commands}')
+    print(
+        f'loop period mean {np.mean(period) * 1e3:.3f} ms, max '
+        f'{max(s.period_max for s in rig.status[-10:]) * 1e3:.2f} ms, lateness max '
+        f'{max(s.lateness_max for s in rig.status[-10:]) * 1e3:.2f} ms, overruns '
+        f'{rig.status[-1].overruns}, rejected {rig.status[-1].rejected_commands}'
+    )
     assert rig.status[-1].state == DriverStatus.ARMED
     rig.enabled = False  # the controller dies
     rig.spin(2.0)

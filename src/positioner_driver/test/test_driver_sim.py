@@ -27,10 +27,19 @@ LANDED_Z_M = 20e-6
 class Rig:
     """Lockstep driver + sim backend + PD loop."""
 
-    def __init__(self, stage: Stage, calibration: Calibration, faults: tuple[dict[str, object],
-                 ...] = (), seed: int = 3) -> None:
-        backend = create_backend('sim', DaqConfig(stage, calibration, RATE_HZ, {
-            'realtime': False, 'seed': seed, 'faults': faults}))
+    def __init__(
+        self,
+        stage: Stage,
+        calibration: Calibration,
+        faults: tuple[dict[str, object], ...] = (),
+        seed: int = 3,
+    ) -> None:
+        backend = create_backend(
+            'sim',
+            DaqConfig(
+                stage, calibration, RATE_HZ, {'realtime': False, 'seed': seed, 'faults': faults}
+            ),
+        )
         assert isinstance(backend, SimDaqBackend)
         self.backend = backend
         self.stage = stage
@@ -74,7 +83,8 @@ def levitated(stage: Stage, calibration: Calibration) -> Rig:
 
 
 def test_platen_levitates_to_two_millimetres_and_holds_through_the_driver(
-        stage: Stage, calibration: Calibration) -> None:
+    stage: Stage, calibration: Calibration
+) -> None:
     rig = Rig(stage, calibration)
     rig.run(LEVITATE_S)
     poses = []
@@ -105,7 +115,8 @@ def test_watchdog_lands_the_platen_when_the_command_stream_stops(levitated: Rig)
 
 
 def test_a_nan_command_is_rejected_within_one_period_and_a_nan_stream_lands(
-        levitated: Rig) -> None:
+    levitated: Rig,
+) -> None:
     before = levitated.last.currents_a.copy()
     bad = np.full(8, math.nan)
     result = levitated.run(1e-3, command=bad)[0]
@@ -117,24 +128,29 @@ def test_a_nan_command_is_rejected_within_one_period_and_a_nan_stream_lands(
 
 
 @pytest.mark.parametrize('value', [5.0, -5.0, 1e9])
-def test_an_over_limit_command_is_clamped_in_the_very_next_period(levitated: Rig,
-                                                                   value: float) -> None:
+def test_an_over_limit_command_is_clamped_in_the_very_next_period(
+    levitated: Rig, value: float
+) -> None:
     levitated.run(0.02, command=np.full(8, value))  # within limits every period (run checks)
     amps = levitated.held_amps()
     assert levitated.driver.safety.clamped_commands == 20
     coils = levitated.stage.coils
-    assert coils.resistance_ohm * float(amps @ amps) == pytest.approx(coils.total_power_limit_w,
-                                                                      rel=0.02)
+    assert coils.resistance_ohm * float(amps @ amps) == pytest.approx(
+        coils.total_power_limit_w, rel=0.02
+    )
 
 
-@pytest.mark.parametrize(('kind', 'status'), [('stuck', SensorStatus.STALE),
-                                              ('out_of_range', SensorStatus.OUT_OF_RANGE)])
+@pytest.mark.parametrize(
+    ('kind', 'status'),
+    [('stuck', SensorStatus.STALE), ('out_of_range', SensorStatus.OUT_OF_RANGE)],
+)
 @pytest.mark.parametrize('sensor', [0, 4])
-def test_a_bad_sensor_disarms_and_lands_the_platen(stage: Stage, calibration: Calibration,
-                                                   kind: str, status: SensorStatus,
-                                                   sensor: int) -> None:
-    rig = Rig(stage, calibration, faults=({'kind': kind, 'sensor': sensor,
-                                           'start_s': LEVITATE_S},))
+def test_a_bad_sensor_disarms_and_lands_the_platen(
+    stage: Stage, calibration: Calibration, kind: str, status: SensorStatus, sensor: int
+) -> None:
+    rig = Rig(
+        stage, calibration, faults=({'kind': kind, 'sensor': sensor, 'start_s': LEVITATE_S},)
+    )
     results = rig.run(LEVITATE_S + 0.1)
     flagged = [r for r in results if r.status[sensor] == status]
     assert flagged, f'{kind} never flagged'
@@ -148,21 +164,24 @@ def test_a_bad_sensor_disarms_and_lands_the_platen(stage: Stage, calibration: Ca
 
 @pytest.mark.parametrize('repeat', [False, True])
 def test_a_backend_raising_mid_run_zeroes_outputs_in_one_period_and_the_platen_lands(
-        stage: Stage, calibration: Calibration, repeat: bool) -> None:
-    rig = Rig(stage, calibration, faults=({'kind': 'raise', 'start_s': LEVITATE_S,
-                                           'repeat': repeat},))
+    stage: Stage, calibration: Calibration, repeat: bool
+) -> None:
+    rig = Rig(
+        stage, calibration, faults=({'kind': 'raise', 'start_s': LEVITATE_S, 'repeat': repeat},)
+    )
     results = rig.run(LEVITATE_S + 0.05)
     failed = [k for k, r in enumerate(results) if r.error]
     assert failed
     assert not np.any(results[failed[0]].currents_a)
     assert not np.any(np.abs(rig.held_amps()) > 1e-3)
-    assert all(r.state == DriverState.FAULT for r in results[failed[0]:])
+    assert all(r.state == DriverState.FAULT for r in results[failed[0] :])
     assert 'injected fault' in rig.driver.last_error
     _assert_lands(rig)
 
 
 def test_sensor_readings_come_back_in_metres_through_the_calibration(
-        stage: Stage, calibration: Calibration) -> None:
+    stage: Stage, calibration: Calibration
+) -> None:
     from positioner_description import sensor_readings
 
     rig = Rig(stage, calibration)

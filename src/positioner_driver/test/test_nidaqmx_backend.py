@@ -29,7 +29,8 @@ def backend(stage: Stage, calibration: Calibration, **options: object) -> Nidaqm
 
 
 def test_without_the_package_configure_fails_naming_what_to_install(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setitem(sys.modules, 'nidaqmx', None)
     with pytest.raises(BackendUnavailableError) as info:
         backend(stage, lab).open()
@@ -38,7 +39,8 @@ def test_without_the_package_configure_fails_naming_what_to_install(
 
 
 def test_without_the_ni_driver_open_fails_naming_the_driver(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     fake.driver_missing = True
     with pytest.raises(BackendUnavailableError, match='NI-DAQmx driver'):
@@ -47,7 +49,8 @@ def test_without_the_ni_driver_open_fails_naming_the_driver(
 
 @pytest.mark.parametrize('device', ['', 'Dev7'])
 def test_channels_ranges_and_terminal_configuration_follow_the_calibration(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, device: str) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, device: str
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     backend(stage, lab, device=device).open()
     ai, ao = fake.tasks
@@ -55,14 +58,16 @@ def test_channels_ranges_and_terminal_configuration_follow_the_calibration(
     assert [c.name for c in ai.ai_channels] == [f'{prefix}/ai{k}' for k in range(6)]
     assert [c.name for c in ao.ao_channels][:4] == [f'{prefix}/ao{k}' for k in range(4)]
     assert [c.name for c in ao.ao_channels][4:] == [f'Dev2/ao{k}' for k in range(4)]
-    assert all(c.kwargs['terminal_config'] == fake_nidaqmx.TerminalConfiguration.DIFF
-               for c in ai.ai_channels)
-    assert all((c.kwargs['min_val'], c.kwargs['max_val']) == (-10.0, 10.0)
-               for c in ao.ao_channels)
+    assert all(
+        c.kwargs['terminal_config'] == fake_nidaqmx.TerminalConfiguration.DIFF
+        for c in ai.ai_channels
+    )
+    assert all((c.kwargs['min_val'], c.kwargs['max_val']) == (-10.0, 10.0) for c in ao.ao_channels)
 
 
 def test_hardware_timed_single_point_clocks_ao_from_the_ai_sample_clock(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     fake.late_on = {3}
     daq = backend(stage, lab)
@@ -77,18 +82,26 @@ def test_hardware_timed_single_point_clocks_ao_from_the_ai_sample_clock(
     assert [t.index for t in ticks] == [0, 1, 2, 3]
 
 
-@pytest.mark.parametrize(('timing', 'refuse', 'hardware'), [
-    ('auto', True, False), ('software', False, False), ('auto', False, True)])
+@pytest.mark.parametrize(
+    ('timing', 'refuse', 'hardware'),
+    [('auto', True, False), ('software', False, False), ('auto', False, True)],
+)
 def test_timing_mode_falls_back_to_software_only_when_allowed(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, timing: str,
-        refuse: bool, hardware: bool) -> None:
+    stage: Stage,
+    lab: Calibration,
+    monkeypatch: pytest.MonkeyPatch,
+    timing: str,
+    refuse: bool,
+    hardware: bool,
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     fake.refuse_hwtsp = refuse
     assert backend(stage, lab, timing=timing).open().hardware_timed == hardware
 
 
 def test_forced_hardware_timing_on_a_refusing_device_is_a_clear_error(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     fake.refuse_hwtsp = True
     with pytest.raises(DaqError, match='hardware-timed single point refused'):
@@ -98,7 +111,8 @@ def test_forced_hardware_timing_on_a_refusing_device_is_a_clear_error(
 
 @pytest.mark.parametrize('seed', [0, 1])
 def test_the_driver_path_converts_ai_volts_to_metres_and_amps_to_ao_volts(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, seed: int) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, seed: int
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     rng = np.random.default_rng(seed)
     distances = rng.uniform(5e-3, 15e-3, 6)
@@ -120,7 +134,8 @@ def test_the_driver_path_converts_ai_volts_to_metres_and_amps_to_ao_volts(
 
 
 def test_a_read_error_mid_run_zeroes_the_ao_and_latches_fault(
-        stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch) -> None:
+    stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch
+) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     fake.ai_volts = list(lab.metres_to_volts(np.full(6, 10e-3)))
     driver = Driver(backend(stage, lab, timing='software'), stage, lab)

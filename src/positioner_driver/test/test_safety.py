@@ -64,11 +64,20 @@ def test_total_coil_power_is_scaled_below_the_limit_keeping_direction(stage: Sta
     assert np.allclose(out / np.linalg.norm(out), command / np.linalg.norm(command))
 
 
-@pytest.mark.parametrize('bad', [
-    [math.nan] + [0.0] * 7, [math.inf] + [0.0] * 7, [0.0] * 7, [0.0] * 9, 'x', None,
-])
-def test_malformed_commands_are_rejected_and_the_last_output_is_held(stage: Stage,
-                                                                   bad: object) -> None:
+@pytest.mark.parametrize(
+    'bad',
+    [
+        [math.nan] + [0.0] * 7,
+        [math.inf] + [0.0] * 7,
+        [0.0] * 7,
+        [0.0] * 9,
+        'x',
+        None,
+    ],
+)
+def test_malformed_commands_are_rejected_and_the_last_output_is_held(
+    stage: Stage, bad: object
+) -> None:
     supervisor = armed(stage)
     good = np.full(8, 0.05)
     held = run_to_target(supervisor, good, 10)
@@ -80,7 +89,8 @@ def test_malformed_commands_are_rejected_and_the_last_output_is_held(stage: Stag
 
 @pytest.mark.parametrize('periods', [1, 5, 20])
 def test_watchdog_starts_a_landing_after_exactly_n_periods_without_command(
-        stage: Stage, periods: int) -> None:
+    stage: Stage, periods: int
+) -> None:
     supervisor = armed(stage, watchdog_periods=periods)
     run_to_target(supervisor, np.full(8, 0.05), 50)
     for _ in range(periods - 1):

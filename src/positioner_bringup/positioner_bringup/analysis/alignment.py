@@ -45,8 +45,7 @@ def time_order(stamps: npt.ArrayLike) -> tuple[IntArray, int]:
     return np.argsort(s, kind='stable').astype(np.int64), bad
 
 
-def match_by_index(target: npt.ArrayLike, source: npt.ArrayLike,
-                   values: npt.ArrayLike) -> Matched:
+def match_by_index(target: npt.ArrayLike, source: npt.ArrayLike, values: npt.ArrayLike) -> Matched:
     """Pick, for each target key, the source row with the same key (e.g. ``sample_index``).
 
     Parameters
@@ -72,8 +71,7 @@ def match_by_index(target: npt.ArrayLike, source: npt.ArrayLike,
     return Matched(out, int(np.count_nonzero(~hit)), int(src.size - uniq.size))
 
 
-def interpolate_at(t: npt.ArrayLike, source_t: npt.ArrayLike,
-                   values: npt.ArrayLike) -> Matched:
+def interpolate_at(t: npt.ArrayLike, source_t: npt.ArrayLike, values: npt.ArrayLike) -> Matched:
     """Linearly interpolate a time-sorted source stream at times ``t``; NaN outside its span.
 
     Parameters

@@ -37,8 +37,9 @@ __all__ = ['compute_metrics', 'read_metrics_json', 'write_metrics_json']
 Outcome = tuple[list[Metric], list[NotComputed]]
 
 
-def _value(run: RunData, spec: MetricSpec, win: ResolvedWindow, source: Source,
-           stage: Stage) -> float:
+def _value(
+    run: RunData, spec: MetricSpec, win: ResolvedWindow, source: Source, stage: Stage
+) -> float:
     mask = win.mask
     if spec.kind in ('rms_error', 'max_error'):
         err = run.error(source)[mask][:, spec.axes]
@@ -56,11 +57,13 @@ def _value(run: RunData, spec: MetricSpec, win: ResolvedWindow, source: Source,
         return float(np.nanmean(power)) if np.isfinite(power).any() else math.nan
     axis = spec.axes[0]
     if spec.kind == 'lag':
-        return m.tracking_lag(run.t_s[mask], run.actual(source)[mask][:, axis],
-                              run.setpoint_pose[mask][:, axis])
+        return m.tracking_lag(
+            run.t_s[mask], run.actual(source)[mask][:, axis], run.setpoint_pose[mask][:, axis]
+        )
     if spec.kind == 'settling_time':
-        return m.settling_time(run.t_s[mask], run.error(source)[mask][:, axis], spec.band,
-                               win.start_s)
+        return m.settling_time(
+            run.t_s[mask], run.error(source)[mask][:, axis], spec.band, win.start_s
+        )
     sp = run.setpoint_pose[:, axis]
     before = sp[np.isfinite(sp) & (run.t_s < win.start_s)]
     start = float(before[0]) if before.size else float(sp[mask][0])
@@ -81,12 +84,23 @@ def _spec_metric(run: RunData, spec: MetricSpec, source: Source, stage: Stage) -
         return [], [NotComputed(spec.name, source, str(exc))]
     if not math.isfinite(value):
         return [], [NotComputed(spec.name, source, _why_nan(spec))]
-    return [Metric(spec.name, spec.unit, value, spec.paper, source, win.describe(),
-                   spec.compare if spec.paper is not None else None, spec.rel_tol)], []
+    return [
+        Metric(
+            spec.name,
+            spec.unit,
+            value,
+            spec.paper,
+            source,
+            win.describe(),
+            spec.compare if spec.paper is not None else None,
+            spec.rel_tol,
+        )
+    ], []
 
 
-def _axis_metrics(run: RunData, win: ResolvedWindow, source: Source,
-                  skip: set[str]) -> list[Metric]:
+def _axis_metrics(
+    run: RunData, win: ResolvedWindow, source: Source, skip: set[str]
+) -> list[Metric]:
     err = run.error(source)[win.mask]
     out: list[Metric] = []
     for a, axis in enumerate(AXES):
@@ -104,8 +118,16 @@ def _estimation_metrics(run: RunData, win: ResolvedWindow) -> list[Metric]:
     for a, axis in enumerate(AXES):
         value = m.rms(diff[:, a])
         if math.isfinite(value):
-            out.append(Metric(f'{axis}_estimation_error_rms', AXIS_UNITS[a], value, None,
-                              'truth', win.describe()))
+            out.append(
+                Metric(
+                    f'{axis}_estimation_error_rms',
+                    AXIS_UNITS[a],
+                    value,
+                    None,
+                    'truth',
+                    win.describe(),
+                )
+            )
     return out
 
 
@@ -128,13 +150,25 @@ def _pose_metrics(run: RunData, experiment: str, source: Source, stage: Stage) -
     elif run.has_currents:
         power = m.coil_powers(stage, run.currents[main.mask])
         if np.isfinite(power).any():
-            metrics.append(Metric('mean_coil_power', 'W', float(np.nanmean(power)), None,
-                                  'sensors', main.describe()))
+            metrics.append(
+                Metric(
+                    'mean_coil_power',
+                    'W',
+                    float(np.nanmean(power)),
+                    None,
+                    'sensors',
+                    main.describe(),
+                )
+            )
     return metrics, missing
 
 
-def compute_metrics(run: RunData, experiment: str | None = None, controller: str | None = None,
-                    stage: Stage | None = None) -> MetricsResult:
+def compute_metrics(
+    run: RunData,
+    experiment: str | None = None,
+    controller: str | None = None,
+    stage: Stage | None = None,
+) -> MetricsResult:
     """Every metric of a run, and what could not be computed and why.
 
     Parameters
@@ -163,8 +197,14 @@ def compute_metrics(run: RunData, experiment: str | None = None, controller: str
     got, lost = run_level_metrics(run, stage)
     metrics += got
     missing += lost
-    return MetricsResult(name, controller if controller is not None else run.controller,
-                         tuple(metrics), tuple(missing), run.notes, run.source)
+    return MetricsResult(
+        name,
+        controller if controller is not None else run.controller,
+        tuple(metrics),
+        tuple(missing),
+        run.notes,
+        run.source,
+    )
 
 
 def _clean(value: Any) -> Any:
@@ -195,4 +235,3 @@ def read_metrics_json(path: Path | str) -> MetricsResult:
         return MetricsResult.from_dict(data)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise AnalysisError(f'{path} is not a readable metrics.json: {exc}') from exc
-

@@ -30,8 +30,16 @@ from .errors import AnalysisError, MissingDataError
 from .rundata import AXES, AXIS_UNITS, RunData
 
 WindowKind = Literal['run', 'final_hold', 'motion']
-MetricKind = Literal['rms_error', 'max_error', 'contour_rms', 'contour_max', 'mean_power',
-                     'settling_time', 'overshoot', 'lag']
+MetricKind = Literal[
+    'rms_error',
+    'max_error',
+    'contour_rms',
+    'contour_max',
+    'mean_power',
+    'settling_time',
+    'overshoot',
+    'lag',
+]
 Compare = Literal['at_most', 'close']
 SETPOINT_TOL = 1e-13
 """Setpoint changes below this [m, rad] count as "not changing"."""
@@ -53,8 +61,11 @@ class Window:
     def __post_init__(self) -> None:
         if self.kind not in ('run', 'final_hold', 'motion'):
             raise AnalysisError(f'unknown window kind {self.kind!r}')
-        if self.skip_s < 0 or self.trim_end_s < 0 or (self.last_s is not None
-                                                      and self.last_s <= 0):
+        if (
+            self.skip_s < 0
+            or self.trim_end_s < 0
+            or (self.last_s is not None and self.last_s <= 0)
+        ):
             raise AnalysisError('Window.skip_s and trim_end_s must be >= 0, last_s > 0')
         if not self.axes or any(a not in ALL_AXES for a in self.axes):
             raise AnalysisError(f'Window.axes must be indices 0..5, got {self.axes}')
@@ -156,16 +167,35 @@ def _z_ramp() -> ExperimentSpec:
     steady = Window('final_hold', last_s=2.0)
     hold = Window('final_hold')
     return ExperimentSpec(
-        'z_ramp', 'Z ramp from 0 to 2 mm, hold; X, Y and angles held at 0 (paper sec. 5.1)',
+        'z_ramp',
+        'Z ramp from 0 to 2 mm, hold; X, Y and angles held at 0 (paper sec. 5.1)',
         steady,
         (
-            MetricSpec('xy_steady_state_error_max', 'max_error', steady, (0, 1), 8e-6,
-                       reference='sec. 5.1, Fig. 6: X, Y steady-state errors within +-8 um'),
-            MetricSpec('hover_coil_power', 'mean_power', steady, paper=paper_hover_power_w(),
-                       compare='close', reference='sec. 5.1: 4 x 0.055^2 x 3.94 = 47.7 mW'),
+            MetricSpec(
+                'xy_steady_state_error_max',
+                'max_error',
+                steady,
+                (0, 1),
+                8e-6,
+                reference='sec. 5.1, Fig. 6: X, Y steady-state errors within +-8 um',
+            ),
+            MetricSpec(
+                'hover_coil_power',
+                'mean_power',
+                steady,
+                paper=paper_hover_power_w(),
+                compare='close',
+                reference='sec. 5.1: 4 x 0.055^2 x 3.94 = 47.7 mW',
+            ),
             MetricSpec('z_steady_state_error_max', 'max_error', steady, (2,)),
-            MetricSpec('z_settling_time', 'settling_time', hold, (2,), band=10e-6,
-                       reference='band 10 um: abstract, errors kept within 10 um'),
+            MetricSpec(
+                'z_settling_time',
+                'settling_time',
+                hold,
+                (2,),
+                band=10e-6,
+                reference='band 10 um: abstract, errors kept within 10 um',
+            ),
             MetricSpec('z_overshoot', 'overshoot', hold, (2,)),
         ),
     )
@@ -174,14 +204,26 @@ def _z_ramp() -> ExperimentSpec:
 def _y_sine() -> ExperimentSpec:
     sine = Window('motion', axes=(1,), skip_s=4.0, trim_end_s=4.0)
     return ExperimentSpec(
-        'y_sine', 'Y sine at 0.25 Hz (paper sec. 5.2); the 4 s fade-in and fade-out dropped',
+        'y_sine',
+        'Y sine at 0.25 Hz (paper sec. 5.2); the 4 s fade-in and fade-out dropped',
         sine,
         (
-            MetricSpec('y_rms_tracking_error', 'rms_error', sine, (1,), 6.1e-6,
-                       reference='sec. 5.2, Fig. 7: RMS tracking error 6.1 um'),
+            MetricSpec(
+                'y_rms_tracking_error',
+                'rms_error',
+                sine,
+                (1,),
+                6.1e-6,
+                reference='sec. 5.2, Fig. 7: RMS tracking error 6.1 um',
+            ),
             MetricSpec('y_max_tracking_error', 'max_error', sine, (1,)),
-            MetricSpec('y_tracking_lag', 'lag', sine, (1,),
-                       reference='sec. 5.2: "little time delay" (not quantified)'),
+            MetricSpec(
+                'y_tracking_lag',
+                'lag',
+                sine,
+                (1,),
+                reference='sec. 5.2: "little time delay" (not quantified)',
+            ),
         ),
     )
 
@@ -189,23 +231,34 @@ def _y_sine() -> ExperimentSpec:
 def _spiral() -> ExperimentSpec:
     spiral = Window('motion', axes=(0, 1), trim_end_s=2.0)
     return ExperimentSpec(
-        'spiral', '3-D spiral at 0.1 Hz, final amplitude 0.5 mm (paper sec. 5.2)', spiral,
+        'spiral',
+        '3-D spiral at 0.1 Hz, final amplitude 0.5 mm (paper sec. 5.2)',
+        spiral,
         (
-            MetricSpec('contour_rms_error', 'contour_rms', spiral, XYZ, 24e-6,
-                       reference='sec. 5.2, Fig. 8: RMS contour error 24 um'),
+            MetricSpec(
+                'contour_rms_error',
+                'contour_rms',
+                spiral,
+                XYZ,
+                24e-6,
+                reference='sec. 5.2, Fig. 8: RMS contour error 24 um',
+            ),
             MetricSpec('contour_max_error', 'contour_max', spiral, XYZ),
         ),
     )
 
 
 EXPERIMENT_METRICS: dict[str, ExperimentSpec] = {
-    spec.name: spec for spec in (_z_ramp(), _y_sine(), _spiral())}
+    spec.name: spec for spec in (_z_ramp(), _y_sine(), _spiral())
+}
 """The paper's experiments by name; any other name gets :data:`GENERIC`."""
 
-GENERIC = ExperimentSpec('generic', 'any run: whole run, steady state over the final 2 s hold',
-                         Window('run'), (
-                             MetricSpec('steady_state_error_max', 'max_error',
-                                        Window('final_hold', last_s=2.0), XYZ),))
+GENERIC = ExperimentSpec(
+    'generic',
+    'any run: whole run, steady state over the final 2 s hold',
+    Window('run'),
+    (MetricSpec('steady_state_error_max', 'max_error', Window('final_hold', last_s=2.0), XYZ),),
+)
 
 
 def experiment_spec(name: str) -> ExperimentSpec:
@@ -219,8 +272,9 @@ def _usable(run: RunData, source: str) -> npt.NDArray[np.bool_]:
     return np.asarray(both, dtype=np.bool_)
 
 
-def _segment(run: RunData, window: Window, usable: npt.NDArray[np.bool_],
-             source: str) -> tuple[int, int]:
+def _segment(
+    run: RunData, window: Window, usable: npt.NDArray[np.bool_], source: str
+) -> tuple[int, int]:
     """First and last state index of the window's segment, before skip/last."""
     rows = np.flatnonzero(usable)
     if rows.size < 2:
@@ -255,7 +309,9 @@ def resolve_window(run: RunData, window: Window, source: str = 'sensors') -> Res
     if window.last_s is not None:
         start = max(start, end - window.last_s)
     if end - start < window.min_s:
-        raise MissingDataError(f'window "{window.describe()}" lasts {max(end - start, 0):.3f} s '
-                               f'(< {window.min_s:g} s) in this run')
+        raise MissingDataError(
+            f'window "{window.describe()}" lasts {max(end - start, 0):.3f} s '
+            f'(< {window.min_s:g} s) in this run'
+        )
     mask = usable & (run.t_s >= start) & (run.t_s <= end)
     return ResolvedWindow(window, start, end, mask)

@@ -16,8 +16,9 @@ from .metrics import coil_powers
 from .rundata import AXES, COILS, RunData
 
 
-def timeseries_columns(run: RunData, stage: Stage | None = None
-                       ) -> dict[str, npt.NDArray[np.float64]]:
+def timeseries_columns(
+    run: RunData, stage: Stage | None = None
+) -> dict[str, npt.NDArray[np.float64]]:
     """The aligned series by column name, SI units in the names' suffixes.
 
     Columns: ``t_s``, ``valid``, ``sample_index``, ``<axis>`` (estimate), ``sp_<axis>``,
@@ -26,8 +27,10 @@ def timeseries_columns(run: RunData, stage: Stage | None = None
     """
     stage = stage or load_stage()
     cols: dict[str, npt.NDArray[np.float64]] = {
-        't_s': run.t_s, 'valid': run.valid.astype(np.float64),
-        'sample_index': run.sample_index.astype(np.float64)}
+        't_s': run.t_s,
+        'valid': run.valid.astype(np.float64),
+        'sample_index': run.sample_index.astype(np.float64),
+    }
     error = run.error('sensors')
     for a, axis in enumerate(AXES):
         cols[axis] = run.pose[:, a]
@@ -67,6 +70,7 @@ def to_dataframe(run: RunData, stage: Stage | None = None) -> Any:
     except ImportError as exc:
         raise OptionalDependencyError(
             'to_dataframe needs pandas, which is not installed: pip install pandas '
-            '(or use write_timeseries_csv / timeseries_columns)') from exc
+            '(or use write_timeseries_csv / timeseries_columns)'
+        ) from exc
     cols: dict[str, Any] = dict(timeseries_columns(run, stage))
     return pd.DataFrame(cols).set_index('t_s')

@@ -30,9 +30,21 @@ STATUS_TOPIC = '/positioner/controller/status'
 
 _HEADER = ('header.stamp.sec', 'header.stamp.nanosec')
 STATUS_FIELDS: tuple[str, ...] = (
-    'tracking_error', 'sliding_surface', 'wrench_command', 'virtual_control', 'saturated',
-    'coil_saturated', 'saturation_scale', 'norm_a_hat', 'norm_bd_hat', 'norm_bu_hat',
-    'norm_wc_hat', 'adaptation_frozen', 'coil_power', 'setpoint_clamped')
+    'tracking_error',
+    'sliding_surface',
+    'wrench_command',
+    'virtual_control',
+    'saturated',
+    'coil_saturated',
+    'saturation_scale',
+    'norm_a_hat',
+    'norm_bd_hat',
+    'norm_bu_hat',
+    'norm_wc_hat',
+    'adaptation_frozen',
+    'coil_power',
+    'setpoint_clamped',
+)
 FIELDS: dict[str, tuple[str, ...]] = {
     STATE_TOPIC: (*_HEADER, 'pose', 'velocity', 'valid', 'sample_index'),
     TRUTH_TOPIC: (*_HEADER, 'pose', 'sample_index'),
@@ -48,7 +60,7 @@ CONSEQUENCE: dict[str, str] = {
     CURRENTS_TOPIC: 'no coil currents, so no power, current plot or command latency',
     SENSORS_TOPIC: 'no sensor stamps; loop timing uses the state stamps instead',
     STATUS_TOPIC: 'no controller status, so no adaptive-estimate norms (saturation is taken '
-                  'from the currents)',
+    'from the currents)',
 }
 
 Arrays = dict[str, npt.NDArray[Any]]
@@ -84,12 +96,19 @@ def _seconds(ns: npt.NDArray[Any], t0_ns: int) -> npt.NDArray[np.float64]:
 
 
 def _has_indices(*arrays: Arrays | None) -> bool:
-    return all(a is not None and 'sample_index' in a and np.any(a['sample_index'])
-               for a in arrays)
+    return all(a is not None and 'sample_index' in a and np.any(a['sample_index']) for a in arrays)
 
 
-def _align(topic: str, state: Arrays, t_s: npt.NDArray[np.float64], other: Arrays,
-           t0_ns: int, values: npt.ArrayLike, notes: list[str], by_time: str) -> Matched:
+def _align(
+    topic: str,
+    state: Arrays,
+    t_s: npt.NDArray[np.float64],
+    other: Arrays,
+    t0_ns: int,
+    values: npt.ArrayLike,
+    notes: list[str],
+    by_time: str,
+) -> Matched:
     """Match ``other`` to the states by sample_index, else by time (``'interp'``/``'hold'``)."""
     if _has_indices(state, other):
         found = match_by_index(state['sample_index'], other['sample_index'], values)
@@ -109,23 +128,35 @@ def _timing(data: Arrays | None, t0_ns: int) -> StreamTiming | None:
     if data is None:
         return None
     index = data.get('sample_index', np.full(data['stamp'].size, NO_INDEX))
-    return StreamTiming(np.asarray(index, dtype=np.int64), _seconds(data['stamp'], t0_ns),
-                        _seconds(data[STAMP_KEY], t0_ns))
+    return StreamTiming(
+        np.asarray(index, dtype=np.int64),
+        _seconds(data['stamp'], t0_ns),
+        _seconds(data[STAMP_KEY], t0_ns),
+    )
 
 
-def _status(state: Arrays, t_s: npt.NDArray[np.float64], status: Arrays | None, t0_ns: int,
-            notes: list[str]) -> tuple[dict[str, npt.NDArray[np.float64]], str]:
+def _status(
+    state: Arrays,
+    t_s: npt.NDArray[np.float64],
+    status: Arrays | None,
+    t0_ns: int,
+    notes: list[str],
+) -> tuple[dict[str, npt.NDArray[np.float64]], str]:
     if status is None:
         return {}, ''
     names = Counter(str(c) for c in status['controller'])
-    stacked = np.column_stack([np.asarray(status[f], dtype=np.float64).reshape(
-        status[f].shape[0], -1) for f in STATUS_FIELDS])
+    stacked = np.column_stack(
+        [
+            np.asarray(status[f], dtype=np.float64).reshape(status[f].shape[0], -1)
+            for f in STATUS_FIELDS
+        ]
+    )
     found = _align(STATUS_TOPIC, state, t_s, status, t0_ns, stacked, notes, 'hold').values
     out: dict[str, npt.NDArray[np.float64]] = {}
     col = 0
     for name in STATUS_FIELDS:
         width = int(np.prod(status[name].shape[1:], dtype=np.int64))
-        block = found[:, col:col + width]
+        block = found[:, col : col + width]
         out[name] = block if status[name].ndim > 1 else block[:, 0]
         col += width
     return out, names.most_common(1)[0][0] if names else ''
@@ -157,8 +188,7 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
         raise MissingDataError(f'cannot analyse {bag_path}: {exc}') from exc
     notes = [f'bag problem: {p}' for p in bag.problems]
     read = {topic: _read_topic(bag, topic, notes) for topic in FIELDS}
-    notes.extend(f'bag problem: {p}' for p in bag.problems
-                 if f'bag problem: {p}' not in notes)
+    notes.extend(f'bag problem: {p}' for p in bag.problems if f'bag problem: {p}' not in notes)
     state = read[STATE_TOPIC] or _empty_state()
     t0_ns = int(state['stamp'][0]) if state['stamp'].size else int(bag.start_ns or 0)
     t_s = _seconds(state['stamp'], t0_ns)
@@ -167,35 +197,52 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
     sp, sp_t, sp_path = (nan6, nan6, nan6), np.zeros(0), np.zeros((0, 6))
     if (setpoint := read[SETPOINT_TOPIC]) is not None:
         sp_t, sp_path = _seconds(setpoint['stamp'], t0_ns), setpoint['pose'].astype(np.float64)
-        found = interpolate_at(t_s, sp_t, np.hstack(
-            [setpoint['pose'], setpoint['velocity'], setpoint['acceleration']])).values
+        found = interpolate_at(
+            t_s,
+            sp_t,
+            np.hstack([setpoint['pose'], setpoint['velocity'], setpoint['acceleration']]),
+        ).values
         sp = (found[:, :6], found[:, 6:12], found[:, 12:])
     currents = np.full((n, len(COILS)), np.nan)
     if (cur := read[CURRENTS_TOPIC]) is not None:
-        currents = _align(CURRENTS_TOPIC, state, t_s, cur, t0_ns, cur['current'], notes,
-                          'hold').values
+        currents = _align(
+            CURRENTS_TOPIC, state, t_s, cur, t0_ns, cur['current'], notes, 'hold'
+        ).values
     truth = None
     if (true := read[TRUTH_TOPIC]) is not None:
-        truth = _align(TRUTH_TOPIC, state, t_s, true, t0_ns, true['pose'], notes,
-                       'interp').values
+        truth = _align(TRUTH_TOPIC, state, t_s, true, t0_ns, true['pose'], notes, 'interp').values
     status, status_controller = _status(state, t_s, read[STATUS_TOPIC], t0_ns, notes)
     custom = bag.custom_data
     return RunData(
-        t_s=t_s, pose=state['pose'].astype(np.float64),
-        velocity=state['velocity'].astype(np.float64), valid=state['valid'].astype(bool),
+        t_s=t_s,
+        pose=state['pose'].astype(np.float64),
+        velocity=state['velocity'].astype(np.float64),
+        valid=state['valid'].astype(bool),
         sample_index=state['sample_index'].astype(np.int64),
-        setpoint_pose=sp[0], setpoint_velocity=sp[1], setpoint_acceleration=sp[2],
-        setpoint_t_s=sp_t, setpoint_path=sp_path, currents=currents, truth_pose=truth,
+        setpoint_pose=sp[0],
+        setpoint_velocity=sp[1],
+        setpoint_acceleration=sp[2],
+        setpoint_t_s=sp_t,
+        setpoint_path=sp_path,
+        currents=currents,
+        truth_pose=truth,
         status=MappingProxyType(status),
         sensors_timing=_timing(read[SENSORS_TOPIC] or read[STATE_TOPIC], t0_ns),
         commands_timing=_timing(cur, t0_ns),
         controller=controller or custom.get('controller', '') or status_controller,
         experiment=experiment or custom.get('experiment', ''),
-        notes=tuple(notes), t0_ns=t0_ns, source=str(bag_path),
+        notes=tuple(notes),
+        t0_ns=t0_ns,
+        source=str(bag_path),
     )
 
 
 def _empty_state() -> Arrays:
-    return {'stamp': np.zeros(0, dtype=np.int64), STAMP_KEY: np.zeros(0, dtype=np.int64),
-            'pose': np.zeros((0, 6)), 'velocity': np.zeros((0, 6)),
-            'valid': np.zeros(0, dtype=bool), 'sample_index': np.zeros(0, dtype=np.int64)}
+    return {
+        'stamp': np.zeros(0, dtype=np.int64),
+        STAMP_KEY: np.zeros(0, dtype=np.int64),
+        'pose': np.zeros((0, 6)),
+        'velocity': np.zeros((0, 6)),
+        'valid': np.zeros(0, dtype=bool),
+        'sample_index': np.zeros(0, dtype=np.int64),
+    }

@@ -53,8 +53,10 @@ def densify_path(path: npt.ArrayLike, max_spacing: float) -> FloatArray:
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     pieces = np.maximum(1, np.ceil(seg / max_spacing)).astype(np.int64)
     if int(pieces.sum()) > MAX_PATH_POINTS:
-        raise AnalysisError(f'the path needs {int(pieces.sum())} points at {max_spacing:g} m '
-                            'spacing; pass a larger max_spacing')
+        raise AnalysisError(
+            f'the path needs {int(pieces.sum())} points at {max_spacing:g} m '
+            'spacing; pass a larger max_spacing'
+        )
     starts = np.repeat(pts[:-1], pieces, axis=0)
     deltas = np.repeat(np.diff(pts, axis=0) / pieces[:, None], pieces, axis=0)
     steps = np.concatenate([np.arange(p) for p in pieces])
@@ -69,8 +71,9 @@ def _segment_distance(points: FloatArray, a: FloatArray, b: FloatArray) -> Float
     return np.asarray(np.linalg.norm(points - foot, axis=1), dtype=np.float64)
 
 
-def contour_errors(points: npt.ArrayLike, path: npt.ArrayLike,
-                   max_spacing: float = 1e-6, neighbours: int = 4) -> FloatArray:
+def contour_errors(
+    points: npt.ArrayLike, path: npt.ArrayLike, max_spacing: float = 1e-6, neighbours: int = 4
+) -> FloatArray:
     """Distance from each actual point to the desired path (nearest point on the polyline).
 
     Parameters
@@ -111,8 +114,7 @@ def contour_errors(points: npt.ArrayLike, path: npt.ArrayLike,
     return out
 
 
-def settling_time(t_s: npt.ArrayLike, error: npt.ArrayLike, band: float,
-                  start_s: float) -> float:
+def settling_time(t_s: npt.ArrayLike, error: npt.ArrayLike, band: float, start_s: float) -> float:
     """Time from ``start_s`` until ``|error|`` stays within ``band`` to the end of the data.
 
     Returns 0 if it is within the band throughout, NaN if it ends outside the band.
@@ -142,8 +144,9 @@ def coil_powers(stage: Stage, currents: npt.ArrayLike) -> FloatArray:
     return np.array([coil_power(stage, row) for row in cur], dtype=np.float64)
 
 
-def saturated_rows(stage: Stage, currents: npt.ArrayLike, rel_tol: float = 1e-6
-                   ) -> npt.NDArray[np.bool_]:
+def saturated_rows(
+    stage: Stage, currents: npt.ArrayLike, rel_tol: float = 1e-6
+) -> npt.NDArray[np.bool_]:
     """Rows with any coil at the current limit (used when no controller status exists)."""
     cur = np.abs(np.asarray(currents, dtype=np.float64).reshape(-1, 8))
     limit = stage.coils.current_limit_a * (1.0 - rel_tol)
@@ -181,8 +184,12 @@ def lost_samples(sample_index: npt.ArrayLike) -> int:
     return int(np.sum(np.diff(idx) - 1)) if idx.size > 1 else 0
 
 
-def latencies(source_index: npt.ArrayLike, source_s: npt.ArrayLike,
-              answer_index: npt.ArrayLike, answer_s: npt.ArrayLike) -> FloatArray:
+def latencies(
+    source_index: npt.ArrayLike,
+    source_s: npt.ArrayLike,
+    answer_index: npt.ArrayLike,
+    answer_s: npt.ArrayLike,
+) -> FloatArray:
     """Time from each source sample to the first answer carrying its sample_index [s].
 
     Parameters
@@ -233,8 +240,9 @@ def _correlation(x: FloatArray, y: FloatArray) -> float:
     return float(np.dot(xc, yc)) / norm if norm > 0 else 0.0
 
 
-def tracking_lag(t_s: npt.ArrayLike, actual: npt.ArrayLike, desired: npt.ArrayLike,
-                 max_lag_s: float = 0.5) -> float:
+def tracking_lag(
+    t_s: npt.ArrayLike, actual: npt.ArrayLike, desired: npt.ArrayLike, max_lag_s: float = 0.5
+) -> float:
     """Delay [s] of ``actual`` behind ``desired`` maximising their cross-correlation.
 
     Pearson correlation of the overlapping parts at each lag, on a uniform grid at the
@@ -253,5 +261,5 @@ def tracking_lag(t_s: npt.ArrayLike, actual: npt.ArrayLike, desired: npt.ArrayLi
     grid = np.arange(t[0], t[-1], dt)
     ag, dg = np.interp(grid, t, a), np.interp(grid, t, d)
     lags = np.arange(0, min(int(max_lag_s / dt), grid.size // 2) + 1)
-    scores = [_correlation(ag[lag:], dg[:dg.size - lag]) for lag in lags]
+    scores = [_correlation(ag[lag:], dg[: dg.size - lag]) for lag in lags]
     return float(lags[int(np.argmax(scores))] * dt)

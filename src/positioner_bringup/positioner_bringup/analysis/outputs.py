@@ -53,13 +53,19 @@ def make_run_dir(root: Path | str, experiment: str, now: datetime | None = None)
     try:
         path.mkdir(parents=True)
     except FileExistsError as exc:
-        raise AnalysisError(f'run folder {path} exists already; wait a second or pass now=')\
-            from exc
+        raise AnalysisError(
+            f'run folder {path} exists already; wait a second or pass now='
+        ) from exc
     return path
 
 
-def write_run_outputs(run_dir: Path | str, run_data: RunData, experiment: str,
-                      controller: str, stage: Stage | None = None) -> Path:
+def write_run_outputs(
+    run_dir: Path | str,
+    run_data: RunData,
+    experiment: str,
+    controller: str,
+    stage: Stage | None = None,
+) -> Path:
     """Compute the metrics and write metrics.json, timeseries.csv, plots, report.md/.html.
 
     Parameters
@@ -87,8 +93,7 @@ def write_run_outputs(run_dir: Path | str, run_data: RunData, experiment: str,
     write_timeseries_csv(run_data, folder / TIMESERIES_FILE, stage)
     plots, skipped = write_plots(run_data, folder / PLOTS_DIR, experiment, stage)
     blocks = report_blocks(result, plots, folder, skipped)
-    (folder / REPORT_HTML).write_text(render_html(blocks, f'{experiment} ({controller})'),
-                                      'utf8')
+    (folder / REPORT_HTML).write_text(render_html(blocks, f'{experiment} ({controller})'), 'utf8')
     report = folder / REPORT_MD
     report.write_text(render_markdown(blocks), 'utf8')
     return report

@@ -74,8 +74,7 @@ def plot_tracking_error(run: RunData, path: Path) -> Path:
         k, unit = _axis_scale(a, small=True)
         ax.plot(run.t_s[s], run.error('sensors')[s, a] * k, lw=0.8, label='estimate')
         if run.has_truth:
-            ax.plot(run.t_s[s], run.error('truth')[s, a] * k, lw=0.8, alpha=0.7,
-                    label='truth')
+            ax.plot(run.t_s[s], run.error('truth')[s, a] * k, lw=0.8, alpha=0.7, label='truth')
         ax.set_ylabel(f'e_{AXES[a]} [{unit}]')
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc='upper right', fontsize='small')
@@ -166,11 +165,13 @@ def plot_timing(run: RunData, path: Path) -> Path:
 def _wants_path(run: RunData, experiment: str) -> bool:
     spec = experiment_spec(experiment)
     return run.setpoint_path.shape[0] > 1 and any(
-        x.kind.startswith('contour') for x in spec.metrics)
+        x.kind.startswith('contour') for x in spec.metrics
+    )
 
 
-def write_plots(run: RunData, plots_dir: Path | str, experiment: str = '',
-                stage: Stage | None = None) -> tuple[dict[str, Path], list[str]]:
+def write_plots(
+    run: RunData, plots_dir: Path | str, experiment: str = '', stage: Stage | None = None
+) -> tuple[dict[str, Path], list[str]]:
     """Draw every plot the run's data allow.
 
     Returns
@@ -187,14 +188,26 @@ def write_plots(run: RunData, plots_dir: Path | str, experiment: str = '',
         run = replace(run, experiment=name)
     todo: list[tuple[str, bool, str, Callable[[RunData, Path], Path]]] = [
         ('pose', run.n > 0, 'no states', plot_pose),
-        ('tracking_error', run.n > 0 and bool(np.isfinite(run.setpoint_pose).any()),
-         'no setpoint', plot_tracking_error),
+        (
+            'tracking_error',
+            run.n > 0 and bool(np.isfinite(run.setpoint_pose).any()),
+            'no setpoint',
+            plot_tracking_error,
+        ),
         ('path', _wants_path(run, name), 'not a contour experiment', plot_path),
-        ('coil_currents', run.has_currents, 'no coil currents',
-         lambda r, p: plot_currents(r, p, stage)),
+        (
+            'coil_currents',
+            run.has_currents,
+            'no coil currents',
+            lambda r, p: plot_currents(r, p, stage),
+        ),
         ('adaptive_norms', 'norm_a_hat' in run.status, 'no controller status', plot_adaptive),
-        ('timing', run.sensors_timing is not None and run.sensors_timing.stamp_s.size > 2,
-         'no sensor stamps', plot_timing),
+        (
+            'timing',
+            run.sensors_timing is not None and run.sensors_timing.stamp_s.size > 2,
+            'no sensor stamps',
+            plot_timing,
+        ),
     ]
     plots: dict[str, Path] = {}
     skipped: list[str] = []

@@ -17,9 +17,12 @@ from .errors import AnalysisError
 from .experiments import experiment_spec
 from .types import SOURCES, Metric, MetricsResult
 
-_PREFIXES = {'m': ((1e-3, 1e6, 'um'), (1.0, 1e3, 'mm')), 'rad': ((1e-3, 1e6, 'urad'),
-                                                                  (1.0, 1e3, 'mrad')),
-             'W': ((1.0, 1e3, 'mW'),), 's': ((1e-3, 1e6, 'us'), (1.0, 1e3, 'ms'))}
+_PREFIXES = {
+    'm': ((1e-3, 1e6, 'um'), (1.0, 1e3, 'mm')),
+    'rad': ((1e-3, 1e6, 'urad'), (1.0, 1e3, 'mrad')),
+    'W': ((1.0, 1e3, 'mW'),),
+    's': ((1e-3, 1e6, 'us'), (1.0, 1e3, 'ms')),
+}
 
 
 def format_value(value: float | None, unit: str) -> str:
@@ -56,7 +59,8 @@ def _paper_rows(result: MetricsResult) -> dict[str, tuple[str, float | None]]:
     """Metric name -> (unit, paper figure): the experiment's table, then any other figures."""
     spec = experiment_spec(result.experiment)
     rows: dict[str, tuple[str, float | None]] = {
-        x.name: (x.unit, x.paper) for x in spec.metrics if x.paper is not None}
+        x.name: (x.unit, x.paper) for x in spec.metrics if x.paper is not None
+    }
     for x in result.metrics:
         if x.paper is not None:
             rows.setdefault(x.name, (x.unit, x.paper))
@@ -65,15 +69,31 @@ def _paper_rows(result: MetricsResult) -> dict[str, tuple[str, float | None]]:
 
 def paper_table(result: MetricsResult) -> Block:
     """Table of the metrics with a paper figure: ours (sensors, truth), paper, ratio, pass."""
-    rows: list[tuple[str, ...]] = [('metric', 'ours (sensors)', 'ours (truth)', 'paper',
-                                    'ratio (sensors)', 'pass (sensors)', 'pass (truth)')]
+    rows: list[tuple[str, ...]] = [
+        (
+            'metric',
+            'ours (sensors)',
+            'ours (truth)',
+            'paper',
+            'ratio (sensors)',
+            'pass (sensors)',
+            'pass (truth)',
+        )
+    ]
     for name, (unit, paper) in _paper_rows(result).items():
         ours, truth = result.get(name, 'sensors'), result.get(name, 'truth')
         ratio = ours.ratio if ours is not None else None
-        rows.append((name, format_value(_value_of(ours), unit),
-                     format_value(_value_of(truth), unit), format_value(paper, unit),
-                     '-' if ratio is None else f'{ratio:.3g}', _pass_text(ours),
-                     _pass_text(truth)))
+        rows.append(
+            (
+                name,
+                format_value(_value_of(ours), unit),
+                format_value(_value_of(truth), unit),
+                format_value(paper, unit),
+                '-' if ratio is None else f'{ratio:.3g}',
+                _pass_text(ours),
+                _pass_text(truth),
+            )
+        )
     return Block('table', rows=tuple(rows))
 
 
@@ -85,26 +105,38 @@ def metrics_table(result: MetricsResult) -> Block:
         ref = found['sensors'] or found['truth']
         if ref is None:
             continue
-        rows.append((name, ref.unit, *(format_value(_value_of(x), ref.unit)
-                                      for x in found.values()), ref.window))
+        rows.append(
+            (
+                name,
+                ref.unit,
+                *(format_value(_value_of(x), ref.unit) for x in found.values()),
+                ref.window,
+            )
+        )
     return Block('table', rows=tuple(rows))
 
 
-def report_blocks(result: MetricsResult, plots: Mapping[str, Path], base: Path,
-                  skipped: Sequence[str] = ()) -> list[Block]:
+def report_blocks(
+    result: MetricsResult, plots: Mapping[str, Path], base: Path, skipped: Sequence[str] = ()
+) -> list[Block]:
     """The report of one run as blocks; plot paths are made relative to ``base``."""
-    blocks = [Block('heading', f'Run report: {result.experiment} ({result.controller or "?"})',
-                    level=1),
-              Block('text', f'Run: {result.run or "-"}')]
+    blocks = [
+        Block('heading', f'Run report: {result.experiment} ({result.controller or "?"})', level=1),
+        Block('text', f'Run: {result.run or "-"}'),
+    ]
     if _paper_rows(result):
         blocks += [Block('heading', 'Against the paper'), paper_table(result)]
     blocks += [Block('heading', 'All metrics (SI values, shown scaled)'), metrics_table(result)]
     if result.not_computed:
-        blocks += [Block('heading', 'Not computed'),
-                   Block('list', rows=tuple((str(x),) for x in result.not_computed))]
+        blocks += [
+            Block('heading', 'Not computed'),
+            Block('list', rows=tuple((str(x),) for x in result.not_computed)),
+        ]
     if result.notes or skipped:
-        blocks += [Block('heading', 'Data notes'),
-                   Block('list', rows=tuple((x,) for x in (*result.notes, *skipped)))]
+        blocks += [
+            Block('heading', 'Data notes'),
+            Block('list', rows=tuple((x,) for x in (*result.notes, *skipped))),
+        ]
     if plots:
         blocks.append(Block('heading', 'Plots'))
         for name, path in plots.items():
@@ -129,8 +161,11 @@ def render_markdown(blocks: Sequence[Block]) -> str:
             out.append('\n'.join(f'- {r[0]}' for r in b.rows))
         elif b.kind == 'table':
             head, *body = b.rows
-            out.append('\n'.join([_md_row(head), _md_row(['---'] * len(head)),
-                                  *(_md_row(r) for r in body)]))
+            out.append(
+                '\n'.join(
+                    [_md_row(head), _md_row(['---'] * len(head)), *(_md_row(r) for r in body)]
+                )
+            )
         elif b.kind == 'image':
             out.append(f'![{b.text}]({b.rows[0][0]})')
     return '\n\n'.join(out) + '\n'
@@ -139,10 +174,12 @@ def render_markdown(blocks: Sequence[Block]) -> str:
 def render_html(blocks: Sequence[Block], title: str) -> str:
     """A standalone HTML page of the blocks (images referenced by relative path)."""
     e = html.escape
-    out = [f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{e(title)}</title>',
-           '<style>body{font-family:sans-serif;max-width:1100px;margin:auto}'
-           'table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px}'
-           'img{max-width:100%}</style></head><body>']
+    out = [
+        f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{e(title)}</title>',
+        '<style>body{font-family:sans-serif;max-width:1100px;margin:auto}'
+        'table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px}'
+        'img{max-width:100%}</style></head><body>',
+    ]
     for b in blocks:
         if b.kind == 'heading':
             out.append(f'<h{b.level}>{e(b.text)}</h{b.level}>')
@@ -152,9 +189,13 @@ def render_html(blocks: Sequence[Block], title: str) -> str:
             out.append('<ul>' + ''.join(f'<li>{e(r[0])}</li>' for r in b.rows) + '</ul>')
         elif b.kind == 'table':
             head, *body = b.rows
-            out.append('<table><tr>' + ''.join(f'<th>{e(c)}</th>' for c in head) + '</tr>'
-                       + ''.join('<tr>' + ''.join(f'<td>{e(c)}</td>' for c in r) + '</tr>'
-                                 for r in body) + '</table>')
+            out.append(
+                '<table><tr>'
+                + ''.join(f'<th>{e(c)}</th>' for c in head)
+                + '</tr>'
+                + ''.join('<tr>' + ''.join(f'<td>{e(c)}</td>' for c in r) + '</tr>' for r in body)
+                + '</table>'
+            )
         elif b.kind == 'image':
             out.append(f'<h3>{e(b.text)}</h3><img src="{e(b.rows[0][0])}" alt="{e(b.text)}">')
     return '\n'.join([*out, '</body></html>']) + '\n'
@@ -171,9 +212,11 @@ def _as_result(item: MetricsResult | Mapping[str, Any] | Path | str) -> MetricsR
         raise AnalysisError(f'{item} is not a readable metrics.json: {exc}') from exc
 
 
-def compare_runs(results: Sequence[MetricsResult | Mapping[str, Any] | Path | str],
-                 labels: Sequence[str] | None = None,
-                 names: Sequence[str] | None = None) -> str:
+def compare_runs(
+    results: Sequence[MetricsResult | Mapping[str, Any] | Path | str],
+    labels: Sequence[str] | None = None,
+    names: Sequence[str] | None = None,
+) -> str:
     """Markdown table of several runs side by side (e.g. ASMC vs PID vs SMC).
 
     Parameters
@@ -191,16 +234,24 @@ def compare_runs(results: Sequence[MetricsResult | Mapping[str, Any] | Path | st
         Rows: (metric, source); columns: each run, then the paper figure.
     """
     runs = [_as_result(r) for r in results]
-    titles = list(labels) if labels is not None else [f'{r.experiment}/{r.controller}'
-                                                     for r in runs]
+    titles = (
+        list(labels) if labels is not None else [f'{r.experiment}/{r.controller}' for r in runs]
+    )
     if len(titles) != len(runs):
         raise AnalysisError(f'compare_runs got {len(runs)} runs but {len(titles)} labels')
-    keys = dict.fromkeys((x.name, x.source) for r in runs for x in r.metrics
-                         if names is None or x.name in names)
+    keys = dict.fromkeys(
+        (x.name, x.source) for r in runs for x in r.metrics if names is None or x.name in names
+    )
     rows: list[tuple[str, ...]] = [('metric', 'source', *titles, 'paper')]
     for name, source in keys:
         found = [r.get(name, source) for r in runs]
         ref = next(x for x in found if x is not None)
-        rows.append((name, source, *(format_value(_value_of(x), ref.unit) for x in found),
-                     format_value(ref.paper, ref.unit)))
+        rows.append(
+            (
+                name,
+                source,
+                *(format_value(_value_of(x), ref.unit) for x in found),
+                format_value(ref.paper, ref.unit),
+            )
+        )
     return render_markdown([Block('table', rows=tuple(rows))])

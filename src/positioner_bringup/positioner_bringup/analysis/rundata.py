@@ -50,12 +50,15 @@ class StreamTiming:
     def __post_init__(self) -> None:
         n = self.sample_index.shape
         if self.stamp_s.shape != n or self.receive_s.shape != n or len(n) != 1:
-            raise AnalysisError(f'StreamTiming arrays must share one shape (m,), got '
-                                f'{n}, {self.stamp_s.shape}, {self.receive_s.shape}')
+            raise AnalysisError(
+                f'StreamTiming arrays must share one shape (m,), got '
+                f'{n}, {self.stamp_s.shape}, {self.receive_s.shape}'
+            )
 
 
-def _float(values: npt.ArrayLike | None, shape: tuple[int, ...], what: str,
-           fill: float = np.nan) -> FloatArray:
+def _float(
+    values: npt.ArrayLike | None, shape: tuple[int, ...], what: str, fill: float = np.nan
+) -> FloatArray:
     if values is None:
         return np.full(shape, fill)
     out = np.array(values, dtype=np.float64)
@@ -128,8 +131,10 @@ class RunData:
             raise AnalysisError(f't_s must be one-dimensional, got shape {self.t_s.shape}')
         six = (n, 6)
         checks: list[tuple[str, Any, tuple[int, ...]]] = [
-            ('pose', self.pose, six), ('velocity', self.velocity, six),
-            ('valid', self.valid, (n,)), ('sample_index', self.sample_index, (n,)),
+            ('pose', self.pose, six),
+            ('velocity', self.velocity, six),
+            ('valid', self.valid, (n,)),
+            ('sample_index', self.sample_index, (n,)),
             ('setpoint_pose', self.setpoint_pose, six),
             ('setpoint_velocity', self.setpoint_velocity, six),
             ('setpoint_acceleration', self.setpoint_acceleration, six),
@@ -143,8 +148,9 @@ class RunData:
                 raise AnalysisError(f'RunData.{name} must have shape {shape}, got {value.shape}')
         for name, value in self.status.items():
             if value.shape[:1] != (n,):
-                raise AnalysisError(f'RunData.status[{name!r}] must have {n} rows, got '
-                                    f'shape {value.shape}')
+                raise AnalysisError(
+                    f'RunData.status[{name!r}] must have {n} rows, got shape {value.shape}'
+                )
         if n > 1 and np.any(np.diff(self.t_s) < 0):
             raise AnalysisError('RunData.t_s must be non-decreasing; sort the states first')
 
@@ -210,20 +216,30 @@ class RunData:
         t = np.array(t_s, dtype=np.float64)
         n = t.shape[0]
         sp = _float(setpoint_pose, (n, 6), 'setpoint_pose')
-        index = (np.full(n, NO_INDEX, dtype=np.int64) if sample_index is None
-                 else np.array(sample_index, dtype=np.int64))
+        index = (
+            np.full(n, NO_INDEX, dtype=np.int64)
+            if sample_index is None
+            else np.array(sample_index, dtype=np.int64)
+        )
         return cls(
-            t_s=t, pose=_float(pose, (n, 6), 'pose'),
+            t_s=t,
+            pose=_float(pose, (n, 6), 'pose'),
             velocity=_float(velocity, (n, 6), 'velocity', 0.0),
             valid=(np.ones(n, dtype=bool) if valid is None else np.array(valid, dtype=bool)),
-            sample_index=index, setpoint_pose=sp,
+            sample_index=index,
+            setpoint_pose=sp,
             setpoint_velocity=_float(setpoint_velocity, (n, 6), 'setpoint_velocity', 0.0),
-            setpoint_acceleration=_float(setpoint_acceleration, (n, 6), 'setpoint_acceleration',
-                                         0.0),
-            setpoint_t_s=t.copy(), setpoint_path=sp.copy(),
+            setpoint_acceleration=_float(
+                setpoint_acceleration, (n, 6), 'setpoint_acceleration', 0.0
+            ),
+            setpoint_t_s=t.copy(),
+            setpoint_path=sp.copy(),
             currents=_float(currents, (n, len(COILS)), 'currents'),
             truth_pose=None if truth_pose is None else _float(truth_pose, (n, 6), 'truth_pose'),
-            status=MappingProxyType({k: np.array(v, dtype=np.float64)
-                                     for k, v in (status or {}).items()}),
-            controller=controller, experiment=experiment, notes=notes,
+            status=MappingProxyType(
+                {k: np.array(v, dtype=np.float64) for k, v in (status or {}).items()}
+            ),
+            controller=controller,
+            experiment=experiment,
+            notes=notes,
         )

@@ -21,8 +21,9 @@ CLOCK_MISMATCH_S = 1.0
 """Receive latencies with a median beyond this [s] (or negative) mean different clocks."""
 
 
-def _add(out: Outcome, name: str, unit: str, value: float, reason: str,
-         window: str = 'run') -> None:
+def _add(
+    out: Outcome, name: str, unit: str, value: float, reason: str, window: str = 'run'
+) -> None:
     if math.isfinite(value):
         out[0].append(Metric(name, unit, value, None, 'sensors', window))
     else:
@@ -31,23 +32,48 @@ def _add(out: Outcome, name: str, unit: str, value: float, reason: str,
 
 def _power_and_saturation(run: RunData, stage: Stage, out: Outcome) -> None:
     power = m.coil_powers(stage, run.currents)
-    _add(out, 'max_coil_power', 'W', float(np.nanmax(power)) if np.isfinite(power).any()
-         else math.nan, 'no coil currents matched to the states')
+    _add(
+        out,
+        'max_coil_power',
+        'W',
+        float(np.nanmax(power)) if np.isfinite(power).any() else math.nan,
+        'no coil currents matched to the states',
+    )
     if 'saturated' in run.status and np.isfinite(run.status['saturated']).any():
-        _add(out, 'saturation_time_fraction', '1', m.true_fraction(run.status['saturated']),
-             'no controller status')
+        _add(
+            out,
+            'saturation_time_fraction',
+            '1',
+            m.true_fraction(run.status['saturated']),
+            'no controller status',
+        )
     elif run.has_currents:
         rows = np.isfinite(run.currents).all(axis=1)
-        _add(out, 'saturation_time_fraction', '1',
-             m.true_fraction(m.saturated_rows(stage, run.currents[rows])), 'no currents',
-             'run (coil at current limit)')
+        _add(
+            out,
+            'saturation_time_fraction',
+            '1',
+            m.true_fraction(m.saturated_rows(stage, run.currents[rows])),
+            'no currents',
+            'run (coil at current limit)',
+        )
     else:
-        out[1].append(NotComputed('saturation_time_fraction', 'sensors',
-                                  'neither controller status nor coil currents recorded'))
+        out[1].append(
+            NotComputed(
+                'saturation_time_fraction',
+                'sensors',
+                'neither controller status nor coil currents recorded',
+            )
+        )
     for flag in ('setpoint_clamped', 'adaptation_frozen'):
         if flag in run.status:
-            _add(out, f'{flag}_fraction', '1', m.true_fraction(run.status[flag]),
-                 'no finite status samples')
+            _add(
+                out,
+                f'{flag}_fraction',
+                '1',
+                m.true_fraction(run.status[flag]),
+                'no finite status samples',
+            )
 
 
 def _adaptive(run: RunData, out: Outcome) -> None:
@@ -57,8 +83,13 @@ def _adaptive(run: RunData, out: Outcome) -> None:
     for name in (n for n in NORMS if n in run.status):
         evo = m.evolution(run.status.get(name, np.zeros(0)))
         for what in ('start', 'end', 'max'):
-            _add(out, f'{name}_{what}', '1', float(getattr(evo, what)),
-                 f'{name} has no finite samples')
+            _add(
+                out,
+                f'{name}_{what}',
+                '1',
+                float(getattr(evo, what)),
+                f'{name} has no finite samples',
+            )
 
 
 def _periods(prefix: str, times_s: np.ndarray, out: Outcome, reason: str) -> None:
@@ -69,8 +100,11 @@ def _periods(prefix: str, times_s: np.ndarray, out: Outcome, reason: str) -> Non
 
 def _latency(prefix: str, lat: np.ndarray, out: Outcome, reason: str) -> None:
     ok = lat[np.isfinite(lat)]
-    values = ((float(ok.mean()), float(np.percentile(ok, 99)), float(ok.max()))
-              if ok.size else (math.nan,) * 3)
+    values = (
+        (float(ok.mean()), float(np.percentile(ok, 99)), float(ok.max()))
+        if ok.size
+        else (math.nan,) * 3
+    )
     for what, value in zip(('mean', 'p99', 'max'), values, strict=True):
         _add(out, f'{prefix}_{what}', 's', value, reason)
 
@@ -81,28 +115,47 @@ def _timing(sensors: StreamTiming | None, commands: StreamTiming | None, out: Ou
     else:
         _periods('sensor', sensors.stamp_s, out, 'fewer than 2 sensor samples')
         if np.any(sensors.sample_index > 0):
-            _add(out, 'lost_sensor_samples', '1', float(m.lost_samples(sensors.sample_index)),
-                 'no sample_index')
+            _add(
+                out,
+                'lost_sensor_samples',
+                '1',
+                float(m.lost_samples(sensors.sample_index)),
+                'no sample_index',
+            )
     if commands is None:
         out[1].append(NotComputed('command_*', 'sensors', 'no coil current commands recorded'))
         return
     received = commands.receive_s if np.isfinite(commands.receive_s).all() else commands.stamp_s
     _periods('command', received, out, 'fewer than 2 commands')
     if sensors is None or not np.any(sensors.sample_index > 0):
-        out[1].append(NotComputed('control_latency_*', 'sensors',
-                                  'no sensor sample_index to match commands to'))
+        out[1].append(
+            NotComputed(
+                'control_latency_*', 'sensors', 'no sensor sample_index to match commands to'
+            )
+        )
         return
-    _latency('control_latency', m.latencies(sensors.sample_index, sensors.stamp_s,
-                                            commands.sample_index, commands.stamp_s),
-             out, 'no command answers a recorded sensor sample (sample_index)')
+    _latency(
+        'control_latency',
+        m.latencies(
+            sensors.sample_index, sensors.stamp_s, commands.sample_index, commands.stamp_s
+        ),
+        out,
+        'no command answers a recorded sensor sample (sample_index)',
+    )
     answered = np.isin(np.unique(sensors.sample_index), commands.sample_index)
     _add(out, 'unanswered_sample_fraction', '1', 1.0 - float(answered.mean()), 'no samples')
-    receive = m.latencies(sensors.sample_index, sensors.stamp_s, commands.sample_index,
-                          commands.receive_s)
+    receive = m.latencies(
+        sensors.sample_index, sensors.stamp_s, commands.sample_index, commands.receive_s
+    )
     median = float(np.nanmedian(receive)) if np.isfinite(receive).any() else math.nan
     if not 0.0 <= median <= CLOCK_MISMATCH_S:
-        out[1].append(NotComputed('receive_latency_*', 'sensors', f'median {median:.3g} s: '
-                                  'header stamps and bag receive times use different clocks'))
+        out[1].append(
+            NotComputed(
+                'receive_latency_*',
+                'sensors',
+                f'median {median:.3g} s: header stamps and bag receive times use different clocks',
+            )
+        )
         return
     _latency('receive_latency', receive, out, 'no receive times')
 

@@ -89,10 +89,12 @@ class MetricsResult:
     def to_dict(self) -> dict[str, Any]:
         """The metrics.json layout."""
         return {
-            'experiment': self.experiment, 'controller': self.controller,
+            'experiment': self.experiment,
+            'controller': self.controller,
             'metrics': [asdict(x) for x in self.metrics],
             'not_computed': [asdict(x) for x in self.not_computed],
-            'notes': list(self.notes), 'run': self.run,
+            'notes': list(self.notes),
+            'run': self.run,
         }
 
     @classmethod
@@ -101,9 +103,17 @@ class MetricsResult:
         known = set(Metric.__dataclass_fields__)
         metrics = tuple(
             Metric(**{k: v for k, v in item.items() if k in known})
-            for item in data['metrics'] if item.get('value') is not None)
+            for item in data['metrics']
+            if item.get('value') is not None
+        )
         return cls(
-            str(data['experiment']), str(data['controller']), metrics,
-            tuple(NotComputed(str(x['name']), str(x['source']), str(x['reason']))
-                  for x in data.get('not_computed', [])),
-            tuple(str(x) for x in data.get('notes', [])), str(data.get('run', '')))
+            str(data['experiment']),
+            str(data['controller']),
+            metrics,
+            tuple(
+                NotComputed(str(x['name']), str(x['source']), str(x['reason']))
+                for x in data.get('not_computed', [])
+            ),
+            tuple(str(x) for x in data.get('notes', [])),
+            str(data.get('run', '')),
+        )

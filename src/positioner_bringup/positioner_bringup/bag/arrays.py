@@ -32,8 +32,11 @@ def _numeric_fields(msg: Any) -> tuple[str, ...]:
     return tuple(names)
 
 
-def topic_to_arrays(bag: Bag | Path | str, topic: str, fields: tuple[str, ...] | None = None,
-                    ) -> dict[str, npt.NDArray[Any]]:
+def topic_to_arrays(
+    bag: Bag | Path | str,
+    topic: str,
+    fields: tuple[str, ...] | None = None,
+) -> dict[str, npt.NDArray[Any]]:
     """Stack fields of every message of ``topic`` into arrays.
 
     Parameters
@@ -77,12 +80,13 @@ def topic_to_arrays(bag: Bag | Path | str, topic: str, fields: tuple[str, ...] |
             try:
                 columns.setdefault(name, []).append(np.asarray(_get(item.data, name)))
             except AttributeError as exc:
-                raise BagError(f'topic {topic} ({item.msgtype}) in {bag.path} has no field '
-                               f'{name!r}; pick fields of that message type') from exc
+                raise BagError(
+                    f'topic {topic} ({item.msgtype}) in {bag.path} has no field '
+                    f'{name!r}; pick fields of that message type'
+                ) from exc
         stamps.append(item.stamp_ns)
     out: dict[str, npt.NDArray[Any]] = {
-        name: np.stack(values) if values else np.empty((0,))
-        for name, values in columns.items()
+        name: np.stack(values) if values else np.empty((0,)) for name, values in columns.items()
     }
     for name in chosen or ():
         out.setdefault(name, np.empty((0,)))

@@ -70,8 +70,9 @@ def info(path: str | Path, *, out: TextIO | None = None, err: TextIO | None = No
     return 0
 
 
-def reindex(path: str | Path, *, repair: bool = False, out: TextIO | None = None,
-            err: TextIO | None = None) -> int:
+def reindex(
+    path: str | Path, *, repair: bool = False, out: TextIO | None = None, err: TextIO | None = None
+) -> int:
     """Rebuild ``metadata.yaml`` of a bag directory (optionally repairing cut-off files).
 
     Returns
@@ -85,13 +86,17 @@ def reindex(path: str | Path, *, repair: bool = False, out: TextIO | None = None
     except BagError as exc:
         print(f'error: {exc}', file=err)
         return 1
-    print(f'reindexed {result.path}: {len(result.files)} files, {result.message_count} '
-          f'messages on {len(result.topics)} topics', file=out)
+    print(
+        f'reindexed {result.path}: {len(result.files)} files, {result.message_count} '
+        f'messages on {len(result.topics)} topics',
+        file=out,
+    )
     for note in result.notes:
         print(f'  note: {note}', file=out)
     for repaired in result.repaired:
-        print(f'  repaired: {repaired.name} (original kept as {repaired.name}.truncated)',
-              file=out)
+        print(
+            f'  repaired: {repaired.name} (original kept as {repaired.name}.truncated)', file=out
+        )
     return 0
 
 
@@ -102,8 +107,11 @@ def add_bag_arguments(parser: argparse.ArgumentParser) -> None:
     p_info.add_argument('path', type=Path, help='bag directory or .mcap file')
     p_re = sub.add_parser('reindex', help='rebuild metadata.yaml from the .mcap files')
     p_re.add_argument('path', type=Path, help='bag directory')
-    p_re.add_argument('--repair', action='store_true',
-                      help='rewrite files cut off by a crash (original kept as *.truncated)')
+    p_re.add_argument(
+        '--repair',
+        action='store_true',
+        help='rewrite files cut off by a crash (original kept as *.truncated)',
+    )
 
 
 def run_bag(args: argparse.Namespace) -> int:

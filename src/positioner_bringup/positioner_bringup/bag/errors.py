@@ -70,7 +70,5 @@ class TypeDefinitionError(BagError):
     """A message definition (.msg file or embedded schema) cannot be parsed."""
 
     def __init__(self, source: Path | str, detail: str) -> None:
-        super().__init__(
-            f'cannot parse message definition {source}: {detail}; fix the .msg text'
-        )
+        super().__init__(f'cannot parse message definition {source}: {detail}; fix the .msg text')
         self.source = str(source)

@@ -76,8 +76,11 @@ def _check_file(path: Path) -> None:
     with path.open('rb') as stream:
         magic = stream.read(8)
     if magic[:5] != b'\x89MCAP':
-        raise BagCorruptError(path, 'not an MCAP file (bad magic bytes)',
-                              'only MCAP storage is supported; is it a sqlite3 .db3 bag?')
+        raise BagCorruptError(
+            path,
+            'not an MCAP file (bad magic bytes)',
+            'only MCAP storage is supported; is it a sqlite3 .db3 bag?',
+        )
 
 
 def _from_summary(path: Path) -> McapScan | None:
@@ -92,10 +95,14 @@ def _from_summary(path: Path) -> McapScan | None:
         return None
     stats = summary.statistics
     scan = McapScan(path=path, complete=True, metadata=metadata)
-    scan.schemas = {k: SchemaInfo(s.name, s.encoding, s.data.decode('utf8', 'replace'))
-                    for k, s in summary.schemas.items()}
-    scan.channels = {k: ChannelInfo(c.topic, c.schema_id, c.message_encoding, dict(c.metadata))
-                     for k, c in summary.channels.items()}
+    scan.schemas = {
+        k: SchemaInfo(s.name, s.encoding, s.data.decode('utf8', 'replace'))
+        for k, s in summary.schemas.items()
+    }
+    scan.channels = {
+        k: ChannelInfo(c.topic, c.schema_id, c.message_encoding, dict(c.metadata))
+        for k, c in summary.channels.items()
+    }
     scan.counts = {k: stats.channel_message_counts.get(k, 0) for k in scan.channels}
     if stats.message_count:
         scan.start_ns, scan.end_ns = stats.message_start_time, stats.message_end_time
@@ -124,7 +131,7 @@ def iter_records(path: Path, scan: McapScan | None = None) -> Iterator[object]:
                 return
             except Exception as exc:  # truncation and damage raise many different errors
                 if scan is not None:
-                    scan.error = (f'stopped at byte {stream.tell()} of {size}: {_describe(exc)}')
+                    scan.error = f'stopped at byte {stream.tell()} of {size}: {_describe(exc)}'
                 return
             if scan is not None:
                 _note(scan, record)
@@ -133,11 +140,13 @@ def iter_records(path: Path, scan: McapScan | None = None) -> Iterator[object]:
 
 def _note(scan: McapScan, record: object) -> None:
     if isinstance(record, Schema):
-        scan.schemas[record.id] = SchemaInfo(record.name, record.encoding,
-                                             record.data.decode('utf8', 'replace'))
+        scan.schemas[record.id] = SchemaInfo(
+            record.name, record.encoding, record.data.decode('utf8', 'replace')
+        )
     elif isinstance(record, Channel):
-        scan.channels[record.id] = ChannelInfo(record.topic, record.schema_id,
-                                               record.message_encoding, dict(record.metadata))
+        scan.channels[record.id] = ChannelInfo(
+            record.topic, record.schema_id, record.message_encoding, dict(record.metadata)
+        )
     elif isinstance(record, Metadata):
         scan.metadata.setdefault(record.name, dict(record.metadata))
 

@@ -52,8 +52,11 @@ class PlayerNode(Node):
         listed = [t for t in self.get_parameter('topics').value or [] if t]
         chosen = listed or list(self.bag.topics)
         # transient local matches volatile AND latched subscribers (e.g. /positioner/setpoint)
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = QoSProfile(
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         answer_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs: dict[str, Any] = {}
         self.classes: dict[str, Any] = {}
@@ -71,10 +74,12 @@ class PlayerNode(Node):
             answer = str(self.get_parameter('answer_topic').value)
             graph = dict(self.get_topic_names_and_types())
             answer_type = (graph.get(answer) or ['positioner_msgs/msg/CoilCurrents'])[0]
-            self.create_subscription(message_class(answer_type), answer, self.on_answer,
-                                     answer_qos)
-        self.get_logger().info(f'player ready: {self.bag.path} mode={self.mode} '
-                               f'topics={list(self.pubs)}')
+            self.create_subscription(
+                message_class(answer_type), answer, self.on_answer, answer_qos
+            )
+        self.get_logger().info(
+            f'player ready: {self.bag.path} mode={self.mode} topics={list(self.pubs)}'
+        )
 
     def on_answer(self, msg: Any) -> None:
         """Remember the newest answered ``sample_index``."""
@@ -107,13 +112,13 @@ def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
             break
         first = item.stamp_ns if first is None else first
         if node.mode == 'realtime':
-            _spin_for(executor, t0 + (item.stamp_ns - first) / 1e9 / node.rate
-                      - time.monotonic())
+            _spin_for(executor, t0 + (item.stamp_ns - first) / 1e9 / node.rate - time.monotonic())
         node.pubs[item.topic].publish(bytes(item.data))
         sent += 1
         if node.mode == 'lockstep' and item.topic == node.lockstep_topic:
-            index = int(deserialize_message(bytes(item.data),
-                                            node.classes[item.topic]).sample_index)
+            index = int(
+                deserialize_message(bytes(item.data), node.classes[item.topic]).sample_index
+            )
             end = time.monotonic() + node.answer_timeout_s
             while node.last_answer < index and time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.01)
@@ -138,8 +143,10 @@ def main(args: list[str] | None = None) -> int:
     executor.add_node(node)
     try:
         sent = play(node, executor)
-        print(f'player: done, {sent} messages sent, {node.timeouts} lockstep timeouts',
-              file=sys.stderr)
+        print(
+            f'player: done, {sent} messages sent, {node.timeouts} lockstep timeouts',
+            file=sys.stderr,
+        )
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -74,8 +74,11 @@ def _load_metadata(path: Path) -> dict[str, Any]:
             raise TypeError('rosbag2_bagfile_information is not a mapping')
         return info
     except Exception as exc:  # yaml, key and type errors all mean the same to the user
-        raise BagCorruptError(path, f'unreadable metadata.yaml ({type(exc).__name__}: {exc})',
-                              'run "positioner bag reindex" to rebuild it') from exc
+        raise BagCorruptError(
+            path,
+            f'unreadable metadata.yaml ({type(exc).__name__}: {exc})',
+            'run "positioner bag reindex" to rebuild it',
+        ) from exc
 
 
 class Bag:
@@ -102,8 +105,8 @@ class Bag:
         self._decode_failures: dict[str, list[Any]] = {}
         self._resolver = resolver or TypeResolver()
         self.files = self._find_files()
-        self.scans = [self._scan(f) for f in self.files]
-        self.scans = [s for s in self.scans if s is not None]
+        scanned = [self._scan(f) for f in self.files]
+        self.scans: list[McapScan] = [s for s in scanned if s is not None]
         self._stores: dict[tuple[Path, int], Typestore | None] = {}
         self.topics = self._collect_topics()
         self.custom_data = self._collect_custom_data()
@@ -127,11 +130,15 @@ class Bag:
         if self.metadata is not None:
             storage = self.metadata.get('storage_identifier', '')
             if storage not in ('mcap', ''):
-                raise BagError(f'bag {path} uses storage {storage!r}; only MCAP bags are '
-                               'supported: convert it with "ros2 bag convert"')
+                raise BagError(
+                    f'bag {path} uses storage {storage!r}; only MCAP bags are '
+                    'supported: convert it with "ros2 bag convert"'
+                )
             if str(self.metadata.get('compression_mode', '')).lower() in ('file', 'message'):
-                raise BagError(f'bag {path} uses rosbag2 {self.metadata["compression_mode"]} '
-                               'compression; decompress it with "ros2 bag convert" first')
+                raise BagError(
+                    f'bag {path} uses rosbag2 {self.metadata["compression_mode"]} '
+                    'compression; decompress it with "ros2 bag convert" first'
+                )
             names = [Path(str(p)).name for p in self.metadata.get('relative_file_paths') or []]
             listed = [path / n for n in names]
             for missing in [p for p in listed if not p.is_file()]:
@@ -143,8 +150,14 @@ class Bag:
         if not files:
             raise BagNotFoundError(path, 'the directory holds no .mcap files')
         if self.metadata is None and not meta_path.exists():
-            self._problems.append(Problem(path, '', 'no metadata.yaml (read the .mcap files '
-                                          'directly; "positioner bag reindex" rebuilds it)'))
+            self._problems.append(
+                Problem(
+                    path,
+                    '',
+                    'no metadata.yaml (read the .mcap files '
+                    'directly; "positioner bag reindex" rebuilds it)',
+                )
+            )
         return files
 
     def _scan(self, path: Path) -> McapScan | None:
@@ -156,10 +169,15 @@ class Bag:
             self._problems.append(Problem(path, '', str(exc)))
             return None
         if not scan.complete:
-            self._problems.append(Problem(
-                path, '', f'no summary/footer, crashed recording? {scan.error}; read up to '
-                f'the last complete chunk ({scan.message_count} messages); "positioner bag '
-                'reindex --repair" rewrites it'))
+            self._problems.append(
+                Problem(
+                    path,
+                    '',
+                    f'no summary/footer, crashed recording? {scan.error}; read up to '
+                    f'the last complete chunk ({scan.message_count} messages); "positioner bag '
+                    'reindex --repair" rewrites it',
+                )
+            )
         return scan
 
     def _collect_topics(self) -> dict[str, TopicInfo]:
@@ -171,8 +189,13 @@ class Bag:
                 schema = scan.schemas.get(ch.schema_id)
                 types.setdefault(ch.topic, schema.name if schema else '')
                 counts[ch.topic] = counts.get(ch.topic, 0) + scan.counts.get(cid, 0)
-                meta.setdefault(ch.topic, (ch.metadata.get('offered_qos_profiles', ''),
-                                           ch.metadata.get('topic_type_hash', '')))
+                meta.setdefault(
+                    ch.topic,
+                    (
+                        ch.metadata.get('offered_qos_profiles', ''),
+                        ch.metadata.get('topic_type_hash', ''),
+                    ),
+                )
                 self._check_schema(scan, cid)
         for entry in (self.metadata or {}).get('topics_with_message_count') or []:
             tm = entry.get('topic_metadata', {}) if isinstance(entry, dict) else {}
@@ -181,8 +204,10 @@ class Bag:
                 types[name] = tm.get('type', '')
                 counts[name] = 0
                 qos = tm.get('offered_qos_profiles', '')
-                meta[name] = (qos if isinstance(qos, str) else yaml.safe_dump(qos),
-                              tm.get('type_description_hash', ''))
+                meta[name] = (
+                    qos if isinstance(qos, str) else yaml.safe_dump(qos),
+                    tm.get('type_description_hash', ''),
+                )
         return {name: TopicInfo(name, types[name], counts[name], *meta[name]) for name in types}
 
     def _check_schema(self, scan: McapScan, cid: int) -> Typestore | None:
@@ -234,8 +259,10 @@ class Bag:
     @property
     def problems(self) -> list[Problem]:
         """Everything that could not be read or decoded so far (grows while iterating)."""
-        extra = [Problem(self.path, topic, f'{n} messages failed to decode: {err}', n)
-                 for topic, (n, err) in self._decode_failures.items()]
+        extra = [
+            Problem(self.path, topic, f'{n} messages failed to decode: {err}', n)
+            for topic, (n, err) in self._decode_failures.items()
+        ]
         return [*self._problems, *extra]
 
     @property
@@ -262,9 +289,14 @@ class Bag:
         return 0 if start is None or end is None else end - start
 
     # ---------------------------------------------------------------- messages
-    def messages(self, topics: Iterable[str] | None = None, *, decode: bool = True,
-                 start_ns: int | None = None, stop_ns: int | None = None
-                 ) -> Iterator[BagMessage]:
+    def messages(
+        self,
+        topics: Iterable[str] | None = None,
+        *,
+        decode: bool = True,
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+    ) -> Iterator[BagMessage]:
         """Iterate messages in file order.
 
         Parameters
@@ -291,12 +323,16 @@ class Bag:
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
                 t = record.log_time
-                if (start_ns is not None and t < start_ns) or (stop_ns is not None
-                                                               and t >= stop_ns):
+                if (start_ns is not None and t < start_ns) or (
+                    stop_ns is not None and t >= stop_ns
+                ):
                     continue
                 schema = live.schemas.get(ch.schema_id)
-                msgtype = schema.name if schema else self.topics.get(ch.topic, TopicInfo(
-                    ch.topic, '', 0)).msgtype
+                msgtype = (
+                    schema.name
+                    if schema
+                    else self.topics.get(ch.topic, TopicInfo(ch.topic, '', 0)).msgtype
+                )
                 data: Any = record.data
                 if decode:
                     data = self._decode(live, record.channel_id, record.data, msgtype)

@@ -37,9 +37,12 @@ def _duration(value: Any) -> dict[str, int]:
 def _qos_dict(qos: QoSProfile) -> dict[str, Any]:
     """One offered QoS profile in rosbag2's (v8, integer enums) metadata form."""
     return {
-        'history': int(qos.history), 'depth': int(qos.depth),
-        'reliability': int(qos.reliability), 'durability': int(qos.durability),
-        'deadline': _duration(qos.deadline), 'lifespan': _duration(qos.lifespan),
+        'history': int(qos.history),
+        'depth': int(qos.depth),
+        'reliability': int(qos.reliability),
+        'durability': int(qos.durability),
+        'deadline': _duration(qos.deadline),
+        'lifespan': _duration(qos.lifespan),
         'liveliness': int(qos.liveliness),
         'liveliness_lease_duration': _duration(qos.liveliness_lease_duration),
         'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
@@ -62,10 +65,12 @@ class RecorderNode(Node):
         pairs = [p.split('=', 1) for p in self.get_parameter('custom_data').value or [] if p]
         custom = {k: v for k, v in (p if len(p) == 2 else (p[0], '') for p in pairs)}
         custom['topics'] = ','.join(self.wanted)
-        self.bag = BagWriter(self.get_parameter('output').value,
-                             compression=self.get_parameter('compression').value,
-                             description=self.get_parameter('description').value,
-                             custom_data=custom).open()
+        self.bag = BagWriter(
+            self.get_parameter('output').value,
+            compression=self.get_parameter('compression').value,
+            description=self.get_parameter('description').value,
+            custom_data=custom,
+        ).open()
         self.counts: dict[str, int] = {}
         self.dropped_before_clock = 0
         self._subs: dict[str, Any] = {}
@@ -89,19 +94,26 @@ class RecorderNode(Node):
         try:
             cls = message_class(msgtype)
         except (ImportError, AttributeError, ValueError) as exc:
-            self.get_logger().error(f'cannot record {topic}: type {msgtype} not importable '
-                                    f'({exc}); source the workspace that builds it')
+            self.get_logger().error(
+                f'cannot record {topic}: type {msgtype} not importable '
+                f'({exc}); source the workspace that builds it'
+            )
             self._subs[topic] = None
             return
         infos = self.get_publishers_info_by_topic(topic)
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
         latched = bool(infos) and all(
-            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-        qos = QoSProfile(depth=DEPTH,
-                         reliability=(ReliabilityPolicy.RELIABLE if reliable
-                                      else ReliabilityPolicy.BEST_EFFORT),
-                         durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                     else DurabilityPolicy.VOLATILE))
+            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+        )
+        qos = QoSProfile(
+            depth=DEPTH,
+            reliability=(
+                ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+            ),
+            durability=(
+                DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+            ),
+        )
         offered = [_qos_dict(i.qos_profile) for i in infos]
         try:
             self.bag.add_topic(topic, msgtype, qos_yaml(offered))
@@ -111,7 +123,8 @@ class RecorderNode(Node):
             return
         self.counts[topic] = 0
         self._subs[topic] = self.create_subscription(
-            cls, topic, lambda raw, t=topic: self.on_message(t, raw), qos, raw=True)
+            cls, topic, lambda raw, t=topic: self.on_message(t, raw), qos, raw=True
+        )
         self.get_logger().info(f'recording {topic} ({msgtype})')
 
     def on_message(self, topic: str, raw: bytes) -> None:
@@ -126,8 +139,11 @@ class RecorderNode(Node):
     def close(self) -> None:
         """Finish the bag and log what was recorded."""
         self.bag.close()
-        extra = (f', {self.dropped_before_clock} dropped before the first /clock'
-                 if self.dropped_before_clock else '')
+        extra = (
+            f', {self.dropped_before_clock} dropped before the first /clock'
+            if self.dropped_before_clock
+            else ''
+        )
         # after SIGINT the context is gone: the ROS logger could no longer reach /rosout
         print(f'recorder: bag closed: {self.bag.path} {self.counts}{extra}', file=sys.stderr)
 

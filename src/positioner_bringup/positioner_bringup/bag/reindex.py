@@ -59,17 +59,26 @@ def repair_file(path: Path) -> int:
         channel_ids: dict[int, int] = {}
         for record in iter_records(path):
             if isinstance(record, Schema) and record.id not in schema_ids:
-                schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
-                                                               record.data)
+                schema_ids[record.id] = writer.register_schema(
+                    record.name, record.encoding, record.data
+                )
             elif isinstance(record, Channel) and record.id not in channel_ids:
                 channel_ids[record.id] = writer.register_channel(
-                    record.topic, record.message_encoding, schema_ids.get(record.schema_id, 0),
-                    dict(record.metadata))
+                    record.topic,
+                    record.message_encoding,
+                    schema_ids.get(record.schema_id, 0),
+                    dict(record.metadata),
+                )
             elif isinstance(record, Metadata):
                 writer.add_metadata(record.name, dict(record.metadata))
             elif isinstance(record, Message) and record.channel_id in channel_ids:
-                writer.add_message(channel_ids[record.channel_id], record.log_time,
-                                   record.data, record.publish_time, record.sequence)
+                writer.add_message(
+                    channel_ids[record.channel_id],
+                    record.log_time,
+                    record.data,
+                    record.publish_time,
+                    record.sequence,
+                )
                 kept += 1
         writer.finish()
     os.replace(path, path.with_name(path.name + TRUNCATED_SUFFIX))
@@ -106,40 +115,50 @@ def build_metadata(scans: list[McapScan]) -> dict[str, Any]:
         for cid, ch in scan.channels.items():
             schema = scan.schemas.get(ch.schema_id)
             msgtype = schema.name if schema else ''
-            entry = topics.setdefault((ch.topic, msgtype), {
-                'topic_metadata': {
-                    'name': ch.topic,
-                    'type': msgtype,
-                    'serialization_format': ch.encoding,
-                    'offered_qos_profiles': _qos_v9(ch.metadata.get('offered_qos_profiles', '')),
-                    'type_description_hash': ch.metadata.get('topic_type_hash', ''),
+            entry = topics.setdefault(
+                (ch.topic, msgtype),
+                {
+                    'topic_metadata': {
+                        'name': ch.topic,
+                        'type': msgtype,
+                        'serialization_format': ch.encoding,
+                        'offered_qos_profiles': _qos_v9(
+                            ch.metadata.get('offered_qos_profiles', '')
+                        ),
+                        'type_description_hash': ch.metadata.get('topic_type_hash', ''),
+                    },
+                    'message_count': 0,
                 },
-                'message_count': 0,
-            })
+            )
             entry['message_count'] += scan.counts.get(cid, 0)
     starts = [s.start_ns for s in scans if s.start_ns is not None]
     ends = [s.end_ns for s in scans if s.end_ns is not None]
     start = min(starts) if starts else 0
-    files = [{
-        'path': s.path.name,
-        'starting_time': {'nanoseconds_since_epoch': s.start_ns or 0},
-        'duration': {'nanoseconds': (s.end_ns or 0) - (s.start_ns or 0)},
-        'message_count': s.message_count,
-    } for s in scans]
-    return {'rosbag2_bagfile_information': {
-        'version': 9,
-        'storage_identifier': 'mcap',
-        'relative_file_paths': [s.path.name for s in scans],
-        'duration': {'nanoseconds': (max(ends) - start) if ends else 0},
-        'starting_time': {'nanoseconds_since_epoch': start},
-        'message_count': sum(s.message_count for s in scans),
-        'topics_with_message_count': list(topics.values()),
-        'compression_format': '',
-        'compression_mode': '',
-        'files': files,
-        'custom_data': _custom_data(scans),
-        'ros_distro': 'jazzy',
-    }}
+    files = [
+        {
+            'path': s.path.name,
+            'starting_time': {'nanoseconds_since_epoch': s.start_ns or 0},
+            'duration': {'nanoseconds': (s.end_ns or 0) - (s.start_ns or 0)},
+            'message_count': s.message_count,
+        }
+        for s in scans
+    ]
+    return {
+        'rosbag2_bagfile_information': {
+            'version': 9,
+            'storage_identifier': 'mcap',
+            'relative_file_paths': [s.path.name for s in scans],
+            'duration': {'nanoseconds': (max(ends) - start) if ends else 0},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(s.message_count for s in scans),
+            'topics_with_message_count': list(topics.values()),
+            'compression_format': '',
+            'compression_mode': '',
+            'files': files,
+            'custom_data': _custom_data(scans),
+            'ros_distro': 'jazzy',
+        }
+    }
 
 
 def reindex_bag(path: Path | str, *, repair: bool = False) -> ReindexResult:
@@ -166,8 +185,9 @@ def reindex_bag(path: Path | str, *, repair: bool = False) -> ReindexResult:
     """
     path = Path(path)
     if not path.is_dir():
-        raise BagNotFoundError(path, 'reindex needs a bag directory' if path.exists()
-                               else 'the path does not exist')
+        raise BagNotFoundError(
+            path, 'reindex needs a bag directory' if path.exists() else 'the path does not exist'
+        )
     files = sorted(path.glob('*.mcap'), key=_natural_key)
     if not files:
         raise BagNotFoundError(path, 'the directory holds no .mcap files')
@@ -177,8 +197,10 @@ def reindex_bag(path: Path | str, *, repair: bool = False) -> ReindexResult:
         for i, scan in enumerate(scans):
             if scan.complete:
                 continue
-            result.notes.append(f'{scan.path.name}: cut off ({scan.error}); '
-                                f'{scan.message_count} messages up to the last complete chunk')
+            result.notes.append(
+                f'{scan.path.name}: cut off ({scan.error}); '
+                f'{scan.message_count} messages up to the last complete chunk'
+            )
             if repair:
                 repair_file(scan.path)
                 result.repaired.append(scan.path)
@@ -188,8 +210,10 @@ def reindex_bag(path: Path | str, *, repair: bool = False) -> ReindexResult:
         tmp.write_text(text, 'utf8')
         os.replace(tmp, path / 'metadata.yaml')
     except OSError as exc:
-        raise BagError(f'cannot write into bag directory {path}: {exc}; copy the bag to a '
-                       'writable place and reindex the copy') from exc
+        raise BagError(
+            f'cannot write into bag directory {path}: {exc}; copy the bag to a '
+            'writable place and reindex the copy'
+        ) from exc
     result.message_count = sum(s.message_count for s in scans)
     for scan in scans:
         for cid, ch in scan.channels.items():

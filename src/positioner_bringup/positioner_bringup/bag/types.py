@@ -159,16 +159,19 @@ def types_from_schema(msgtype: str, encoding: str, text: str) -> Typesdict:
                 return get_types_from_msg(text, msgtype)
             # rosbags files srv types under <pkg>/srv/msg/; parse as msg, then rename.
             alias = msgtype.replace('/srv/', '/msg/')
-            renames = {alias[: -len('Event')] + s: msgtype[: -len('Event')] + s
-                       for s in ('Event', 'Request', 'Response')}
-            typs = get_types_from_msg(event.replace('/srv/', '/msg/'), alias)
-            return {renames.get(k, k): _renamed(v, renames) for k, v in typs.items()}
+            renames = {
+                alias[: -len('Event')] + s: msgtype[: -len('Event')] + s
+                for s in ('Event', 'Request', 'Response')
+            }
+            aliased = get_types_from_msg(event.replace('/srv/', '/msg/'), alias)
+            return {renames.get(k, k): _renamed(v, renames) for k, v in aliased.items()}
         if encoding == 'ros2idl':
             typs: Typesdict = {}
             parts = text.split(_SEP)[1:] if text.startswith(f'{_SEP}IDL: ') else [text]
             for part in parts:
-                typs.update(get_types_from_idl(part.split('\n', 1)[1] if parts[0] != text
-                                               else part))
+                typs.update(
+                    get_types_from_idl(part.split('\n', 1)[1] if parts[0] != text else part)
+                )
             return typs
     except Exception as exc:  # rosbags raises several unrelated types
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

@@ -24,9 +24,11 @@ from .errors import BagWriteError
 from .types import make_typestore
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
     from types import TracebackType
 
     from rosbags.interfaces import Connection
+    from rosbags.rosbag2.writer import StorageWriter
     from rosbags.typesys.store import Typestore
 
 EXPERIMENT_RECORD = 'positioner_experiment'
@@ -47,8 +49,11 @@ class _FlushingMcapStorage:
         self._mcap = McapLibWriter(
             self._file,
             chunk_size=self.chunk_size,
-            compression=(CompressionType.ZSTD if compression == CompressionMode.STORAGE
-                         else CompressionType.NONE),
+            compression=(
+                CompressionType.ZSTD
+                if compression == CompressionMode.STORAGE
+                else CompressionType.NONE
+            ),
         )
         self._mcap.start(profile='ros2', library='positioner_bringup.bag')
         if self.pending_metadata:
@@ -61,17 +66,24 @@ class _FlushingMcapStorage:
     def add_msgtype(self, connection: Connection) -> None:
         encoding = 'ros2msg' if connection.msgdef.format.name == 'MSG' else 'ros2idl'
         self._schemas[connection.msgtype] = self._mcap.register_schema(
-            connection.msgtype, encoding, connection.msgdef.data.encode())
+            connection.msgtype, encoding, connection.msgdef.data.encode()
+        )
 
     def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
         self._channels[connection.id] = self._mcap.register_channel(
-            connection.topic, 'cdr', self._schemas[connection.msgtype],
+            connection.topic,
+            'cdr',
+            self._schemas[connection.msgtype],
             {'offered_qos_profiles': offered_qos_profiles, 'topic_type_hash': connection.digest},
         )
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
-        self._mcap.add_message(self._channels[connection.id], log_time=timestamp,
-                               data=bytes(data), publish_time=timestamp)
+        self._mcap.add_message(
+            self._channels[connection.id],
+            log_time=timestamp,
+            data=bytes(data),
+            publish_time=timestamp,
+        )
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
@@ -92,7 +104,9 @@ class _FlushingMcapStorage:
 
 
 class _Rosbag2Writer(Writer):
-    STORAGE_PLUGINS: ClassVar = {StoragePlugin.MCAP: _FlushingMcapStorage}
+    STORAGE_PLUGINS: Mapping[StoragePlugin, type[StorageWriter]] = {
+        StoragePlugin.MCAP: _FlushingMcapStorage
+    }
 
 
 class BagWriter:
@@ -133,15 +147,22 @@ class BagWriter:
     ) -> None:
         self.path = Path(path)
         if compression not in ('none', 'zstd'):
-            raise BagWriteError(self.path, f'unknown compression {compression!r}',
-                                "use 'none' or 'zstd'")
+            raise BagWriteError(
+                self.path, f'unknown compression {compression!r}', "use 'none' or 'zstd'"
+            )
         if self.path.exists():
-            raise BagWriteError(self.path, 'the path exists already',
-                                'choose a new output directory (bags are never overwritten)')
+            raise BagWriteError(
+                self.path,
+                'the path exists already',
+                'choose a new output directory (bags are never overwritten)',
+            )
         data = {str(k): v for k, v in (custom_data or {}).items()}
         if bad := [k for k, v in data.items() if not isinstance(v, str)]:
-            raise BagWriteError(self.path, f'custom_data values must be strings: {bad}',
-                                'convert parameters with str() or json.dumps()')
+            raise BagWriteError(
+                self.path,
+                f'custom_data values must be strings: {bad}',
+                'convert parameters with str() or json.dumps()',
+            )
         if description:
             data[DESCRIPTION_KEY] = description
         self.custom_data = data
@@ -173,8 +194,12 @@ class BagWriter:
     def __enter__(self) -> BagWriter:
         return self.open()
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     @property
@@ -182,8 +207,15 @@ class BagWriter:
         """Topic name -> message type of the topics added so far."""
         return {name: conn.msgtype for name, conn in self._topics.items()}
 
-    def add_topic(self, name: str, msgtype: str, qos_profiles: str = '', *,
-                  msgdef: str | None = None, type_hash: str | None = None) -> None:
+    def add_topic(
+        self,
+        name: str,
+        msgtype: str,
+        qos_profiles: str = '',
+        *,
+        msgdef: str | None = None,
+        type_hash: str | None = None,
+    ) -> None:
         """Add a topic.
 
         Parameters
@@ -199,26 +231,40 @@ class BagWriter:
         """
         writer = self._open_writer()
         if name in self._topics:
-            raise BagWriteError(self.path, f'topic {name} was added twice',
-                                'call add_topic once per topic')
+            raise BagWriteError(
+                self.path, f'topic {name} was added twice', 'call add_topic once per topic'
+            )
         if msgdef is None and msgtype not in self.typestore.fielddefs:
-            raise BagWriteError(self.path, f'message type {msgtype} is unknown',
-                                'pass msgdef= and type_hash=, or register the type')
+            raise BagWriteError(
+                self.path,
+                f'message type {msgtype} is unknown',
+                'pass msgdef= and type_hash=, or register the type',
+            )
         try:
             qos = parse_qos(qos_profiles) if qos_profiles else []
-            conn = writer.add_connection(name, msgtype, typestore=self.typestore, msgdef=msgdef,
-                                         rihs01=type_hash, offered_qos_profiles=qos)
+            conn = writer.add_connection(
+                name,
+                msgtype,
+                typestore=self.typestore,
+                msgdef=msgdef,
+                rihs01=type_hash,
+                offered_qos_profiles=qos,
+            )
         except Exception as exc:  # rosbags raises several unrelated types
-            raise BagWriteError(self.path, f'cannot add topic {name} ({msgtype}): {exc}',
-                                'check the QoS text and the message definition') from exc
+            raise BagWriteError(
+                self.path,
+                f'cannot add topic {name} ({msgtype}): {exc}',
+                'check the QoS text and the message definition',
+            ) from exc
         self._topics[name] = conn
 
     def write_serialized(self, topic: str, cdr_bytes: bytes | memoryview, stamp_ns: int) -> None:
         """Write one CDR-serialized message with timestamp ``stamp_ns`` [ns]."""
         conn = self._topics.get(topic)
         if conn is None:
-            raise BagWriteError(self.path, f'topic {topic} was not added',
-                                'call add_topic(name, msgtype) first')
+            raise BagWriteError(
+                self.path, f'topic {topic} was not added', 'call add_topic(name, msgtype) first'
+            )
         self._open_writer().write(conn, int(stamp_ns), cdr_bytes)
         self.message_count += 1
 
@@ -226,8 +272,9 @@ class BagWriter:
         """Serialize ``msg`` (a rosbags message object) and write it at ``stamp_ns`` [ns]."""
         conn = self._topics.get(topic)
         if conn is None:
-            raise BagWriteError(self.path, f'topic {topic} was not added',
-                                'call add_topic(name, msgtype) first')
+            raise BagWriteError(
+                self.path, f'topic {topic} was not added', 'call add_topic(name, msgtype) first'
+            )
         self.write_serialized(topic, self.typestore.serialize_cdr(msg, conn.msgtype), stamp_ns)
 
     def flush(self) -> None:
@@ -245,6 +292,9 @@ class BagWriter:
 
     def _open_writer(self) -> _Rosbag2Writer:
         if self._writer is None:
-            raise BagWriteError(self.path, 'the bag is not open',
-                                'use "with BagWriter(...) as bag:" or call open()')
+            raise BagWriteError(
+                self.path,
+                'the bag is not open',
+                'use "with BagWriter(...) as bag:" or call open()',
+            )
         return self._writer

@@ -45,15 +45,16 @@ class AdaptiveEstimates:
 
     def copy(self) -> AdaptiveEstimates:
         """A deep copy."""
-        return AdaptiveEstimates(self.a0.copy(), self.bd0.copy(), self.bu0.copy(),
-                                 self.wc0.copy())
+        return AdaptiveEstimates(self.a0.copy(), self.bd0.copy(), self.bu0.copy(), self.wc0.copy())
 
     def norms(self) -> tuple[float, float, float, float]:
         """Frobenius norms of (A0_hat, B_d0_hat, B_u0_hat, W_c0_hat)."""
-        return (math.sqrt(float(np.vdot(self.a0, self.a0))),
-                math.sqrt(float(np.vdot(self.bd0, self.bd0))),
-                math.sqrt(float(np.vdot(self.bu0, self.bu0))),
-                math.sqrt(float(np.vdot(self.wc0, self.wc0))))
+        return (
+            math.sqrt(float(np.vdot(self.a0, self.a0))),
+            math.sqrt(float(np.vdot(self.bd0, self.bd0))),
+            math.sqrt(float(np.vdot(self.bu0, self.bu0))),
+            math.sqrt(float(np.vdot(self.wc0, self.wc0))),
+        )
 
     def to_json(self) -> str:
         """The estimates as a JSON document (lists of floats)."""
@@ -69,8 +70,10 @@ class AdaptiveEstimates:
             raise ConfigError(f'not an adaptive-estimates file: {error}') from error
         for name in _FIELDS:
             if arrays[name].shape != getattr(like, name).shape:
-                raise ConfigError(f'{name}: shape {arrays[name].shape} does not match '
-                                  f'{getattr(like, name).shape}')
+                raise ConfigError(
+                    f'{name}: shape {arrays[name].shape} does not match '
+                    f'{getattr(like, name).shape}'
+                )
             if not np.all(np.isfinite(arrays[name])):
                 raise ConfigError(f'{name}: values must be finite')
         return cls(**arrays)
@@ -102,7 +105,7 @@ class Adaptation:
     def _views(self) -> AdaptiveEstimates:
         a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
         theta = self._theta
-        return AdaptiveEstimates(theta[:, :a], theta[:, a:a + d], self._bu0, theta[:, a + d])
+        return AdaptiveEstimates(theta[:, :a], theta[:, a : a + d], self._bu0, theta[:, a + d])
 
     @property
     def estimates(self) -> AdaptiveEstimates:
@@ -124,8 +127,11 @@ class Adaptation:
         a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
         gamma = np.empty_like(self._theta)
         sigma = np.empty_like(self._theta)
-        for (name, cols) in (('a', slice(0, a)), ('bd', slice(a, a + d)),
-                             ('wc', slice(a + d, a + d + 1))):
+        for name, cols in (
+            ('a', slice(0, a)),
+            ('bd', slice(a, a + d)),
+            ('wc', slice(a + d, a + d + 1)),
+        ):
             gamma[:, cols] = config.array(f'gamma_{name}')[:, None]
             sigma[:, cols] = config.array(f'sigma_{name}')[:, None]
         ref = self.nominal if config.leak_to_nominal else _zeros_like(self.nominal)
@@ -140,8 +146,10 @@ class Adaptation:
         self._bu_leak = self._bu_step_gain * sigma_bu * ref.bu0
         magnitude = np.abs(self.nominal.bu0)
         sign = np.sign(self.nominal.bu0)
-        bounds = (sign * magnitude * config.bu_lower_fraction,
-                  sign * magnitude * config.bu_upper_fraction)
+        bounds = (
+            sign * magnitude * config.bu_lower_fraction,
+            sign * magnitude * config.bu_upper_fraction,
+        )
         self._bu_low = np.minimum(*bounds)
         self._bu_high = np.maximum(*bounds)
 
@@ -149,8 +157,13 @@ class Adaptation:
         """Back to the nominal estimates."""
         self.estimates = self.nominal
 
-    def update(self, surface: FloatArray, velocity: FloatArray, gap_deviation: FloatArray,
-               control: FloatArray) -> None:
+    def update(
+        self,
+        surface: FloatArray,
+        velocity: FloatArray,
+        gap_deviation: FloatArray,
+        control: FloatArray,
+    ) -> None:
         """One explicit-Euler step of eq. 24, then the B_u0 projection."""
         a = self.nominal.a0.shape[1]
         regressor = np.empty(self._theta.shape[1])
@@ -159,8 +172,9 @@ class Adaptation:
         regressor[-1] = 1.0
         self.update_packed(surface, regressor, control)
 
-    def update_packed(self, surface: FloatArray, regressor: FloatArray,
-                      control: FloatArray) -> None:
+    def update_packed(
+        self, surface: FloatArray, regressor: FloatArray, control: FloatArray
+    ) -> None:
         """:meth:`update` with the regressor ``phi = [dX; dD; 1]`` (15,) already packed."""
         theta, outer = self._theta, self._outer
         np.multiply.outer(surface, regressor, out=outer)
@@ -179,8 +193,12 @@ class Adaptation:
         """Frobenius norms of (A0_hat, B_d0_hat, B_u0_hat, W_c0_hat), cheaply."""
         a, d = self.nominal.a0.shape[1], self.nominal.bd0.shape[1]
         columns = np.einsum('ij,ij->j', self._theta, self._theta).tolist()
-        return (math.sqrt(math.fsum(columns[:a])), math.sqrt(math.fsum(columns[a:a + d])),
-                math.sqrt(float(self._bu0 @ self._bu0)), math.sqrt(columns[a + d]))
+        return (
+            math.sqrt(math.fsum(columns[:a])),
+            math.sqrt(math.fsum(columns[a : a + d])),
+            math.sqrt(float(self._bu0 @ self._bu0)),
+            math.sqrt(columns[a + d]),
+        )
 
     def save(self, path: str | Path) -> None:
         """Write the estimates to ``path`` as JSON."""
@@ -198,5 +216,9 @@ class Adaptation:
 
 
 def _zeros_like(estimates: AdaptiveEstimates) -> AdaptiveEstimates:
-    return AdaptiveEstimates(np.zeros_like(estimates.a0), np.zeros_like(estimates.bd0),
-                             np.zeros_like(estimates.bu0), np.zeros_like(estimates.wc0))
+    return AdaptiveEstimates(
+        np.zeros_like(estimates.a0),
+        np.zeros_like(estimates.bd0),
+        np.zeros_like(estimates.bu0),
+        np.zeros_like(estimates.wc0),
+    )

@@ -69,8 +69,9 @@ def _current_limit_scale(bias: FloatArray, control: FloatArray, limit: float) ->
     return scale
 
 
-def _power_limit_scale(bias: FloatArray, control: FloatArray, scale: float,
-                       resistance: float, power_limit: float) -> float:
+def _power_limit_scale(
+    bias: FloatArray, control: FloatArray, scale: float, resistance: float, power_limit: float
+) -> float:
     """Largest s' <= scale with sum((bias + s' control)^2) R <= power_limit."""
     budget = power_limit / resistance
     a = float(control @ control)
@@ -84,8 +85,9 @@ def _power_limit_scale(bias: FloatArray, control: FloatArray, scale: float,
     return max(0.0, min(scale, root))
 
 
-def limit_currents(stage: Stage, bias_currents: FloatArray,
-                   control_currents: FloatArray) -> AllocationResult:
+def limit_currents(
+    stage: Stage, bias_currents: FloatArray, control_currents: FloatArray
+) -> AllocationResult:
     """Scale the control part uniformly so current and power limits hold (eq. 9, 13).
 
     Parameters
@@ -107,19 +109,32 @@ def limit_currents(stage: Stage, bias_currents: FloatArray,
     coils = stage.coils
     limit = coils.current_limit_a
     demanded = bias_currents + control_currents
-    if (float(demanded.max()) <= limit and float(demanded.min()) >= -limit
-            and float(demanded @ demanded) * coils.resistance_ohm <= coils.total_power_limit_w):
+    if (
+        float(demanded.max()) <= limit
+        and float(demanded.min()) >= -limit
+        and float(demanded @ demanded) * coils.resistance_ohm <= coils.total_power_limit_w
+    ):
         # the demand is met: no scaling (the common case, kept cheap)
-        return AllocationResult(currents=demanded, demanded=demanded.copy(),
-                                coil_saturated=np.zeros(demanded.shape, dtype=bool), scale=1.0,
-                                power_limited=False)
+        return AllocationResult(
+            currents=demanded,
+            demanded=demanded.copy(),
+            coil_saturated=np.zeros(demanded.shape, dtype=bool),
+            scale=1.0,
+            power_limited=False,
+        )
     if float(np.max(np.abs(bias_currents))) > limit:
         raise AllocationError(f'bias currents {bias_currents} exceed the limit {limit} A')
     coil_saturated = np.abs(demanded) > limit
     scale = _current_limit_scale(bias_currents, control_currents, limit)
-    power_scale = _power_limit_scale(bias_currents, control_currents, scale,
-                                     coils.resistance_ohm, coils.total_power_limit_w)
+    power_scale = _power_limit_scale(
+        bias_currents, control_currents, scale, coils.resistance_ohm, coils.total_power_limit_w
+    )
     currents = bias_currents + power_scale * control_currents
     np.clip(currents, -limit, limit, out=currents)
-    return AllocationResult(currents=currents, demanded=demanded, coil_saturated=coil_saturated,
-                            scale=power_scale, power_limited=power_scale < scale)
+    return AllocationResult(
+        currents=currents,
+        demanded=demanded,
+        coil_saturated=coil_saturated,
+        scale=power_scale,
+        power_limited=power_scale < scale,
+    )

@@ -62,12 +62,28 @@ class ControllerConfig:
             if isinstance(value, tuple):
                 object.__setattr__(self, item.name, _validated_six(item.name, value))
         _require_positive_six(self, ('lambda_gain', 'k_gain', 'epsilon', 'pid_integral_limit'))
-        _require_non_negative_six(self, ('n_gain', 'gamma_a', 'gamma_bd', 'gamma_bu',
-                                         'gamma_wc', 'sigma_a', 'sigma_bd', 'sigma_bu',
-                                         'sigma_wc', 'pid_kp', 'pid_ki', 'pid_kd'))
+        _require_non_negative_six(
+            self,
+            (
+                'n_gain',
+                'gamma_a',
+                'gamma_bd',
+                'gamma_bu',
+                'gamma_wc',
+                'sigma_a',
+                'sigma_bd',
+                'sigma_bu',
+                'sigma_wc',
+                'pid_kp',
+                'pid_ki',
+                'pid_kd',
+            ),
+        )
         if not 0.0 < self.bu_lower_fraction < 1.0 < self.bu_upper_fraction:
-            raise ConfigError('bu_lower_fraction must lie in (0, 1) and bu_upper_fraction > 1, '
-                              f'got {self.bu_lower_fraction}, {self.bu_upper_fraction}')
+            raise ConfigError(
+                'bu_lower_fraction must lie in (0, 1) and bu_upper_fraction > 1, '
+                f'got {self.bu_lower_fraction}, {self.bu_upper_fraction}'
+            )
         if not math.isfinite(self.bu_upper_fraction):
             raise ConfigError('bu_upper_fraction must be finite')
 

@@ -74,7 +74,8 @@ class Controller:
         self.model = nominal_model(stage)
         self.adaptation = Adaptation(nominal_estimates(self.model), config, self.dt_s)
         self._wrench_of_currents = force_kinematics_matrix(stage, self.model.operating_pose) * (
-            current_gains(stage, np.full(len(stage.actuators), stage.air_gap_m)))
+            current_gains(stage, np.full(len(stage.actuators), stage.air_gap_m))
+        )
         self._integral = np.zeros(6)
         self._regressor = np.zeros(self.adaptation.packed.shape[1])
         self._regressor[-1] = 1.0
@@ -101,8 +102,16 @@ class Controller:
         """Take new gains live; estimates and the PID integrator are kept."""
         self._config = config
         self.adaptation.configure(config)
-        names = ('lambda_gain', 'k_gain', 'n_gain', 'epsilon', 'pid_kp', 'pid_ki', 'pid_kd',
-                 'pid_integral_limit')
+        names = (
+            'lambda_gain',
+            'k_gain',
+            'n_gain',
+            'epsilon',
+            'pid_kp',
+            'pid_ki',
+            'pid_kd',
+            'pid_integral_limit',
+        )
         self._gains = {name: config.array(name) for name in names}
         self._inverse_epsilon = 1.0 / self._gains['epsilon']
 
@@ -123,8 +132,13 @@ class Controller:
         """Load adaptive estimates saved by :meth:`save`."""
         self.adaptation.load(path)
 
-    def step(self, pose: npt.ArrayLike, velocity: npt.ArrayLike, setpoint: SetpointSample,
-             valid: bool = True) -> ControlOutput:
+    def step(
+        self,
+        pose: npt.ArrayLike,
+        velocity: npt.ArrayLike,
+        setpoint: SetpointSample,
+        valid: bool = True,
+    ) -> ControlOutput:
         """One control period: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
         With ``valid`` False the pose is unknown: the output is the bias currents alone
@@ -153,8 +167,7 @@ class Controller:
             self._integrate(error)
         return self._output(result, applied, error, surface, frozen=not adapt)
 
-    def _asmc_step(self, x: FloatArray, dx: FloatArray,
-                   setpoint: SetpointSample) -> ControlOutput:
+    def _asmc_step(self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample) -> ControlOutput:
         """The ASMC period with the packed estimates (same law as the generic path, fewer ops).
 
         Eq. 17: ``S = dE + Lambda E``; eq. 19: ``U = B_u0_hat^-1 (ddX_d - Theta phi - Lambda dE
@@ -171,8 +184,13 @@ class Controller:
         layer = surface * self._inverse_epsilon
         np.maximum(layer, -1.0, out=layer)
         np.minimum(layer, 1.0, out=layer)
-        demand = (setpoint.acceleration - adaptation.packed @ regressor
-                  - g['lambda_gain'] * error_rate - g['k_gain'] * surface - g['n_gain'] * layer)
+        demand = (
+            setpoint.acceleration
+            - adaptation.packed @ regressor
+            - g['lambda_gain'] * error_rate
+            - g['k_gain'] * surface
+            - g['n_gain'] * layer
+        )
         control = demand / adaptation.estimates.bu0
         result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
         applied = control if result.scale == 1.0 else result.scale * control
@@ -181,20 +199,42 @@ class Controller:
             adaptation.update_packed(surface, regressor, applied)
         return self._output(result, applied, error, surface, frozen=not adapt)
 
-    def _sliding_mode_control(self, gap: FloatArray, dx: FloatArray, setpoint: SetpointSample,
-                              error_rate: FloatArray, surface: FloatArray) -> FloatArray:
+    def _sliding_mode_control(
+        self,
+        gap: FloatArray,
+        dx: FloatArray,
+        setpoint: SetpointSample,
+        error_rate: FloatArray,
+        surface: FloatArray,
+    ) -> FloatArray:
         est, g = self.adaptation.estimates, self._gains
         demand = sliding_mode_acceleration(
-            dx, gap, setpoint.acceleration, error_rate, surface,
-            est.a0, est.bd0, est.wc0, g['lambda_gain'], g['k_gain'], g['n_gain'], g['epsilon'])
+            dx,
+            gap,
+            setpoint.acceleration,
+            error_rate,
+            surface,
+            est.a0,
+            est.bd0,
+            est.wc0,
+            g['lambda_gain'],
+            g['k_gain'],
+            g['n_gain'],
+            g['epsilon'],
+        )
         return sliding_mode_control(demand, est.bu0)
 
-    def _pid_control(self, error: FloatArray, error_rate: FloatArray,
-                     setpoint: SetpointSample) -> FloatArray:
+    def _pid_control(
+        self, error: FloatArray, error_rate: FloatArray, setpoint: SetpointSample
+    ) -> FloatArray:
         """Per-axis PID on E; derivative on the measured velocity error; ddX_d feed-forward."""
         g = self._gains
-        demand = (setpoint.acceleration - g['pid_kp'] * error - g['pid_ki'] * self._integral
-                  - g['pid_kd'] * error_rate)
+        demand = (
+            setpoint.acceleration
+            - g['pid_kp'] * error
+            - g['pid_ki'] * self._integral
+            - g['pid_kd'] * error_rate
+        )
         return sliding_mode_control(demand, self.adaptation.nominal.bu0)
 
     def _integrate(self, error: FloatArray) -> None:
@@ -202,20 +242,32 @@ class Controller:
         self._integral += self.dt_s * error
         np.clip(self._integral, -limit, limit, out=self._integral)
 
-    def _output(self, result: AllocationResult, applied: FloatArray, error: FloatArray,
-                surface: FloatArray, frozen: bool) -> ControlOutput:
+    def _output(
+        self,
+        result: AllocationResult,
+        applied: FloatArray,
+        error: FloatArray,
+        surface: FloatArray,
+        frozen: bool,
+    ) -> ControlOutput:
         return ControlOutput(
-            currents=result.currents, virtual_control=self.model.bias_control + applied,
+            currents=result.currents,
+            virtual_control=self.model.bias_control + applied,
             wrench_command=self._wrench_of_currents @ result.currents,
-            tracking_error=error, sliding_surface=surface, saturated=result.saturated,
-            coil_saturated=result.coil_saturated, saturation_scale=result.scale,
-            estimate_norms=self.adaptation.norms(), adaptation_frozen=frozen,
+            tracking_error=error,
+            sliding_surface=surface,
+            saturated=result.saturated,
+            coil_saturated=result.coil_saturated,
+            saturation_scale=result.scale,
+            estimate_norms=self.adaptation.norms(),
+            adaptation_frozen=frozen,
             coil_power_w=float(result.currents @ result.currents) * self._resistance,
         )
 
 
-def make_controller(kind: str, stage: Stage, config: ControllerConfig | None = None,
-                    dt_s: float = 1e-3) -> Controller:
+def make_controller(
+    kind: str, stage: Stage, config: ControllerConfig | None = None, dt_s: float = 1e-3
+) -> Controller:
     """Build the controller ``kind`` ('asmc' | 'smc' | 'pid') for ``stage`` at period ``dt_s``.
 
     'smc' is the law of eq. 19 with the estimates frozen at nominal; 'pid' a per-axis PID

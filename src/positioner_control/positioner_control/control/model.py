@@ -103,7 +103,8 @@ def gap_jacobian(stage: Stage, pose: FloatArray) -> FloatArray:
         delta = np.zeros(6)
         delta[axis] = _GAP_JACOBIAN_STEP
         jac[:, axis] = (air_gaps(stage, pose + delta) - air_gaps(stage, pose - delta)) / (
-            2.0 * _GAP_JACOBIAN_STEP)
+            2.0 * _GAP_JACOBIAN_STEP
+        )
     return jac
 
 
@@ -122,8 +123,14 @@ def nominal_model(stage: Stage) -> NominalModel:
     if not np.allclose(current_gains(stage, gaps), stage.actuator_arrays.k_u0_n_a):
         raise ConfigError('the air gaps at the operating pose differ from the operating gap')
     return NominalModel(
-        mass_matrix=np.array(stage.mass_matrix), damping_matrix=damping_matrix(stage),
-        gap_matrix=b_d, input_matrix=b_u, gravity_wrench=gravity, bias_control=bias_control,
-        bias_currents=bias_currents, gap_jacobian=gap_jacobian(stage, pose),
-        operating_pose=pose, operating_gap_m=stage.air_gap_m,
+        mass_matrix=np.array(stage.mass_matrix),
+        damping_matrix=damping_matrix(stage),
+        gap_matrix=b_d,
+        input_matrix=b_u,
+        gravity_wrench=gravity,
+        bias_control=bias_control,
+        bias_currents=bias_currents,
+        gap_jacobian=gap_jacobian(stage, pose),
+        operating_pose=pose,
+        operating_gap_m=stage.air_gap_m,
     )

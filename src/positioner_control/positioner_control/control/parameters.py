@@ -51,27 +51,57 @@ _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
 )
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec('controller', 'asmc', f'control law, one of {CONTROLLER_KINDS}',
-                  choices=CONTROLLER_KINDS),
-    ParameterSpec('dt_s', 1e-3, 'control period used by the adaptive laws and PID [s]',
-                  1e-5, 0.1, read_only=True),
-    ParameterSpec('stage_path', '', 'stage description YAML; empty = the shipped one',
-                  read_only=True),
-    ParameterSpec('adaptation_path', 'adaptation.json',
-                  'default file of save_adaptation / load_adaptation (JSON)'),
-    *(ParameterSpec(name, tuple(getattr(_DEFAULTS, name)), f'{text}; order x y z psi phi theta',
-                    low, high) for name, text, low, high in _GAIN_ROWS),
-    ParameterSpec('bu_lower_fraction', _DEFAULTS.bu_lower_fraction,
-                  'projection: lower bound of B_u0_hat diagonal / nominal [1]', 0.01, 0.99),
-    ParameterSpec('bu_upper_fraction', _DEFAULTS.bu_upper_fraction,
-                  'projection: upper bound of B_u0_hat diagonal / nominal [1]', 1.01, 100.0),
-    ParameterSpec('leak_to_nominal', _DEFAULTS.leak_to_nominal,
-                  'sigma-modification leaks towards the nominal model (False: towards zero, '
-                  'as in eq. 24)'),
+    ParameterSpec(
+        'controller', 'asmc', f'control law, one of {CONTROLLER_KINDS}', choices=CONTROLLER_KINDS
+    ),
+    ParameterSpec(
+        'dt_s',
+        1e-3,
+        'control period used by the adaptive laws and PID [s]',
+        1e-5,
+        0.1,
+        read_only=True,
+    ),
+    ParameterSpec(
+        'stage_path', '', 'stage description YAML; empty = the shipped one', read_only=True
+    ),
+    ParameterSpec(
+        'adaptation_path',
+        'adaptation.json',
+        'default file of save_adaptation / load_adaptation (JSON)',
+    ),
+    *(
+        ParameterSpec(
+            name, tuple(getattr(_DEFAULTS, name)), f'{text}; order x y z psi phi theta', low, high
+        )
+        for name, text, low, high in _GAIN_ROWS
+    ),
+    ParameterSpec(
+        'bu_lower_fraction',
+        _DEFAULTS.bu_lower_fraction,
+        'projection: lower bound of B_u0_hat diagonal / nominal [1]',
+        0.01,
+        0.99,
+    ),
+    ParameterSpec(
+        'bu_upper_fraction',
+        _DEFAULTS.bu_upper_fraction,
+        'projection: upper bound of B_u0_hat diagonal / nominal [1]',
+        1.01,
+        100.0,
+    ),
+    ParameterSpec(
+        'leak_to_nominal',
+        _DEFAULTS.leak_to_nominal,
+        'sigma-modification leaks towards the nominal model (False: towards zero, as in eq. 24)',
+    ),
 )
 
 GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
-    'bu_lower_fraction', 'bu_upper_fraction', 'leak_to_nominal')
+    'bu_lower_fraction',
+    'bu_upper_fraction',
+    'leak_to_nominal',
+)
 """Parameters that map one-to-one onto :class:`ControllerConfig` fields."""
 
 _BY_NAME = {spec.name: spec for spec in PARAMETERS}
@@ -107,8 +137,9 @@ def check_value(name: str, value: ParamValue) -> None:
             raise ConfigError(f'{name}: {number} is above the maximum {spec.high}')
 
 
-def config_with_changes(config: ControllerConfig,
-                        changes: dict[str, ParamValue]) -> ControllerConfig:
+def config_with_changes(
+    config: ControllerConfig, changes: dict[str, ParamValue]
+) -> ControllerConfig:
     """``config`` with the gain ``changes`` applied, every value range-checked and validated."""
     gains: dict[str, ParamValue] = {}
     for name, value in changes.items():

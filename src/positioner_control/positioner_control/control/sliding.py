@@ -16,8 +16,9 @@ def tracking_error(pose: FloatArray, desired_pose: FloatArray) -> FloatArray:
     return result
 
 
-def sliding_surface(error: FloatArray, error_rate: FloatArray,
-                    lambda_gain: FloatArray) -> FloatArray:
+def sliding_surface(
+    error: FloatArray, error_rate: FloatArray, lambda_gain: FloatArray
+) -> FloatArray:
     """Sliding surface ``S = dE + Lambda E`` with diagonal Lambda (paper eq. 17)."""
     result: FloatArray = error_rate + lambda_gain * error
     return result
@@ -33,9 +34,17 @@ def boundary_layer_saturation(surface: FloatArray, epsilon: FloatArray) -> Float
 
 
 def sliding_mode_acceleration(
-    velocity: FloatArray, gap_deviation: FloatArray, desired_acceleration: FloatArray,
-    error_rate: FloatArray, surface: FloatArray, a0_hat: FloatArray, bd0_hat: FloatArray,
-    wc0_hat: FloatArray, lambda_gain: FloatArray, k_gain: FloatArray, n_gain: FloatArray,
+    velocity: FloatArray,
+    gap_deviation: FloatArray,
+    desired_acceleration: FloatArray,
+    error_rate: FloatArray,
+    surface: FloatArray,
+    a0_hat: FloatArray,
+    bd0_hat: FloatArray,
+    wc0_hat: FloatArray,
+    lambda_gain: FloatArray,
+    k_gain: FloatArray,
+    n_gain: FloatArray,
     epsilon: FloatArray,
 ) -> FloatArray:
     """The bracket of eq. 19, a per-unit-inertia acceleration demand [m/s^2, rad/s^2].
@@ -46,15 +55,20 @@ def sliding_mode_acceleration(
     :func:`sliding_mode_control`.
     """
     result: FloatArray = (
-        desired_acceleration - a0_hat @ velocity - bd0_hat @ gap_deviation - wc0_hat
-        - lambda_gain * error_rate - k_gain * surface
+        desired_acceleration
+        - a0_hat @ velocity
+        - bd0_hat @ gap_deviation
+        - wc0_hat
+        - lambda_gain * error_rate
+        - k_gain * surface
         - n_gain * boundary_layer_saturation(surface, epsilon)
     )
     return result
 
 
-def sliding_mode_control(acceleration_demand: FloatArray,
-                         bu0_hat_diagonal: FloatArray) -> FloatArray:
+def sliding_mode_control(
+    acceleration_demand: FloatArray, bu0_hat_diagonal: FloatArray
+) -> FloatArray:
     """``U_AS = B_u0_hat^-1 v`` (paper eq. 19) for the diagonal (projected) ``B_u0_hat``."""
     result: FloatArray = acceleration_demand / bu0_hat_diagonal
     return result
