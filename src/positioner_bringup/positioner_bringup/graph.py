@@ -505,9 +505,10 @@ class ClockMonitor:
         import rclpy
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
+        from rclpy.utilities import ok
         from rosgraph_msgs.msg import Clock
 
-        if not rclpy.ok():
+        if not ok():
             rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node('positioner_run_monitor')
         self._node.create_subscription(
@@ -533,9 +534,9 @@ class ClockMonitor:
 
     def close(self) -> None:
         if self._node is not None:
-            import rclpy
+            from rclpy.utilities import try_shutdown
 
             self._executor.shutdown()
             self._node.destroy_node()
-            rclpy.try_shutdown()
+            try_shutdown()
             self._node = None
