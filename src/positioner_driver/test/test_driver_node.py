@@ -87,7 +87,11 @@ def loop(tmp_path: Path) -> Iterator[tuple[Loop, NodeProcess]]:
         'positioner_driver',
         'driver',
         log_dir=tmp_path,
-        parameters={'sim.seed': 5, 'status_rate_hz': 20.0},
+        # the PD loop runs in this (pytest) process, which a loaded 2-core machine can stall
+        # for tens of ms: a 0.2 s watchdog keeps that from landing the platen mid-test, while
+        # stopping the loop still lands it well within the 2 s this test waits (the 20-period
+        # default's reaction is covered by test_safety.py and test_driver_sim.py)
+        parameters={'sim.seed': 5, 'status_rate_hz': 20.0, 'watchdog_periods': 200},
     )
     try:
         driver.start()
