@@ -33,8 +33,9 @@ ATOL = 1e-15
 COMPARED = {'/positioner/state': ('pose', 'velocity'), '/positioner/coil_currents': ('current',)}
 
 
-def _by_index(bag: Path, topic: str, fields: tuple[str, ...]
-              ) -> tuple[npt.NDArray[np.int64], dict[str, npt.NDArray[np.float64]]]:
+def _by_index(
+    bag: Path, topic: str, fields: tuple[str, ...]
+) -> tuple[npt.NDArray[np.int64], dict[str, npt.NDArray[np.float64]]]:
     arrays = topic_to_arrays(bag, topic, (*fields, 'sample_index'))
     index, first = np.unique(arrays['sample_index'], return_index=True)
     return index, {f: np.asarray(arrays[f], dtype=np.float64)[first] for f in fields}
@@ -54,7 +55,8 @@ def mismatches(recorded: Path, replayed: Path) -> dict[str, float]:
             scale = np.max(np.abs(a[field]), axis=0)
             diff = np.abs(a[field][ka] - b[field][kb])
             worst[f'{topic}:{field}'] = float(
-                np.max((diff - ATOL) / np.where(scale > 0, scale, 1.0)))
+                np.max((diff - ATOL) / np.where(scale > 0, scale, 1.0))
+            )
     return worst
 
 
@@ -69,8 +71,16 @@ def test_there_are_golden_bags_with_their_recording_parameters() -> None:
     assert len(GOLDEN_BAGS) >= 2
     for name in GOLDEN_BAGS:
         bag = open_bag(GOLDEN / name)
-        for key in ('golden_name', 'record_command', 'experiment', 'controller', 'seed',
-                    'duration_s', 'params_controller', 'params_sim'):
+        for key in (
+            'golden_name',
+            'record_command',
+            'experiment',
+            'controller',
+            'seed',
+            'duration_s',
+            'params_controller',
+            'params_sim',
+        ):
             assert bag.custom_data.get(key), f'{name}: no {key} in the metadata'
         assert bag.custom_data['golden_name'] == name
         assert not bag.problems, f'{name}: {bag.problems}'
@@ -78,16 +88,16 @@ def test_there_are_golden_bags_with_their_recording_parameters() -> None:
 
 
 @pytest.mark.parametrize('name', GOLDEN_BAGS)
-def test_replayed_state_and_currents_match_the_golden_bag(replays: dict[str, Path],
-                                                          name: str) -> None:
+def test_replayed_state_and_currents_match_the_golden_bag(
+    replays: dict[str, Path], name: str
+) -> None:
     worst = mismatches(GOLDEN / name, replays[name])
     assert worst, 'nothing compared'
     assert all(v <= RTOL for k, v in worst.items() if not k.endswith(':missing')), worst
     assert all(v == 0 for k, v in worst.items() if k.endswith(':missing')), worst
 
 
-def test_a_ten_percent_lambda_change_is_detected_in_the_currents(
-        tmp_path: Path) -> None:
+def test_a_ten_percent_lambda_change_is_detected_in_the_currents(tmp_path: Path) -> None:
     name = min(GOLDEN_BAGS, key=lambda n: open_bag(GOLDEN / n).message_count)
     changed = {'controller': {'lambda_gain': [22.0] * 6}}  # default 20 1/s on every axis
     replayed = replay(GOLDEN / name, None, changed, tmp_path) / 'bag'

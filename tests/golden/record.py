@@ -38,23 +38,41 @@ ROOT = HERE.parent.parent
 CONFIG = ROOT / 'src' / 'positioner_bringup' / 'config'
 SENSORS = '/positioner/sensors'
 SETPOINT = '/positioner/setpoint'
-KEPT = (SENSORS, SETPOINT, '/positioner/state', '/positioner/coil_currents',
-        '/positioner/controller/status')
+KEPT = (
+    SENSORS,
+    SETPOINT,
+    '/positioner/state',
+    '/positioner/coil_currents',
+    '/positioner/controller/status',
+)
 ORDER = {SETPOINT: 0, SENSORS: 1}
 """At equal header stamps: the setpoint, then the sample, then the outputs it caused."""
 
 GOLDEN: dict[str, dict[str, str | float | int]] = {
     'z_ramp_1500ms': {'experiment': 'z_ramp', 'duration_s': 1.5, 'seed': 0, 'controller': 'asmc'},
-    'y_sine_1s': {'experiment': 'y_sine', 'duration_s': 1.0, 'seed': 7,
-                      'controller': 'asmc'},
+    'y_sine_1s': {'experiment': 'y_sine', 'duration_s': 1.0, 'seed': 7, 'controller': 'asmc'},
 }
 
 
 def run_command(spec: dict[str, str | float | int], runs_dir: Path) -> list[str]:
     """The ``positioner run`` command line of one golden bag."""
-    return ['positioner', 'run', str(spec['experiment']), '--duration', str(spec['duration_s']),
-            '--seed', str(spec['seed']), '--controller', str(spec['controller']),
-            '--topology', 'composed', '--clock', 'lockstep', '--runs-dir', str(runs_dir)]
+    return [
+        'positioner',
+        'run',
+        str(spec['experiment']),
+        '--duration',
+        str(spec['duration_s']),
+        '--seed',
+        str(spec['seed']),
+        '--controller',
+        str(spec['controller']),
+        '--topology',
+        'composed',
+        '--clock',
+        'lockstep',
+        '--runs-dir',
+        str(runs_dir),
+    ]
 
 
 def _stamp_ns(msg: object) -> int:
@@ -70,13 +88,14 @@ def trim(source: Path, target: Path, extra: dict[str, str]) -> int:
     bag = open_bag(source)
     decoded = bag.messages(list(KEPT), decode=True)
     raw = bag.messages(list(KEPT), decode=False)
-    items = [(_stamp_ns(d.data), ORDER.get(d.topic, 2), i, r.topic, r.stamp_ns, bytes(r.data))
-             for i, (d, r) in enumerate(zip(decoded, raw, strict=True))]
+    items = [
+        (_stamp_ns(d.data), ORDER.get(d.topic, 2), i, r.topic, r.stamp_ns, bytes(r.data))
+        for i, (d, r) in enumerate(zip(decoded, raw, strict=True))
+    ]
     items.sort()
     custom = {**bag.custom_data, **extra}
     description = custom.pop('description', '')
-    with BagWriter(target, compression='zstd', description=description,
-                   custom_data=custom) as out:
+    with BagWriter(target, compression='zstd', description=description, custom_data=custom) as out:
         for topic in KEPT:
             info = bag.topics[topic]
             out.add_topic(topic, info.msgtype, info.qos_profiles)
@@ -93,17 +112,21 @@ def record(name: str, work: Path) -> Path:
     command = run_command(spec, work)
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 60))
-    result = subprocess.run(command, env=env, capture_output=True, text=True, check=False,
-                            timeout=600)
+    result = subprocess.run(
+        command, env=env, capture_output=True, text=True, check=False, timeout=600
+    )
     if result.returncode != 0:
-        raise SystemExit(f'{name}: {" ".join(command)} failed ({result.returncode}):\n'
-                         f'{result.stderr[-2000:]}')
+        raise SystemExit(
+            f'{name}: {" ".join(command)} failed ({result.returncode}):\n{result.stderr[-2000:]}'
+        )
     run_dir = Path(result.stdout.strip().splitlines()[-1])
-    extra = {'golden_name': name,
-             'record_command': f'python tests/golden/record.py {name}  # runs: '
-                               + ' '.join(command[:-2]),
-             'golden_kept_topics': ','.join(KEPT),
-             'golden_order': 'header stamp, setpoint before sensors at equal stamps'}
+    extra = {
+        'golden_name': name,
+        'record_command': f'python tests/golden/record.py {name}  # runs: '
+        + ' '.join(command[:-2]),
+        'golden_kept_topics': ','.join(KEPT),
+        'golden_order': 'header stamp, setpoint before sensors at equal stamps',
+    }
     for path in sorted(CONFIG.glob('*.yaml')):
         extra[f'params_{path.stem}'] = json.dumps(yaml.safe_load(path.read_text('utf8')))
     target = HERE / name
@@ -116,10 +139,16 @@ def record(name: str, work: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('names', nargs='*', choices=[[], *GOLDEN], default=[],
-                        help=f'golden bags to re-record (default all: {", ".join(GOLDEN)})')
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        'names',
+        nargs='*',
+        choices=[[], *GOLDEN],
+        default=[],
+        help=f'golden bags to re-record (default all: {", ".join(GOLDEN)})',
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix='golden-') as work:
         for name in args.names or list(GOLDEN):

@@ -47,23 +47,33 @@ def _call(node: Node, client: Any, request: Any) -> Any:
     return future.result()
 
 
-def test_each_state_gets_one_current_command_with_its_sample_index(start_node: Any,
-                                                                   probe: Node) -> None:
+def test_each_state_gets_one_current_command_with_its_sample_index(
+    start_node: Any, probe: Node
+) -> None:
     stage = load_stage()
     node = start_node('positioner_control', 'controller')
     node.wait_for_log('ready', timeout_s=20.0)
     received: list[CoilCurrents] = []
     statuses: list[ControllerStatus] = []
-    state_pub = probe.create_publisher(PlatenState, '/positioner/state',
-                                       qos_from_spec(topic_by_name('/positioner/state')))
-    probe.create_subscription(CoilCurrents, '/positioner/coil_currents', received.append,
-                              qos_from_spec(topic_by_name('/positioner/coil_currents')))
-    probe.create_subscription(ControllerStatus, '/positioner/controller/status',
-                              statuses.append,
-                              qos_from_spec(topic_by_name('/positioner/controller/status')))
+    state_pub = probe.create_publisher(
+        PlatenState, '/positioner/state', qos_from_spec(topic_by_name('/positioner/state'))
+    )
+    probe.create_subscription(
+        CoilCurrents,
+        '/positioner/coil_currents',
+        received.append,
+        qos_from_spec(topic_by_name('/positioner/coil_currents')),
+    )
+    probe.create_subscription(
+        ControllerStatus,
+        '/positioner/controller/status',
+        statuses.append,
+        qos_from_spec(topic_by_name('/positioner/controller/status')),
+    )
     assert _spin_until(probe, lambda: state_pub.get_subscription_count() > 0, 15.0)
-    assert _spin_until(probe, lambda: probe.count_publishers('/positioner/coil_currents') > 0,
-                       15.0)
+    assert _spin_until(
+        probe, lambda: probe.count_publishers('/positioner/coil_currents') > 0, 15.0
+    )
     time.sleep(0.5)
     for index in range(100, 120):
         state = PlatenState()
@@ -71,8 +81,7 @@ def test_each_state_gets_one_current_command_with_its_sample_index(start_node: A
         state.valid = True
         state.sample_index = index
         state_pub.publish(state)
-        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in received),
-                           5.0)
+        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in received), 5.0)
     indices = [m.sample_index for m in received]
     assert indices == list(range(100, 120))
     hover = received[-1].current
@@ -83,8 +92,9 @@ def test_each_state_gets_one_current_command_with_its_sample_index(start_node: A
     assert not statuses[-1].setpoint_clamped
 
 
-def test_a_bad_gain_is_rejected_with_a_reason_and_reset_answers(start_node: Any,
-                                                               probe: Node) -> None:
+def test_a_bad_gain_is_rejected_with_a_reason_and_reset_answers(
+    start_node: Any, probe: Node
+) -> None:
     node = start_node('positioner_control', 'controller')
     node.wait_for_log('ready', timeout_s=20.0)
     params = probe.create_client(SetParameters, '/controller/set_parameters')
@@ -94,8 +104,10 @@ def test_a_bad_gain_is_rejected_with_a_reason_and_reset_answers(start_node: Any,
     assert not result.successful
     assert 'lambda_gain' in result.reason
     good = SetParameters.Request()
-    good.parameters = [Parameter('k_gain', value=[30.0] * 6).to_parameter_msg(),
-                       Parameter('controller', value='pid').to_parameter_msg()]
+    good.parameters = [
+        Parameter('k_gain', value=[30.0] * 6).to_parameter_msg(),
+        Parameter('controller', value='pid').to_parameter_msg(),
+    ]
     assert all(r.successful for r in _call(probe, params, good).results)
     wrong = SetParameters.Request()
     wrong.parameters = [Parameter('controller', value='lqr').to_parameter_msg()]
@@ -114,32 +126,45 @@ def _setpoint_at(y_m: float, stamp_ns: int) -> Setpoint:
     return msg
 
 
-def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(start_node: Any,
-                                                                       probe: Node) -> None:
+def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
+    start_node: Any, probe: Node
+) -> None:
     """Exact stamp match; future setpoints wait until due; unstamped ones apply at once."""
     stage = load_stage()
     node = start_node('positioner_control', 'controller')
     node.wait_for_log('ready', timeout_s=20.0)
     statuses: list[ControllerStatus] = []
-    state_pub = probe.create_publisher(PlatenState, '/positioner/state',
-                                       qos_from_spec(topic_by_name('/positioner/state')))
+    state_pub = probe.create_publisher(
+        PlatenState, '/positioner/state', qos_from_spec(topic_by_name('/positioner/state'))
+    )
     setpoint_pub = probe.create_publisher(
-        Setpoint, '/positioner/setpoint',
-        qos_from_spec(replace(topic_by_name('/positioner/setpoint'), depth=10)))
-    probe.create_subscription(ControllerStatus, '/positioner/controller/status',
-                              statuses.append,
-                              qos_from_spec(topic_by_name('/positioner/controller/status')))
-    assert _spin_until(probe, lambda: state_pub.get_subscription_count() > 0
-                       and setpoint_pub.get_subscription_count() > 0
-                       and probe.count_publishers('/positioner/controller/status') > 0, 15.0)
+        Setpoint,
+        '/positioner/setpoint',
+        qos_from_spec(replace(topic_by_name('/positioner/setpoint'), depth=10)),
+    )
+    probe.create_subscription(
+        ControllerStatus,
+        '/positioner/controller/status',
+        statuses.append,
+        qos_from_spec(topic_by_name('/positioner/controller/status')),
+    )
+    assert _spin_until(
+        probe,
+        lambda: (
+            state_pub.get_subscription_count() > 0
+            and setpoint_pub.get_subscription_count() > 0
+            and probe.count_publishers('/positioner/controller/status') > 0
+        ),
+        15.0,
+    )
     ms = 1_000_000
     base = 50 * 1_000_000_000
     # (setpoints published before the state: (y, stamp)), state stamp, the y it must track
     plan = [
         ([(1e-4, 0), (2e-4, base + 3 * ms), (3e-4, base + 5 * ms)], base + 1 * ms, 1e-4),
-        ([], base + 2 * ms, 1e-4),   # the stamped ones are still in the future
-        ([], base + 3 * ms, 2e-4),   # exact stamp match
-        ([], base + 4 * ms, 2e-4),   # held between stamps
+        ([], base + 2 * ms, 1e-4),  # the stamped ones are still in the future
+        ([], base + 3 * ms, 2e-4),  # exact stamp match
+        ([], base + 4 * ms, 2e-4),  # held between stamps
         ([], base + 5 * ms, 3e-4),
         ([(-1e-4, 0)], base + 6 * ms, -1e-4),  # unstamped: applies at once
         ([(-2e-4, base + 6 * ms)], base + 6 * ms, -2e-4),  # same stamp, newer: it wins
@@ -156,8 +181,7 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(start_nod
         state.valid = True
         state.sample_index = index
         state_pub.publish(state)
-        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in statuses),
-                           5.0)
+        assert _spin_until(probe, lambda i=index: any(m.sample_index == i for m in statuses), 5.0)
         status = next(m for m in statuses if m.sample_index == index)
         tracked = stage.operating_pose[1] - status.tracking_error[1]  # E = X - X_d
         assert tracked == pytest.approx(y_m, abs=1e-12), f'state {index}'
