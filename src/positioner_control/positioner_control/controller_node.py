@@ -61,18 +61,23 @@ STATUS_CHECK_PERIOD_S = 0.5
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
     """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy[spec.reliability.upper()],
-                      durability=DurabilityPolicy[spec.durability.upper()])
+    return QoSProfile(
+        depth=spec.depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        durability=DurabilityPolicy[spec.durability.upper()],
+    )
 
 
 def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=spec.name, description=spec.description,
-                                     read_only=spec.read_only)
+    descriptor = ParameterDescriptor(
+        name=spec.name, description=spec.description, read_only=spec.read_only
+    )
     if spec.low is not None and spec.high is not None:
         if isinstance(spec.default, float):
             descriptor.floating_point_range = [
-                FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+                FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+            ]
         else:
             descriptor.additional_constraints = f'every element in [{spec.low}, {spec.high}]'
     if spec.choices:
@@ -103,22 +108,32 @@ class ControllerNode(Node):
         self._controller = make_controller(self._kind, self._stage, self._config, self._dt_s)
         # (setpoint, clamped) by stamp; the activation hold until the first one is due
         self._setpoints: SetpointBuffer[tuple[SetpointSample, bool]] = SetpointBuffer(
-            SETPOINT_BUFFER_SIZE)
+            SETPOINT_BUFFER_SIZE
+        )
         self._activation_hold: tuple[SetpointSample, bool] | None = None
         self._no_state_hold = (SetpointSample.at_rest(self._stage.operating_pose), False)
         self._setpoint_clamped = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._currents_pub = self.create_publisher(
-            CoilCurrents, topic_by_name('/positioner/coil_currents').name,
-            qos_from_spec(topic_by_name('/positioner/coil_currents')))
+            CoilCurrents,
+            topic_by_name('/positioner/coil_currents').name,
+            qos_from_spec(topic_by_name('/positioner/coil_currents')),
+        )
         self._status_pub = self.create_publisher(
-            ControllerStatus, '/positioner/controller/status',
-            qos_from_spec(topic_by_name('/positioner/controller/status')))
+            ControllerStatus,
+            '/positioner/controller/status',
+            qos_from_spec(topic_by_name('/positioner/controller/status')),
+        )
         setpoint_qos = replace(topic_by_name('/positioner/setpoint'), depth=SETPOINT_BUFFER_SIZE)
-        self.create_subscription(Setpoint, '/positioner/setpoint', self._on_setpoint,
-                                 qos_from_spec(setpoint_qos))
-        self.create_subscription(PlatenState, '/positioner/state', self._on_state,
-                                 qos_from_spec(topic_by_name('/positioner/state')))
+        self.create_subscription(
+            Setpoint, '/positioner/setpoint', self._on_setpoint, qos_from_spec(setpoint_qos)
+        )
+        self.create_subscription(
+            PlatenState,
+            '/positioner/state',
+            self._on_state,
+            qos_from_spec(topic_by_name('/positioner/state')),
+        )
         self._create_services()
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
@@ -126,12 +141,14 @@ class ControllerNode(Node):
         self._status_subscribed = True
         stamps = 'the states (sim time)' if self._stamp_from_state else 'now'
         self.get_logger().info(
-            f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}')
+            f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}'
+        )
 
     def _param(self, name: str) -> Any:
         value = self.get_parameter(name).value
-        return tuple(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
-            else value
+        return (
+            tuple(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
+        )
 
     def _create_services(self) -> None:
         self.create_service(Trigger, '~/reset_adaptation', self._on_reset)
@@ -169,15 +186,18 @@ class ControllerNode(Node):
 
     def _on_setpoint(self, msg: Setpoint) -> None:
         try:
-            requested = SetpointSample(np.array(msg.pose), np.array(msg.velocity),
-                                       np.array(msg.acceleration))
+            requested = SetpointSample(
+                np.array(msg.pose), np.array(msg.velocity), np.array(msg.acceleration)
+            )
         except ControlError as error:
             self.get_logger().error(f'setpoint ignored: {error}')
             return
         setpoint, clamped = clamp_setpoint(self._stage, requested)
         if clamped:
-            self.get_logger().warning(f'setpoint {requested.pose.tolist()} outside the travel, '
-                                      f'clamped to {setpoint.pose.tolist()}')
+            self.get_logger().warning(
+                f'setpoint {requested.pose.tolist()} outside the travel, '
+                f'clamped to {setpoint.pose.tolist()}'
+            )
         stamp = msg.header.stamp
         self._setpoints.add(stamp.sec * 1_000_000_000 + stamp.nanosec, (setpoint, clamped))
 
@@ -195,8 +215,9 @@ class ControllerNode(Node):
                 self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
             chosen = self._activation_hold or self._no_state_hold
         setpoint, self._setpoint_clamped = chosen
-        out = self._controller.step(pose if valid else np.zeros(6),
-                                    velocity if valid else np.zeros(6), setpoint, valid)
+        out = self._controller.step(
+            pose if valid else np.zeros(6), velocity if valid else np.zeros(6), setpoint, valid
+        )
         stamp = msg.header.stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
@@ -225,8 +246,9 @@ class ControllerNode(Node):
         status.saturated = out.saturated
         status.coil_saturated = out.coil_saturated.tolist()  # bool[N] wants Python bools
         status.saturation_scale = out.saturation_scale
-        (status.norm_a_hat, status.norm_bd_hat, status.norm_bu_hat,
-         status.norm_wc_hat) = out.estimate_norms
+        (status.norm_a_hat, status.norm_bd_hat, status.norm_bu_hat, status.norm_wc_hat) = (
+            out.estimate_norms
+        )
         status.adaptation_frozen = out.adaptation_frozen
         status.coil_power = out.coil_power_w
         status.setpoint_clamped = self._setpoint_clamped
@@ -247,8 +269,9 @@ class ControllerNode(Node):
     def _file(self, path: str) -> Path:
         return Path(path or str(self.get_parameter('adaptation_path').value))
 
-    def _on_save(self, request: SaveAdaptation.Request,
-                 response: SaveAdaptation.Response) -> SaveAdaptation.Response:
+    def _on_save(
+        self, request: SaveAdaptation.Request, response: SaveAdaptation.Response
+    ) -> SaveAdaptation.Response:
         path = self._file(request.path)
         try:
             self._controller.save(path)
@@ -257,8 +280,9 @@ class ControllerNode(Node):
             response.success, response.message = False, f'cannot save to {path}: {error}'
         return response
 
-    def _on_load(self, request: LoadAdaptation.Request,
-                 response: LoadAdaptation.Response) -> LoadAdaptation.Response:
+    def _on_load(
+        self, request: LoadAdaptation.Request, response: LoadAdaptation.Response
+    ) -> LoadAdaptation.Response:
         path = self._file(request.path)
         try:
             self._controller.load(path)
@@ -271,9 +295,11 @@ class ControllerNode(Node):
 def _executor() -> Any:
     try:
         from rclpy.experimental import EventsExecutor
+
         return EventsExecutor()
     except ImportError:  # pragma: no cover - older rclpy
         from rclpy.executors import SingleThreadedExecutor
+
         return SingleThreadedExecutor()
 
 

@@ -148,10 +148,15 @@ class SimNode(Node):
         self.setpoint_stamp_ns = -1
         self._setpoint_sub = (
             self.create_subscription(
-                Setpoint, SETPOINT.name, self._on_setpoint,
-                QoSProfile(depth=64, history=HistoryPolicy.KEEP_LAST,
-                           reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL),
+                Setpoint,
+                SETPOINT.name,
+                self._on_setpoint,
+                QoSProfile(
+                    depth=64,
+                    history=HistoryPolicy.KEEP_LAST,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                ),
             )
             if self.clock_mode == 'lockstep' and self.wait_for_setpoint
             else None
@@ -187,8 +192,9 @@ class SimNode(Node):
 
     def _on_setpoint(self, msg: Setpoint) -> None:
         stamp = msg.header.stamp
-        self.setpoint_stamp_ns = max(self.setpoint_stamp_ns,
-                                     int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
+        self.setpoint_stamp_ns = max(
+            self.setpoint_stamp_ns, int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        )
 
     def setpoint_due(self, time_s: float) -> bool:
         """True when no setpoint is awaited for ``time_s`` (or it has been published)."""
@@ -325,8 +331,11 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
         if not answered:
             node.stats['timeouts'] += 1
         sample = node.sim.step(node.command)
-        if not _spin_until(executor, time.monotonic() + node.timeout_s,
-                           lambda t=sample.time_s: node.setpoint_due(t)):
+        if not _spin_until(
+            executor,
+            time.monotonic() + node.timeout_s,
+            lambda t=sample.time_s: node.setpoint_due(t),
+        ):
             node.stats['setpoint_timeouts'] += 1
         node.publish(sample)
 
