@@ -4,15 +4,12 @@ Mass +30 %, damping x2, k_u -20 %, each and all together, on the Z ramp (0 -> 2 
 steady-state max error, Z steady-state RMS, hover power) and the Y sine (1 mm amplitude at
 0.25 Hz; y RMS error). Requirement: every error within 2x of the ASMC's nominal error.
 
-The combined case needs more hover power than the stage's total power limit (the 30 % heavier
-platen's extra weight falls on coils 20 % weaker: 2.33 W / 0.8^2 = 3.6 W > 3 W), so no
-controller can hover it on the shipped stage; it is run on a copy of the stage whose power limit
-is 4 W, and a separate test pins the infeasibility down.
+The combined case is the hardest for the coils: the 30 % heavier platen's extra weight falls
+on coils 20 % weaker, 2.33 W / 0.8^2 = 3.6 W of hover power, which the stage's 4 W total
+power limit and 0.5 A per-coil limit still admit (a separate test checks that).
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 import pytest
@@ -34,22 +31,11 @@ CASES = {
     'k_u_minus_20': Mismatch(k_u_scale=0.8),
     'all_together': Mismatch(mass_scale=1.3, damping_scale=2.0, k_u_scale=0.8),
 }
-COMBINED_POWER_LIMIT_W = 4.0
 
 
 @pytest.fixture(scope='module')
 def stage() -> Stage:
     return load_stage()
-
-
-def _with_power_limit(stage: Stage, limit_w: float) -> Stage:
-    return dataclasses.replace(
-        stage, coils=dataclasses.replace(stage.coils, total_power_limit_w=limit_w)
-    )
-
-
-def _stage_for(stage: Stage, case: str) -> Stage:
-    return _with_power_limit(stage, COMBINED_POWER_LIMIT_W) if case == 'all_together' else stage
 
 
 def _setpoint(stage: Stage, trajectory: str, t: float) -> SetpointSample:
@@ -106,7 +92,7 @@ def nominal(stage: Stage) -> dict[str, dict[str, float]]:
 def test_asmc_z_ramp_errors_stay_within_twice_nominal_under_mismatch(
     stage: Stage, nominal: dict[str, dict[str, float]], case: str
 ) -> None:
-    perturbed = _metrics(_stage_for(stage, case), 'ramp', CASES[case])
+    perturbed = _metrics(stage, 'ramp', CASES[case])
     for name in ('xy_max', 'z_rms'):
         assert perturbed[name] <= 2.0 * max(nominal['ramp'][name], FLOOR_M), name
     hover = coil_power(stage, equilibrium_currents(stage, mismatch=CASES[case]))
@@ -117,12 +103,12 @@ def test_asmc_z_ramp_errors_stay_within_twice_nominal_under_mismatch(
 def test_asmc_y_sine_rms_error_stays_within_twice_nominal_under_mismatch(
     stage: Stage, nominal: dict[str, dict[str, float]], case: str
 ) -> None:
-    perturbed = _metrics(_stage_for(stage, case), 'sine', CASES[case])
+    perturbed = _metrics(stage, 'sine', CASES[case])
     assert perturbed['y_rms'] <= 2.0 * max(nominal['sine']['y_rms'], FLOOR_M)
 
 
-def test_the_combined_mismatch_needs_more_hover_power_than_the_stage_allows(stage: Stage) -> None:
-    hover = coil_power(stage, equilibrium_currents(stage, mismatch=CASES['all_together']))
-    assert stage.coils.total_power_limit_w < hover < COMBINED_POWER_LIMIT_W
-    single = coil_power(stage, equilibrium_currents(stage, mismatch=CASES['mass_plus_30']))
-    assert single < stage.coils.total_power_limit_w
+def test_every_mismatch_case_can_hover_within_the_stage_limits(stage: Stage) -> None:
+    for case, mismatch in CASES.items():
+        currents = equilibrium_currents(stage, mismatch=mismatch)
+        assert coil_power(stage, currents) < stage.coils.total_power_limit_w, case
+        assert np.abs(currents).max() < stage.coils.current_limit_a, case

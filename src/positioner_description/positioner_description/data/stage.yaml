@@ -52,7 +52,7 @@ coils:
   amplifier_bandwidth_hz: 2000.0  # closed-loop bandwidth of the current amplifiers
   current_limit_a: 0.5            # per-coil |i| limit (safety and allocation)
   slew_limit_a_s: 200.0           # per-coil |di/dt| limit enforced by the driver
-  total_power_limit_w: 3.0        # sum of i^2 R over all eight coils
+  total_power_limit_w: 4.0        # sum of i^2 R over all eight coils
 
 # Limits every setpoint trajectory must respect (positioner_control.trajectory checks them before
 # moving). Capacity per axis at the operating point, all coils at current_limit_a (0.5 A):
