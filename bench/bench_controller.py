@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from typing import Any
@@ -25,7 +24,6 @@ from positioner_description import Stage, load_stage
 KINDS = ('asmc', 'pid', 'smc')
 RAMP_S = 1.0
 RUN_S = 3.0
-COMBINED_POWER_LIMIT_W = 4.0
 
 
 def _step_times(kind: str, steps: int = 5000) -> tuple[float, float]:
@@ -102,14 +100,10 @@ def _closed_loop(stage: Stage, kind: str, trajectory: str, mismatch: Any) -> dic
 
 def robustness() -> dict[tuple[str, str], dict[str, float]]:
     """{(kind, case): metrics} for every law and mismatch case (Z ramp and Y sine)."""
-    base = load_stage()
-    combined = dataclasses.replace(
-        base, coils=dataclasses.replace(base.coils, total_power_limit_w=COMBINED_POWER_LIMIT_W)
-    )
+    stage = load_stage()
     table: dict[tuple[str, str], dict[str, float]] = {}
     for kind in KINDS:
         for case, mismatch in _cases().items():
-            stage = combined if case == 'all together' else base
             table[kind, case] = {
                 **_closed_loop(stage, kind, 'ramp', mismatch),
                 **_closed_loop(stage, kind, 'sine', mismatch),
