@@ -60,8 +60,10 @@ def _sim_overrides(mode: str, rate_hz: float, duration_s: float) -> list[Any]:
 def _node_overrides(mode: str, rate_hz: float) -> list[Any]:
     from rclpy.parameter import Parameter
 
-    return [Parameter('dt_s', value=1.0 / rate_hz),
-            Parameter('use_sim_time', value=mode == 'lockstep')]
+    return [
+        Parameter('dt_s', value=1.0 / rate_hz),
+        Parameter('use_sim_time', value=mode == 'lockstep'),
+    ]
 
 
 def _timed_sim_class() -> Any:
@@ -118,8 +120,14 @@ def _summary(sim: Any, loop_s: float) -> dict[str, Any]:
     }
 
 
-def child_sim(mode: str, rate_hz: float, duration_s: float, composed: bool, out: Path,
-              profile: Path | None = None) -> None:
+def child_sim(
+    mode: str,
+    rate_hz: float,
+    duration_s: float,
+    composed: bool,
+    out: Path,
+    profile: Path | None = None,
+) -> None:
     """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON."""
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -131,8 +139,9 @@ def child_sim(mode: str, rate_hz: float, duration_s: float, composed: bool, out:
     nodes: list[Any] = []
     try:
         capacity = int(duration_s * rate_hz) + 100
-        sim = _timed_sim_class()(capacity, parameter_overrides=_sim_overrides(
-            mode, rate_hz, duration_s))
+        sim = _timed_sim_class()(
+            capacity, parameter_overrides=_sim_overrides(mode, rate_hz, duration_s)
+        )
         nodes.append(sim)
         if composed:
             from positioner_control.controller_node import ControllerNode
@@ -165,9 +174,11 @@ def child_sim(mode: str, rate_hz: float, duration_s: float, composed: bool, out:
 # --------------------------------------------------------------------------- parent side
 def _env() -> dict[str, str]:
     domain = 1 + (os.getpid() * 7 + int(time.monotonic() * 1000)) % 101
-    return {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-            'PYTHONPATH': os.pathsep.join(filter(None, [str(ROOT),
-                                                        os.environ.get('PYTHONPATH', '')]))}
+    return {
+        'ROS_DOMAIN_ID': str(domain),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'PYTHONPATH': os.pathsep.join(filter(None, [str(ROOT), os.environ.get('PYTHONPATH', '')])),
+    }
 
 
 def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict[str, Any]:
@@ -178,14 +189,30 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
     out = log_dir / 'summary.json'
     env = _env()
     composed = topology == 'composed'
-    command = [sys.executable, '-m', 'bench.bench_realtime', '--child', mode,
-               '--rate', str(rate_hz), '--duration', str(duration_s), '--out', str(out)]
+    command = [
+        sys.executable,
+        '-m',
+        'bench.bench_realtime',
+        '--child',
+        mode,
+        '--rate',
+        str(rate_hz),
+        '--duration',
+        str(duration_s),
+        '--out',
+        str(out),
+    ]
     if composed:
         command.append('--composed')
     params = {'dt_s': 1.0 / rate_hz, 'use_sim_time': mode == 'lockstep'}
-    others = [] if composed else [
-        NodeProcess('positioner_control', name, parameters=params, log_dir=log_dir, env=env)
-        for name in ('controller', 'pose_estimator')]
+    others = (
+        []
+        if composed
+        else [
+            NodeProcess('positioner_control', name, parameters=params, log_dir=log_dir, env=env)
+            for name in ('controller', 'pose_estimator')
+        ]
+    )
     sim = NodeProcess('bench', 'timed_sim', command=command, log_dir=log_dir, env=env)
     timeout = 60.0 + (duration_s * 5 if mode == 'lockstep' else duration_s * 2)
     try:
@@ -200,43 +227,60 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
         for proc in others:
             proc.stop()
     if not out.is_file():
-        raise RuntimeError(f'{topology} {mode} {rate_hz} Hz: no summary; sim log:\n'
-                           f'{sim.log_text()[-2000:]}')
+        raise RuntimeError(
+            f'{topology} {mode} {rate_hz} Hz: no summary; sim log:\n{sim.log_text()[-2000:]}'
+        )
     result: dict[str, Any] = json.loads(out.read_text('utf8'))
     result['log_dir'] = str(log_dir)
     return result
 
 
-def _realtime_rows(label: str, r: dict[str, Any], rate_hz: float,
-                   lost_target: str, latency_target: str) -> list[dict[str, Any]]:
+def _realtime_rows(
+    label: str, r: dict[str, Any], rate_hz: float, lost_target: str, latency_target: str
+) -> list[dict[str, Any]]:
     missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
     return [
-        {'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate', 'value': r['rate_hz'],
-         'unit': 'Hz', 'target': f'>= {rate_hz - 1:.0f}',
-         'note': f"{r['samples']} samples in {r['loop_s']:.1f} s; absolute schedule, "
-                 f"lateness p99 {r['lateness_ms_p99']:.3f} ms, max "
-                 f"{r['lateness_ms_max']:.2f} ms, overruns {r['stats']['overruns']}; sim "
-                 f"process CPU {r['cpu_us_per_cycle']:.0f} us/cycle, load avg "
-                 f"{r['loadavg']:.1f}"},
-        {'name': f'{label} {rate_hz:.0f} Hz: missed cycles', 'value': missed_pct,
-         'unit': '%', 'target': lost_target,
-         'note': f"{r['missed']} commands after the next sample ({r['unanswered']} never "
-                 f"arrived); sim stats {r['stats']}"},
-        {'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',
-         'value': f"{r['latency_ms_p50']:.3f} / {r['latency_ms_p99']:.3f}", 'unit': 'ms',
-         'target': latency_target,
-         'note': f"sensor publish -> CoilCurrents arrival in the sim, by sample_index; max "
-                 f"{r['latency_ms_max']:.2f} ms"},
+        {
+            'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate',
+            'value': r['rate_hz'],
+            'unit': 'Hz',
+            'target': f'>= {rate_hz - 1:.0f}',
+            'note': f'{r["samples"]} samples in {r["loop_s"]:.1f} s; absolute schedule, '
+            f'lateness p99 {r["lateness_ms_p99"]:.3f} ms, max '
+            f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
+            f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle, load avg '
+            f'{r["loadavg"]:.1f}',
+        },
+        {
+            'name': f'{label} {rate_hz:.0f} Hz: missed cycles',
+            'value': missed_pct,
+            'unit': '%',
+            'target': lost_target,
+            'note': f'{r["missed"]} commands after the next sample ({r["unanswered"]} never '
+            f'arrived); sim stats {r["stats"]}',
+        },
+        {
+            'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',
+            'value': f'{r["latency_ms_p50"]:.3f} / {r["latency_ms_p99"]:.3f}',
+            'unit': 'ms',
+            'target': latency_target,
+            'note': f'sensor publish -> CoilCurrents arrival in the sim, by sample_index; max '
+            f'{r["latency_ms_max"]:.2f} ms',
+        },
     ]
 
 
 def _lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
-    return {'name': f'lockstep {label}: sim s per wall s', 'value': r['sim_s'] / r['loop_s'],
-            'unit': 'x realtime', 'target': target,
-            'note': f"{r['sim_s']:.1f} sim s in {r['loop_s']:.2f} s wall; round trip p50 "
-                    f"{r['latency_ms_p50']:.3f} ms, p99 {r['latency_ms_p99']:.3f} ms; "
-                    f"timeouts {r['stats']['timeouts']}; sim process CPU "
-                    f"{r['cpu_us_per_cycle']:.0f} us/cycle, load avg {r['loadavg']:.1f}"}
+    return {
+        'name': f'lockstep {label}: sim s per wall s',
+        'value': r['sim_s'] / r['loop_s'],
+        'unit': 'x realtime',
+        'target': target,
+        'note': f'{r["sim_s"]:.1f} sim s in {r["loop_s"]:.2f} s wall; round trip p50 '
+        f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; '
+        f'timeouts {r["stats"]["timeouts"]}; sim process CPU '
+        f'{r["cpu_us_per_cycle"]:.0f} us/cycle, load avg {r["loadavg"]:.1f}',
+    }
 
 
 def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
@@ -248,8 +292,10 @@ def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
 
     stage = load_stage()
     hover = equilibrium_currents(stage)
-    sim = Simulator(stage, SimConfig(initial_pose=tuple(stage.operating_pose),
-                                     initial_currents=tuple(hover), seed=1))
+    sim = Simulator(
+        stage,
+        SimConfig(initial_pose=tuple(stage.operating_pose), initial_currents=tuple(hover), seed=1),
+    )
     estimator = PoseEstimator(stage)
     controller = make_controller('asmc', stage)
     setpoint = SetpointSample.at_rest(stage.operating_pose)
@@ -267,12 +313,17 @@ def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
         currents = out.currents
         sample = sim.step(currents)
     total = (est_t + ctl_t) * 1e6
-    return [{'name': 'estimator + controller compute per cycle p50 / p99',
-             'value': f'{np.median(total):.1f} / {np.percentile(total, 99):.1f}',
-             'unit': 'us', 'target': '< 50 (p50)',
-             'note': f'estimator {np.median(est_t) * 1e6:.1f} us + ASMC controller '
-                     f'{np.median(ctl_t) * 1e6:.1f} us (p50), {samples} closed-loop samples, '
-                     'core only (no messages, no DDS)'}]
+    return [
+        {
+            'name': 'estimator + controller compute per cycle p50 / p99',
+            'value': f'{np.median(total):.1f} / {np.percentile(total, 99):.1f}',
+            'unit': 'us',
+            'target': '< 50 (p50)',
+            'note': f'estimator {np.median(est_t) * 1e6:.1f} us + ASMC controller '
+            f'{np.median(ctl_t) * 1e6:.1f} us (p50), {samples} closed-loop samples, '
+            'core only (no messages, no DDS)',
+        }
+    ]
 
 
 def run() -> list[dict[str, Any]]:
@@ -284,10 +335,12 @@ def run() -> list[dict[str, Any]]:
     rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
     r = measure('realtime', 1000.0, REALTIME_S, 'processes')
     rows += _realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
-    rows.append(_lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'),
-                              '>= 10'))
-    rows.append(_lockstep_row('3 processes',
-                              measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1'))
+    rows.append(
+        _lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'), '>= 10')
+    )
+    rows.append(
+        _lockstep_row('3 processes', measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1')
+    )
     return rows
 
 
@@ -299,8 +352,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--composed', action='store_true')
     parser.add_argument('--out', type=Path)
     parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
-    parser.add_argument('--one', nargs=3, metavar=('MODE', 'RATE', 'TOPOLOGY'),
-                        help='one measurement, e.g. --one realtime 1000 composed')
+    parser.add_argument(
+        '--one',
+        nargs=3,
+        metavar=('MODE', 'RATE', 'TOPOLOGY'),
+        help='one measurement, e.g. --one realtime 1000 composed',
+    )
     args = parser.parse_args(argv)
     if args.child:
         child_sim(args.child, args.rate, args.duration, args.composed, args.out, args.profile)
