@@ -80,6 +80,8 @@ def replay(
             'mode': 'lockstep',
             'topics': list(REPLAYED),
             'wait_for_subscribers': 2,
+            # lockstep: a loaded machine may stall a node for a while; waiting beats skipping
+            'answer_timeout_s': 10.0,
         },
     }
     overrides_file = logs / 'parameters.yaml'

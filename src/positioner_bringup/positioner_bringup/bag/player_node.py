@@ -70,11 +70,12 @@ class PlayerNode(Node):
         self.answer_timeout_s = float(self.get_parameter('answer_timeout_s').value)
         self.last_answer = -1
         self.timeouts = 0
+        self.answer_sub: Any = None
         if self.mode == 'lockstep':
             answer = str(self.get_parameter('answer_topic').value)
             graph = dict(self.get_topic_names_and_types())
             answer_type = (graph.get(answer) or ['positioner_msgs/msg/CoilCurrents'])[0]
-            self.create_subscription(
+            self.answer_sub = self.create_subscription(
                 message_class(answer_type), answer, self.on_answer, answer_qos
             )
         self.get_logger().info(
@@ -96,7 +97,10 @@ def _wait_for_subscribers(node: PlayerNode, executor: SingleThreadedExecutor) ->
     need = int(node.get_parameter('wait_for_subscribers').value)
     end = time.monotonic() + float(node.get_parameter('wait_timeout_s').value)
     while need > 0 and time.monotonic() < end:
-        if all(p.get_subscription_count() >= need for p in node.pubs.values()):
+        answered = node.answer_sub is None or node.answer_sub.get_publisher_count() > 0
+        if answered and all(p.get_subscription_count() >= need for p in node.pubs.values()):
+            # the matches we cannot see (e.g. estimator -> controller) complete meanwhile
+            _spin_for(executor, 0.5)
             return
         executor.spin_once(timeout_sec=0.05)
 
