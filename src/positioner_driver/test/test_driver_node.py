@@ -78,9 +78,10 @@ def QOSProfile_10() -> QoSProfile:  # noqa: N802 - reads like the constant it st
 
 
 @pytest.fixture()
-def loop(tmp_path: Path) -> Iterator[tuple[Loop, NodeProcess]]:
-    os.environ['ROS_DOMAIN_ID'] = str(120 + os.getpid() % 90)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+def loop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Loop, NodeProcess]]:
+    # a domain of its own for this test only (restored afterwards for the rest of the session)
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(120 + os.getpid() % 90))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init()
     node = rclpy.create_node('driver_node_test')
     driver = NodeProcess(
