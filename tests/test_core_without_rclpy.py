@@ -13,9 +13,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# ROS plumbing modules that may import rclpy besides the *_node.py files (none so far:
-# the runner and CLI only start processes).
-PLUMBING: set[str] = set()
+# ROS plumbing modules that may import rclpy besides the *_node.py files (the runner and CLI
+# only start processes, so they stay rclpy-free).
+PLUMBING = {'positioner_control.node_support'}
 
 BLOCKER = """
 import importlib, importlib.abc, json, sys

@@ -26,10 +26,8 @@ from typing import Any
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
 from positioner_control.control import (
@@ -47,8 +45,9 @@ from positioner_control.control.parameters import (
     config_with_changes,
 )
 from positioner_control.errors import ControlError
+from positioner_control.node_support import qos_from_spec, spin_until_shutdown
 from positioner_description import load_stage
-from positioner_description.topics import TopicSpec, topic_by_name
+from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 
@@ -57,16 +56,6 @@ SETPOINT_BUFFER_SIZE = 64
 
 STATUS_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the status topic's subscriber count [s]."""
-
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
 
 
 def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -292,33 +281,11 @@ class ControllerNode(Node):
         return response
 
 
-def _executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
-
-
 def main(argv: list[str] | None = None) -> int:
     """Console script ``controller``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = ControllerNode()
-    executor = _executor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
 
 
 if __name__ == '__main__':

@@ -19,16 +19,15 @@ from typing import Any
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator
+from positioner_control.node_support import qos_from_spec, spin_until_shutdown
 from positioner_description import load_stage
-from positioner_description.topics import SENSORS, STATE, TopicSpec
+from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
 
 NANOSECONDS = 1_000_000_000
@@ -91,16 +90,6 @@ FLOAT_PARAMETERS = (
         "sensor noise the filter assumes [m]; 0 = the stage description's",
     ),
 )
-
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
 
 
 def _float_descriptor(param: FloatParameter) -> ParameterDescriptor:
@@ -215,33 +204,11 @@ class PoseEstimatorNode(Node):
         return response
 
 
-def _executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
-
-
 def main(argv: list[str] | None = None) -> int:
     """Console script ``pose_estimator``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = PoseEstimatorNode()
-    executor = _executor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
 
 
 if __name__ == '__main__':

@@ -32,10 +32,11 @@ import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from positioner_control.errors import ControlError, TrajectoryError
+from positioner_control.node_support import make_executor, qos_from_spec
 from positioner_control.trajectory import (
     Trajectory,
     build_profile,
@@ -43,7 +44,7 @@ from positioner_control.trajectory import (
     validate_trajectory,
 )
 from positioner_description import DescriptionError, Stage, load_stage
-from positioner_description.topics import TopicSpec, topic_by_name
+from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import Setpoint
 
 EXIT_REJECTED = 2
@@ -74,16 +75,6 @@ PARAMETERS: Mapping[str, tuple[Any, str]] = {
     ),
     'stage_file': ('', 'stage description YAML (empty: the shipped one)'),
 }
-
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
 
 
 def _plain(value: Any) -> Any:
@@ -291,17 +282,6 @@ class TrajectoryNode(Node):
                 executor.spin_once(timeout_sec=0.0)
 
 
-def _executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
-
-
 def main(argv: list[str] | None = None) -> int:
     """Console script ``trajectory``; exit status 2 if the profile is rejected."""
     rclpy.init(args=argv if argv is not None else sys.argv)
@@ -313,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_REJECTED
-    executor = _executor()
+    executor = make_executor()
     executor.add_node(node)
     try:
         node.run(executor)
