@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -20,17 +20,6 @@ from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def probe() -> Iterator[Node]:
-    rclpy.init()
-    node = Node('controller_probe')
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:

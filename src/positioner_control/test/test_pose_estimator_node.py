@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -21,17 +21,6 @@ pytestmark = pytest.mark.ros
 
 STAGE = load_stage()
 DT_NS = 1_000_000  # 1 kHz
-
-
-@pytest.fixture
-def probe() -> Iterator[Node]:
-    rclpy.init()
-    node = Node('pose_estimator_probe')
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:

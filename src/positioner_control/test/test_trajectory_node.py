@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import re
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -26,17 +26,6 @@ from positioner_msgs.msg import Setpoint
 pytestmark = pytest.mark.ros
 
 SINE = {'axis': 'y', 'amplitude_m': 5e-4, 'frequency_hz': 2.0, 'cycles': 6, 'fade_s': 0.5}
-
-
-@pytest.fixture
-def probe() -> Iterator[Node]:
-    rclpy.init()
-    node = Node('trajectory_probe')
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
