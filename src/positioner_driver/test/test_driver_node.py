@@ -147,10 +147,12 @@ def test_services_arm_disarm_and_land_change_the_state(loop: tuple[Loop, NodePro
     rig, _ = loop
     rig.enabled = False
     rig.spin(5.0, until=lambda: bool(rig.status))
+    # the state is read from the 20 Hz status stream: wait for the next status that shows it
+    # (a loaded machine may deliver statuses late), instead of assuming a fixed delay
     assert call(rig, '/driver/disarm').success
-    rig.spin(0.3)
+    rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.DISARMED)
     assert rig.status[-1].state == DriverStatus.DISARMED
     assert call(rig, '/driver/arm').success
-    rig.spin(0.3)
+    rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.ARMED)
     assert rig.status[-1].state == DriverStatus.ARMED
     assert call(rig, '/driver/land').success
