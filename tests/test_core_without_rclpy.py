@@ -13,9 +13,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# ROS plumbing modules that may import rclpy besides the *_node.py files (the runner and CLI
-# only start processes, so they stay rclpy-free).
-PLUMBING = {'positioner_control.node_support'}
+# ROS plumbing modules that may import rclpy besides the *_node.py files (none: shared node
+# plumbing is named *_node.py too, e.g. positioner_control/ros_node.py; the runner and CLI only
+# start processes, so they stay rclpy-free).
+PLUMBING: set[str] = set()
 
 BLOCKER = """
 import importlib, importlib.abc, json, sys

@@ -45,7 +45,7 @@ from positioner_control.control.parameters import (
     config_with_changes,
 )
 from positioner_control.errors import ControlError
-from positioner_control.node_support import qos_from_spec, spin_until_shutdown
+from positioner_control.ros_node import qos_from_spec, spin_until_shutdown
 from positioner_description import load_stage
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint

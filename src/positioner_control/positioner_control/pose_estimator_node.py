@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator
-from positioner_control.node_support import qos_from_spec, spin_until_shutdown
+from positioner_control.ros_node import qos_from_spec, spin_until_shutdown
 from positioner_description import load_stage
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings

@@ -36,7 +36,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from positioner_control.errors import ControlError, TrajectoryError
-from positioner_control.node_support import make_executor, qos_from_spec
+from positioner_control.ros_node import make_executor, qos_from_spec
 from positioner_control.trajectory import (
     Trajectory,
     build_profile,

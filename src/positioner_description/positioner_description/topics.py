@@ -1,16 +1,8 @@
 """Topic names and QoS profiles of the positioner graph, as plain data (no rclpy).
 
-Every node builds its rclpy ``QoSProfile`` from these specs with a small helper, e.g.::
-
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
-
-    def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-        return QoSProfile(
-            depth=spec.depth,
-            history=HistoryPolicy.KEEP_LAST,
-            reliability=ReliabilityPolicy[spec.reliability.upper()],
-            durability=DurabilityPolicy[spec.durability.upper()],
-        )
+Every node builds its rclpy ``QoSProfile`` from these specs (depth, KEEP_LAST history,
+reliability and durability by name), e.g. with ``positioner_control.ros_node.qos_from_spec``;
+this module itself stays free of rclpy so that pure tools (bag analysis, docs) can read it.
 
 QoS choices (see README, section Topics):
 

@@ -1,4 +1,4 @@
-"""ROS plumbing shared by the positioner_control nodes (uses rclpy: not a core module).
+"""ROS plumbing shared by the positioner_control nodes (uses rclpy, so named like a node).
 
 The QoS of a topic comes from its plain-data spec in ``positioner_description.topics``; the
 executor is rclpy's EventsExecutor where available (spun with timeouts: its ``spin()`` without
