@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_description import SensorStatus, Stage
-from positioner_sim._jit import njit
+from positioner_description.jit import njit
 from positioner_sim.config import SimConfig
 from positioner_sim.dynamics import rotation
 

@@ -16,8 +16,8 @@ import pytest
 import positioner_description
 import positioner_sim
 from positioner_description import Stage
+from positioner_description.jit import HAVE_NUMBA
 from positioner_sim import BatchResult, CoilFault, SensorFault, SimConfig, Simulator
-from positioner_sim._jit import HAVE_NUMBA
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -94,7 +94,7 @@ import json, sys
 import numpy as np
 from positioner_description import load_stage
 from positioner_sim import SimConfig, Simulator, equilibrium_currents
-from positioner_sim._jit import HAVE_NUMBA
+from positioner_description.jit import HAVE_NUMBA
 from numba.core import config
 stage = load_stage()
 hover = equilibrium_currents(stage)

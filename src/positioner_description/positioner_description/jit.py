@@ -1,8 +1,9 @@
 """Guarded numba import: ``njit`` compiles when numba is installed, else returns the function.
 
-The plant's kernels are written in the subset of Python that numba compiles (scalar loops, numpy
-arrays, no objects), so the very same code runs interpreted when numba is missing or when
-``NUMBA_DISABLE_JIT=1`` is set -- about a thousand times slower, but bit-for-bit the same model.
+Shared by every package with compiled kernels (the plant, the estimator, the controller). The
+kernels are written in the subset of Python that numba compiles (scalar loops, numpy arrays, no
+objects), so the very same code runs interpreted when numba is missing or when
+``NUMBA_DISABLE_JIT=1`` is set -- much slower, but the same model.
 """
 
 from __future__ import annotations
