@@ -9,8 +9,10 @@ from positioner_control.estimation.estimator import (
     Estimate,
     PoseEstimator,
     measurement_noise_per_dof,
+    warm_up,
 )
 from positioner_control.estimation.kalman import PoseFilter, frequency_response, steady_state_gain
+from positioner_control.estimation.reference import ReferencePoseEstimator
 from positioner_control.estimation.sensor_model import SensorModel
 from positioner_control.estimation.solver import PoseFit, PoseSolver, linear_pose, solve_pose
 
@@ -21,10 +23,12 @@ __all__ = [
     'PoseFilter',
     'PoseFit',
     'PoseSolver',
+    'ReferencePoseEstimator',
     'SensorModel',
     'frequency_response',
     'linear_pose',
     'measurement_noise_per_dof',
     'solve_pose',
     'steady_state_gain',
+    'warm_up',
 ]

@@ -45,37 +45,43 @@ paper's 0.25 Hz, 2 mm y sine; ``bench/bench_estimator.py``, asserted by the test
       3.4 us, gain error 3e-4 (filter response; the 8 s simulation resolves |lag| < 1 ms);
     * position bandwidth (-3 dB) 54 Hz, response peak 1.5 near 30 Hz; phase +3 deg at 10 Hz,
       -17 deg at 20 Hz. Velocity noise grows as corner^1.5: 10 Hz -> 38 um/s, 30 Hz -> 194;
-    * compute per sample: median ~35 us (wall and thread CPU) on the shared 2-core machine
-      under load average 5-6; p99 150-200 us there (preemption, Jacobian refreshes).
+    * compute per sample (``update``, thread CPU): see "Implementation" below.
+
+Implementation
+    ``update`` checks and converts its arguments in Python and runs steps 1-5 as ONE compiled
+    kernel (:func:`positioner_control.estimation.estimator_kernel.update`, numba, on-disk
+    cache) on state held in arrays. The pure-numpy implementation it replaced is kept as
+    :class:`positioner_control.estimation.reference.ReferencePoseEstimator`; the two agree to
+    <= 1e-12 m / rad (tests). :func:`warm_up` compiles (or loads from the cache) every kernel
+    for the argument types the callers pass; call it once after installation to fill the cache.
+    Measured (``python -m bench estimator``, thread CPU, both in one run): see BENCHMARKS.md.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from positioner_control.errors import EstimationError
+from positioner_control.estimation import estimator_kernel as kernel
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.kalman import PoseFilter
-from positioner_control.estimation.sensor_model import FloatArray
-from positioner_control.estimation.solver import PoseFit, PoseSolver, checked_vector
-from positioner_description import SensorStatus, Stage
+from positioner_control.estimation.kernels import geometry_table
+from positioner_control.estimation.sensor_model import FloatArray, SensorModel
+from positioner_control.estimation.solver import checked_vector
+from positioner_description import Stage, load_stage, sensor_readings
 
-UInt8Array = npt.NDArray[np.uint8]
-
-OK = int(SensorStatus.OK)
-OUT_OF_RANGE = int(SensorStatus.OUT_OF_RANGE)
-FAULT = int(SensorStatus.FAULT)
-TIME_RESOLUTION_S = 1e-9
-"""Stamps are nanoseconds: time differences are compared to this precision."""
+UInt8Array = kernel.UInt8Array
+_FLOAT64 = np.dtype(np.float64)
+_CODE_TYPES = (np.dtype(np.uint8), np.dtype(np.int64))
+_NAN = float('nan')
 
 
-@dataclass(frozen=True)
-class Estimate:
-    """One estimator output (all arrays read-only, never NaN).
+class Estimate(NamedTuple):
+    """One estimator output (immutable; all arrays read-only, never NaN).
 
     Attributes
     ----------
@@ -110,17 +116,31 @@ class Estimate:
     time_s: float
 
 
-def _rms(values: FloatArray) -> float:
-    return float(np.sqrt((values * values).mean())) if values.size else 0.0
-
-
 def measurement_noise_per_dof(stage: Stage, sensor_noise_rms_m: float) -> FloatArray:
     """Noise (1 sigma) of the solved pose per DOF for independent sensor noise [m, rad]."""
-    solver = PoseSolver(stage)
-    _, jacobian = solver.model.readings_and_jacobian(np.array(stage.operating_pose))
+    _, jacobian = SensorModel(stage).readings_and_jacobian(np.array(stage.operating_pose))
     inverse = np.linalg.inv(jacobian)
     result: FloatArray = sensor_noise_rms_m * np.sqrt(np.sum(inverse * inverse, axis=1))
     return result
+
+
+def pose_noise_std(stage: Stage, config: EstimatorConfig) -> FloatArray:
+    """Single-sample pose noise per DOF for ``config`` (default: the stage's sensor noise)."""
+    noise = config.measurement_noise_rms_m
+    if noise is None:
+        noise = math.hypot(stage.sensor_noise_rms_m, stage.sensor_resolution_m / math.sqrt(12))
+    return measurement_noise_per_dof(stage, noise)
+
+
+def checked_status(status: npt.ArrayLike, shape: tuple[int, ...]) -> kernel.CodeArray:
+    """``status`` as int64 codes of ``shape``; raise EstimationError otherwise."""
+    try:
+        codes = np.array(status, dtype=np.int64)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise EstimationError(f'status: expected 6 codes, got {status!r}') from error
+    if codes.shape != shape:
+        raise EstimationError(f'status: expected shape {shape}, got {codes.shape}')
+    return codes
 
 
 class PoseEstimator:
@@ -137,119 +157,53 @@ class PoseEstimator:
     def __init__(self, stage: Stage, config: EstimatorConfig | None = None) -> None:
         self.stage = stage
         self.config = config if config is not None else EstimatorConfig()
-        noise = self.config.measurement_noise_rms_m
-        if noise is None:
-            noise = math.hypot(stage.sensor_noise_rms_m, stage.sensor_resolution_m / math.sqrt(12))
-        self.pose_noise_std = measurement_noise_per_dof(stage, noise)
-        self._solver = PoseSolver(
-            stage, self.config.solver_tolerance_m, self.config.max_iterations
-        )
-        self._filter = PoseFilter(
-            self.config.dt_s, self.pose_noise_std, np.array(self.config.filter_corner_hz)
-        )
-        margins = np.array([self.config.travel_margin_m] * 3 + [self.config.travel_margin_rad] * 3)
-        lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
-        self._travel_centre = 0.5 * (lower + upper)
-        self._travel_reach = 0.5 * (upper - lower) + margins
-        self._relinearize_after = np.array(
-            [self.config.relinearize_translation_m] * 3
-            + [self.config.relinearize_rotation_rad] * 3
-        )
-        self._range_low, self._range_high = (float(v) for v in stage.sensor_range_m)
+        cfg = self.config
+        self.pose_noise_std = pose_noise_std(stage, cfg)
         self._sensor_count = len(stage.sensors)
-        self._initialized = False
-        self._last_time_s: float | None = None
-        self._last_accept_s: float | None = None
-        self._last_fit: PoseFit | None = None
-        self._warm_pose = np.array(stage.operating_pose, dtype=np.float64)
+        self._shape = (self._sensor_count,)
+        self._geo = geometry_table(stage)
+        par = np.zeros((kernel.PAR_ROWS, 6))
+        gain = PoseFilter(cfg.dt_s, self.pose_noise_std, np.array(cfg.filter_corner_hz)).gain
+        par[kernel.P_GAIN : kernel.P_GAIN + 3] = gain
+        lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
+        margins = np.array([cfg.travel_margin_m] * 3 + [cfg.travel_margin_rad] * 3)
+        par[kernel.P_CENTRE] = 0.5 * (lower + upper)
+        par[kernel.P_REACH] = 0.5 * (upper - lower) + margins
+        par[kernel.P_RELINEARIZE] = [cfg.relinearize_translation_m] * 3 + [
+            cfg.relinearize_rotation_rad
+        ] * 3
+        scalars = par[kernel.P_SCALARS]
+        scalars[kernel.S_GATE] = cfg.innovation_gate_m
+        scalars[kernel.S_INVALID_AFTER] = cfg.invalid_after_s
+        scalars[kernel.S_TOLERANCE] = cfg.solver_tolerance_m
+        scalars[kernel.S_MAX_ITERATIONS] = cfg.max_iterations
+        scalars[kernel.S_RANGE_LOW], scalars[kernel.S_RANGE_HIGH] = stage.sensor_range_m
+        self._par = par
+        self._mem = np.zeros((kernel.MEM_ROWS, 6))
+        self._mem[kernel.M_WARM] = stage.operating_pose
+        kernel.relinearize(self._mem[kernel.M_WARM].copy(), self._mem, self._geo)
         self.reset()
 
     @property
     def filter_gain(self) -> FloatArray:
         """Steady-state Kalman gains, rows (position, velocity, acceleration), one column/DOF."""
-        return self._filter.gain.copy()
+        result: FloatArray = self._par[kernel.P_GAIN : kernel.P_GAIN + 3].copy()
+        return result
 
     def reset(self, pose: npt.ArrayLike | None = None) -> None:
         """Forget the state; with ``pose``, restart from it at rest (trusted as accepted)."""
-        self._last_time_s = None
-        self._last_accept_s = None
-        self._last_fit = None
-        if pose is None:
-            self._initialized = False
-            self._filter.reset(self._warm_pose)
-            return
-        start = checked_vector(pose, 6, 'pose')
-        if not np.all(np.isfinite(start)):
-            raise EstimationError(f'reset pose must be finite, got {start}')
-        self._filter.reset(start)
-        self._warm_pose = start.copy()
-        self._initialized = True
-
-    def _effective_status(self, distance: FloatArray, status: npt.ArrayLike) -> UInt8Array:
-        try:
-            codes = np.array(status, dtype=np.int64)
-        except (TypeError, ValueError) as error:
-            raise EstimationError(f'status: expected 6 codes, got {status!r}') from error
-        if codes.shape != distance.shape:
-            raise EstimationError(f'status: expected shape {distance.shape}, got {codes.shape}')
-        in_range = (distance > self._range_low) & (distance < self._range_high)
-        if not codes.any() and in_range.all():
-            return np.zeros(self._sensor_count, dtype=np.uint8)
-        codes[(codes < OK) | (codes > FAULT)] = FAULT
-        usable = codes == OK
-        codes[usable & ~np.isfinite(distance)] = FAULT
-        codes[(codes == OK) & ~in_range] = OUT_OF_RANGE
-        return codes.astype(np.uint8)
-
-    def _stale(self, time_s: float) -> bool:
-        if not self._initialized or self._last_accept_s is None:
-            return True
-        return time_s - self._last_accept_s > self.config.invalid_after_s + TIME_RESOLUTION_S
-
-    def _advance_to(self, time_s: float) -> None:
-        if self._last_time_s is not None:
-            self._filter.predict(time_s - self._last_time_s)
-        if self._initialized and self._last_accept_s is None:
-            self._last_accept_s = time_s
-        self._last_time_s = time_s
-
-    def _fit(
-        self, distance: FloatArray, codes: UInt8Array, stale: bool
-    ) -> tuple[PoseFit | None, FloatArray, float]:
-        """Gate, solve and check one all-OK sample; returns (accepted fit, start, innovation)."""
-        last = self._last_fit
-        if stale or last is None:
-            start = self._warm_pose
-            predicted = self._solver.model.readings(start)
-            innovation = distance - predicted
-            if not stale and self._gated(innovation, codes):
-                return None, start, _rms(innovation)
-            fit = self._solver.solve(distance, start, predicted)
-        else:
-            start = self._filter.state[0].copy()
-            innovation = distance - self._solver.predicted_readings(last, start)
-            if self._gated(innovation, codes):
-                return None, start, _rms(innovation)
-            fit = self._solver.solve_from(last, distance)
-        inside = bool((np.abs(fit.pose - self._travel_centre) <= self._travel_reach).all())
-        if not (fit.converged and inside):
-            return None, start, _rms(innovation)
-        return fit, start, fit.residual_rms_m
-
-    def _gated(self, innovation: FloatArray, codes: UInt8Array) -> bool:
-        """Mark sensors whose innovation jumps past the gate as FAULT; True if any did."""
-        magnitude = np.abs(innovation)
-        if magnitude.max() <= self.config.innovation_gate_m:
-            return False
-        codes[magnitude > self.config.innovation_gate_m] = FAULT
-        return True
-
-    def _innovation_of_usable(self, distance: FloatArray, codes: UInt8Array) -> float:
-        usable = codes == OK
-        if not usable.any():
-            return 0.0
-        predicted = self._solver.model.readings(self._filter.state[0])
-        return _rms((distance - predicted)[usable])
+        mem = self._mem
+        if pose is not None:
+            start = checked_vector(pose, 6, 'pose')
+            if not np.all(np.isfinite(start)):
+                raise EstimationError(f'reset pose must be finite, got {start}')
+            mem[kernel.M_WARM] = start
+        flags = mem[kernel.M_FLAGS]
+        flags[:] = 0.0
+        flags[kernel.F_LAST_TIME] = flags[kernel.F_LAST_ACCEPT] = _NAN
+        flags[kernel.F_INITIALIZED] = 0.0 if pose is None else 1.0
+        mem[kernel.M_FILTER : kernel.M_FILTER + 3] = 0.0
+        mem[kernel.M_FILTER] = mem[kernel.M_WARM]
 
     def update(self, distance: npt.ArrayLike, status: npt.ArrayLike, time_s: float) -> Estimate:
         """Process one sensor sample and return the new estimate.
@@ -268,60 +222,57 @@ class PoseEstimator:
         EstimationError
             When the arrays do not have six entries or ``time_s`` is not finite.
         """
-        readings = checked_vector(distance, self._sensor_count, 'distance')
-        codes = self._effective_status(readings, status)
+        # float64 / uint8 / int64 vectors go to the kernel as they are (no copy, no re-check)
+        if not (
+            type(distance) is np.ndarray
+            and distance.dtype is _FLOAT64
+            and distance.shape == self._shape
+        ):
+            distance = checked_vector(distance, self._sensor_count, 'distance')
+        if not (
+            type(status) is np.ndarray
+            and status.dtype in _CODE_TYPES
+            and status.shape == self._shape
+        ):
+            status = checked_status(status, distance.shape)
         if not math.isfinite(time_s):
             raise EstimationError(f'time_s must be finite, got {time_s!r}')
-        self._advance_to(time_s)
-        stale = self._stale(time_s)
-        fit: PoseFit | None = None
-        if not codes.any():
-            fit, start, residual = self._fit(readings, codes, stale)
-        else:
-            start = self._filter.state[0].copy()
-            residual = self._innovation_of_usable(readings, codes)
-        if fit is not None:
-            self._accept(fit, stale, time_s)
-        else:
-            self._filter.hold_velocity()
-        valid = self._initialized and not self._stale(time_s) and not (fit is not None and stale)
-        return self._estimate(fit, start, residual, codes, time_s, valid)
-
-    def _accept(self, fit: PoseFit, stale: bool, time_s: float) -> None:
-        if stale:
-            self._filter.reset(fit.pose)
-        else:
-            self._filter.correct(fit.pose)
-        if (np.abs(fit.pose - self._solver.linearization_pose) > self._relinearize_after).any():
-            self._solver.relinearize(fit.pose)
-        self._last_fit = fit
-        self._warm_pose = fit.pose
-        self._initialized = True
-        self._last_accept_s = time_s
-
-    def _estimate(
-        self,
-        fit: PoseFit | None,
-        start: FloatArray,
-        residual: float,
-        codes: UInt8Array,
-        time_s: float,
-        valid: bool,
-    ) -> Estimate:
-        state = self._filter.state.copy()
-        state.setflags(write=False)
-        codes.setflags(write=False)
-        measured = start if fit is None else fit.pose
-        measured.setflags(write=False)
-        return Estimate(
-            pose=state[0],
-            velocity=state[1],
-            acceleration=state[2],
-            fit_residual_m=residual if math.isfinite(residual) else 0.0,
-            valid=valid,
-            sensor_status=codes,
-            iterations=0 if fit is None else fit.iterations,
-            measured_pose=measured,
-            accepted=fit is not None,
-            time_s=time_s,
+        time_s = float(time_s)
+        out = np.empty((kernel.OUT_ROWS, 6))
+        codes = np.empty(self._sensor_count, dtype=np.uint8)
+        result = kernel.update(
+            distance, status, time_s, self._mem, self._par, self._geo, out, codes
         )
+        out.setflags(write=False)
+        codes.setflags(write=False)
+        return Estimate(
+            out[kernel.O_POSE],
+            out[kernel.O_VELOCITY],
+            out[kernel.O_ACCELERATION],
+            out.item(kernel.O_RESIDUAL, 0),
+            result & kernel.VALID_BIT != 0,
+            codes,
+            result >> kernel.ITERATIONS_SHIFT,
+            out[kernel.O_MEASURED],
+            result & kernel.ACCEPTED_BIT != 0,
+            time_s,
+        )
+
+
+def warm_up(stage: Stage | None = None) -> None:
+    """Compile (or load from numba's on-disk cache) every estimator kernel, for every argument
+    type the callers pass: float64 readings, writable (messages, tests) or read-only (the
+    simulator's samples); uint8 or int64 status. Call once after installing to fill the cache
+    (later processes then load instead of compiling)."""
+    stage = stage if stage is not None else load_stage()
+    estimator = PoseEstimator(stage)
+    distance = sensor_readings(stage, stage.operating_pose)
+    for readonly in (False, True):
+        for dtype in _CODE_TYPES:
+            readings = distance.copy()
+            status = np.zeros(estimator._sensor_count, dtype=dtype)
+            readings.setflags(write=not readonly)
+            status.setflags(write=not readonly)
+            estimator.reset()
+            for k in range(3):
+                estimator.update(readings, status, k * estimator.config.dt_s)
