@@ -209,11 +209,11 @@ def _fit(
 
 @njit
 def _stale(mem: FloatArray, par: FloatArray, time_s: float) -> bool:
-    last_accept = mem[M_FLAGS, F_LAST_ACCEPT]
+    last_accept: float = mem[M_FLAGS, F_LAST_ACCEPT]
     if mem[M_FLAGS, F_INITIALIZED] == 0.0 or math.isnan(last_accept):
         return True
-    invalid_after_s: float = par[P_SCALARS, S_INVALID_AFTER]
-    return time_s - last_accept > invalid_after_s + TIME_RESOLUTION_S
+    limit_s: float = par[P_SCALARS, S_INVALID_AFTER] + TIME_RESOLUTION_S
+    return time_s - last_accept > limit_s
 
 
 @njit
