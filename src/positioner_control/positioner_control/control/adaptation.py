@@ -152,6 +152,23 @@ class Adaptation:
         )
         self._bu_low = np.minimum(*bounds)
         self._bu_high = np.maximum(*bounds)
+        self._theta_gains = np.stack([self._step_gain, self._keep, self._leak])
+        self._bu_gains = np.stack(
+            [self._bu_step_gain, self._bu_keep, self._bu_leak, self._bu_low, self._bu_high]
+        )
+
+    @property
+    def theta_gains(self) -> FloatArray:
+        """The Euler step of eq. 24 per element of ``Theta``: (step, keep, leak), (3, 6, 15).
+
+        ``theta <- theta keep + leak + step S_i phi_j`` (see the class docstring).
+        """
+        return self._theta_gains
+
+    @property
+    def bu_gains(self) -> FloatArray:
+        """The B_u0_hat diagonal's (step, keep, leak, lower bound, upper bound), (5, 6)."""
+        return self._bu_gains
 
     def reset(self) -> None:
         """Back to the nominal estimates."""

@@ -2,7 +2,9 @@
 
 The control part of the currents is scaled by one common factor around the bias currents
 (eq. 13) so that every coil stays within its current limit and the total coil power within the
-power limit: the commanded wrench keeps its direction and only loses magnitude.
+power limit: the commanded wrench keeps its direction and only loses magnitude. This is the
+numpy formulation: public API, and the reference the compiled controller step
+(:mod:`positioner_control.control.kernels`) is tested against.
 """
 
 from __future__ import annotations
@@ -69,6 +71,15 @@ def _current_limit_scale(bias: FloatArray, control: FloatArray, limit: float) ->
     return scale
 
 
+def allocation_error(
+    power: bool, bias_currents: FloatArray, current_limit_a: float, power_limit_w: float
+) -> AllocationError:
+    """The error of bias currents that break the power limit (``power``) or a current limit."""
+    if power:
+        return AllocationError(f'the bias currents alone exceed the power limit {power_limit_w} W')
+    return AllocationError(f'bias currents {bias_currents} exceed the limit {current_limit_a} A')
+
+
 def _power_limit_scale(
     bias: FloatArray, control: FloatArray, scale: float, resistance: float, power_limit: float
 ) -> float:
@@ -80,7 +91,7 @@ def _power_limit_scale(
     if a * scale * scale + b * scale + c <= 0.0:
         return scale
     if c > 0.0:
-        raise AllocationError(f'the bias currents alone exceed the power limit {power_limit} W')
+        raise allocation_error(True, bias, 0.0, power_limit)
     root = (-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a)
     return max(0.0, min(scale, root))
 
@@ -123,7 +134,7 @@ def limit_currents(
             power_limited=False,
         )
     if float(np.max(np.abs(bias_currents))) > limit:
-        raise AllocationError(f'bias currents {bias_currents} exceed the limit {limit} A')
+        raise allocation_error(False, bias_currents, limit, coils.total_power_limit_w)
     coil_saturated = np.abs(demanded) > limit
     scale = _current_limit_scale(bias_currents, control_currents, limit)
     power_scale = _power_limit_scale(

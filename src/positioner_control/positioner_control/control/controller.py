@@ -1,7 +1,9 @@
 """The controllers: adaptive sliding mode (eq. 17-24), plain SMC and a per-axis PID baseline.
 
 All three share the bias currents (eq. 12-13), the allocation (eq. 9) and the direction-
-preserving current limiting, and return the same :class:`ControlOutput`.
+preserving current limiting, and return the same :class:`ControlOutput`. A step is one call of
+the compiled kernel :func:`~positioner_control.control.kernels.control_step`; the numpy
+formulation it reproduces is :class:`~positioner_control.control.reference.ReferenceController`.
 """
 
 from __future__ import annotations
@@ -12,24 +14,18 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from positioner_control.control import kernels as k
 from positioner_control.control.adaptation import Adaptation, AdaptiveEstimates
 from positioner_control.control.allocation import (
-    AllocationResult,
     BoolArray,
-    allocate_currents,
-    limit_currents,
+    allocation_error,
 )
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig, FloatArray
+from positioner_control.control.kernels import OUT_SIZE, control_step
 from positioner_control.control.model import NominalModel, nominal_model
 from positioner_control.control.setpoint import SetpointSample
-from positioner_control.control.sliding import (
-    sliding_mode_acceleration,
-    sliding_mode_control,
-    sliding_surface,
-    tracking_error,
-)
 from positioner_control.errors import ConfigError
-from positioner_description import Stage, current_gains, force_kinematics_matrix
+from positioner_description import Stage, allocation_matrix, current_gains, force_kinematics_matrix
 
 
 @dataclass(frozen=True)
@@ -81,6 +77,21 @@ class Controller:
         self._regressor[-1] = 1.0
         self._user_frozen = False
         self._resistance = stage.coils.resistance_ohm
+        # the kernel's packed inputs (row names in kernels.py)
+        self._kind_code = CONTROLLER_KINDS.index(kind)
+        self._state = np.zeros((2, 6))
+        self._bias = np.ascontiguousarray(self.model.bias_currents, dtype=np.float64)
+        self._bu0 = self.adaptation.estimates.bu0
+        self._maps = np.empty((3, len(stage.actuators), 6))
+        self._maps[k.M_GAP_JACOBIAN] = self.model.gap_jacobian
+        self._maps[k.M_ALLOCATION] = allocation_matrix()
+        self._maps[k.M_WRENCH_T] = self._wrench_of_currents.T
+        self._scalars = np.empty(k.SCALARS)
+        self._scalars[k.S_CURRENT_LIMIT] = stage.coils.current_limit_a
+        self._scalars[k.S_RESISTANCE] = stage.coils.resistance_ohm
+        self._scalars[k.S_POWER_LIMIT] = stage.coils.total_power_limit_w
+        self._scalars[k.S_DT] = self.dt_s
+        self._packed_gains = np.empty((k.GAIN_ROWS, 6))
         self.configure(config)
 
     @property
@@ -114,6 +125,23 @@ class Controller:
         )
         self._gains = {name: config.array(name) for name in names}
         self._inverse_epsilon = 1.0 / self._gains['epsilon']
+        rows, g = self._packed_gains, self._gains
+        for row, name in (
+            (k.G_LAMBDA, 'lambda_gain'),
+            (k.G_K, 'k_gain'),
+            (k.G_N, 'n_gain'),
+            (k.G_EPSILON, 'epsilon'),
+            (k.G_KP, 'pid_kp'),
+            (k.G_KI, 'pid_ki'),
+            (k.G_KD, 'pid_kd'),
+            (k.G_INTEGRAL_LIMIT, 'pid_integral_limit'),
+        ):
+            rows[row] = g[name]
+        rows[k.G_INV_EPSILON] = self._inverse_epsilon
+        rows[k.G_OPERATING_POSE] = self.model.operating_pose
+        rows[k.G_BIAS_CONTROL] = self.model.bias_control
+        rows[k.G_BU_NOMINAL] = self.adaptation.nominal.bu0
+        rows[k.G_BU_STEP : k.G_BU_HIGH + 1] = self.adaptation.bu_gains
 
     def reset(self) -> None:
         """Estimates back to nominal, PID integrator to zero."""
@@ -141,127 +169,53 @@ class Controller:
     ) -> ControlOutput:
         """One control period: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
-        With ``valid`` False the pose is unknown: the output is the bias currents alone
-        (eq. 12) and adaptation and the PID integrator hold.
+        With ``valid`` False, or a non-finite pose or velocity, the pose is unknown: it is taken
+        as zero, the output is the bias currents alone (eq. 12) and adaptation and the PID
+        integrator hold. One call of the compiled :func:`~.kernels.control_step`.
         """
-        x = np.asarray(pose, dtype=np.float64)
-        dx = np.asarray(velocity, dtype=np.float64)
-        if valid and self.kind == 'asmc':
-            return self._asmc_step(x, dx, setpoint)
-        error = tracking_error(x, setpoint.pose)
-        error_rate = dx - setpoint.velocity
-        surface = sliding_surface(error, error_rate, self._gains['lambda_gain'])
-        gap = self.model.gap_deviation(x)
-        if not valid:
-            control = np.zeros(6)
-        elif self.kind == 'pid':
-            control = self._pid_control(error, error_rate, setpoint)
-        else:
-            control = self._sliding_mode_control(gap, dx, setpoint, error_rate, surface)
-        result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
-        applied = result.scale * control
-        adapt = valid and not result.saturated and not self.frozen
-        if adapt:
-            self.adaptation.update(surface, dx, gap, applied)
-        if valid and self.kind == 'pid' and not result.saturated:
-            self._integrate(error)
-        return self._output(result, applied, error, surface, frozen=not adapt)
-
-    def _asmc_step(self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample) -> ControlOutput:
-        """The ASMC period with the packed estimates (same law as the generic path, fewer ops).
-
-        Eq. 17: ``S = dE + Lambda E``; eq. 19: ``U = B_u0_hat^-1 (ddX_d - Theta phi - Lambda dE
-        - K S - N sat(S/eps))`` with ``Theta phi = A0_hat dX + B_d0_hat dD + W_c0_hat``; eq. 9
-        allocation, limiting; eq. 24 on the packed ``Theta`` unless limited or frozen.
-        """
-        g, adaptation = self._gains, self.adaptation
-        error = x - setpoint.pose
-        error_rate = dx - setpoint.velocity
-        surface = error_rate + g['lambda_gain'] * error
-        regressor = self._regressor
-        regressor[:6] = dx
-        np.matmul(self.model.gap_jacobian, x - self.model.operating_pose, out=regressor[6:-1])
-        layer = surface * self._inverse_epsilon
-        np.maximum(layer, -1.0, out=layer)
-        np.minimum(layer, 1.0, out=layer)
-        demand = (
-            setpoint.acceleration
-            - adaptation.packed @ regressor
-            - g['lambda_gain'] * error_rate
-            - g['k_gain'] * surface
-            - g['n_gain'] * layer
-        )
-        control = demand / adaptation.estimates.bu0
-        result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
-        applied = control if result.scale == 1.0 else result.scale * control
-        adapt = not result.saturated and not self._user_frozen
-        if adapt:
-            adaptation.update_packed(surface, regressor, applied)
-        return self._output(result, applied, error, surface, frozen=not adapt)
-
-    def _sliding_mode_control(
-        self,
-        gap: FloatArray,
-        dx: FloatArray,
-        setpoint: SetpointSample,
-        error_rate: FloatArray,
-        surface: FloatArray,
-    ) -> FloatArray:
-        est, g = self.adaptation.estimates, self._gains
-        demand = sliding_mode_acceleration(
-            dx,
-            gap,
+        state = self._state
+        state[0] = pose
+        state[1] = velocity
+        out = np.empty(OUT_SIZE)
+        coil_saturated = np.empty(self._bias.shape[0], dtype=np.bool_)
+        code, scale, adapted, power_w, norms = control_step(
+            self._kind_code,
+            bool(valid),
+            self._user_frozen,
+            state,
+            setpoint.pose,
+            setpoint.velocity,
             setpoint.acceleration,
-            error_rate,
-            surface,
-            est.a0,
-            est.bd0,
-            est.wc0,
-            g['lambda_gain'],
-            g['k_gain'],
-            g['n_gain'],
-            g['epsilon'],
+            self._packed_gains,
+            self.adaptation.theta_gains,
+            self._maps,
+            self._bias,
+            self._scalars,
+            self.adaptation.packed,
+            self._bu0,
+            self._integral,
+            out,
+            coil_saturated,
         )
-        return sliding_mode_control(demand, est.bu0)
-
-    def _pid_control(
-        self, error: FloatArray, error_rate: FloatArray, setpoint: SetpointSample
-    ) -> FloatArray:
-        """Per-axis PID on E; derivative on the measured velocity error; ddX_d feed-forward."""
-        g = self._gains
-        demand = (
-            setpoint.acceleration
-            - g['pid_kp'] * error
-            - g['pid_ki'] * self._integral
-            - g['pid_kd'] * error_rate
-        )
-        return sliding_mode_control(demand, self.adaptation.nominal.bu0)
-
-    def _integrate(self, error: FloatArray) -> None:
-        limit = self._gains['pid_integral_limit']
-        self._integral += self.dt_s * error
-        np.clip(self._integral, -limit, limit, out=self._integral)
-
-    def _output(
-        self,
-        result: AllocationResult,
-        applied: FloatArray,
-        error: FloatArray,
-        surface: FloatArray,
-        frozen: bool,
-    ) -> ControlOutput:
+        if code != k.OK:
+            raise allocation_error(
+                code == k.BIAS_OVER_POWER_LIMIT,
+                self._bias,
+                self.stage.coils.current_limit_a,
+                self.stage.coils.total_power_limit_w,
+            )
         return ControlOutput(
-            currents=result.currents,
-            virtual_control=self.model.bias_control + applied,
-            wrench_command=self._wrench_of_currents @ result.currents,
-            tracking_error=error,
-            sliding_surface=surface,
-            saturated=result.saturated,
-            coil_saturated=result.coil_saturated,
-            saturation_scale=result.scale,
-            estimate_norms=self.adaptation.norms(),
-            adaptation_frozen=frozen,
-            coil_power_w=float(result.currents @ result.currents) * self._resistance,
+            currents=out[k.O_CURRENTS : k.O_VIRTUAL],
+            virtual_control=out[k.O_VIRTUAL : k.O_WRENCH],
+            wrench_command=out[k.O_WRENCH : k.O_ERROR],
+            tracking_error=out[k.O_ERROR : k.O_SURFACE],
+            sliding_surface=out[k.O_SURFACE : OUT_SIZE],
+            saturated=scale < 1.0,
+            coil_saturated=coil_saturated,
+            saturation_scale=scale,
+            estimate_norms=norms,
+            adaptation_frozen=not adapted,
+            coil_power_w=power_w,
         )
 
 
