@@ -239,6 +239,31 @@ def _disturbance(t: float, dist: FloatArray, wrench: FloatArray) -> None:
 
 
 @njit
+def _wrench(
+    t: float,
+    s: FloatArray,
+    rot: FloatArray,
+    cur: FloatArray,
+    act: FloatArray,
+    cyl: FloatArray,
+    pads: FloatArray,
+    par: FloatArray,
+    dist: FloatArray,
+    wrench: FloatArray,
+    arm: FloatArray,
+) -> None:
+    """:func:`net_wrench` with the rotation ``rot`` of ``s`` given and scratch ``arm`` (3,)."""
+    for r in range(6):
+        wrench[r] = 0.0
+    wrench[2] = -par[P_MASS] * par[P_GRAVITY]
+    _actuators(s, rot, cur, act, par, wrench, arm)
+    _buoyancy(s, rot, cyl, par, wrench, arm)
+    _damping(s, rot, cyl, par, wrench, arm)
+    _stops(s, rot, pads, par, wrench, arm)
+    _disturbance(t, dist, wrench)
+
+
+@njit
 def net_wrench(
     t: float,
     s: FloatArray,
@@ -252,16 +277,48 @@ def net_wrench(
 ) -> None:
     """Total force and torque about the centre of mass, stator frame, into ``wrench`` (6,)."""
     rot = np.empty((3, 3))
-    arm = np.empty(3)
     rotation(s[3], s[4], s[5], rot)
-    for r in range(6):
-        wrench[r] = 0.0
-    wrench[2] = -par[P_MASS] * par[P_GRAVITY]
-    _actuators(s, rot, cur, act, par, wrench, arm)
-    _buoyancy(s, rot, cyl, par, wrench, arm)
-    _damping(s, rot, cyl, par, wrench, arm)
-    _stops(s, rot, pads, par, wrench, arm)
-    _disturbance(t, dist, wrench)
+    _wrench(t, s, rot, cur, act, cyl, pads, par, dist, wrench, np.empty(3))
+
+
+@njit
+def _derivative(
+    t: float,
+    s: FloatArray,
+    cur: FloatArray,
+    act: FloatArray,
+    cyl: FloatArray,
+    pads: FloatArray,
+    par: FloatArray,
+    dist: FloatArray,
+    ds: FloatArray,
+    rot: FloatArray,
+    wrench: FloatArray,
+    arm: FloatArray,
+) -> None:
+    """:func:`derivative` with scratch ``rot`` (3, 3), ``wrench`` (6,), ``arm`` (3,)."""
+    psi, phi, theta = s[3], s[4], s[5]
+    rotation(psi, phi, theta, rot)
+    _wrench(t, s, rot, cur, act, cyl, pads, par, dist, wrench, arm)
+    p, q, r = s[9], s[10], s[11]
+    # Euler-angle rates from the body angular velocity (ZYX convention).
+    sx, cx = math.sin(psi), math.cos(psi)
+    cy, ty = math.cos(phi), math.tan(phi)
+    mix = q * sx + r * cx
+    for k in range(3):
+        ds[k] = s[6 + k]
+        ds[6 + k] = wrench[k] / par[P_MASS]
+    ds[3] = p + mix * ty
+    ds[4] = q * cx - r * sx
+    ds[5] = mix / cy
+    # Torque into body axes, then Euler's equations.
+    t0 = rot[0, 0] * wrench[3] + rot[1, 0] * wrench[4] + rot[2, 0] * wrench[5]
+    t1 = rot[0, 1] * wrench[3] + rot[1, 1] * wrench[4] + rot[2, 1] * wrench[5]
+    t2 = rot[0, 2] * wrench[3] + rot[1, 2] * wrench[4] + rot[2, 2] * wrench[5]
+    ixx, iyy, izz = par[P_IXX], par[P_IYY], par[P_IZZ]
+    ds[9] = (t0 - (izz - iyy) * q * r) / ixx
+    ds[10] = (t1 - (ixx - izz) * r * p) / iyy
+    ds[11] = (t2 - (iyy - ixx) * p * q) / izz
 
 
 @njit
@@ -277,30 +334,12 @@ def derivative(
     ds: FloatArray,
 ) -> None:
     """``ds = d s / d t``: Newton, Euler's equations and the Euler-angle kinematics."""
-    wrench = np.empty(6)
-    net_wrench(t, s, cur, act, cyl, pads, par, dist, wrench)
-    psi, phi, theta = s[3], s[4], s[5]
-    p, q, r = s[9], s[10], s[11]
-    # Euler-angle rates from the body angular velocity (ZYX convention).
-    sx, cx = math.sin(psi), math.cos(psi)
-    cy, ty = math.cos(phi), math.tan(phi)
-    mix = q * sx + r * cx
-    for k in range(3):
-        ds[k] = s[6 + k]
-        ds[6 + k] = wrench[k] / par[P_MASS]
-    ds[3] = p + mix * ty
-    ds[4] = q * cx - r * sx
-    ds[5] = mix / cy
-    # Torque into body axes, then Euler's equations.
     rot = np.empty((3, 3))
-    rotation(psi, phi, theta, rot)
-    t0 = rot[0, 0] * wrench[3] + rot[1, 0] * wrench[4] + rot[2, 0] * wrench[5]
-    t1 = rot[0, 1] * wrench[3] + rot[1, 1] * wrench[4] + rot[2, 1] * wrench[5]
-    t2 = rot[0, 2] * wrench[3] + rot[1, 2] * wrench[4] + rot[2, 2] * wrench[5]
-    ixx, iyy, izz = par[P_IXX], par[P_IYY], par[P_IZZ]
-    ds[9] = (t0 - (izz - iyy) * q * r) / ixx
-    ds[10] = (t1 - (ixx - izz) * r * p) / iyy
-    ds[11] = (t2 - (iyy - ixx) * p * q) / izz
+    _derivative(t, s, cur, act, cyl, pads, par, dist, ds, rot, np.empty(6), np.empty(3))
+
+
+WORK_ROWS = 6
+"""Rows of the integrator's scratch (12,) vectors: k1..k4, the stage point, the wrench."""
 
 
 @njit
@@ -317,19 +356,22 @@ def step(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
+    work: FloatArray,
+    rot: FloatArray,
+    mean: FloatArray,
 ) -> None:
     """Advance ``s`` and the coil currents ``cur`` by one control period ``dt`` (in place).
 
     The commanded currents ``cmd`` are held (ZOH). Each coil's current obeys
     ``di/dt = (cmd - i) / tau``, solved exactly: ``i(t) = cmd + (i0 - cmd) exp(-t / tau)``.
     The period is split into ``substeps`` classical RK4 steps; each uses the exact mean of
-    ``i(t)`` over its sub-interval.
+    ``i(t)`` over its sub-interval. Scratch: ``work`` (WORK_ROWS, 12), ``rot`` (3, 3),
+    ``mean`` (coils,).
     """
     n = s.shape[0]
     h = dt / substeps
-    k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    tmp = np.empty(n)
-    mean = np.empty(cur.shape[0])
+    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+    wrench, arm = work[5, :6], work[5, 6:9]
     decay_h = math.exp(-h / tau)
     for j in range(substeps):
         t = t0 + j * h
@@ -337,16 +379,16 @@ def step(
             gap = cur[c] - cmd[c]
             mean[c] = cmd[c] + gap * tau * (1.0 - decay_h) / h
             cur[c] = cmd[c] + gap * decay_h
-        derivative(t, s, mean, act, cyl, pads, par, dist, k1)
+        _derivative(t, s, mean, act, cyl, pads, par, dist, k1, rot, wrench, arm)
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k1[i]
-        derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k2)
+        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k2, rot, wrench, arm)
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k2[i]
-        derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k3)
+        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k3, rot, wrench, arm)
         for i in range(n):
             tmp[i] = s[i] + h * k3[i]
-        derivative(t + h, tmp, mean, act, cyl, pads, par, dist, k4)
+        _derivative(t + h, tmp, mean, act, cyl, pads, par, dist, k4, rot, wrench, arm)
         for i in range(n):
             s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -365,15 +407,16 @@ def pose_rates(s: FloatArray, out: FloatArray) -> None:
 
 
 @njit
-def near_contact(s: FloatArray, pads: FloatArray, par: FloatArray, dt: float) -> bool:
+def near_contact(
+    s: FloatArray, pads: FloatArray, par: FloatArray, dt: float, rot: FloatArray, arm: FloatArray
+) -> bool:
     """True when a pad may touch or leave the floor within about two periods.
 
     That is when its height above (or depth below) the floor is less than the distance its
     vertical velocity covers in two periods: an impact, a bounce or a lift-off in progress.
     A platen resting still on its stops, or levitated far above them, is not near contact.
+    Scratch: ``rot`` (3, 3), ``arm`` (3,).
     """
-    rot = np.empty((3, 3))
-    arm = np.empty(3)
     rotation(s[3], s[4], s[5], rot)
     wx = rot[0, 0] * s[9] + rot[0, 1] * s[10] + rot[0, 2] * s[11]
     wy = rot[1, 0] * s[9] + rot[1, 1] * s[10] + rot[1, 2] * s[11]
@@ -387,11 +430,11 @@ def near_contact(s: FloatArray, pads: FloatArray, par: FloatArray, dt: float) ->
 
 
 @njit
-def run(
+def period(
     s: FloatArray,
     cur: FloatArray,
-    cmds: FloatArray,
-    first_index: int,
+    held: FloatArray,
+    t0: float,
     dt: float,
     tau: float,
     substeps: int,
@@ -402,33 +445,24 @@ def run(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
-    poses: FloatArray,
-    rates: FloatArray,
-    currents: FloatArray,
+    work: FloatArray,
+    rot: FloatArray,
+    cmd: FloatArray,
+    mean: FloatArray,
 ) -> None:
-    """Integrate ``len(cmds)`` periods; row ``j`` of the outputs is the state after step ``j``.
+    """Integrate one period from ``t0`` with the commands ``held`` (coils,), in place.
 
-    Period ``j`` starts at sample ``first_index + j``, time ``(first_index + j) dt``. A coil
-    whose ``open_after`` time has been reached at the start of a period carries no current
-    (open circuit) from then on. Periods in which a stop pad may make or break contact use
+    A coil whose ``open_after`` time has been reached at ``t0`` carries no current (open
+    circuit) from then on. A period in which a stop pad may make or break contact uses
     ``contact_substeps`` sub-steps: the contact force is stiff and switches on abruptly, which
-    RK4 resolves only with short steps (see :func:`near_contact`).
+    RK4 resolves only with short steps (see :func:`near_contact`). Scratch: ``work``
+    (WORK_ROWS, 12), ``rot`` (3, 3), ``cmd`` and ``mean`` (coils,).
     """
-    cmd = np.empty(cur.shape[0])
-    out = np.empty(6)
-    for j in range(cmds.shape[0]):
-        t0 = (first_index + j) * dt
-        for c in range(cur.shape[0]):
-            if t0 >= open_after[c]:
-                cmd[c] = 0.0
-                cur[c] = 0.0
-            else:
-                cmd[c] = cmds[j, c]
-        n = contact_substeps if near_contact(s, pads, par, dt) else substeps
-        step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist)
-        pose_rates(s, out)
-        for i in range(6):
-            poses[j, i] = s[i]
-            rates[j, i] = out[i]
-        for c in range(cur.shape[0]):
-            currents[j, c] = cur[c]
+    for c in range(cur.shape[0]):
+        if t0 >= open_after[c]:
+            cmd[c] = 0.0
+            cur[c] = 0.0
+        else:
+            cmd[c] = held[c]
+    n = contact_substeps if near_contact(s, pads, par, dt, rot, work[5, 6:9]) else substeps
+    step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist, work, rot, mean)

@@ -8,20 +8,41 @@ compiled loop.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from positioner_description import Stage
+from positioner_description.jit import njit
 from positioner_sim import dynamics as dyn
 from positioner_sim.config import SimConfig
 from positioner_sim.errors import SimError
 from positioner_sim.plant import PlantParams, build_params, disturbance_table, state_vector
-from positioner_sim.sensing import SensorModel
+from positioner_sim.sensing import IntArray, SensorModel, sample_into
 
 FloatArray = npt.NDArray[np.float64]
 StatusArray = npt.NDArray[np.uint8]
+PlantArgs = tuple[
+    float,
+    float,
+    float,
+    int,
+    int,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+]
+"""``limit .. dist`` of :func:`_advance`."""
+BLOCK_ROWS = 256
+"""Samples of ``step`` whose readings share one (read-only) block of memory."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +75,110 @@ def _open_after(config: SimConfig) -> FloatArray:
     return times
 
 
+@njit
+def _advance(
+    raw: FloatArray,
+    first_index: int,
+    row: int,
+    poses: FloatArray,
+    rates: FloatArray,
+    currents: FloatArray,
+    distance: FloatArray,
+    status: StatusArray,
+    out_row: int,
+    limit: float,
+    dt: float,
+    tau: float,
+    substeps: int,
+    contact_substeps: int,
+    s: FloatArray,
+    cur: FloatArray,
+    open_after: FloatArray,
+    act: FloatArray,
+    cyl: FloatArray,
+    pads: FloatArray,
+    par: FloatArray,
+    dist: FloatArray,
+    optics: FloatArray,
+    settings: FloatArray,
+    faults: FloatArray,
+    held: FloatArray,
+    ring: FloatArray,
+    counters: IntArray,
+    noise: FloatArray,
+    drops: FloatArray,
+    spikes: FloatArray,
+) -> int:
+    """Periods ``first_index ..`` with the commands ``raw`` (n, coils), then each new sample.
+
+    Commands saturate at ``+-limit``; returns how many did, or -1 (nothing done) if one is not
+    finite. Row ``j`` of ``poses``, ``rates`` (pose derivative), ``currents`` is the state
+    after period ``j``; its readings go to row ``out_row + j`` of ``distance`` and ``status``,
+    drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`).
+    """
+    n, coils = raw.shape
+    for j in range(n):
+        for c in range(coils):
+            if not math.isfinite(raw[j, c]):
+                return -1
+    work, rot = np.empty((dyn.WORK_ROWS, s.shape[0])), np.empty((3, 3))
+    held_cmd, cmd, mean = np.empty(coils), np.empty(coils), np.empty(coils)
+    exact = np.empty(distance.shape[1])
+    clipped = 0
+    for j in range(n):
+        for c in range(coils):
+            if abs(raw[j, c]) > limit:
+                clipped += 1
+            held_cmd[c] = min(max(raw[j, c], -limit), limit)
+        t0 = (first_index + j) * dt
+        dyn.period(
+            s,
+            cur,
+            held_cmd,
+            t0,
+            dt,
+            tau,
+            substeps,
+            contact_substeps,
+            open_after,
+            act,
+            cyl,
+            pads,
+            par,
+            dist,
+            work,
+            rot,
+            cmd,
+            mean,
+        )
+        dyn.pose_rates(s, rates[j])
+        poses[j, :] = s[:6]
+        currents[j, :] = cur
+        sample_into(
+            poses[j],
+            (first_index + j + 1) * dt,
+            row + j,
+            optics,
+            settings,
+            faults,
+            held,
+            ring,
+            counters,
+            noise,
+            drops,
+            spikes,
+            rot,
+            exact,
+            distance[out_row + j],
+            status[out_row + j],
+        )
+    return clipped
+
+
+_ADVANCE: Callable[..., int] = _advance
+""":func:`_advance` for calls with star-unpacked argument groups (which mypy cannot count)."""
+
+
 class Simulator:
     """The positioner plant with its sensors, integrated at a fixed control period."""
 
@@ -72,8 +197,10 @@ class Simulator:
             disturbance_table(rows),
         )
         self._open_after = _open_after(self.config)
+        self._dt = self.config.period_s
         self.current_limit_a = stage.coils.current_limit_a
         self.clipped_commands = 0
+        self._state_rows = (np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 8)))  # step's
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -103,16 +230,28 @@ class Simulator:
         self._currents = i
         self._index = 0
         self._sensors = SensorModel(self.stage, self.config, p)
-        distance, status = self._sensors.measure(p[None, :], np.zeros(1))
+        distance, status = self._sensors.measure(p[None, :], 0)
         distance.setflags(write=False)
         status.setflags(write=False)
         self._sample = SensorSample(distance[0], status[0], 0, 0.0)
+        self._block_row = BLOCK_ROWS  # no block of step readings yet
+        self._plant: PlantArgs = (
+            self.current_limit_a,
+            self._dt,
+            self.params.tau_s,
+            self.config.substeps,
+            self.config.contact_substeps,
+            self._state,
+            self._currents,
+            self._open_after,
+            *self.params.kernel_args(),
+        )
         return self._sample
 
     @property
     def time_s(self) -> float:
         """Time of the current sample [s]."""
-        return self._index * self.config.period_s
+        return self._index * self._dt
 
     @property
     def sample_index(self) -> int:
@@ -141,61 +280,114 @@ class Simulator:
         return self._sample
 
     # -- stepping ----------------------------------------------------------------------------
-    def _commands(self, currents: npt.ArrayLike, batch: bool) -> FloatArray:
-        cmds = np.array(currents, dtype=np.float64)
-        ok = cmds.ndim == 2 and cmds.shape[1] == 8 if batch else cmds.shape == (8,)
-        if not ok or not np.all(np.isfinite(cmds)):
-            want = '(N, 8)' if batch else '(8,)'
-            raise SimError(f'coil currents must be finite with shape {want}, got {cmds.shape}')
-        limit = self.current_limit_a
-        over = np.abs(cmds) > limit
-        self.clipped_commands += int(np.count_nonzero(over))
-        return np.ascontiguousarray(np.clip(cmds, -limit, limit).reshape(-1, 8))
-
     def step(self, currents: npt.ArrayLike) -> SensorSample:
         """Hold ``currents`` (8,) [A] for one period and return the next sample.
 
         Commands beyond the amplifier's ``current_limit_a`` saturate there (counted in
         ``clipped_commands``).
         """
-        return self._advance(self._commands(currents, False)).sample
+        cmds = np.ascontiguousarray(currents, dtype=np.float64)
+        if cmds.shape != (8,):
+            raise self._bad(cmds, '(8,)')
+        if self._block_row == BLOCK_ROWS:
+            self._new_block()
+        out = self._block_row
+        sensors = self._sensors
+        row = sensors.reserve(1)
+        clipped = _ADVANCE(
+            cmds.reshape(1, 8),
+            self._index,
+            row,
+            *self._scratch,
+            out,
+            *self._plant,
+            *sensors.kernel_args,
+        )
+        if clipped < 0:
+            sensors.unreserve(1)
+            raise self._bad(cmds, '(8,)')
+        self.clipped_commands += clipped
+        self._index += 1
+        self._block_row = out + 1
+        distance, status = self._block
+        self._sample = SensorSample(
+            distance[out], status[out], self._index, self._index * self._dt
+        )
+        return self._sample
 
     def run(self, currents: npt.ArrayLike) -> BatchResult:
         """Apply each row of ``currents`` (N, 8) for one period; return samples 1..N."""
-        return self._advance(self._commands(currents, True)).batch
-
-    def _advance(self, cmds: FloatArray) -> _Advance:
+        cmds = np.ascontiguousarray(currents, dtype=np.float64)
+        if cmds.ndim != 2 or cmds.shape[1] != 8:
+            raise self._bad(cmds, '(N, 8)')
         n = len(cmds)
-        poses, rates, currents = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 8))
-        dyn.run(
-            self._state,
-            self._currents,
+        poses, rates, currents_out = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 8))
+        distance, status = np.empty((n, 6)), np.empty((n, 6), dtype=np.uint8)
+        sensors = self._sensors
+        row = sensors.reserve(n)
+        clipped = _ADVANCE(
             cmds,
             self._index,
-            self.config.period_s,
-            self.params.tau_s,
-            self.config.substeps,
-            self.config.contact_substeps,
-            self._open_after,
-            *self.params.kernel_args(),
+            row,
             poses,
             rates,
-            currents,
+            currents_out,
+            distance,
+            status,
+            0,
+            *self._plant,
+            *sensors.kernel_args,
         )
+        if clipped < 0:
+            sensors.unreserve(n)
+            raise self._bad(cmds, '(N, 8)')
+        self.clipped_commands += clipped
         indices = np.arange(self._index + 1, self._index + n + 1, dtype=np.int64)
-        times = np.asarray(indices * self.config.period_s, dtype=np.float64)
-        distance, status = self._sensors.measure(poses, times)
-        for array in (times, distance, status, poses, rates, currents, indices):
+        times = np.asarray(indices * self._dt, dtype=np.float64)
+        for array in (times, distance, status, poses, rates, currents_out, indices):
             array.setflags(write=False)  # results are records: shared, never edited
         self._index += n
         if n:
             self._sample = SensorSample(distance[-1], status[-1], self._index, float(times[-1]))
-        return _Advance(
-            self._sample, BatchResult(times, distance, status, poses, rates, currents, indices)
-        )
+        return BatchResult(times, distance, status, poses, rates, currents_out, indices)
+
+    @staticmethod
+    def _bad(cmds: FloatArray, want: str) -> SimError:
+        return SimError(f'coil currents must be finite with shape {want}, got {cmds.shape}')
+
+    def _new_block(self) -> None:
+        """Fresh memory for the next BLOCK_ROWS samples of ``step`` (read-only to callers)."""
+        distance = np.empty((BLOCK_ROWS, 6))
+        status = np.empty((BLOCK_ROWS, 6), dtype=np.uint8)
+        self._scratch = (*self._state_rows, distance, status)
+        views = distance.view(), status.view()
+        for view in views:
+            view.flags.writeable = False
+        self._block = views
+        self._block_row = 0
 
 
-@dataclass(frozen=True)
-class _Advance:
-    sample: SensorSample
-    batch: BatchResult
+def warm_up(stage: Stage | None = None) -> None:
+    """Compile (or load from numba's on-disk cache) every kernel of the simulator.
+
+    Steps, runs and samples a simulator with sensor faults, a disturbance and a coil fault,
+    and computes an equilibrium and a linearization (the plant's kernels): afterwards the
+    first ``step`` of any simulator runs at full speed.
+    """
+    from positioner_description import load_stage
+    from positioner_sim.config import CoilFault, SensorFault, WrenchDisturbance
+    from positioner_sim.plant import equilibrium_currents, linearize
+
+    stage = stage if stage is not None else load_stage()
+    hover = equilibrium_currents(stage)
+    linearize(stage)
+    config = SimConfig(
+        latency_samples=1,
+        disturbances=(WrenchDisturbance('constant', (0.0,) * 6),),
+        sensor_faults=(SensorFault('dropout', 0), SensorFault('stuck', 1)),
+        coil_faults=(CoilFault(0),),
+    )
+    sim = Simulator(stage, config)
+    sim.step(hover)
+    sim.run(np.tile(hover, (2, 1)))
+    _ = sim.true_velocity
