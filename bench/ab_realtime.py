@@ -1,10 +1,14 @@
 """Before / after of the real-time loop rows, side by side in one session.
 
-``python -m bench.ab_realtime BEFORE_TREE [--duration 10] [ROW ...]`` runs each row
-(``MODE:RATE:TOPOLOGY``, e.g. ``lockstep:1000:composed``) with the node code of
-``BEFORE_TREE`` (a ``git worktree`` of the older commit, put first on ``PYTHONPATH``) and then
-with this checkout, alternately, and prints one JSON line per run. Same machine, same minute:
-the ratio is meaningful even while other load comes and goes (compare ``load``).
+``python -m bench.ab_realtime BEFORE [--duration 10] [--repeat N] [ROW ...]`` runs each row
+(``MODE:RATE:TOPOLOGY``, e.g. ``lockstep:1000:composed``) with the "before" code and then with
+this checkout, alternately, and prints one JSON line per run. ``BEFORE`` is either a tree (a
+``git worktree`` of the older commit, whose node packages are put first on ``PYTHONPATH``) or
+``env:NAME=VALUE`` (this checkout with that environment variable, e.g.
+``env:POSITIONER_INTRA_PROCESS=0`` for the composed nodes over DDS instead of in-process).
+Same machine, same minute: the ratio is meaningful even while other load comes and goes
+(compare ``load``). ``cpu_us_per_cycle`` is the child process' CPU (every thread, Fast DDS'
+included), ``thread_cpu_us_per_cycle`` the loop thread's alone.
 """
 
 from __future__ import annotations
@@ -28,11 +32,16 @@ ROWS = (
 )
 
 
-def run_row(tree: Path, row: str, duration_s: float) -> dict[str, Any]:
-    """One ``bench.bench_realtime --one`` measurement with the node code of ``tree``."""
+def run_row(before: str | None, row: str, duration_s: float) -> dict[str, Any]:
+    """One ``bench.bench_realtime --one`` measurement: this checkout, or ``before``."""
     mode, rate, topology = row.split(':')
     env = dict(os.environ)
-    if tree != ROOT:
+    tree = ROOT
+    if before is not None and before.startswith('env:'):
+        name, _, value = before[4:].partition('=')
+        env[name] = value
+    elif before is not None:
+        tree = Path(before).resolve()
         env['PYTHONPATH'] = os.pathsep.join(
             [str(tree / 'src' / p) for p in PACKAGES] + [env.get('PYTHONPATH', '')]
         )
@@ -49,27 +58,34 @@ def run_row(tree: Path, row: str, duration_s: float) -> dict[str, Any]:
     r = json.loads(out.stdout)
     n = r['samples']
     return {
-        'tree': str(tree),
+        'code': before or 'this checkout',
         'row': row,
         'missed_pct': round(100 * r['missed'] / max(n - 1, 1), 2),
         'latency_ms_p50': round(r['latency_ms_p50'], 3),
         'latency_ms_p99': round(r['latency_ms_p99'], 3),
         'x_realtime': round(r['sim_s'] / r['loop_s'], 2),
         'cpu_us_per_cycle': round(r['cpu_us_per_cycle']),
+        'thread_cpu_us_per_cycle': round(r['thread_cpu_us_per_cycle'])
+        if 'thread_cpu_us_per_cycle' in r
+        else None,
         'overruns': r['stats']['overruns'],
+        'lateness_ms_p99': round(r['lateness_ms_p99'], 3),
+        'intra_process': r.get('intra_process'),
         'load': round(r['loadavg'], 2),
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument('before', type=Path, help='worktree of the older commit')
+    parser.add_argument('before', help='worktree of the older commit, or env:NAME=VALUE')
     parser.add_argument('rows', nargs='*', default=list(ROWS))
     parser.add_argument('--duration', type=float, default=10.0)
+    parser.add_argument('--repeat', type=int, default=1, help='pairs per row')
     args = parser.parse_intermixed_args(argv)
     for row in args.rows:
-        for tree in (args.before.resolve(), ROOT):
-            print(json.dumps(run_row(tree, row, args.duration)), flush=True)
+        for _ in range(args.repeat):
+            for before in (args.before, None):
+                print(json.dumps(run_row(before, row, args.duration)), flush=True)
     return 0
 
 

@@ -5,7 +5,9 @@ realtime``). Every measurement runs in fresh child processes (``python -m
 bench.bench_realtime --child ...``) on Fast DDS with a private ``ROS_DOMAIN_ID``:
 
 * composed: ``SimNode`` + ``PoseEstimatorNode`` + ``ControllerNode`` on ONE EventsExecutor in
-  one process, the simulator's own loop (realtime absolute schedule, or lockstep) driving it;
+  one process, attached to one ``positioner_bringup.intra_process.IntraProcess`` as the
+  composed runner does (in-process delivery; ``POSITIONER_INTRA_PROCESS=0`` for all over DDS),
+  the simulator's own loop (realtime absolute schedule, or lockstep) driving it;
 * processes: the instrumented sim in one child, ``pose_estimator`` and ``controller`` as the
   installed executables.
 
@@ -132,6 +134,7 @@ def child_sim(
     import rclpy
     from rclpy.experimental import EventsExecutor
 
+    from positioner_bringup.intra_process import IntraProcess, enabled
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])
@@ -149,10 +152,14 @@ def child_sim(
 
             nodes.append(PoseEstimatorNode(parameter_overrides=_node_overrides(mode, rate_hz)))
             nodes.append(ControllerNode(parameter_overrides=_node_overrides(mode, rate_hz)))
+            if enabled():  # what positioner_bringup.composed_node does
+                intra = IntraProcess()
+                for node in nodes:
+                    intra.add_node(node)
         for node in nodes:
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
-        cpu0 = time.process_time()
+        cpu0, thread0 = time.process_time(), time.thread_time()
         if profile is not None:
             import cProfile
 
@@ -162,7 +169,11 @@ def child_sim(
         loop_s = time.monotonic() - sim.loop_started
         summary = _summary(sim, loop_s)
         summary['cpu_us_per_cycle'] = (time.process_time() - cpu0) / summary['samples'] * 1e6
+        summary['thread_cpu_us_per_cycle'] = (
+            (time.thread_time() - thread0) / summary['samples'] * 1e6
+        )
         summary['loadavg'] = os.getloadavg()[0]
+        summary['intra_process'] = composed and enabled()
         out.write_text(json.dumps(summary), encoding='utf8')
     finally:
         executor.shutdown()
@@ -235,6 +246,10 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
     return result
 
 
+def _delivery(r: dict[str, Any]) -> str:
+    return '; in-process delivery' if r.get('intra_process') else ''
+
+
 def _realtime_rows(
     label: str, r: dict[str, Any], rate_hz: float, lost_target: str, latency_target: str
 ) -> list[dict[str, Any]]:
@@ -248,7 +263,8 @@ def _realtime_rows(
             'note': f'{r["samples"]} samples in {r["loop_s"]:.1f} s; absolute schedule, '
             f'lateness p99 {r["lateness_ms_p99"]:.3f} ms, max '
             f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
-            f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle, load avg '
+            f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
+            f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
             f'{r["loadavg"]:.1f}',
         },
         {
@@ -279,7 +295,8 @@ def _lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
         'note': f'{r["sim_s"]:.1f} sim s in {r["loop_s"]:.2f} s wall; round trip p50 '
         f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; '
         f'timeouts {r["stats"]["timeouts"]}; sim process CPU '
-        f'{r["cpu_us_per_cycle"]:.0f} us/cycle, load avg {r["loadavg"]:.1f}',
+        f'{r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread {r["thread_cpu_us_per_cycle"]:.0f})'
+        f'{_delivery(r)}, load avg {r["loadavg"]:.1f}',
     }
 
 

@@ -4,9 +4,12 @@
 :class:`positioner_bringup.graph.ProcessGraph`; also the ``composed`` executable). The node
 classes are instantiated as they are (``SimNode()``, ``PoseEstimatorNode()``, ...) and get
 their parameters exactly as separate processes do: the same params files, passed as the
-context's ``--params-file`` arguments (each file is keyed by node name). One EventsExecutor
-(spun with finite timeouts only) serves all nodes; the simulator's own lockstep / realtime loop
-drives it, so in lockstep a round trip never leaves the process' middleware.
+context's ``--params-file`` arguments (each file is keyed by node name). Messages between the
+nodes are delivered in-process (:mod:`positioner_bringup.intra_process`: direct callback calls,
+no serialization, no DDS; subscribers outside the process still get every message over DDS),
+attached before anything is published. One EventsExecutor (spun with finite timeouts only)
+serves all nodes' timers, services and external messages; the simulator's own lockstep /
+realtime loop drives it.
 
 Prints ``composed ready`` once every node is constructed, ``PROGRESS t=<sim s>`` twice a
 second (wall), and closes the recorder's bag on SIGINT / SIGTERM or at the end.
@@ -21,6 +24,9 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from positioner_bringup.intra_process import IntraProcess
+from positioner_bringup.intra_process import enabled as intra_enabled
 
 PROGRESS_PERIOD_S = 0.5
 
@@ -57,8 +63,8 @@ def _raise_interrupt(*_: object) -> None:
     raise KeyboardInterrupt
 
 
-def build_nodes(plan: dict[str, Any]) -> dict[str, Any]:
-    """Construct every node of the plan (their own classes, no arguments)."""
+def build_nodes(plan: dict[str, Any], intra: IntraProcess | None = None) -> dict[str, Any]:
+    """Construct every node of the plan (their own classes, no arguments), attach to ``intra``."""
     from positioner_bringup.graph import NODES
 
     nodes: dict[str, Any] = {}
@@ -69,6 +75,8 @@ def build_nodes(plan: dict[str, Any]) -> dict[str, Any]:
     for key in order:
         spec = NODES[key]
         nodes[key] = _node_class(spec.module, spec.class_name)()
+        if intra is not None:  # before anything is published (the latched start setpoint)
+            intra.add_node(nodes[key])
     if 'trajectory' in nodes:
         nodes['trajectory'].prepare()
     driver = nodes.get('driver')
@@ -88,19 +96,23 @@ def run(plan: dict[str, Any]) -> int:
     nodes: dict[str, Any] = {}
     executor = _executor()
     code = 0
+    intra = IntraProcess() if intra_enabled() else None
     try:
-        nodes = build_nodes(plan)
+        nodes = build_nodes(plan, intra)
         for node in nodes.values():
             executor.add_node(node)
         clock_node = rclpy.create_node('composed_progress')
         stage = nodes[plan['stage_node']]
-        clock_node.create_timer(PROGRESS_PERIOD_S, lambda: _progress(stage))
+        warned: set[str] = set()
+        clock_node.create_timer(PROGRESS_PERIOD_S, lambda: _progress(stage, intra, warned))
+        if intra is not None:
+            print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
         executor.add_node(clock_node)
         print('composed ready: ' + ', '.join(nodes), flush=True)
         wall = time.monotonic()
         _run_stage(plan, stage, executor)
         wall = time.monotonic() - wall
-        _progress(stage)
+        _progress(stage, intra, warned)
         if plan['stage_node'] == 'sim':
             samples = stage.sim.sample_index
             print(
@@ -121,9 +133,17 @@ def run(plan: dict[str, Any]) -> int:
     return code
 
 
-def _progress(stage: Any) -> None:
+def _progress(stage: Any, intra: IntraProcess | None, warned: set[str]) -> None:
     t = stage.sim.time_s if hasattr(stage, 'sim') else time.monotonic() - _T0
     print(f'PROGRESS t={t:.3f}', flush=True)
+    for topic, count in (intra.external_publishers() if intra is not None else {}).items():
+        if topic not in warned:
+            warned.add(topic)
+            print(
+                f'composed: warning: {count} publisher(s) outside the process on {topic} are '
+                'not heard by the composed nodes (in-process delivery, docs/realtime.md)',
+                flush=True,
+            )
 
 
 _T0 = time.monotonic()

@@ -18,7 +18,12 @@ realtime, with a commands publisher matched, it spins only until the command ans
 sample has arrived and then sleeps (``time.sleep``) to the next deadline: one wake-up fewer per
 cycle than spinning to the deadline, and a sleep costs less CPU than the executor's timed wait
 (docs/realtime.md). Anything else arriving meanwhile (setpoints, service calls) is handled at
-the start of the next cycle, at most one period later. ``/positioner/sim/true_state`` is only
+the start of the next cycle, at most one period later. Composed with in-process delivery
+(positioner_bringup.intra_process) the command and the setpoints are already in when
+``publish`` returns, so neither loop waits in the executor: both call ``serve`` (one
+``spin_once(timeout_sec=0)`` every ``SERVE_PERIOD_S``) for timers and services. The wait
+predicates are checked before any spin, so an answer that is already in costs no wait.
+``/positioner/sim/true_state`` is only
 published while it has a subscriber (re-checked every ``GRAPH_CHECK_PERIOD_S`` of wall time and
 when the loop starts).
 """
@@ -54,6 +59,11 @@ from positioner_sim.simulator import SensorSample, Simulator
 
 GRAPH_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the truth subscribers / commands publishers [s]."""
+SERVE_PERIOD_S = 0.005
+"""Wall time between the loops' ``spin_once(timeout_sec=0)`` calls that serve timers, services
+and parameter requests when the loop itself never waits in the executor (in-process delivery:
+the command is in when ``publish`` returns). One such call handles one event and costs ~30 us
+of CPU when idle, hence not every cycle."""
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -169,6 +179,7 @@ class SimNode(Node):
         self._truth_msg.valid = True
         self._clock_msg = Clock()
         self._graph_checked_at = -math.inf
+        self._served_at = -math.inf
         self._truth_subscribed = True
         self._commands_published = True
         self.get_logger().info(
@@ -215,6 +226,13 @@ class SimNode(Node):
         now = time.monotonic()
         if now - self._graph_checked_at >= GRAPH_CHECK_PERIOD_S:
             self.check_graph(now)
+
+    def serve(self, executor: Any) -> None:
+        """One ``spin_once(timeout_sec=0)`` every ``SERVE_PERIOD_S`` of wall time."""
+        now = time.monotonic()
+        if now - self._served_at >= SERVE_PERIOD_S:
+            self._served_at = now
+            executor.spin_once(timeout_sec=0.0)
 
     @property
     def expects_commands(self) -> bool:
@@ -293,6 +311,7 @@ def _wait_realtime(node: SimNode, executor: Any, deadline: float) -> None:
         return
     index = node.sim.sample_index
     if _spin_until(executor, deadline, lambda: node.command_index >= index):
+        node.serve(executor)
         remaining = deadline - time.monotonic()
         if remaining > 0.0:
             time.sleep(remaining)
@@ -322,6 +341,7 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
     node.loop_started = time.monotonic()
     node.publish(node.sim.sample())
     while rclpy.ok() and not node.finished():
+        node.serve(executor)
         index = node.sim.sample_index
         answered = _spin_until(
             executor,
