@@ -16,7 +16,6 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
@@ -118,6 +117,8 @@ class PoseEstimatorNode(Node):
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()
         self._state_pub = self.create_publisher(PlatenState, STATE.name, qos_from_spec(STATE))
+        self._update = self._estimator.update  # bound once: called per sample
+        self._publish = self._state_pub.publish
         self.create_subscription(
             SensorReadings, SENSORS.name, self._on_sensors, qos_from_spec(SENSORS)
         )
@@ -168,33 +169,34 @@ class PoseEstimatorNode(Node):
             max_iterations=int(self.get_parameter('max_iterations').value),
         )
 
-    def _stamp_seconds(self, msg: SensorReadings) -> float:
-        stamp_ns = int(msg.header.stamp.sec) * NANOSECONDS + int(msg.header.stamp.nanosec)
-        if self._epoch_ns is None:
-            self._epoch_ns = stamp_ns
-        return (stamp_ns - self._epoch_ns) / NANOSECONDS
-
     def _on_sensors(self, msg: SensorReadings) -> None:
+        """SensorReadings -> ``update`` -> PlatenState, with as little Python as possible.
+
+        The message's float64 / uint8 arrays go to the estimator as they are (it checks them);
+        the stamp becomes seconds since the first stamp, from integer nanoseconds.
+        """
+        header = msg.header
+        stamp = header.stamp
+        stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
+        epoch_ns = self._epoch_ns
+        if epoch_ns is None:
+            epoch_ns = self._epoch_ns = stamp_ns
         try:
-            estimate = self._estimator.update(
-                np.asarray(msg.distance, dtype=np.float64),
-                np.asarray(msg.status),
-                self._stamp_seconds(msg),
-            )
+            estimate = self._update(msg.distance, msg.status, (stamp_ns - epoch_ns) / NANOSECONDS)
         except ControlError as error:
             self.get_logger().error(
                 f'sample {msg.sample_index} dropped: {error}', throttle_duration_sec=1.0
             )
             return
         state = self._state_msg
-        state.header = msg.header
+        state.header = header
         state.pose = estimate.pose  # float64 arrays go in as they are (no list round trip)
         state.velocity = estimate.velocity
         state.fit_residual = estimate.fit_residual_m
         state.valid = estimate.valid
         state.sample_index = msg.sample_index
         state.sensor_status = estimate.sensor_status
-        self._state_pub.publish(state)
+        self._publish(state)
 
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._estimator.reset()

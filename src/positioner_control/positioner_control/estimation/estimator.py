@@ -59,6 +59,7 @@ Implementation
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import NamedTuple
 
@@ -261,18 +262,18 @@ class PoseEstimator:
 
 def warm_up(stage: Stage | None = None) -> None:
     """Compile (or load from numba's on-disk cache) every estimator kernel, for every argument
-    type the callers pass: float64 readings, writable (messages, tests) or read-only (the
-    simulator's samples); uint8 or int64 status. Call once after installing to fill the cache
+    type the callers pass: float64 readings and uint8 or int64 status, each writable (messages,
+    tests) or read-only (the simulator's samples). Call once after installing to fill the cache
     (later processes then load instead of compiling)."""
     stage = stage if stage is not None else load_stage()
     estimator = PoseEstimator(stage)
     distance = sensor_readings(stage, stage.operating_pose)
-    for readonly in (False, True):
-        for dtype in _CODE_TYPES:
-            readings = distance.copy()
-            status = np.zeros(estimator._sensor_count, dtype=dtype)
-            readings.setflags(write=not readonly)
-            status.setflags(write=not readonly)
-            estimator.reset()
-            for k in range(3):
-                estimator.update(readings, status, k * estimator.config.dt_s)
+    for readings_writable, status_writable, dtype in itertools.product(
+        (True, False), (True, False), _CODE_TYPES
+    ):
+        readings = distance.copy()
+        status = np.zeros(estimator._sensor_count, dtype=dtype)
+        readings.setflags(write=readings_writable)
+        status.setflags(write=status_writable)
+        estimator.reset()
+        estimator.update(readings, status, 0.0)
