@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -77,7 +77,7 @@ from positioner_description import Stage, load_stage, sensor_readings
 
 UInt8Array = kernel.UInt8Array
 _FLOAT64 = np.dtype(np.float64)
-_CODE_TYPES = (np.dtype(np.uint8), np.dtype(np.int64))
+_CODE_TYPES: tuple[np.dtype[Any], ...] = (np.dtype(np.uint8), np.dtype(np.int64))
 _NAN = float('nan')
 
 
