@@ -191,23 +191,16 @@ class ControllerNode(Node):
         self._setpoints.add(stamp.sec * 1_000_000_000 + stamp.nanosec, (setpoint, clamped))
 
     def _on_state(self, msg: PlatenState) -> None:
-        pose = np.array(msg.pose, dtype=np.float64)
-        velocity = np.array(msg.velocity, dtype=np.float64)
-        finite = bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)))
-        valid = bool(msg.valid) and finite
+        # The message's float64[6] fields are numpy arrays: they go to the controller as they
+        # are (copied once into its state buffer); the kernel treats a non-finite state as
+        # invalid, so no finiteness check here (measured in bench_controller: node overhead).
         state_stamp = msg.header.stamp
         chosen = self._setpoints.select(state_stamp.sec * 1_000_000_000 + state_stamp.nanosec)
         if chosen is None:  # no setpoint due yet
-            if self._activation_hold is None and valid:
-                held, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
-                self._activation_hold = (held, False)
-                self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
-            chosen = self._activation_hold or self._no_state_hold
+            chosen = self._hold(msg)
         setpoint, self._setpoint_clamped = chosen
-        out = self._controller.step(
-            pose if valid else np.zeros(6), velocity if valid else np.zeros(6), setpoint, valid
-        )
-        stamp = msg.header.stamp if self._stamp_from_state else self.get_clock().now().to_msg()
+        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid)
+        stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
         currents.current = out.currents  # float64 arrays go in as they are (no list round trip)
@@ -215,6 +208,17 @@ class ControllerNode(Node):
         self._currents_pub.publish(currents)
         if self._status_wanted():
             self._publish_status(out, msg.sample_index, stamp)
+
+    def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
+        """The setpoint before the first one is due: the first valid pose, else the operating
+        pose."""
+        if self._activation_hold is None and msg.valid:
+            pose = np.array(msg.pose, dtype=np.float64)
+            if np.all(np.isfinite(pose)) and np.all(np.isfinite(msg.velocity)):
+                held, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
+                self._activation_hold = (held, False)
+                self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
+        return self._activation_hold or self._no_state_hold
 
     def _status_wanted(self) -> bool:
         now = time.monotonic()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -50,6 +51,14 @@ class ControlOutput:
     estimate_norms: tuple[float, float, float, float]
     adaptation_frozen: bool
     coil_power_w: float
+
+
+def _control_output(**fields: Any) -> ControlOutput:
+    """``ControlOutput(**fields)`` without the frozen dataclass's eleven ``object.__setattr__``
+    calls (~1 us of the step; same object, still frozen)."""
+    output: ControlOutput = object.__new__(ControlOutput)
+    output.__dict__.update(fields)
+    return output
 
 
 def nominal_estimates(model: NominalModel) -> AdaptiveEstimates:
@@ -204,7 +213,7 @@ class Controller:
                 self.stage.coils.current_limit_a,
                 self.stage.coils.total_power_limit_w,
             )
-        return ControlOutput(
+        return _control_output(
             currents=out[k.O_CURRENTS : k.O_VIRTUAL],
             virtual_control=out[k.O_VIRTUAL : k.O_WRENCH],
             wrench_command=out[k.O_WRENCH : k.O_ERROR],
