@@ -1,4 +1,8 @@
-"""Controller benchmark: step time, mismatch robustness (ASMC vs PID vs SMC), long sigma-mod run.
+"""Controller benchmark: step time, node overhead, compile time, mismatch robustness, long run.
+
+Step times are the compiled kernel's and the numpy reference's, interleaved in one run, in
+thread CPU time (and wall time). The node overhead is ``ControllerNode._on_state`` minus the
+step. Compile times come from fresh processes with an empty, then the filled numba cache.
 
 ``run()`` returns rows {'name', 'value', 'unit', 'target', 'note'}. Environment:
 
@@ -26,19 +30,124 @@ RAMP_S = 1.0
 RUN_S = 3.0
 
 
-def _step_times(kind: str, steps: int = 5000) -> tuple[float, float]:
+def _step_times(kind: str, steps: int = 5000) -> dict[str, float]:
+    """Compiled step and numpy reference step, interleaved sample by sample (same load).
+
+    Thread CPU time (``time.thread_time_ns``, what the step costs this thread) and wall time
+    per step [us]: ``{cpu,wall}_{median,p99}`` of the compiled step and ``ref_*`` of the
+    reference, on the same states (two controllers, each its own state).
+    """
+    from positioner_control.control import ControllerConfig
+    from positioner_control.control.reference import ReferenceController
+
     stage = load_stage()
-    controller = make_controller(kind, stage)
+    fast = make_controller(kind, stage)
+    reference = ReferenceController(kind, stage, ControllerConfig(), 1e-3)
     rng = np.random.default_rng(0)
     poses = stage.operating_pose + rng.normal(0.0, 2e-6, (steps, 6))
     rates = rng.normal(0.0, 1e-4, (steps, 6))
     setpoint = SetpointSample.at_rest(stage.operating_pose)
-    times = np.empty(steps)
+    fast.step(poses[0], rates[0], setpoint)  # compiled (or loaded from the cache) first
+    times = np.empty((4, steps))
     for k in range(steps):
-        start = time.perf_counter()
-        controller.step(poses[k], rates[k], setpoint)
-        times[k] = time.perf_counter() - start
-    return float(np.median(times) * 1e6), float(np.percentile(times, 99) * 1e6)
+        for row, controller in ((0, fast), (2, reference)):
+            cpu, wall = time.thread_time_ns(), time.perf_counter_ns()
+            controller.step(poses[k], rates[k], setpoint)
+            times[row + 1, k] = time.perf_counter_ns() - wall
+            times[row, k] = time.thread_time_ns() - cpu
+    result = {}
+    for row, name in enumerate(('cpu', 'wall', 'ref_cpu', 'ref_wall')):
+        result[f'{name}_median'] = float(np.median(times[row]) / 1e3)
+        result[f'{name}_p99'] = float(np.percentile(times[row], 99) / 1e3)
+    return result
+
+
+def node_overhead(steps: int = 3000) -> dict[str, float]:
+    """ControllerNode._on_state per state minus its Controller.step, thread CPU [us] (medians).
+
+    In-process, no subscribers (no status): message to arrays, setpoint lookup, step,
+    CoilCurrents fill and publish. Lockstep stamping (``use_sim_time``) and wall stamping.
+    Needs rclpy; uses the caller's ROS domain.
+    """
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from positioner_control.controller_node import ControllerNode
+    from positioner_msgs.msg import PlatenState
+
+    stage = load_stage()
+    rng = np.random.default_rng(0)
+    result = {}
+    rclpy.init()
+    try:
+        for sim_time in (True, False):
+            node = ControllerNode(
+                parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, sim_time)]
+            )
+            controller = node._controller
+            inner = controller.step
+            step_ns: list[int] = []
+
+            def timed(*args: Any, _inner: Any = inner, _out: list[int] = step_ns) -> Any:
+                start = time.thread_time_ns()
+                output = _inner(*args)
+                _out.append(time.thread_time_ns() - start)
+                return output
+
+            controller.step = timed  # type: ignore[method-assign]
+            total = np.empty(steps)
+            for k in range(steps):
+                msg = PlatenState()
+                msg.pose = stage.operating_pose + rng.normal(0.0, 2e-6, 6)
+                msg.velocity = rng.normal(0.0, 1e-4, 6)
+                msg.valid = True
+                msg.sample_index = k + 1
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+                start = time.thread_time_ns()
+                node._on_state(msg)
+                total[k] = time.thread_time_ns() - start
+            node.destroy_node()
+            label = 'lockstep' if sim_time else 'wall'
+            result[f'{label}_on_state'] = float(np.median(total) / 1e3)
+            result[f'{label}_overhead'] = float(np.median(total[1:] - step_ns[1:]) / 1e3)
+    finally:
+        rclpy.try_shutdown()
+    return result
+
+
+_WARM = """
+import time
+start = time.perf_counter()
+import positioner_control.control
+imported = time.perf_counter()
+from positioner_control.control.warm import warm_up
+warm_up()
+print(imported - start, time.perf_counter() - imported)
+"""
+
+
+def compile_times() -> dict[str, float]:
+    """Seconds to import the controller core and to run ``warm_up()`` in a fresh process,
+    first with an empty numba cache (cold: compiles) then with the cache it left (warm)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    result = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ('cold', 'warm'):
+            done = subprocess.run(
+                [sys.executable, '-c', _WARM],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
+            imported, warmed = (float(v) for v in done.stdout.split())
+            result[f'{label}_import_s'], result[f'{label}_warm_up_s'] = imported, warmed
+    return result
 
 
 def _cases() -> dict[str, Any]:
@@ -188,23 +297,51 @@ def run() -> list[dict[str, Any]]:
     """The benchmark rows."""
     rows: list[dict[str, Any]] = []
     for kind in KINDS:
-        median, p99 = _step_times(kind)
+        t = _step_times(kind)
         rows.append(
             {
                 'name': f'controller step {kind} median',
-                'value': round(median, 1),
-                'unit': 'us',
-                'target': '< 50',
-                'note': 'law + adaptation + allocation',
+                'value': round(t['cpu_median'], 1),
+                'unit': 'us CPU',
+                'target': '<= 12' if kind == 'asmc' else '< 50',
+                'note': f'compiled kernel, thread CPU; wall {t["wall_median"]:.1f} us; numpy '
+                f'reference in the same run {t["ref_cpu_median"]:.1f} us CPU '
+                f'({t["ref_cpu_median"] / t["cpu_median"]:.1f}x)',
             }
         )
         rows.append(
             {
                 'name': f'controller step {kind} p99',
-                'value': round(p99, 1),
-                'unit': 'us',
+                'value': round(t['cpu_p99'], 1),
+                'unit': 'us CPU',
                 'target': '',
-                'note': 'shared 2-core machine',
+                'note': f'wall p99 {t["wall_p99"]:.1f} us; reference {t["ref_cpu_p99"]:.1f} us '
+                'CPU; shared 2-core machine',
+            }
+        )
+    node = node_overhead()
+    for label in ('lockstep', 'wall'):
+        rows.append(
+            {
+                'name': f'controller node per-state overhead ({label} stamps)',
+                'value': round(node[f'{label}_overhead'], 1),
+                'unit': 'us CPU',
+                'target': 'as low as possible',
+                'note': f'_on_state minus step (median); whole _on_state '
+                f'{node[f"{label}_on_state"]:.1f} us; no status subscriber',
+            }
+        )
+    compiled = compile_times()
+    for label in ('cold', 'warm'):
+        rows.append(
+            {
+                'name': f'controller kernels: {label} import + warm_up()',
+                'value': round(compiled[f'{label}_import_s'] + compiled[f'{label}_warm_up_s'], 2),
+                'unit': 's',
+                'target': '',
+                'note': f'fresh process, {"empty" if label == "cold" else "filled"} numba '
+                f'cache: import {compiled[f"{label}_import_s"]:.2f} s, warm_up '
+                f'{compiled[f"{label}_warm_up_s"]:.2f} s',
             }
         )
     if os.environ.get('BENCH_ROBUSTNESS', '1') != '0':

@@ -101,6 +101,9 @@ class ControllerNode(Node):
         )
         self._activation_hold: tuple[SetpointSample, bool] | None = None
         self._no_state_hold = (SetpointSample.at_rest(self._stage.operating_pose), False)
+        # load (or compile) the kernel now, not on the first state (~0.3 s from numba's cache);
+        # an invalid step changes neither estimates nor integrator
+        self._controller.step(np.zeros(6), np.zeros(6), self._no_state_hold[0], valid=False)
         self._setpoint_clamped = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._currents_pub = self.create_publisher(

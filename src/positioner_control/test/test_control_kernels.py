@@ -169,6 +169,24 @@ def test_bias_currents_beyond_the_power_limit_raise_like_the_reference(stage: St
     assert messages[0] == messages[1] and 'power limit' in messages[0]
 
 
+@pytest.mark.parametrize('kind', ['asmc', 'pid'])
+def test_a_non_finite_state_gives_the_bias_currents_and_holds_the_estimates(
+    stage: Stage, kind: str
+) -> None:
+    controller = make_controller(kind, stage)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
+    controller.step(stage.operating_pose + 1e-5, np.full(6, 1e-3), setpoint)
+    theta, integral = controller.adaptation.packed.copy(), controller._integral.copy()
+    pose = np.array(stage.operating_pose)
+    pose[2] = np.inf
+    out = controller.step(pose, np.full(6, 1e-3), setpoint, valid=True)
+    assert np.array_equal(out.currents, controller.model.bias_currents)
+    assert out.adaptation_frozen and not out.saturated
+    assert np.array_equal(out.tracking_error, -setpoint.pose)  # taken as zero
+    assert np.array_equal(controller.adaptation.packed, theta)
+    assert np.array_equal(controller._integral, integral)
+
+
 def test_warm_up_returns_the_kernels_it_compiled() -> None:
     names = warm_up()
     assert 'control_step' in names
