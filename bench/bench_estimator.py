@@ -2,7 +2,11 @@
 
 ``run()`` returns rows {'name', 'value', 'unit', 'target', 'note'}. Compute time is measured
 on the paper's 0.25 Hz, 2 mm y sine with the description's sensor noise (2 um RMS, rounded to
-1 um), 20 000 samples (BENCH_ESTIMATOR_SAMPLES to change), wall clock and thread CPU time.
+1 um), 20 000 samples (BENCH_ESTIMATOR_SAMPLES to change), wall clock and thread CPU time, for
+the compiled :class:`PoseEstimator` and the pure-numpy :class:`ReferencePoseEstimator`
+interleaved sample by sample in the same run (same load on both). The node's per-message
+overhead and the start-up costs (cold numba compile, warm import) are measured in fresh
+child interpreters (``bench/estimator_startup.py``).
 """
 
 from __future__ import annotations
@@ -10,12 +14,20 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import tempfile
 import time
 from typing import Any
 
 import numpy as np
 
-from positioner_control.estimation import PoseEstimator, frequency_response, solve_pose
+from bench.estimator_startup import run_child
+from positioner_control.estimation import (
+    PoseEstimator,
+    ReferencePoseEstimator,
+    frequency_response,
+    solve_pose,
+    warm_up,
+)
 from positioner_description import Stage, load_stage, sensor_readings
 
 DT_S = 1e-3
@@ -33,31 +45,32 @@ def _sine_samples(stage: Stage, count: int, seed: int) -> tuple[np.ndarray, np.n
     return truth, np.round(noisy / stage.sensor_resolution_m) * stage.sensor_resolution_m
 
 
-def _timed_run(stage: Stage, readings: np.ndarray, status: np.ndarray) -> dict[str, Any]:
-    estimator = PoseEstimator(stage)
+def _timed_run(
+    stage: Stage, readings: np.ndarray, status: np.ndarray, reference: bool = False
+) -> list[dict[str, Any]]:
+    """The estimator (and the reference, interleaved sample by sample) on the samples."""
+    estimators = [PoseEstimator(stage)] + ([ReferencePoseEstimator(stage)] if reference else [])
     count = len(readings)
-    wall = np.empty(count)
-    cpu = np.empty(count)
-    poses = np.empty((count, 6))
-    velocities = np.empty((count, 6))
-    iterations = np.empty(count, dtype=int)
+    runs = [
+        {
+            'wall_us': np.empty(count),
+            'cpu_us': np.empty(count),
+            'poses': np.empty((count, 6)),
+            'velocities': np.empty((count, 6)),
+            'iterations': np.empty(count, dtype=int),
+        }
+        for _ in estimators
+    ]
     for k in range(count):
-        wall_start, cpu_start = time.perf_counter_ns(), time.thread_time_ns()
-        estimate = estimator.update(readings[k], status, k * DT_S)
-        cpu[k] = time.thread_time_ns() - cpu_start
-        wall[k] = time.perf_counter_ns() - wall_start
-        poses[k], velocities[k], iterations[k] = (
-            estimate.pose,
-            estimate.velocity,
-            estimate.iterations,
-        )
-    return {
-        'wall_us': wall / 1e3,
-        'cpu_us': cpu / 1e3,
-        'poses': poses,
-        'velocities': velocities,
-        'iterations': iterations,
-    }
+        for estimator, run in zip(estimators, runs, strict=True):
+            wall_start, cpu_start = time.perf_counter_ns(), time.thread_time_ns()
+            estimate = estimator.update(readings[k], status, k * DT_S)
+            run['cpu_us'][k] = (time.thread_time_ns() - cpu_start) / 1e3
+            run['wall_us'][k] = (time.perf_counter_ns() - wall_start) / 1e3
+            run['poses'][k] = estimate.pose
+            run['velocities'][k] = estimate.velocity
+            run['iterations'][k] = estimate.iterations
+    return runs
 
 
 def _round_trip_error(stage: Stage) -> tuple[float, float, int]:
@@ -80,34 +93,28 @@ def _timing_rows(
     stage: Stage, readings: np.ndarray
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     ok = np.zeros(6, dtype=np.uint8)
-    nominal = _timed_run(stage, readings, ok)
+    warm_up(stage)
+    (nominal,) = _timed_run(stage, readings, ok)
+    interleaved, reference = _timed_run(stage, readings, ok, reference=True)
     flagged = ok.copy()
     flagged[2] = 3
-    coasting = _timed_run(stage, readings[:5000], flagged)
+    coasting, coasting_reference = _timed_run(stage, readings[:5000], flagged, reference=True)
     count = len(readings)
+    agreement = float(np.max(np.abs(interleaved['poses'] - reference['poses'])))
+    speed_up = np.median(reference['cpu_us']) / np.median(interleaved['cpu_us'])
     share_two = float(np.mean(nominal['iterations'] >= 2) * 100)
+    load = f'load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores'
+
+    def stats(run: dict[str, Any], key: str) -> str:
+        return f'{np.median(run[key]):.2f} / {np.percentile(run[key], 99):.1f}'
+
     rows = [
-        {
-            'name': 'update median (wall)',
-            'value': float(np.median(nominal['wall_us'])),
-            'unit': 'us',
-            'target': '< 50',
-            'note': f'{count} samples, all sensors OK',
-        },
-        {
-            'name': 'update p99 (wall)',
-            'value': float(np.percentile(nominal['wall_us'], 99)),
-            'unit': 'us',
-            'target': '< 50',
-            'note': f'shared machine, load average {os.getloadavg()[0]:.1f} on '
-            f'{os.cpu_count()} cores: includes preemption',
-        },
         {
             'name': 'update median (thread CPU)',
             'value': float(np.median(nominal['cpu_us'])),
             'unit': 'us',
-            'target': '< 50',
-            'note': 'time.thread_time_ns',
+            'target': '<= 12',
+            'note': f'compiled kernel alone, time.thread_time_ns, {count} samples, all OK',
         },
         {
             'name': 'update p99 (thread CPU)',
@@ -117,6 +124,44 @@ def _timing_rows(
             'note': 'includes Jacobian refreshes',
         },
         {
+            'name': 'update median / p99 (wall)',
+            'value': stats(nominal, 'wall_us'),
+            'unit': 'us',
+            'target': '< 50',
+            'note': f'shared machine, {load}: p99 includes preemption',
+        },
+        {
+            'name': 'interleaved: kernel / numpy reference median (thread CPU)',
+            'value': f'{np.median(interleaved["cpu_us"]):.2f} / '
+            f'{np.median(reference["cpu_us"]):.2f}',
+            'unit': 'us',
+            'target': '',
+            'note': 'kernel and ReferencePoseEstimator (the previous implementation) on the same '
+            f'samples, alternating: kernel {speed_up:.1f}x faster',
+        },
+        {
+            'name': 'interleaved: kernel / numpy reference p99 (thread CPU)',
+            'value': f'{np.percentile(interleaved["cpu_us"], 99):.1f} / '
+            f'{np.percentile(reference["cpu_us"], 99):.1f}',
+            'unit': 'us',
+            'target': '',
+            'note': "same run; the reference's allocations and cache use inflate both p99",
+        },
+        {
+            'name': 'numpy reference update median / p99 (wall)',
+            'value': stats(reference, 'wall_us'),
+            'unit': 'us',
+            'target': '',
+            'note': 'same run',
+        },
+        {
+            'name': 'kernel vs reference, worst pose difference',
+            'value': agreement,
+            'unit': 'm / rad',
+            'target': '<= 1e-12',
+            'note': f'{count} filtered poses of the run above',
+        },
+        {
             'name': 'samples needing 2+ Gauss-Newton steps',
             'value': share_two,
             'unit': '%',
@@ -124,14 +169,60 @@ def _timing_rows(
             'note': 'tolerance 10 nm, then one unevaluated polishing step',
         },
         {
-            'name': 'update median, one sensor flagged',
-            'value': float(np.median(coasting['wall_us'])),
+            'name': 'update median, one sensor flagged (thread CPU)',
+            'value': float(np.median(coasting['cpu_us'])),
             'unit': 'us',
             'target': '< 50',
-            'note': 'coasting path (no solve)',
+            'note': 'coasting path (no solve); numpy reference '
+            f'{np.median(coasting_reference["cpu_us"]):.1f} us',
         },
     ]
-    return rows, nominal
+    return rows + _node_rows() + _startup_rows(), nominal
+
+
+def _node_rows() -> list[dict[str, Any]]:
+    node = run_child('node')
+    return [
+        {
+            'name': 'node callback median / p99 without publish (thread CPU)',
+            'value': f'{node["without_publish_p50"]:.2f} / {node["without_publish_p99"]:.1f}',
+            'unit': 'us',
+            'target': '',
+            'note': 'PoseEstimatorNode._on_sensors: SensorReadings -> update -> PlatenState; '
+            f'update alone {node["update_p50"]:.2f} us in the same process',
+        },
+        {
+            'name': 'node callback median / p99 with publish (thread CPU)',
+            'value': f'{node["with_publish_p50"]:.2f} / {node["with_publish_p99"]:.1f}',
+            'unit': 'us',
+            'target': '',
+            'note': "the same plus rclpy's publish (no subscriber): the difference is rclpy",
+        },
+    ]
+
+
+def _startup_rows() -> list[dict[str, Any]]:
+    with tempfile.TemporaryDirectory(prefix='numba_cold_') as empty_cache:
+        cold = run_child('startup', {'NUMBA_CACHE_DIR': empty_cache})
+        warm = run_child('startup', {'NUMBA_CACHE_DIR': empty_cache})
+    return [
+        {
+            'name': 'cold numba compile: first update / the rest of warm_up()',
+            'value': f'{cold["first_s"]:.1f} / {cold["warm_up_s"]:.1f}',
+            'unit': 's',
+            'target': '',
+            'note': 'empty NUMBA_CACHE_DIR: PoseEstimator() + first update compile the kernels; '
+            'warm_up() adds the other argument types (8 signatures)',
+        },
+        {
+            'name': 'warm start: import node module / first update',
+            'value': f'{warm["import_s"]:.2f} / {warm["first_s"]:.2f}',
+            'unit': 's',
+            'target': '',
+            'note': 'numba cache filled: the first update only loads it; import includes '
+            f'rclpy, numpy, scipy, numba (warm_up() then {warm["warm_up_s"]:.2f} s)',
+        },
+    ]
 
 
 def _accuracy_rows(
