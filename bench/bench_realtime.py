@@ -140,6 +140,8 @@ def child_sim(
     rclpy.init(args=[])
     executor = EventsExecutor()
     nodes: list[Any] = []
+    # created before the nodes (it hooks Publisher.publish), attached before anything is published
+    intra = IntraProcess() if composed and enabled() else None
     try:
         capacity = int(duration_s * rate_hz) + 100
         sim = _timed_sim_class()(
@@ -152,8 +154,7 @@ def child_sim(
 
             nodes.append(PoseEstimatorNode(parameter_overrides=_node_overrides(mode, rate_hz)))
             nodes.append(ControllerNode(parameter_overrides=_node_overrides(mode, rate_hz)))
-            if enabled():  # what positioner_bringup.composed_node does
-                intra = IntraProcess()
+            if intra is not None:  # what positioner_bringup.composed_node does
                 for node in nodes:
                     intra.add_node(node)
         for node in nodes:

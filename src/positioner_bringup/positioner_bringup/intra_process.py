@@ -40,9 +40,11 @@ discussion with measurements in docs/realtime.md):
 * Timers, services and parameter events are still served by the executor: a loop that never
   waits (lockstep) must call ``spin_once(timeout_sec=0)`` now and then (the sim's loops do).
 
-Attach every node before anything is published (``IntraProcess().add_node(node)``; nodes and
-entities created later are handled when they are created). ``POSITIONER_INTRA_PROCESS=0``
-in the environment disables it (:func:`enabled`), for before / after measurements.
+Create the manager before the nodes (it hooks ``Publisher.publish`` class-wide; a bound
+method cached before that would skip it) and attach every node before anything is published
+(``intra.add_node(node)``); entities created later are handled when they are created.
+``POSITIONER_INTRA_PROCESS=0`` in the environment disables it (:func:`enabled`), for before /
+after measurements.
 """
 
 from __future__ import annotations
@@ -52,11 +54,48 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.subscription import Subscription
+
+_DDS_PUBLISH = Publisher.publish
+_DDS_COUNT = Publisher.get_subscription_count
+_DDS_PUBLISHERS = Subscription.get_publisher_count
+
+
+def _publish(self: Publisher, msg: Any) -> None:
+    entry = self.__dict__.get('_intra_entry')
+    if entry is None:
+        _DDS_PUBLISH(self, msg)
+    else:
+        entry.manager.publish(entry, msg)
+
+
+def _subscription_count(self: Publisher) -> int:
+    entry = self.__dict__.get('_intra_entry')
+    return int(_DDS_COUNT(self)) + (len(entry.targets) if entry is not None else 0)
+
+
+def _publisher_count(self: Subscription) -> int:
+    count = self.__dict__.get('_intra_count')
+    return int(count() if count is not None else _DDS_PUBLISHERS(self))
+
+
+def _install_hooks() -> None:
+    """Route ``Publisher.publish`` (and the two counts) through the manager, class-wide.
+
+    Class level, so that bound methods a node cached (``self._publish = pub.publish``) take
+    the local path too; an instance without a manager entry costs one dict lookup.
+    """
+    Publisher.publish = _publish  # type: ignore[method-assign]
+    Publisher.get_subscription_count = _subscription_count  # type: ignore[method-assign]
+    Subscription.get_publisher_count = _publisher_count  # type: ignore[method-assign]
+
 
 NEVER_BYPASSED = frozenset({'/rosout', '/parameter_events'})
 ENV_SWITCH = 'POSITIONER_INTRA_PROCESS'
@@ -105,6 +144,7 @@ class LocalPublisher:
     dds_publish: Callable[[Any], None]
     dds_count: Callable[[], int]
     history: deque[bytes] | None
+    manager: IntraProcess
     targets: list[LocalSubscription] = field(default_factory=list)
     needs_bytes: bool = False
     wrapped: bool = False
@@ -133,6 +173,7 @@ class IntraProcess:
     def __init__(self, raw: str = 'local') -> None:
         if raw not in RAW_MODES:
             raise ValueError(f'raw must be one of {RAW_MODES}, got {raw!r}')
+        _install_hooks()
         self.raw = raw
         self._topics: dict[str, _Topic] = {}
         self._owner = threading.get_ident()
@@ -207,9 +248,10 @@ class IntraProcess:
             pub.msg_type,
             _reliable(qos),
             _latched(qos),
-            pub.publish,
-            pub.get_subscription_count,
+            partial(_DDS_PUBLISH, pub),
+            partial(_DDS_COUNT, pub),
             deque(maxlen=max(1, int(qos.depth))) if _latched(qos) else None,
+            self,
         )
         self._topic(name).publishers.append(entry)
         return name
@@ -266,7 +308,7 @@ class IntraProcess:
             sub.callback,
         )
         Node.destroy_subscription(node, sub)  # the original: no local unregistering here
-        sub.get_publisher_count = lambda: node.count_publishers(name)
+        sub._intra_count = lambda: node.count_publishers(name)
         return local
 
     def _retarget(self, topic: _Topic) -> None:
@@ -275,21 +317,12 @@ class IntraProcess:
             entry.needs_bytes = entry.history is not None or any(s.raw for s in entry.targets)
 
     def _wrap(self, entry: LocalPublisher) -> None:
-        pub = entry.publisher
-
-        def publish(msg: Any) -> None:
-            self.publish(entry, msg)
-
         entry.wrapped = True
-        pub.publish = publish
-        pub.get_subscription_count = lambda: entry.dds_count() + len(entry.targets)
+        entry.publisher._intra_entry = entry
 
     # -- delivering --------------------------------------------------------------------------
     def publish(self, entry: LocalPublisher, msg: Any) -> None:
         """``entry.publisher.publish(msg)``: DDS if subscribed there, then the local callbacks."""
-        if not getattr(entry.publisher, '_enabled', True):
-            entry.dds_publish(msg)  # a deactivated lifecycle publisher: it warns and drops
-            return
         if entry.latched or entry.dds_count() > 0:  # latched: DDS keeps it for late joiners
             entry.dds_publish(msg)
         if not entry.targets and entry.history is None:

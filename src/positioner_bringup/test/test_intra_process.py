@@ -368,3 +368,17 @@ def test_a_subscription_created_after_attaching_is_converted_at_creation(
     node.destroy_subscription(sub)  # unregistered: no further deliveries
     pub.publish(Int64(data=4))
     assert [m.data for m in got] == [3]
+
+
+def test_a_publish_method_the_node_cached_before_attaching_still_delivers_locally(
+    nodes: Callable[[str], Node],
+) -> None:
+    topic = _topic('cached')
+    intra = IntraProcess()  # before the nodes, as the composed runner does
+    got: list[Any] = []
+    node = nodes('both')
+    node.create_subscription(Int64, topic, got.append, RELIABLE)
+    publish = node.create_publisher(Int64, topic, RELIABLE).publish  # cached, as nodes do
+    intra.add_node(node)
+    publish(Int64(data=9))
+    assert [m.data for m in got] == [9]
