@@ -83,6 +83,22 @@ class TimingWindow:
         return self.period_sum_s / len(self.periods_s) if self.periods_s else math.nan
 
 
+@dataclass
+class CommandWindow:
+    """Arrival statistics of the accepted commands over a reporting window (wall clock).
+
+    ``lag_max_periods``: most sample periods between the sample a command answers and the tick
+    the driver is at when it arrives (0 = within the same period: the one-period latency of
+    :meth:`Driver.cycle`). ``transport_max_s``: longest publish-to-arrival delay the node
+    measured (the command's header stamp against the arrival time).
+    """
+
+    count: int = 0
+    gap_max_s: float = 0.0
+    transport_max_s: float = 0.0
+    lag_max_periods: int = 0
+
+
 class Driver:
     """DAQ backend + calibration + safety supervisor, one :meth:`cycle` per sample clock."""
 
@@ -113,6 +129,8 @@ class Driver:
         self.last_error = ''
         self._lock = threading.Lock()
         self._window = TimingWindow()
+        self._commands = CommandWindow()
+        self._tick_index = -1
         self._last_wake: float | None = None
         self._last_command_wall: float | None = None
         self._last_command_index = -1
@@ -139,12 +157,28 @@ class Driver:
             self.backend.close()
 
     # -- requests (any thread) ---------------------------------------------------------------
-    def submit_command(self, currents: npt.ArrayLike, sample_index: int = -1) -> bool:
-        """Offer a coil-current command [A]; True if accepted (see :mod:`safety`)."""
+    def submit_command(
+        self, currents: npt.ArrayLike, sample_index: int = -1, transport_s: float = math.nan
+    ) -> bool:
+        """Offer a coil-current command [A]; True if accepted (see :mod:`safety`).
+
+        ``sample_index``: the sample the command answers; ``transport_s``: its publish-to-
+        arrival delay if known. Both only feed :meth:`take_command_window`.
+        """
         with self._lock:
             accepted = self.safety.submit(currents)
             if accepted:
-                self._last_command_wall = time.perf_counter()
+                now = time.perf_counter()
+                window = self._commands
+                window.count += 1
+                if self._last_command_wall is not None:
+                    window.gap_max_s = max(window.gap_max_s, now - self._last_command_wall)
+                if math.isfinite(transport_s):
+                    window.transport_max_s = max(window.transport_max_s, transport_s)
+                if sample_index >= 0 and self._tick_index >= 0:
+                    lag = self._tick_index - sample_index
+                    window.lag_max_periods = max(window.lag_max_periods, lag)
+                self._last_command_wall = now
                 self._last_command_index = sample_index
             return accepted
 
@@ -177,6 +211,12 @@ class Driver:
         """Return the timing statistics since the previous call and start a new window."""
         with self._lock:
             window, self._window = self._window, TimingWindow()
+        return window
+
+    def take_command_window(self) -> CommandWindow:
+        """Return the command arrival statistics since the previous call; start a new window."""
+        with self._lock:
+            window, self._commands = self._commands, CommandWindow()
         return window
 
     # -- the cycle ---------------------------------------------------------------------------
@@ -231,6 +271,7 @@ class Driver:
 
     def _record_timing(self, tick: SampleTick, wake: float) -> None:
         with self._lock:
+            self._tick_index = tick.index
             if tick.late:
                 self.overruns += 1
                 self.missed_ticks += tick.missed

@@ -27,7 +27,8 @@ from rcl_interfaces.msg import (
     IntegerRange,
     ParameterDescriptor,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -46,7 +47,7 @@ from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.driver import CycleResult, Driver
 from positioner_driver.errors import DriverError
 from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_from_parameters
-from positioner_driver.safety import DriverState
+from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
@@ -108,6 +109,7 @@ class DriverNode(LifecycleNode):
         self._last_power = 0.0
         self._last_error_logged = ''
         self._last_status: DriverStatus | None = None
+        self._logged_state = DriverState.UNCONFIGURED
         for name, handler in (
             ('~/arm', self._on_arm),
             ('~/disarm', self._on_disarm),
@@ -216,8 +218,12 @@ class DriverNode(LifecycleNode):
     # -- commands and services ---------------------------------------------------------------
     def _on_command(self, msg: CoilCurrents) -> None:
         if self.driver is not None:
+            stamp = msg.header.stamp
+            sent_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            # the controller stamps with its (wall) clock; same machine, same clock
+            transport_s = (time.time_ns() - sent_ns) * 1e-9 if sent_ns > 0 else math.nan
             self.driver.submit_command(
-                np.asarray(msg.current, dtype=np.float64), int(msg.sample_index)
+                np.asarray(msg.current, dtype=np.float64), int(msg.sample_index), transport_s
             )
 
     def _service(self, action: str, response: Trigger.Response) -> Trigger.Response:
@@ -273,10 +279,26 @@ class DriverNode(LifecycleNode):
             self._publish_sample(result)
             self._first_sample.set()
         self._last_power = driver.safety.config.power_w(result.currents_a)
+        if result.state != self._logged_state:
+            self._log_state_change(driver, result.state)
         if status:
             self._publish_status(driver)
         if diagnostics:
             self._publish_diagnostics(driver)
+
+    def _log_state_change(self, driver: Driver, state: DriverState) -> None:
+        safety = driver.safety
+        reason = safety.fault_reason or (
+            safety.landing_reason if state == DriverState.LANDING else ''
+        )
+        text = f'{STATE_LOG} {self._logged_state.name} -> {state.name}' + (
+            f': {reason}' if reason else ''
+        )
+        self._logged_state = state
+        if state in (DriverState.LANDING, DriverState.FAULT):
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _log_error_once(self, error: str) -> None:
         if error != self._last_error_logged:
@@ -339,6 +361,7 @@ class DriverNode(LifecycleNode):
             f': {driver.safety.fault_reason}' if driver.safety.fault_reason else ''
         )
         caps = driver.capabilities
+        commands = driver.take_command_window()
         values = {
             'backend': caps.backend if caps else '',
             'hardware_timed': str(caps.hardware_timed if caps else False),
@@ -352,6 +375,10 @@ class DriverNode(LifecycleNode):
             'clamped_commands': str(driver.safety.clamped_commands),
             'watchdog_trips': str(driver.safety.watchdog_trips),
             'command_age_s': f'{driver.command_age_s():.6g}',
+            'commands': str(commands.count),
+            'command_gap_max_s': f'{commands.gap_max_s:.6g}',
+            'command_transport_max_s': f'{commands.transport_max_s:.6g}',
+            'command_lag_max_periods': str(commands.lag_max_periods),
             'coil_power_w': f'{self._last_power:.6g}',
             'landing_reason': driver.safety.landing_reason,
             'daq_errors': str(driver.errors),
@@ -369,7 +396,7 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     node = DriverNode()
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     executor.add_node(node)
     code = 0
     try:

@@ -37,6 +37,9 @@ from positioner_driver.errors import ConfigError, SafetyError
 
 FloatArray = npt.NDArray[np.float64]
 COIL_COUNT = len(COIL_NAMES)
+STATE_LOG = 'driver state'
+"""Prefix of the driver node's log line on every state change: ``driver state ARMED ->
+LANDING: <reason>`` (the runner watches for it)."""
 
 
 class DriverState(IntEnum):

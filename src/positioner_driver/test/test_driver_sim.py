@@ -187,3 +187,22 @@ def test_sensor_readings_come_back_in_metres_through_the_calibration(
     rig = Rig(stage, calibration)
     truth = sensor_readings(stage, rig.backend.true_state()[1])
     assert np.abs(rig.last.distance_m - truth).max() < 12e-6  # noise 2 um rms + 16-bit ADC
+
+
+def test_command_statistics_report_gaps_lag_and_transport_per_window(
+    stage: Stage, calibration: Calibration
+) -> None:
+    rig = Rig(stage, calibration)
+    command = rig.pd.command(rig.last.distance_m)
+    index = int(rig.last.tick.index)
+    assert rig.driver.submit_command(command, index, transport_s=0.4e-3)
+    for _ in range(3):  # three periods without a command: the next one answers a stale sample
+        rig.last = rig.driver.cycle()
+    assert rig.driver.submit_command(command, index + 1, transport_s=2.5e-3)
+    window = rig.driver.take_command_window()
+    assert window.count == 2
+    assert window.lag_max_periods == int(rig.last.tick.index) - (index + 1) == 2
+    assert window.transport_max_s == 2.5e-3
+    assert window.gap_max_s > 0.0
+    fresh = rig.driver.take_command_window()  # a new window starts empty
+    assert (fresh.count, fresh.lag_max_periods, fresh.gap_max_s) == (0, 0, 0.0)
