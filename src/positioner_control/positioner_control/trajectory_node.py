@@ -14,6 +14,14 @@ time (``use_sim_time: true``, a lockstep simulator publishing /clock): published
 on the first /clock also the one for ``t``), each sampled at and stamped with its tick time,
 so the setpoint for a sample is there before the sample (no race with the loop). Profile
 time 0 is the first tick (plus ``start_delay_s``; before it the first setpoint is held).
+
+``wait_for_driver`` (wall clock, the driver stage): the first setpoint is held and the
+schedule starts only once ``/positioner/driver/status`` reports the driver ARMED and applying
+commands (``command_age >= 0``), i.e. once the loop driver -> pose_estimator -> controller ->
+driver is closed, and this node's setpoint publisher is matched with the ``controller`` node's
+subscription. DDS discovery and first-call start-up take seconds on a loaded machine; a profile
+that ran meanwhile would start the loop far from its setpoint (or reach a late-matched
+controller as one big step).
 """
 
 from __future__ import annotations
@@ -45,7 +53,7 @@ from positioner_control.trajectory import (
 )
 from positioner_description import DescriptionError, Stage, load_stage
 from positioner_description.topics import topic_by_name
-from positioner_msgs.msg import Setpoint
+from positioner_msgs.msg import DriverStatus, Setpoint
 
 EXIT_REJECTED = 2
 """Exit status when the profile is rejected before moving."""
@@ -74,7 +82,14 @@ PARAMETERS: Mapping[str, tuple[Any, str]] = {
         'with sim time: setpoints are published this many ticks (of rate_hz) ahead of /clock',
     ),
     'stage_file': ('', 'stage description YAML (empty: the shipped one)'),
+    'wait_for_driver': (
+        False,
+        'wall clock: start the schedule only once the driver status shows it ARMED and '
+        'applying commands (the loop is closed)',
+    ),
 }
+LOOP_CLOSED = 'loop closed'
+"""Logged when ``wait_for_driver`` sees the driver apply commands (the schedule starts)."""
 
 
 def _plain(value: Any) -> Any:
@@ -247,6 +262,37 @@ class TrajectoryNode(Node):
             self._publish(tick_ns, (tick_ns - base - self._delay_ns) * 1e-9)
             self._next_tick_ns = tick_ns + self._period_ns
 
+    def _wait_for_driver(self, executor: Any) -> None:
+        """Spin until the driver reports ARMED with a command applied (see the module doc)."""
+        closed: list[DriverStatus] = []
+
+        def on_status(msg: DriverStatus) -> None:
+            if msg.state == DriverStatus.ARMED and msg.command_age >= 0.0:
+                closed.append(msg)
+
+        spec = topic_by_name('/positioner/driver/status')
+        sub = self.create_subscription(DriverStatus, spec.name, on_status, qos_from_spec(spec))
+        self.get_logger().info(
+            'waiting for the driver to apply commands and the controller to subscribe to '
+            'the setpoints (wait_for_driver)'
+        )
+        t0 = time.monotonic()
+        while rclpy.ok() and not (closed and self._controller_matched()):
+            executor.spin_once(timeout_sec=0.05)
+        self.destroy_subscription(sub)
+        if closed:
+            self.get_logger().info(
+                f'{LOOP_CLOSED} after {time.monotonic() - t0:.2f} s (driver command age '
+                f'{closed[0].command_age * 1e3:.1f} ms): the profile starts'
+            )
+
+    def _controller_matched(self) -> bool:
+        """The controller's setpoint subscription is discovered and every one is matched."""
+        infos = self.get_subscriptions_info_by_topic(self._publisher.topic_name)
+        return any(info.node_name == 'controller' for info in infos) and (
+            self._publisher.get_subscription_count() >= len(infos)
+        )
+
     @property
     def done(self) -> bool:
         """The profile finished and ``on_finish`` is ``exit``."""
@@ -258,6 +304,8 @@ class TrajectoryNode(Node):
             while rclpy.ok() and not self.done:
                 executor.spin_once(timeout_sec=0.1)
             return
+        if bool(self._value('wait_for_driver')):
+            self._wait_for_driver(executor)
         start_mono = time.monotonic_ns()
         start_ros = self.get_clock().now().nanoseconds
         self.get_logger().info(
