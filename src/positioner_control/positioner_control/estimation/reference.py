@@ -7,7 +7,7 @@
 :class:`~positioner_control.estimation.SensorModel`) and the
 :class:`~positioner_control.estimation.PoseFilter`. The tests hold the compiled kernel to it
 (<= 1e-12 m / rad on the same inputs) and ``bench/bench_estimator.py`` times both side by side
-(measured: ~34 us per sample here against ~5 us for the kernel).
+(measured: ~38 us per sample against ~4-5 us for the kernel, thread CPU).
 """
 
 from __future__ import annotations
