@@ -30,7 +30,7 @@ from positioner_control.estimation import (
     warm_up,
 )
 from positioner_control.estimation import estimator_kernel as kernel
-from positioner_control.estimation.kernels import (
+from positioner_control.estimation.estimator_kernel import (
     geometry_table,
     invert,
     readings,

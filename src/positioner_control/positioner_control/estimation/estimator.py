@@ -71,7 +71,6 @@ from positioner_control.errors import EstimationError
 from positioner_control.estimation import estimator_kernel as kernel
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.kalman import PoseFilter
-from positioner_control.estimation.kernels import geometry_table
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_control.estimation.solver import checked_vector
 from positioner_description import Stage, load_stage, sensor_readings
@@ -163,7 +162,7 @@ class PoseEstimator:
         self.pose_noise_std = pose_noise_std(stage, cfg)
         self._sensor_count = len(stage.sensors)
         self._shape = (self._sensor_count,)
-        self._geo = geometry_table(stage)
+        self._geo = kernel.geometry_table(stage)
         par = np.zeros((kernel.PAR_ROWS, 6))
         gain = PoseFilter(cfg.dt_s, self.pose_noise_std, np.array(cfg.filter_corner_hz)).gain
         par[kernel.P_GAIN : kernel.P_GAIN + 3] = gain

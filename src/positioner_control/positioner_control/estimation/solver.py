@@ -37,11 +37,9 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_control.errors import EstimationError
+from positioner_control.estimation.estimator_kernel import REFRESH_RATIO
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage
-
-REFRESH_RATIO = 0.1
-"""Refresh the Jacobian when one chord step shrinks the residual by less than this factor."""
 
 
 @dataclass(frozen=True)
