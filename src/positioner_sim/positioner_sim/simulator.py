@@ -8,9 +8,12 @@ compiled loop.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +21,7 @@ import numpy.typing as npt
 from positioner_description import Stage
 from positioner_description.jit import njit
 from positioner_sim import dynamics as dyn
+from positioner_sim import sensing
 from positioner_sim.config import SimConfig
 from positioner_sim.errors import SimError
 from positioner_sim.plant import PlantParams, build_params, disturbance_table, state_vector
@@ -40,7 +44,7 @@ PlantArgs = tuple[
     FloatArray,
     FloatArray,
 ]
-"""``limit .. dist`` of :func:`_advance`."""
+"""``limit .. dist`` of :func:`advance`."""
 BLOCK_ROWS = 256
 """Samples of ``step`` whose readings share one (read-only) block of memory."""
 
@@ -75,108 +79,128 @@ def _open_after(config: SimConfig) -> FloatArray:
     return times
 
 
-@njit
-def _advance(
-    raw: FloatArray,
-    first_index: int,
-    row: int,
-    poses: FloatArray,
-    rates: FloatArray,
-    currents: FloatArray,
-    distance: FloatArray,
-    status: StatusArray,
-    out_row: int,
-    limit: float,
-    dt: float,
-    tau: float,
-    substeps: int,
-    contact_substeps: int,
-    s: FloatArray,
-    cur: FloatArray,
-    open_after: FloatArray,
-    act: FloatArray,
-    cyl: FloatArray,
-    pads: FloatArray,
-    par: FloatArray,
-    dist: FloatArray,
-    optics: FloatArray,
-    settings: FloatArray,
-    faults: FloatArray,
-    held: FloatArray,
-    ring: FloatArray,
-    counters: IntArray,
-    noise: FloatArray,
-    drops: FloatArray,
-    spikes: FloatArray,
-) -> int:
-    """Periods ``first_index ..`` with the commands ``raw`` (n, coils), then each new sample.
+def source_digest(*modules: ModuleType) -> int:
+    """A number that changes with the source files of ``modules`` (62 bits of their SHA-256)."""
+    digest = hashlib.sha256()
+    for module in modules:
+        digest.update(Path(str(module.__file__)).read_bytes())
+    return int.from_bytes(digest.digest()[:8], 'big') >> 2
 
-    Commands saturate at ``+-limit``; returns how many did, or -1 (nothing done) if one is not
-    finite. Row ``j`` of ``poses``, ``rates`` (pose derivative), ``currents`` is the state
-    after period ``j``; its readings go to row ``out_row + j`` of ``distance`` and ``status``,
-    drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`).
+
+def _advance_kernel(sources: int) -> Callable[..., int]:
+    """The compiled simulation loop, for the kernel sources with digest ``sources``.
+
+    numba's on-disk cache is invalidated only when the file that defines a function changes,
+    yet the machine code of ``advance`` contains the kernels it calls from dynamics.py and
+    sensing.py. ``sources`` is a closure constant, and closure constants are part of numba's
+    cache key: editing those files recompiles ``advance`` instead of loading stale code.
     """
-    n, coils = raw.shape
-    for j in range(n):
-        for c in range(coils):
-            if not math.isfinite(raw[j, c]):
-                return -1
-    work, rot = np.empty((dyn.WORK_ROWS, s.shape[0])), np.empty((3, 3))
-    held_cmd, cmd, mean = np.empty(coils), np.empty(coils), np.empty(coils)
-    exact = np.empty(distance.shape[1])
-    clipped = 0
-    for j in range(n):
-        for c in range(coils):
-            if abs(raw[j, c]) > limit:
-                clipped += 1
-            held_cmd[c] = min(max(raw[j, c], -limit), limit)
-        t0 = (first_index + j) * dt
-        dyn.period(
-            s,
-            cur,
-            held_cmd,
-            t0,
-            dt,
-            tau,
-            substeps,
-            contact_substeps,
-            open_after,
-            act,
-            cyl,
-            pads,
-            par,
-            dist,
-            work,
-            rot,
-            cmd,
-            mean,
-        )
-        dyn.pose_rates(s, rates[j])
-        poses[j, :] = s[:6]
-        currents[j, :] = cur
-        sample_into(
-            poses[j],
-            (first_index + j + 1) * dt,
-            row + j,
-            optics,
-            settings,
-            faults,
-            held,
-            ring,
-            counters,
-            noise,
-            drops,
-            spikes,
-            rot,
-            exact,
-            distance[out_row + j],
-            status[out_row + j],
-        )
-    return clipped
+
+    @njit
+    def advance(
+        raw: FloatArray,
+        first_index: int,
+        row: int,
+        poses: FloatArray,
+        rates: FloatArray,
+        currents: FloatArray,
+        distance: FloatArray,
+        status: StatusArray,
+        out_row: int,
+        limit: float,
+        dt: float,
+        tau: float,
+        substeps: int,
+        contact_substeps: int,
+        s: FloatArray,
+        cur: FloatArray,
+        open_after: FloatArray,
+        act: FloatArray,
+        cyl: FloatArray,
+        pads: FloatArray,
+        par: FloatArray,
+        dist: FloatArray,
+        optics: FloatArray,
+        settings: FloatArray,
+        faults: FloatArray,
+        held: FloatArray,
+        ring: FloatArray,
+        counters: IntArray,
+        noise: FloatArray,
+        drops: FloatArray,
+        spikes: FloatArray,
+    ) -> int:
+        """Periods ``first_index ..`` with the commands ``raw`` (n, coils), then each new sample.
+
+        Commands saturate at ``+-limit``; returns how many did, or -1 (nothing done) if one is not
+        finite. Row ``j`` of ``poses``, ``rates`` (pose derivative), ``currents`` is the state
+        after period ``j``; its readings go to row ``out_row + j`` of ``distance`` and ``status``,
+        drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`).
+        """
+        if sources == 0:  # never; references the digest, see above
+            return -1
+        n, coils = raw.shape
+        for j in range(n):
+            for c in range(coils):
+                if not math.isfinite(raw[j, c]):
+                    return -1
+        work, rot = np.empty((dyn.WORK_ROWS, s.shape[0])), np.empty((3, 3))
+        held_cmd, cmd, mean = np.empty(coils), np.empty(coils), np.empty(coils)
+        exact = np.empty(distance.shape[1])
+        clipped = 0
+        for j in range(n):
+            for c in range(coils):
+                if abs(raw[j, c]) > limit:
+                    clipped += 1
+                held_cmd[c] = min(max(raw[j, c], -limit), limit)
+            t0 = (first_index + j) * dt
+            dyn.period(
+                s,
+                cur,
+                held_cmd,
+                t0,
+                dt,
+                tau,
+                substeps,
+                contact_substeps,
+                open_after,
+                act,
+                cyl,
+                pads,
+                par,
+                dist,
+                work,
+                rot,
+                cmd,
+                mean,
+            )
+            dyn.pose_rates(s, rates[j])
+            poses[j, :] = s[:6]
+            currents[j, :] = cur
+            sample_into(
+                poses[j],
+                (first_index + j + 1) * dt,
+                row + j,
+                optics,
+                settings,
+                faults,
+                held,
+                ring,
+                counters,
+                noise,
+                drops,
+                spikes,
+                rot,
+                exact,
+                distance[out_row + j],
+                status[out_row + j],
+            )
+        return clipped
+
+    return advance
 
 
-_ADVANCE: Callable[..., int] = _advance
-""":func:`_advance` for calls with star-unpacked argument groups (which mypy cannot count)."""
+_ADVANCE = _advance_kernel(source_digest(dyn, sensing))
 
 
 class Simulator:
