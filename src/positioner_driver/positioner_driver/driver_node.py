@@ -50,6 +50,11 @@ from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_fr
 from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 
+FIRST_SAMPLE_S = 30.0
+"""Most wall time activate waits for the first good sensor sample [s]. The first cycle of the
+sim backend compiles the plant's numba kernels when their cache is cold (a fresh checkout, or
+changed code): measured > 2 s on a loaded 2-core machine. Returns as soon as the sample is in."""
+
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 
@@ -161,10 +166,10 @@ class DriverNode(LifecycleNode):
         return SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Arm the outputs (refused if no good sensor sample within 2 s)."""
+        """Arm the outputs (refused if no good sensor sample within :data:`FIRST_SAMPLE_S`)."""
         if self.driver is None:
             return FAILURE
-        self._first_sample.wait(timeout=2.0)
+        self._first_sample.wait(timeout=FIRST_SAMPLE_S)
         try:
             self.driver.arm()
         except DriverError as error:
