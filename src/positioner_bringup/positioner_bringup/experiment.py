@@ -116,6 +116,8 @@ class ExperimentRequest:
     clock: str = 'lockstep'
     stage: str = 'sim'
     duration_s: float | None = None
+    rate_hz: float | None = None
+    """Driver stage loop rate [Hz] (None: ``graph.DRIVER_RATE_HZ``)."""
     seed: int = 0
     overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
     runs_dir: Path = Path('runs')
@@ -175,6 +177,7 @@ def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Pa
             description=f'{choice.description}; controller {request.controller}',
             custom_data=custom,
             overrides=overrides,
+            rate_hz=request.rate_hz,
         )
 
     plan_in(Path('unused'), {})  # every check before the run folder exists

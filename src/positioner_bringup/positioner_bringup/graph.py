@@ -26,7 +26,12 @@ from typing import Any
 import yaml
 
 from positioner_bringup.errors import BringupError
-from positioner_bringup.processes import NodeProcess, ParamValue, find_package_prefix
+from positioner_bringup.processes import (
+    NodeProcess,
+    ParamValue,
+    ProcessError,
+    find_package_prefix,
+)
 
 TOPOLOGIES = ('processes', 'composed')
 CLOCKS = ('lockstep', 'realtime')
@@ -242,10 +247,19 @@ def plan_graph(
     description: str = '',
     custom_data: Mapping[str, str] | None = None,
     overrides: Mapping[str, Mapping[str, ParamValue]] | None = None,
+    record: bool = True,
+    rate_hz: float | None = None,
 ) -> GraphPlan:
     """The closed-loop graph of a run: stage + pose_estimator + controller + trajectory + recorder.
 
-    ``overrides`` (from ``--param``) win over everything the runner sets.
+    ``overrides`` (from ``--param``) win over everything the runner sets. ``record=False``
+    leaves the recorder out (whole-graph tests that observe the topics themselves).
+
+    Driver stage: the loop runs at ``rate_hz`` (default :data:`DRIVER_RATE_HZ`; the driver's
+    sample clock, the estimator's and controller's ``dt_s`` and the setpoint rate follow it),
+    the watchdog is :data:`DRIVER_WATCHDOG_S`, and the trajectory waits for the closed loop
+    (``wait_for_driver``): :meth:`ProcessGraph.start` returns once the driver applies the
+    controller's commands.
     """
     _check_choice('topology', topology, TOPOLOGIES)
     _check_choice('clock', clock, CLOCKS)
@@ -255,6 +269,8 @@ def plan_graph(
         raise GraphError(f'duration must be a positive number of seconds, got {duration_s}')
     if stage == 'driver' and clock == 'lockstep':
         raise GraphError('the driver stage runs on its own sample clock: use --clock realtime')
+    if stage != 'driver' and rate_hz is not None:
+        raise GraphError('--rate sets the driver stage loop; the sim stage has sim.rate_hz')
     if topology == 'composed' and clock == 'realtime':
         # the trajectory node streams wall-clock setpoints from its own loop, which cannot
         # share the one thread with the stage's loop
@@ -282,7 +298,18 @@ def plan_graph(
             'wait_for_peers_s': 120.0,
         }
     else:
-        params['driver'] = {'sim.seed': seed}
+        rate = DRIVER_RATE_HZ if rate_hz is None else rate_hz
+        if not (math.isfinite(rate) and 1.0 <= rate <= 20000.0):
+            raise GraphError(f'rate must lie in [1, 20000] Hz, got {rate}')
+        params['driver'] = {
+            'sim.seed': seed,
+            'rate_hz': float(rate),
+            'watchdog_periods': max(1, math.ceil(DRIVER_WATCHDOG_S * rate)),
+        }
+        params['pose_estimator']['dt_s'] = 1.0 / rate
+        params['controller']['dt_s'] = 1.0 / rate
+        params['trajectory'].setdefault('rate_hz', float(rate))
+        params['trajectory']['wait_for_driver'] = True
     for key in ('controller', 'pose_estimator', 'trajectory'):
         params[key]['use_sim_time'] = sim_time
     # wall-clock timers (topic discovery, flush) even in lockstep; the analysis uses the
@@ -297,12 +324,28 @@ def plan_graph(
     # the recorder first and the stage second, so the stage's topics are recorded from their
     # first sample; the lockstep sim waits for its peers, the controller (last, the commands
     # publisher) completes them
-    order = ('recorder', stage, 'trajectory', 'pose_estimator', 'controller')
+    order: tuple[str, ...] = ('recorder', stage, 'trajectory', 'pose_estimator', 'controller')
+    if not record:
+        del params['recorder']
+        order = order[1:]
     return GraphPlan(order, params, duration_s, clock, topology, log_dir, stage_node=stage)
 
 
 TAIL_S = 0.3
 """Sim time [s] run past the trajectory's end so its last samples are recorded."""
+
+DRIVER_RATE_HZ = 500.0
+"""Default loop rate of the driver stage [Hz]. Measured on this 2-core machine (driver,
+pose_estimator, controller, trajectory as Python processes over DDS, docs/driver.md): at 1 kHz
+the estimator -> controller chain answers only ~45 % of the samples and the ASMC, stepping
+with a fixed dt, loses the platen; at 500 Hz 70-90 % are answered and it holds 2 mm within
+~6 um. ``--rate 1000`` asks for the paper's rate."""
+
+DRIVER_WATCHDOG_S = 0.2
+"""Command watchdog of the driver stage [s] (``watchdog_periods`` = this times the rate). The
+chain of Python processes on 2 shared cores has command gaps up to ~0.1 s (measured); the
+driver's 20-period default would land the platen mid-run. A dead controller still lands it
+0.2 s after its last command."""
 
 
 def _check_choice(what: str, value: str, choices: Sequence[str]) -> None:
@@ -348,7 +391,25 @@ class ProcessGraph:
                 )
             self._start_node(last)
             self.processes[last].wait_for_log('ready', timeout_s=ready_timeout_s)
+            if self.plan.stage_node == 'driver' and 'trajectory' in self.processes:
+                self._wait_for_closed_loop(LOOP_CLOSED_TIMEOUT_S)
         return self
+
+    def _wait_for_closed_loop(self, timeout_s: float) -> None:
+        """Wait for the trajectory's 'loop closed' (the driver applies commands), or fail."""
+        from positioner_control.trajectory_node import LOOP_CLOSED
+
+        try:
+            self.processes['trajectory'].wait_for_log(LOOP_CLOSED, timeout_s=timeout_s)
+        except ProcessError as exc:
+            tails = '\n'.join(
+                f'--- {k}:\n{p.log_tail(5)}' for k, p in self.processes.items() if k != 'recorder'
+            )
+            raise GraphError(
+                f'the driver applied no controller command within {timeout_s:g} s of the '
+                f'controller start (DDS discovery or a node not keeping up); logs in '
+                f'{self.plan.log_dir}\n{tails}'
+            ) from exc
 
     def _start_node(self, key: str) -> None:
         spec = NODES[key]
@@ -400,6 +461,8 @@ class ProcessGraph:
             if self.plan.stage_node == 'driver' and self.sim_time_s >= target:
                 break
             self._check_alive()
+            if self.plan.stage_node == 'driver':
+                self._check_driver_armed()
             if wall - last_change > STALL_S:
                 raise GraphError(
                     f'no progress for {STALL_S:g} s at t = {self.sim_time_s:.3f} '
@@ -429,6 +492,47 @@ class ProcessGraph:
             self._monitor = ClockMonitor(self.plan.clock == 'lockstep')
         return self._monitor.poll()
 
+    def driver_transitions(self) -> list[str]:
+        """Driver stage: the driver's logged state changes so far (``ARMED -> LANDING: ...``)."""
+        from positioner_driver.safety import STATE_LOG
+
+        proc = self.processes.get('driver')
+        text = proc.log_text() if proc is not None else ''
+        return [
+            line.split(STATE_LOG, 1)[1].strip()
+            for line in text.splitlines()
+            if STATE_LOG + ' ' in line
+        ]
+
+    def _check_driver_armed(self) -> None:
+        left = [t for t in self.driver_transitions() if t.startswith('ARMED -> ')]
+        if left:
+            rate = self.plan.parameters.get('driver', {}).get('rate_hz', '?')
+            raise GraphError(
+                f'the driver left ARMED during the run ({left[0]}): the loop driver -> '
+                f'pose_estimator -> controller did not keep up at {rate} Hz on this machine '
+                f'(a watchdog landing means missing commands, a sensor fault a lost platen); '
+                f'try a lower --rate, see docs/driver.md; logs in {self.plan.log_dir}'
+            )
+
+    def _land_driver(self) -> None:
+        """Driver stage: stop the loop's other nodes first, so the driver's watchdog lands the
+        platen (controlled ramp) before the driver stops; the bag records the landing (sensors,
+        truth, driver status) but no states, so the analysis windows end before it."""
+        driver = self.processes.get('driver')
+        if driver is None or not driver.is_running():
+            return
+        for key in ('trajectory', 'pose_estimator', 'controller'):
+            if key in self.processes:
+                self.processes[key].stop()
+        deadline = time.monotonic() + DRIVER_WATCHDOG_S + LANDING_WAIT_S
+        while time.monotonic() < deadline and driver.is_running():
+            changes = self.driver_transitions()
+            state = changes[-1].split(' -> ')[-1].split(':')[0] if changes else ''
+            if state not in ('ARMED', 'LANDING'):
+                return  # landed (DISARMED), faulted, or never armed
+            time.sleep(0.05)
+
     def _check_alive(self) -> None:
         for key, proc in self.processes.items():
             if not proc.is_running() and key != 'trajectory':
@@ -443,6 +547,8 @@ class ProcessGraph:
         if self._monitor is not None:
             self._monitor.close()
             self._monitor = None
+        if self.plan.stage_node == 'driver':
+            self._land_driver()
         order = [
             k
             for k in (
@@ -469,6 +575,11 @@ class ProcessGraph:
 
 
 STALL_S = 30.0
+LANDING_WAIT_S = 3.0
+"""Driver stage, at stop: most wall time [s] to wait for the landing past the watchdog."""
+LOOP_CLOSED_TIMEOUT_S = 30.0
+"""Driver stage: most wall time [s] from the controller's start until the driver applies its
+commands (measured 0.1-3 s on a loaded 2-core machine: DDS discovery, first-call start-up)."""
 PROGRESS_PREFIX = 'PROGRESS t='
 
 

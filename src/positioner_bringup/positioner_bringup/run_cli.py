@@ -23,7 +23,14 @@ from positioner_bringup.experiment import (
     progress_printer,
     run_experiment,
 )
-from positioner_bringup.graph import CLOCKS, CONTROLLERS, STAGES, TOPOLOGIES, parse_overrides
+from positioner_bringup.graph import (
+    CLOCKS,
+    CONTROLLERS,
+    DRIVER_RATE_HZ,
+    STAGES,
+    TOPOLOGIES,
+    parse_overrides,
+)
 
 DEMO_TOPOLOGY = 'composed'
 """Measured on 2 cores: composed ~1100-1200 lockstep samples/s (demo 84 s), processes ~430-480
@@ -44,6 +51,16 @@ def _seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f'not a number of seconds: {text!r}') from exc
     if not value > 0 or value == float('inf'):
         raise argparse.ArgumentTypeError(f'must be a positive number of seconds: {text!r}')
+    return value
+
+
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f'not a rate in Hz: {text!r}') from exc
+    if not 1.0 <= value <= 20000.0:
+        raise argparse.ArgumentTypeError(f'must be in [1, 20000] Hz: {text!r}')
     return value
 
 
@@ -109,6 +126,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help='run length [s] (default: the trajectory duration)',
     )
+    parser.add_argument(
+        '--rate',
+        type=_rate,
+        default=None,
+        metavar='HZ',
+        help=f'driver stage loop rate [Hz] (default {DRIVER_RATE_HZ:g}: what this 2-core '
+        'machine sustains with Python nodes, docs/driver.md; the paper runs 1000)',
+    )
     _add_graph_args(parser)
 
 
@@ -140,7 +165,9 @@ def _summary(result: ExperimentResult) -> str:
 def run_run(args: argparse.Namespace) -> int:
     """``positioner run``: one experiment end to end; prints the run folder last."""
     _sigterm_as_interrupt()
-    request = _request(args, args.experiment, stage=args.stage, duration_s=args.duration)
+    request = _request(
+        args, args.experiment, stage=args.stage, duration_s=args.duration, rate_hz=args.rate
+    )
     try:
         clock = 'sim time' if args.clock == 'lockstep' else 'wall time'
         result = run_experiment(request, progress_printer(args.experiment, clock=clock))
