@@ -1,23 +1,181 @@
-"""Simulator throughput: batch API (no ROS) and lockstep over DDS with one answering process.
+"""Simulator throughput: batch API (no ROS), single steps old vs new, compile, lockstep over DDS.
 
-``run()`` returns rows ``{'name', 'value', 'unit', 'target', 'note'}``.
+``run()`` returns rows ``{'name', 'value', 'unit', 'target', 'note'}``. The single-step rows
+time ``Simulator.step()`` in fresh processes, alternating the current code with the
+simulator of ``BASELINE`` (extracted with ``git archive``; skipped when git cannot), so both
+see the same machine load; thread CPU time is the robust figure on a shared machine.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from positioner_description import load_stage
-from positioner_sim import SimConfig, Simulator, equilibrium_currents
+from positioner_sim import SensorFault, SimConfig, Simulator, equilibrium_currents
 
 BATCH_SECONDS = 60.0
 LOCKSTEP_SECONDS = 5.0
+STEPS = 5000
+ROUNDS = 3
+BASELINE = 'ffcd50c0056e5bc97007b6f8a7d5d6ea1e7181bb'
+"""The simulator before its step became one compiled kernel (numpy sensor chain)."""
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _configs(stage: Any, hover: np.ndarray) -> dict[str, SimConfig]:
+    pose, currents = tuple(stage.operating_pose), tuple(hover)
+    faults = (
+        SensorFault('dropout', 1, probability=0.2),
+        SensorFault('spikes', 2, probability=0.1, amplitude_m=30e-6),
+        SensorFault('stuck', 3, start_s=0.05),
+    )
+    return {
+        'hover': SimConfig(initial_pose=pose, initial_currents=currents),
+        'faults': SimConfig(
+            initial_pose=pose, initial_currents=currents, latency_samples=2, sensor_faults=faults
+        ),
+    }
+
+
+def step_times() -> dict[str, dict[str, float]]:
+    """Per config: median and p99 of one ``step()`` [us], thread CPU and wall (this process)."""
+    stage = load_stage()
+    hover = equilibrium_currents(stage)
+    result = {}
+    for name, config in _configs(stage, hover).items():
+        sim = Simulator(stage, config)
+        for _ in range(300):  # compiled / loaded, caches warm
+            sim.step(hover)
+        cpu, wall = np.empty(STEPS), np.empty(STEPS)
+        for k in range(STEPS):
+            w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
+            sim.step(hover)
+            c1, w1 = time.thread_time_ns(), time.perf_counter_ns()
+            cpu[k], wall[k] = c1 - c0, w1 - w0
+        result[name] = {
+            'cpu_median': float(np.median(cpu)) / 1e3,
+            'cpu_p99': float(np.percentile(cpu, 99)) / 1e3,
+            'wall_median': float(np.median(wall)) / 1e3,
+            'wall_p99': float(np.percentile(wall, 99)) / 1e3,
+        }
+    return result
+
+
+def _python(code: str, path: list[str], cache: Path | None = None) -> str:
+    python_path = [*path, str(ROOT), os.environ.get('PYTHONPATH', '')]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(python_path))
+    if cache is not None:
+        env['NUMBA_CACHE_DIR'] = str(cache)
+    done = subprocess.run(
+        [sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=600
+    )
+    if done.returncode:
+        raise RuntimeError(f'benchmark subprocess failed:\n{done.stderr[-2000:]}')
+    return done.stdout
+
+
+def _baseline(work: Path) -> Path | None:
+    """The BASELINE simulator package unpacked under ``work``, or None without git."""
+    try:
+        archive = subprocess.run(
+            ['git', '-C', str(ROOT), 'archive', BASELINE, 'src/positioner_sim/positioner_sim'],
+            capture_output=True,
+            check=True,
+            timeout=60,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    with tarfile.open(fileobj=BytesIO(archive)) as tar:
+        tar.extractall(work, filter='data')
+    return work / 'src' / 'positioner_sim'
+
+
+_STEP_TIMES = (
+    'import json, positioner_sim; from bench.bench_sim import step_times; '
+    "print(json.dumps({'source': positioner_sim.__file__, 'times': step_times()}))"
+)
+
+
+def _times(path: list[str], cache: Path | None = None) -> dict[str, dict[str, float]]:
+    out = json.loads(_python(_STEP_TIMES, path, cache))
+    if path and not out['source'].startswith(path[0]):
+        raise RuntimeError(f'the baseline run imported {out["source"]}')
+    times: dict[str, dict[str, float]] = out['times']
+    return times
+
+
+def _step_rows() -> list[dict[str, Any]]:
+    cache = Path(tempfile.gettempdir()) / f'bench_sim_numba_{BASELINE[:12]}'
+    with tempfile.TemporaryDirectory() as work:
+        old_path = _baseline(Path(work))
+        runs: dict[str, list[dict[str, dict[str, float]]]] = {'new': [], 'old': []}
+        for _ in range(ROUNDS):
+            runs['new'].append(_times([]))
+            if old_path is not None:
+                runs['old'].append(_times([str(old_path)], cache))
+    rows = []
+    for config in ('hover', 'faults'):
+        for metric, label in (
+            ('cpu_median', 'thread CPU median'),
+            ('cpu_p99', 'thread CPU p99'),
+            ('wall_median', 'wall median'),
+            ('wall_p99', 'wall p99'),
+        ):
+            new = float(np.median([r[config][metric] for r in runs['new']]))
+            note = f'median of {ROUNDS} processes'
+            if runs['old']:
+                old = float(np.median([r[config][metric] for r in runs['old']]))
+                note += f'; before ({BASELINE[:7]}): {old:.1f} us, {old / new:.1f}x'
+            rows.append(
+                {
+                    'name': f'step() {config}: {label}',
+                    'value': round(new, 2),
+                    'unit': 'us',
+                    'target': '<= 12' if metric == 'cpu_median' else '',
+                    'note': note,
+                }
+            )
+    return rows
+
+
+_WARM_UP = (
+    'import time; t0 = time.perf_counter(); import positioner_sim.simulator as s; '
+    't1 = time.perf_counter(); s.warm_up(); t2 = time.perf_counter(); print(t1 - t0, t2 - t1)'
+)
+
+
+def _compile_rows() -> list[dict[str, Any]]:
+    with tempfile.TemporaryDirectory() as cache:
+        cold_import, cold = map(float, _python(_WARM_UP, [], Path(cache)).split())
+        warm_import, warm = map(float, _python(_WARM_UP, [], Path(cache)).split())
+    return [
+        {
+            'name': 'warm_up(): cold compile, empty numba cache',
+            'value': round(cold, 2),
+            'unit': 's',
+            'target': '',
+            'note': f'every sim kernel; import {cold_import:.2f} s',
+        },
+        {
+            'name': 'import + warm_up(): cached',
+            'value': round(warm_import + warm, 2),
+            'unit': 's',
+            'target': '< 2',
+            'note': f'import {warm_import:.2f} s, cache load {warm:.2f} s',
+        },
+    ]
 
 
 def _batch_rows() -> list[dict[str, Any]]:
@@ -38,12 +196,6 @@ def _batch_rows() -> list[dict[str, Any]]:
         walls.append(time.perf_counter() - start)
     wall = min(walls)
     drift = float(np.max(np.abs(result.true_pose[:, 2] - stage.operating_pose[2])))
-    single = Simulator(stage, config)
-    single.step(hover)
-    start = time.perf_counter()
-    for _ in range(2000):
-        single.step(hover)
-    step_us = (time.perf_counter() - start) / 2000 * 1e6
     return [
         {
             'name': 'batch 60 s at 1 kHz: wall time',
@@ -59,13 +211,6 @@ def _batch_rows() -> list[dict[str, Any]]:
             'unit': 'x realtime',
             'target': '> 30',
             'note': 'numba RK4, 4 sub-steps, sensors',
-        },
-        {
-            'name': 'single step()',
-            'value': step_us,
-            'unit': 'us',
-            'target': '< 500',
-            'note': 'Python per-call overhead incl. sensor model',
         },
         {
             'name': 'hover drift at z = 2 mm over 60 s',
@@ -150,7 +295,7 @@ def _lockstep_rows() -> list[dict[str, Any]]:
 
 def run() -> list[dict[str, Any]]:
     """Benchmark rows of the simulator."""
-    return _batch_rows() + _lockstep_rows()
+    return _batch_rows() + _step_rows() + _compile_rows() + _lockstep_rows()
 
 
 if __name__ == '__main__':
