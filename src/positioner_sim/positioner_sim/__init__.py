@@ -3,7 +3,7 @@
 from positioner_sim.config import CoilFault, Mismatch, SensorFault, SimConfig, WrenchDisturbance
 from positioner_sim.errors import ConfigError, SimError
 from positioner_sim.plant import Linearization, equilibrium_currents, linearize
-from positioner_sim.simulator import BatchResult, SensorSample, Simulator
+from positioner_sim.simulator import BatchResult, SensorSample, Simulator, warm_up
 
 __all__ = [
     'BatchResult',
@@ -19,4 +19,5 @@ __all__ = [
     'WrenchDisturbance',
     'equilibrium_currents',
     'linearize',
+    'warm_up',
 ]
