@@ -4,7 +4,9 @@ The digests were recorded from the simulator before its per-step path was compil
 kernel (commit 18cc97e: numpy sensor chain, Python command checks); the faster step must give
 the very same numbers -- trajectories, currents, readings, statuses, times, indices. A change of
 the model (or of the random draws) makes these fail on purpose: re-record them then, and say so
-in the commit.
+in the commit. Also here: what the compiled step must keep -- a rejected command consumes no
+random draws, handed-out readings stay as they were, the kernel's cache key follows its
+sources, and ``warm_up`` leaves nothing to compile.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import hashlib
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 
 from positioner_description import Stage
 from positioner_sim import (
@@ -20,8 +23,12 @@ from positioner_sim import (
     Mismatch,
     SensorFault,
     SimConfig,
+    SimError,
     Simulator,
     WrenchDisturbance,
+    dynamics,
+    sensing,
+    simulator,
 )
 
 FloatArray = npt.NDArray[np.float64]
@@ -154,3 +161,50 @@ def test_the_same_run_in_uneven_batches_reproduces_the_recording(
     stage: Stage, hover_currents: FloatArray
 ) -> None:
     assert _batched(stage, hover_currents, EVERYTHING) == RECORDED['everything']
+
+
+def test_a_rejected_command_changes_nothing(stage: Stage, hover_currents: FloatArray) -> None:
+    cmds = _commands(hover_currents)[:300]
+    plain = _simulator(stage, hover_currents, EVERYTHING).run(cmds)
+    sim = _simulator(stage, hover_currents, EVERYTHING)
+    first = sim.run(cmds[:100])
+    for bad in (np.full(8, np.nan), np.zeros(7)):
+        with pytest.raises(SimError):
+            sim.step(bad)
+    with pytest.raises(SimError):
+        sim.run(np.vstack([cmds[100:110], np.full((1, 8), np.inf)]))
+    steps = [sim.step(c) for c in cmds[100:]]
+    np.testing.assert_array_equal(first.distance, plain.distance[:100])
+    np.testing.assert_array_equal([s.distance for s in steps], plain.distance[100:])
+    np.testing.assert_array_equal([s.status for s in steps], plain.status[100:])
+    np.testing.assert_array_equal(sim.true_pose, plain.true_pose[-1])
+    assert steps[-1].sample_index == 300
+
+
+def test_step_readings_are_read_only_and_stay_as_returned(
+    stage: Stage, hover_currents: FloatArray
+) -> None:
+    sim = _simulator(stage, hover_currents, EVERYTHING)
+    samples = [sim.step(c) for c in _commands(hover_currents)[:600]]
+    kept = [s.distance.copy() for s in samples]
+    for _ in range(600):  # more blocks of readings and draws
+        sim.step(hover_currents)
+    for sample, copy in zip(samples, kept, strict=True):
+        np.testing.assert_array_equal(sample.distance, copy)
+        assert not sample.distance.flags.writeable and not sample.status.flags.writeable
+
+
+def test_the_kernel_cache_key_follows_the_plant_and_sensor_sources() -> None:
+    kernel = simulator._ADVANCE.py_func  # type: ignore[attr-defined]
+    keys = [cell.cell_contents for cell in kernel.__closure__ or ()]
+    assert simulator.source_digest(dynamics, sensing) in keys
+    assert simulator.source_digest(dynamics) != simulator.source_digest(dynamics, sensing)
+
+
+def test_after_warm_up_stepping_compiles_nothing(stage: Stage, hover_currents: FloatArray) -> None:
+    simulator.warm_up(stage)
+    before = len(simulator._ADVANCE.signatures)  # type: ignore[attr-defined]
+    sim = _simulator(stage, hover_currents, EVERYTHING)
+    sim.step(list(hover_currents))
+    sim.run(np.tile(hover_currents, (3, 1)))
+    assert len(simulator._ADVANCE.signatures) == before >= 1  # type: ignore[attr-defined]
