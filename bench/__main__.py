@@ -4,6 +4,9 @@ Each module returns rows ``{'name', 'value', 'unit', 'target', 'note'}``. Usage:
 
     python -m bench                 # all benchmarks
     python -m bench sim controller  # only bench_sim.py and bench_controller.py
+
+A partial run replaces only its own benchmarks' rows in ``BENCHMARKS.md``; the other rows are
+kept as they were, each with the time it was measured (``measured`` column).
 """
 
 from __future__ import annotations
@@ -39,19 +42,43 @@ def _format_value(value: Any) -> str:
     return str(value)
 
 
+COLUMNS = ('name', 'value', 'unit', 'target', 'note', 'measured')
+TABLE_HEAD = '| benchmark | value | unit | target | note | measured |'
+
+
 def _table(rows: list[dict[str, Any]]) -> str:
-    lines = ['| benchmark | value | unit | target | note |', '|---|---|---|---|---|']
+    lines = [TABLE_HEAD, '|' + '---|' * len(COLUMNS)]
     for row in rows:
-        lines.append(
-            '| {name} | {value} | {unit} | {target} | {note} |'.format(
-                name=row.get('name', ''),
-                value=_format_value(row.get('value', '')),
-                unit=row.get('unit', ''),
-                target=row.get('target', ''),
-                note=row.get('note', ''),
-            )
-        )
+        cells = [_format_value(row.get(c, '')) for c in COLUMNS]
+        lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
+
+
+def _previous_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of an existing ``BENCHMARKS.md`` table (empty if none / another layout)."""
+    if not path.exists():
+        return []
+    lines = path.read_text(encoding='utf-8').splitlines()
+    if TABLE_HEAD not in lines:
+        return []
+    rows = []
+    for line in lines[lines.index(TABLE_HEAD) + 2 :]:
+        if not line.startswith('|'):
+            break
+        cells = [c.strip() for c in line.strip().strip('|').split(' | ')]
+        if len(cells) == len(COLUMNS):
+            rows.append(dict(zip(COLUMNS, cells, strict=True)))
+    return rows
+
+
+def _merge(
+    previous: list[dict[str, str]], new: list[dict[str, Any]], rerun: list[str]
+) -> list[dict[str, Any]]:
+    """Replace the rows of the benchmarks that ran; keep the others; order by benchmark name."""
+    prefixes = tuple(f'{name.removeprefix("bench_")}: ' for name in rerun)
+    kept: list[dict[str, Any]] = [r for r in previous if not r['name'].startswith(prefixes)]
+    merged = kept + new
+    return sorted(merged, key=lambda r: str(r['name']).split(':', 1)[0])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows: list[dict[str, Any]] = []
     failed = 0
-    for name in _modules(args.only):
+    names = _modules(args.only)
+    for name in names:
         start = time.perf_counter()
         try:
             module = importlib.import_module(f'bench.{name}')
@@ -78,8 +106,10 @@ def main(argv: list[str] | None = None) -> int:
                     'note': 'see the traceback on stderr',
                 }
             ]
+        stamp = f'{dt.datetime.now(dt.UTC):%Y-%m-%d %H:%M} UTC'
         for row in module_rows:
             row['name'] = f'{name.removeprefix("bench_")}: {row.get("name", "")}'
+            row['measured'] = stamp
         rows.extend(module_rows)
         print(f'{name}: {time.perf_counter() - start:.1f} s', file=sys.stderr)
     header = (
@@ -87,13 +117,14 @@ def main(argv: list[str] | None = None) -> int:
         f'{platform.node() or "?"}: {os.cpu_count()} cores, Python '
         f'{platform.python_version()}, {platform.machine()}.'
     )
-    table = _table(rows)
     print(header)
-    print(table)
-    Path(args.output).write_text(
+    print(_table(rows))
+    output = Path(args.output)
+    table = _table(_merge(_previous_rows(output), rows, names))
+    output.write_text(
         '# Benchmarks\n\nReproduce with `make bench` (or `source ros2_ws/activate && '
         'python -m bench [names]`).\nThe machine is shared and noisy: ratios measured side '
-        f'by side in one run are the robust figures.\n\n{header}\n\n{table}\n',
+        f'by side in one run are the robust figures.\n\nLast run: {header}\n\n{table}\n',
         encoding='utf-8',
     )
     return 1 if failed else 0
