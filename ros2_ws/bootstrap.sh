@@ -198,4 +198,11 @@ else
   rm -f "$STAMPS"/build-*
   touch "$build_stamp"
 fi
+# ---------------------------------------------------------------- numba kernels (cached)
+# Compile the sim / estimator / controller kernels once here (seconds on a fresh clone), so the
+# many processes of the tests and the graph load them from numba's cache (~1 s when warm).
+if ! (set +u && source "$WS/activate" >/dev/null && python -m positioner_bringup.warm_kernels); then
+  echo "bootstrap: compiling the numba kernels failed (see above)" >&2
+  exit 1
+fi
 log "done in $(elapsed "$t_start") s (source ros2_ws/activate to use it)"
