@@ -20,7 +20,7 @@ from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
 pytestmark = pytest.mark.ros
 
 Z_HOLD_TOLERANCE_M = 25e-6
-"""Steady-state z error (truth) of the hold; measured 3.8-9.7 um (docs/driver.md)."""
+"""Steady-state z error (truth) of the hold; measured 1.5-9.7 um (docs/driver.md)."""
 
 
 def test_z_ramp_on_the_driver_stage_levitates_ramps_holds_and_lands() -> None:
