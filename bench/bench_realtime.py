@@ -134,14 +134,14 @@ def child_sim(
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from positioner_bringup.intra_process import IntraProcess, enabled
+    from positioner_bringup.intra_process import from_env
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])
     executor = EventsExecutor()
     nodes: list[Any] = []
     # created before the nodes (it hooks Publisher.publish), attached before anything is published
-    intra = IntraProcess() if composed and enabled() else None
+    intra = from_env() if composed else None
     try:
         capacity = int(duration_s * rate_hz) + 100
         sim = _timed_sim_class()(
@@ -174,7 +174,7 @@ def child_sim(
             (time.thread_time() - thread0) / summary['samples'] * 1e6
         )
         summary['loadavg'] = os.getloadavg()[0]
-        summary['intra_process'] = composed and enabled()
+        summary['intra_process'] = intra is not None
         out.write_text(json.dumps(summary), encoding='utf8')
     finally:
         executor.shutdown()

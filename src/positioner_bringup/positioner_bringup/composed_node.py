@@ -25,8 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from positioner_bringup.intra_process import IntraProcess
-from positioner_bringup.intra_process import enabled as intra_enabled
+from positioner_bringup.intra_process import IntraProcess, from_env
 
 PROGRESS_PERIOD_S = 0.5
 
@@ -96,7 +95,7 @@ def run(plan: dict[str, Any]) -> int:
     nodes: dict[str, Any] = {}
     executor = _executor()
     code = 0
-    intra = IntraProcess() if intra_enabled() else None
+    intra = from_env()  # before the nodes: it hooks Publisher.publish
     try:
         nodes = build_nodes(plan, intra)
         for node in nodes.values():
@@ -109,16 +108,16 @@ def run(plan: dict[str, Any]) -> int:
             print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
         executor.add_node(clock_node)
         print('composed ready: ' + ', '.join(nodes), flush=True)
-        wall = time.monotonic()
+        wall, cpu = time.monotonic(), time.process_time()
         _run_stage(plan, stage, executor)
-        wall = time.monotonic() - wall
+        wall, cpu = time.monotonic() - wall, time.process_time() - cpu
         _progress(stage, intra, warned)
         if plan['stage_node'] == 'sim':
             samples = stage.sim.sample_index
             print(
                 f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
                 f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
-                f'stats {stage.stats}',
+                f'process CPU {cpu / max(samples, 1) * 1e6:.0f} us/sample, stats {stage.stats}',
                 flush=True,
             )
     except KeyboardInterrupt:

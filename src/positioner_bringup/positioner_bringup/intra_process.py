@@ -43,7 +43,8 @@ discussion with measurements in docs/realtime.md):
 Create the manager before the nodes (it hooks ``Publisher.publish`` class-wide; a bound
 method cached before that would skip it) and attach every node before anything is published
 (``intra.add_node(node)``); entities created later are handled when they are created.
-``POSITIONER_INTRA_PROCESS=0`` in the environment disables it (:func:`enabled`), for before /
+``POSITIONER_INTRA_PROCESS=0`` in the environment disables it (:func:`enabled`) and
+``POSITIONER_INTRA_RAW=dds`` keeps raw subscriptions on DDS (:func:`from_env`), for before /
 after measurements.
 """
 
@@ -99,12 +100,18 @@ def _install_hooks() -> None:
 
 NEVER_BYPASSED = frozenset({'/rosout', '/parameter_events'})
 ENV_SWITCH = 'POSITIONER_INTRA_PROCESS'
+ENV_RAW = 'POSITIONER_INTRA_RAW'
 RAW_MODES = ('local', 'dds')
 
 
 def enabled() -> bool:
     """False when ``POSITIONER_INTRA_PROCESS`` is ``0`` / ``off`` / ``false``."""
     return os.environ.get(ENV_SWITCH, '1').strip().lower() not in ('0', 'off', 'false', 'no')
+
+
+def from_env() -> IntraProcess | None:
+    """A manager as the environment asks (None when switched off); create before the nodes."""
+    return IntraProcess(os.environ.get(ENV_RAW, 'local')) if enabled() else None
 
 
 def _reliable(qos: QoSProfile) -> bool:

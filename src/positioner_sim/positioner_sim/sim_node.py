@@ -20,8 +20,8 @@ cycle than spinning to the deadline, and a sleep costs less CPU than the executo
 (docs/realtime.md). Anything else arriving meanwhile (setpoints, service calls) is handled at
 the start of the next cycle, at most one period later. Composed with in-process delivery
 (positioner_bringup.intra_process) the command and the setpoints are already in when
-``publish`` returns, so neither loop waits in the executor: both call ``serve`` (one
-``spin_once(timeout_sec=0)`` every ``SERVE_PERIOD_S``) for timers and services. The wait
+``publish`` returns, so neither loop waits in the executor: both call ``serve`` (a drain of
+the executor's queue every ``SERVE_PERIOD_S``) for timers, services and outside messages. The wait
 predicates are checked before any spin, so an answer that is already in costs no wait.
 ``/positioner/sim/true_state`` is only
 published while it has a subscriber (re-checked every ``GRAPH_CHECK_PERIOD_S`` of wall time and
@@ -60,10 +60,15 @@ from positioner_sim.simulator import SensorSample, Simulator
 GRAPH_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the truth subscribers / commands publishers [s]."""
 SERVE_PERIOD_S = 0.005
-"""Wall time between the loops' ``spin_once(timeout_sec=0)`` calls that serve timers, services
-and parameter requests when the loop itself never waits in the executor (in-process delivery:
-the command is in when ``publish`` returns). One such call handles one event and costs ~30 us
-of CPU when idle, hence not every cycle."""
+"""Wall time between the loops' drains of the executor (``serve``): timers, services and
+messages from outside the process, when the loop itself never waits in the executor
+(in-process delivery: the command is in when ``publish`` returns)."""
+SERVE_TIMEOUT_S = 0.1
+"""Longest one drain may take [s]."""
+
+
+def _noop() -> None:
+    pass
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -228,11 +233,17 @@ class SimNode(Node):
             self.check_graph(now)
 
     def serve(self, executor: Any) -> None:
-        """One ``spin_once(timeout_sec=0)`` every ``SERVE_PERIOD_S`` of wall time."""
+        """Every ``SERVE_PERIOD_S`` of wall time: run everything the executor has queued.
+
+        A no-op task is queued behind the pending events and the executor is spun until it
+        has run (FIFO): the whole backlog in one call, ~21 us of CPU when idle (an idle
+        ``spin_once(timeout_sec=0)`` handles at most one event and costs ~35 us).
+        """
         now = time.monotonic()
         if now - self._served_at >= SERVE_PERIOD_S:
             self._served_at = now
-            executor.spin_once(timeout_sec=0.0)
+            task = executor.create_task(_noop)
+            executor.spin_until_future_complete(task, timeout_sec=SERVE_TIMEOUT_S)
 
     @property
     def expects_commands(self) -> bool:
