@@ -29,21 +29,7 @@ from positioner_sim.sensing import IntArray, SensorModel, sample_into
 
 FloatArray = npt.NDArray[np.float64]
 StatusArray = npt.NDArray[np.uint8]
-PlantArgs = tuple[
-    float,
-    float,
-    float,
-    int,
-    int,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-    FloatArray,
-]
+PlantArgs = tuple[float | FloatArray, ...]
 """``limit .. dist`` of :func:`advance`."""
 BLOCK_ROWS = 256
 """Samples of ``step`` whose readings share one (read-only) block of memory."""
