@@ -189,6 +189,15 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
 _ADVANCE = _advance_kernel(source_digest(dyn, sensing))
 
 
+def _commands(currents: npt.ArrayLike) -> FloatArray:
+    """The commands as the kernel's one argument type: float64, C order, writeable.
+
+    (A read-only array is another numba type: it would compile the loop a second time.)
+    """
+    cmds = np.ascontiguousarray(currents, dtype=np.float64)
+    return cmds if cmds.flags.writeable else cmds.copy()
+
+
 class Simulator:
     """The positioner plant with its sensors, integrated at a fixed control period."""
 
@@ -296,7 +305,7 @@ class Simulator:
         Commands beyond the amplifier's ``current_limit_a`` saturate there (counted in
         ``clipped_commands``).
         """
-        cmds = np.ascontiguousarray(currents, dtype=np.float64)
+        cmds = _commands(currents)
         if cmds.shape != (8,):
             raise self._bad(cmds, '(8,)')
         if self._block_row == BLOCK_ROWS:
@@ -327,7 +336,7 @@ class Simulator:
 
     def run(self, currents: npt.ArrayLike) -> BatchResult:
         """Apply each row of ``currents`` (N, 8) for one period; return samples 1..N."""
-        cmds = np.ascontiguousarray(currents, dtype=np.float64)
+        cmds = _commands(currents)
         if cmds.ndim != 2 or cmds.shape[1] != 8:
             raise self._bad(cmds, '(N, 8)')
         n = len(cmds)

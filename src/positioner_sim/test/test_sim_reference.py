@@ -207,4 +207,8 @@ def test_after_warm_up_stepping_compiles_nothing(stage: Stage, hover_currents: F
     sim = _simulator(stage, hover_currents, EVERYTHING)
     sim.step(list(hover_currents))
     sim.run(np.tile(hover_currents, (3, 1)))
+    sim.step(hover_currents[::-1].astype(np.float32))
+    read_only = sim.run(np.tile(hover_currents, (2, 1))).applied_currents
+    sim.step(read_only[0])
+    sim.run(read_only)
     assert len(simulator._ADVANCE.signatures) == before >= 1  # type: ignore[attr-defined]
