@@ -254,6 +254,8 @@ class Simulator:
         status.setflags(write=False)
         self._sample = SensorSample(distance[0], status[0], 0, 0.0)
         self._block_row = BLOCK_ROWS  # no block of step readings yet
+        self._rates = np.empty(6)  # pose derivative of the current state, kept by the kernel
+        dyn.pose_rates(self._state, self._rates)
         self._plant: PlantArgs = (
             self.current_limit_a,
             self._dt,
@@ -285,9 +287,7 @@ class Simulator:
     @property
     def true_velocity(self) -> FloatArray:
         """True pose derivative (linear velocity, Euler-angle rates) [m/s, rad/s]."""
-        out = np.empty(6)
-        dyn.pose_rates(self._state, out)
-        return out
+        return self._rates.copy()
 
     @property
     def applied_currents(self) -> FloatArray:
@@ -327,6 +327,7 @@ class Simulator:
             raise self._bad(cmds, '(8,)')
         self.clipped_commands += clipped
         self._index += 1
+        self._rates = self._state_rows[1][0]
         self._block_row = out + 1
         distance, status = self._block
         self._sample = SensorSample(
@@ -367,6 +368,7 @@ class Simulator:
             array.setflags(write=False)  # results are records: shared, never edited
         self._index += n
         if n:
+            self._rates = rates[-1]
             self._sample = SensorSample(distance[-1], status[-1], self._index, float(times[-1]))
         return BatchResult(times, distance, status, poses, rates, currents_out, indices)
 
