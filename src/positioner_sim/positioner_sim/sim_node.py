@@ -183,6 +183,11 @@ class SimNode(Node):
         self._truth_msg.header.frame_id = 'stator'
         self._truth_msg.valid = True
         self._clock_msg = Clock()
+        # realtime without sim time: the stamp written into the reused messages (~3 us less per
+        # sample than ``get_clock().now().to_msg()``)
+        self._wall_stamp = (
+            None if self.get_parameter('use_sim_time').value else self._sensors_msg.header.stamp
+        )
         self._graph_checked_at = -math.inf
         self._served_at = -math.inf
         self._truth_subscribed = True
@@ -194,7 +199,9 @@ class SimNode(Node):
 
     # -- commands ----------------------------------------------------------------------------
     def _on_command(self, msg: CoilCurrents) -> None:
-        currents = np.asarray(msg.current, dtype=np.float64)
+        # a copy: the command is held for the next periods, and with in-process delivery
+        # ``msg`` is the controller's own (reused) message, whose array rclpy does not copy
+        currents = np.array(msg.current, dtype=np.float64)
         if currents.shape != (8,) or not np.all(np.isfinite(currents)):
             self.stats['rejected'] += 1
             return
@@ -260,6 +267,9 @@ class SimNode(Node):
             self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = seconds, nanoseconds
             self._clock_pub.publish(self._clock_msg)
             stamp = self._clock_msg.clock
+        elif self._wall_stamp is not None:  # the ROS clock is the system clock: no Time objects
+            stamp = self._wall_stamp
+            stamp.sec, stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
         else:
             stamp = self.get_clock().now().to_msg()
         msg = self._sensors_msg
