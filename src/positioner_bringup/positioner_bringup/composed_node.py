@@ -26,23 +26,13 @@ from pathlib import Path
 from typing import Any
 
 from positioner_bringup.intra_process import IntraProcess, from_env
+from positioner_control.ros_node import make_executor
 
 PROGRESS_PERIOD_S = 0.5
 
 
 def _node_class(module: str, class_name: str) -> Any:
     return getattr(importlib.import_module(module), class_name)
-
-
-def _executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
 
 
 def _ros_args(plan: dict[str, Any]) -> list[str]:
@@ -93,7 +83,7 @@ def run(plan: dict[str, Any]) -> int:
     rclpy.init(args=_ros_args(plan), signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     nodes: dict[str, Any] = {}
-    executor = _executor()
+    executor = make_executor()
     code = 0
     intra = from_env()  # before the nodes: it hooks Publisher.publish
     try:
@@ -149,7 +139,7 @@ _T0 = time.monotonic()
 
 
 def _run_stage(plan: dict[str, Any], stage: Any, executor: Any) -> None:
-    import rclpy
+    from rclpy.utilities import ok
 
     if plan['stage_node'] == 'sim':
         from positioner_sim.sim_node import run_lockstep, run_realtime
@@ -160,12 +150,12 @@ def _run_stage(plan: dict[str, Any], stage: Any, executor: Any) -> None:
             executor.spin_once(timeout_sec=0.05)
         return
     end = time.monotonic() + float(plan['duration_s']) + 0.3
-    while rclpy.ok() and time.monotonic() < end:
+    while ok() and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
 
 
 def _close(nodes: dict[str, Any], executor: Any) -> None:
-    import rclpy
+    from rclpy.utilities import try_shutdown
 
     recorder = nodes.get('recorder')
     if recorder is not None:
@@ -179,7 +169,7 @@ def _close(nodes: dict[str, Any], executor: Any) -> None:
         pass
     for node in nodes.values():
         node.destroy_node()
-    rclpy.try_shutdown()
+    try_shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:
