@@ -251,10 +251,17 @@ def _delivery(r: dict[str, Any]) -> str:
     return '; in-process delivery' if r.get('intra_process') else ''
 
 
+def _by_construction(r: dict[str, Any]) -> str:
+    if not r.get('intra_process'):
+        return ''
+    return ', 0 by construction in-process: the command is in when the publish returns'
+
+
 def _realtime_rows(
     label: str, r: dict[str, Any], rate_hz: float, lost_target: str, latency_target: str
 ) -> list[dict[str, Any]]:
     missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
+    late_pct = 100.0 * r['stats']['overruns'] / max(r['samples'] - 1, 1)
     return [
         {
             'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate',
@@ -274,7 +281,8 @@ def _realtime_rows(
             'unit': '%',
             'target': lost_target,
             'note': f'{r["missed"]} commands after the next sample ({r["unanswered"]} never '
-            f'arrived); sim stats {r["stats"]}',
+            f'arrived){_by_construction(r)}; samples taken > 1 period late '
+            f'{r["stats"]["overruns"]} ({late_pct:.2f} %); sim stats {r["stats"]}',
         },
         {
             'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',
