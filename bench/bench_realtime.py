@@ -5,7 +5,7 @@ realtime``). Every measurement runs in fresh child processes (``python -m
 bench.bench_realtime --child ...``) on Fast DDS with a private ``ROS_DOMAIN_ID``:
 
 * composed: ``SimNode`` + ``PoseEstimatorNode`` + ``ControllerNode`` on ONE EventsExecutor in
-  one process, attached to one ``positioner_bringup.intra_process.IntraProcess`` as the
+  one process, attached to one ``positioner_bringup.intra_process_node.IntraProcess`` as the
   composed runner does (in-process delivery; ``POSITIONER_INTRA_PROCESS=0`` for all over DDS),
   the simulator's own loop (realtime absolute schedule, or lockstep) driving it;
 * processes: the instrumented sim in one child, ``pose_estimator`` and ``controller`` as the
@@ -134,7 +134,7 @@ def child_sim(
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from positioner_bringup.intra_process import from_env
+    from positioner_bringup.intra_process_node import from_env
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])

@@ -5,8 +5,9 @@
 classes are instantiated as they are (``SimNode()``, ``PoseEstimatorNode()``, ...) and get
 their parameters exactly as separate processes do: the same params files, passed as the
 context's ``--params-file`` arguments (each file is keyed by node name). Messages between the
-nodes are delivered in-process (:mod:`positioner_bringup.intra_process`: direct callback calls,
-no serialization, no DDS; subscribers outside the process still get every message over DDS),
+nodes are delivered in-process (:mod:`positioner_bringup.intra_process_node`: direct callback
+calls, no serialization, no DDS; subscribers outside the process still get every message over
+DDS),
 attached before anything is published. One EventsExecutor (spun with finite timeouts only)
 serves all nodes' timers, services and external messages; the simulator's own lockstep /
 realtime loop drives it.
@@ -25,7 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from positioner_bringup.intra_process import IntraProcess, from_env
+from positioner_bringup.intra_process_node import IntraProcess, from_env
 from positioner_control.ros_node import make_executor
 
 PROGRESS_PERIOD_S = 0.5

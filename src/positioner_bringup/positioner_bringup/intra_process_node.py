@@ -1,5 +1,7 @@
 """Intra-process delivery between the nodes of one process (rclcpp composition, for rclpy).
 
+ROS plumbing (it imports rclpy), hence named like a node module.
+
 rclpy has no intra-process communication: a message published by one node of a process and
 taken by another goes through serialization, Fast DDS and the executor. :class:`IntraProcess`
 hands it over directly instead (no serialization, no DDS, no executor wake-up), while every

@@ -23,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Int64
 
-from positioner_bringup.intra_process import IntraProcess
+from positioner_bringup.intra_process_node import IntraProcess
 from positioner_msgs.msg import CoilCurrents
 
 pytestmark = pytest.mark.ros
@@ -342,7 +342,7 @@ def test_external_publishers_on_a_bypassed_topic_are_reported(
 
 
 def test_the_switch_off_variable_disables_it(monkeypatch: pytest.MonkeyPatch) -> None:
-    from positioner_bringup.intra_process import ENV_SWITCH, enabled
+    from positioner_bringup.intra_process_node import ENV_SWITCH, enabled
 
     monkeypatch.setenv(ENV_SWITCH, '0')
     assert not enabled()

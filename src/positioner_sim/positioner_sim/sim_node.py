@@ -19,7 +19,7 @@ sample has arrived and then sleeps (``time.sleep``) to the next deadline: one wa
 cycle than spinning to the deadline, and a sleep costs less CPU than the executor's timed wait
 (docs/realtime.md). Anything else arriving meanwhile (setpoints, service calls) is handled at
 the start of the next cycle, at most one period later. Composed with in-process delivery
-(positioner_bringup.intra_process) the command and the setpoints are already in when
+(positioner_bringup.intra_process_node) the command and the setpoints are already in when
 ``publish`` returns, so neither loop waits in the executor: both call ``serve`` (a drain of
 the executor's queue every ``SERVE_PERIOD_S``) for timers, services and outside messages. The wait
 predicates are checked before any spin, so an answer that is already in costs no wait.
