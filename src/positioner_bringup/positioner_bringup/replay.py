@@ -103,8 +103,13 @@ def replay(
     }
     total = sensors.message_count
     try:
-        for key in ('recorder', 'controller', 'pose_estimator', 'player'):
+        for key in ('recorder', 'controller', 'pose_estimator'):
             procs[key].start().wait_for_log('ready', timeout_s=60.0)
+        # the chain's outputs are recorded from their first message: the recorder subscribes
+        # to a topic once it sees its publisher (then the player waits for its own matches)
+        for topic in (t for t in RECORDED if t not in REPLAYED):
+            procs['recorder'].wait_for_log(f'recording {topic} ', timeout_s=60.0)
+        procs['player'].start().wait_for_log('ready', timeout_s=60.0)
         _wait_player(procs['player'], total, progress, timeout_s)
     finally:
         for key in ('player', 'controller', 'pose_estimator', 'recorder'):
