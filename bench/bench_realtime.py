@@ -101,10 +101,13 @@ def _summary(sim: Any, loop_s: float) -> dict[str, Any]:
     ans = sim.answered_at[:n]
     latency = ans - pub
     answered = np.isfinite(latency)
-    # cycle k is missed if its command was not there when sample k+1 was taken
-    late = ~(ans[:-1] <= pub[1:])
     start = pub[0]
     lateness = pub - (start + np.arange(n) * sim.period_s)
+    # cycle k is missed if its command was not there when sample k+1 was taken, or if sample
+    # k+1 was taken more than one period after its deadline (the loop did not run on time)
+    late_command = ~(ans[:-1] <= pub[1:])
+    late_sample = lateness[1:] > sim.period_s
+    late = late_command | late_sample
     lat = latency[answered] * 1e3
     return {
         'samples': n,
@@ -112,6 +115,8 @@ def _summary(sim: Any, loop_s: float) -> dict[str, Any]:
         'rate_hz': (n - 1) / (pub[-1] - pub[0]) if n > 1 else 0.0,
         'sim_s': float(sim.sim.time_s),
         'missed': int(np.count_nonzero(late)),
+        'late_commands': int(np.count_nonzero(late_command)),
+        'late_samples': int(np.count_nonzero(late_sample)),
         'unanswered': int(n - np.count_nonzero(answered)),
         'latency_ms_p50': float(np.percentile(lat, 50)) if lat.size else math.nan,
         'latency_ms_p99': float(np.percentile(lat, 99)) if lat.size else math.nan,
@@ -254,14 +259,14 @@ def _delivery(r: dict[str, Any]) -> str:
 def _by_construction(r: dict[str, Any]) -> str:
     if not r.get('intra_process'):
         return ''
-    return ', 0 by construction in-process: the command is in when the publish returns'
+    return ' (0 by construction in-process: the command is in when the publish returns)'
 
 
 def _realtime_rows(
     label: str, r: dict[str, Any], rate_hz: float, lost_target: str, latency_target: str
 ) -> list[dict[str, Any]]:
     missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
-    late_pct = 100.0 * r['stats']['overruns'] / max(r['samples'] - 1, 1)
+    late_pct = 100.0 * r['late_samples'] / max(r['samples'] - 1, 1)
     return [
         {
             'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate',
@@ -280,9 +285,10 @@ def _realtime_rows(
             'value': missed_pct,
             'unit': '%',
             'target': lost_target,
-            'note': f'{r["missed"]} commands after the next sample ({r["unanswered"]} never '
-            f'arrived){_by_construction(r)}; samples taken > 1 period late '
-            f'{r["stats"]["overruns"]} ({late_pct:.2f} %); sim stats {r["stats"]}',
+            'note': f'a cycle is missed when its command came after the next sample or the '
+            f'next sample was taken > 1 period late: {r["late_commands"]} commands late '
+            f'({r["unanswered"]} never arrived){_by_construction(r)}, {r["late_samples"]} '
+            f'samples late ({late_pct:.2f} %); sim stats {r["stats"]}',
         },
         {
             'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',

@@ -16,7 +16,6 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
@@ -24,14 +23,13 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
-from positioner_control.estimation import EstimatorConfig, PoseEstimator
+from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
 from positioner_control.ros_node import qos_from_spec, spin_until_shutdown
-from positioner_description import SensorStatus, load_stage
+from positioner_description import load_stage
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
 
 NANOSECONDS = 1_000_000_000
-FAULT = int(SensorStatus.FAULT)
 
 
 @dataclass(frozen=True)
@@ -116,10 +114,9 @@ class PoseEstimatorNode(Node):
         self._declare_parameters()
         stage_path = str(self.get_parameter('stage_path').value)
         self._estimator = PoseEstimator(load_stage(stage_path or None), self._config())
-        # load the compiled update (numba cache) now, not on the first sample: one flagged
-        # sample with the message's array types, then forget it
-        self._estimator.update(np.full(6, np.nan), np.full(6, FAULT, dtype=np.uint8), 0.0)
-        self._estimator.reset()
+        # load the compiled update (numba cache) for every argument type now, not on the first
+        # sample (in-process the readings arrive read-only: another signature, ~40 ms to load)
+        warm_up(self._estimator.stage)
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()
         self._state_pub = self.create_publisher(PlatenState, STATE.name, qos_from_spec(STATE))

@@ -55,7 +55,7 @@ from positioner_description.topics import (
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
 from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
-from positioner_sim.simulator import SensorSample, Simulator
+from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
 GRAPH_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the truth subscribers / commands publishers [s]."""
@@ -131,7 +131,7 @@ class SimNode(Node):
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
         self.sim = Simulator(stage, config_from_parameters(values))
-        Simulator(stage, self.sim.config).run(np.zeros((2, 8)))  # JIT/cache load, not in loop
+        warm_up(stage)  # load every sim kernel from numba's cache now, not in the loop
         self.loop_started = math.nan
         self.period_s = self.sim.config.period_s
         self.command: npt.NDArray[np.float64] = np.zeros(8)
