@@ -11,11 +11,7 @@ so a sequence that misses one fails).
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,7 +31,7 @@ from positioner_control.control.reference import ReferenceController
 from positioner_control.control.warm import warm_up
 from positioner_control.errors import AllocationError
 from positioner_description import Stage, load_stage
-from positioner_description.jit import HAVE_NUMBA
+from positioner_description.jit import HAVE_NUMBA, run_interpreted
 
 FloatArray = npt.NDArray[np.float64]
 RTOL = 1e-12
@@ -247,25 +243,10 @@ def test_compiled_kernels_agree_with_the_interpreted_python(stage: Stage) -> Non
             for s in run
         ],
     }
-    paths = [
-        str(Path(m.__file__).resolve().parents[1])
-        for m in (positioner_control, positioner_description)
-    ]
-    env = dict(
-        os.environ,
-        NUMBA_DISABLE_JIT='1',
-        PYTHONPATH=os.pathsep.join([*paths, os.environ.get('PYTHONPATH', '')]),
+    out = run_interpreted(
+        _INTERPRETED, (positioner_control, positioner_description), stdin=json.dumps(job)
     )
-    done = subprocess.run(
-        [sys.executable, '-c', _INTERPRETED],
-        input=json.dumps(job),
-        env=env,
-        check=True,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    interpreted = json.loads(done.stdout)
+    interpreted = json.loads(out)
     assert interpreted['disabled']
     limited = 0
     for kind in ('asmc', 'smc', 'pid'):

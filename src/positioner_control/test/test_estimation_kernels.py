@@ -11,9 +11,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -37,7 +34,7 @@ from positioner_control.estimation.estimator_kernel import (
     readings_and_jacobian,
 )
 from positioner_description import SensorStatus, load_stage, sensor_jacobian, sensor_readings
-from positioner_description.jit import HAVE_NUMBA
+from positioner_description.jit import HAVE_NUMBA, run_interpreted
 
 STAGE = load_stage()
 DT_S = 1e-3
@@ -205,24 +202,10 @@ json.dump({'disabled': bool(config.DISABLE_JIT), 'rows': rows}, sys.stdout)
 
 def test_compiled_kernels_agree_with_the_interpreted_python() -> None:
     assert HAVE_NUMBA, 'numba is required (ros2_ws/requirements-python.txt)'
-    paths = [
-        str(Path(m.__file__).resolve().parents[1])
-        for m in (positioner_control, positioner_description)
-    ]
-    env = dict(
-        os.environ,
-        NUMBA_DISABLE_JIT='1',
-        PYTHONPATH=os.pathsep.join([*paths, os.environ.get('PYTHONPATH', '')]),
+    out = run_interpreted(
+        _INTERPRETED, (positioner_control, positioner_description), [str(Path(__file__).parent)]
     )
-    out = subprocess.run(
-        [sys.executable, '-c', _INTERPRETED, str(Path(__file__).parent)],
-        env=env,
-        check=True,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    interpreted = json.loads(out.stdout)
+    interpreted = json.loads(out)
     assert interpreted['disabled']
     estimator = PoseEstimator(STAGE)
     compiled = []

@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -16,7 +12,7 @@ import pytest
 import positioner_description
 import positioner_sim
 from positioner_description import Stage
-from positioner_description.jit import HAVE_NUMBA
+from positioner_description.jit import HAVE_NUMBA, run_interpreted
 from positioner_sim import BatchResult, CoilFault, SensorFault, SimConfig, Simulator
 
 FloatArray = npt.NDArray[np.float64]
@@ -110,24 +106,8 @@ def test_compiled_kernels_agree_with_the_interpreted_python(
     stage: Stage, hover_currents: FloatArray
 ) -> None:
     assert HAVE_NUMBA, 'numba is required (ros2_ws/requirements-python.txt)'
-    paths = [
-        str(Path(m.__file__).resolve().parents[1])
-        for m in (positioner_sim, positioner_description)
-    ]
-    env = dict(
-        os.environ,
-        NUMBA_DISABLE_JIT='1',
-        PYTHONPATH=os.pathsep.join([*paths, os.environ.get('PYTHONPATH', '')]),
-    )
-    out = subprocess.run(
-        [sys.executable, '-c', _INTERPRETED],
-        env=env,
-        check=True,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    interpreted = json.loads(out.stdout)
+    out = run_interpreted(_INTERPRETED, (positioner_sim, positioner_description))
+    interpreted = json.loads(out)
     assert interpreted['disabled']
     cmds = 1.6 * hover_currents + np.random.default_rng(0).normal(0.0, 2e-3, size=(40, 8))
     compiled = Simulator(stage, SimConfig(seed=3, contact_substeps=16)).run(cmds)
