@@ -44,8 +44,15 @@ def _y_sine(
 
 
 def _closed_loop(
-    stage: Stage, kind: str, trajectory: str, seconds: float, mismatch: Mismatch | None = None
+    stage: Stage,
+    kind: str,
+    trajectory: str,
+    seconds: float,
+    mismatch: Mismatch | None = None,
+    answer_every: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Plant at 1 kHz; estimator and controller see every ``answer_every``-th sample only
+    (the others are lost, the last currents stay applied), as in a loaded realtime graph."""
     setpoint_at = _z_ramp if trajectory == 'ramp' else _y_sine
     start = np.zeros(6) if trajectory == 'ramp' else np.array(stage.operating_pose)
     sim = Simulator(stage, SimConfig(initial_pose=tuple(start), mismatch=mismatch or Mismatch()))
@@ -55,10 +62,11 @@ def _closed_loop(
     errors, power = np.empty((steps, 6)), np.empty(steps)
     sample = sim.sample()
     for k in range(steps):
-        estimate = estimator.update(sample.distance, sample.status, sample.time_s)
-        out = controller.step(
-            estimate.pose, estimate.velocity, setpoint_at(stage, sample.time_s), estimate.valid
-        )
+        if k % answer_every == 0:
+            estimate = estimator.update(sample.distance, sample.status, sample.time_s)
+            out = controller.step(
+                estimate.pose, estimate.velocity, setpoint_at(stage, sample.time_s), estimate.valid
+            )
         sample = sim.step(out.currents)
         errors[k] = sim.true_pose - setpoint_at(stage, sample.time_s).pose
         power[k] = out.coil_power_w
@@ -71,6 +79,18 @@ def test_z_ramp_to_two_millimetres_holds_x_and_y_within_four_micrometres(stage: 
     assert np.max(np.abs(settled[:, :2])) <= 4e-6
     assert np.sqrt(np.mean(settled[:, 2] ** 2)) <= 4e-6
     assert np.mean(power[-1000:]) == pytest.approx(47.7e-3, rel=0.03)
+
+
+def test_z_ramp_holds_x_and_y_within_four_micrometres_when_every_second_sample_is_lost(
+    stage: Stage,
+) -> None:
+    """The 1 kHz realtime driver stage loses samples in the estimator -> controller chain
+    (docs/driver.md). With the one-period Kalman gain after a two-period prediction the platen
+    was lost (x, y diverge after ~1.5 s); with the gain for the elapsed periods it holds."""
+    errors, _ = _closed_loop(stage, 'asmc', 'ramp', 3.5, answer_every=2)
+    settled = errors[-1000:]
+    assert np.max(np.abs(settled[:, :2])) <= 4e-6
+    assert np.sqrt(np.mean(settled[:, 2] ** 2)) <= 4e-6
 
 
 def test_y_sine_at_a_quarter_hertz_tracks_within_three_micrometres_rms(stage: Stage) -> None:

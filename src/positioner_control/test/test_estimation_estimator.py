@@ -280,6 +280,24 @@ def test_lost_samples_are_bridged_by_predicting_over_the_real_time_step() -> Non
     assert abs(estimate.velocity[1] - _sine_velocity_y(699 * DT_S)) < 3e-4
 
 
+def test_every_second_sample_at_1_khz_gives_the_estimates_of_a_500_hz_estimator() -> None:
+    """A correction two periods after the previous one uses the two-period gain: the same
+    filter as one configured for 500 Hz (the one-period gain gave a different, worse-damped
+    filter that lost the platen in closed loop, test_control_simulated)."""
+    every_other = PoseEstimator(STAGE)
+    at_500_hz = PoseEstimator(STAGE, EstimatorConfig(dt_s=2 * DT_S))
+    rng = np.random.default_rng(41)
+    for k in range(0, 1200, 2):
+        time_s = k * DT_S
+        readings = _noisy(sensor_readings(STAGE, _sine_pose(time_s)), rng)
+        a = every_other.update(readings, ALL_OK, time_s)
+        b = at_500_hz.update(readings, ALL_OK, time_s)
+        assert a.accepted and b.accepted
+        np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.velocity, b.velocity, rtol=0, atol=1e-9)
+    assert abs(a.velocity[1] - _sine_velocity_y(time_s)) < 3e-4
+
+
 def test_estimate_arrays_are_read_only() -> None:
     estimate = PoseEstimator(STAGE).update(
         sensor_readings(STAGE, STAGE.operating_pose), ALL_OK, 0.0

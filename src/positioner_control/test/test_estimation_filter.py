@@ -10,7 +10,11 @@ import pytest
 from positioner_control.errors import ConfigError
 from positioner_control.estimation import EstimatorConfig, frequency_response, steady_state_gain
 from positioner_control.estimation.kalman import (
+    MEASUREMENT_ROW,
+    PoseFilter,
+    gain_periods,
     jerk_psd_for_bandwidth,
+    periods_between,
     transition_matrix,
     white_jerk_covariance,
 )
@@ -97,3 +101,34 @@ def test_default_config_is_valid_and_frozen() -> None:
 def test_invalid_config_values_are_rejected_on_construction(overrides: dict[str, object]) -> None:
     with pytest.raises(ConfigError):
         EstimatorConfig(**overrides)  # type: ignore[arg-type]
+
+
+def _spectral_radius(gain: np.ndarray, dt_s: float) -> float:
+    closed_loop = (np.eye(3) - np.outer(gain, MEASUREMENT_ROW[0])) @ transition_matrix(dt_s)
+    return float(np.max(np.abs(np.linalg.eigvals(closed_loop))))
+
+
+def test_a_correction_after_skipped_samples_uses_the_gain_of_the_longer_period() -> None:
+    """One-period gain after an n-period prediction: spectral radius 0.957 at n = 2, > 1 from
+    n = 4 (unstable); the gain of the n-period filter keeps the corner and stays stable."""
+    periods = gain_periods(DT_S, EstimatorConfig().invalid_after_s)
+    assert periods == 21
+    std = np.full(6, 2.0e-6)
+    pose_filter = PoseFilter(DT_S, std, np.full(6, 20.0), periods)
+    assert pose_filter.gains.shape == (periods, 3, 6)
+    np.testing.assert_array_equal(pose_filter.gain, pose_filter.gains[0])
+    for n in range(1, periods + 1):
+        expected = steady_state_gain(n * DT_S, SENSOR_VARIANCE, 20.0)
+        np.testing.assert_allclose(pose_filter.gains[n - 1][:, 0], expected, rtol=1e-12)
+        assert _spectral_radius(pose_filter.gains[n - 1][:, 0], n * DT_S) < 0.94
+    assert _spectral_radius(pose_filter.gains[0][:, 0], 4 * DT_S) > 1.0
+
+
+@pytest.mark.parametrize(
+    ('elapsed_s', 'periods'),
+    [(0.0, 1), (0.4e-3, 1), (1.0e-3, 1), (1.49e-3, 1), (1.51e-3, 2), (2.0e-3, 2), (1.0, 21)],
+)
+def test_elapsed_time_is_rounded_to_whole_periods_within_the_gain_table(
+    elapsed_s: float, periods: int
+) -> None:
+    assert periods_between(elapsed_s, DT_S, 21) == periods

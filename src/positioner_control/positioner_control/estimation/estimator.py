@@ -13,7 +13,8 @@ Per sample (``PoseEstimator.update``)
        innovation exceeds ``innovation_gate_m`` is marked FAULT (a jump). Otherwise solve the
        pose by Gauss-Newton warm-started at the prediction (the innovation is its first
        residual) and accept it if it converged and lies inside the travel (plus margin).
-    4. Accepted: Kalman correction with the solved pose (steady-state gains). Rejected or any
+    4. Accepted: Kalman correction with the solved pose (steady-state gains; after skipped
+       samples the gain for the whole periods since the previous correction). Rejected or any
        sensor flagged: coast -- the acceleration estimate is dropped and the pose extrapolated
        at constant velocity, so the output never jumps. Six sensors for six DOF leave no
        redundancy: the remaining five cannot fix the pose, so nothing is solved from them.
@@ -70,7 +71,7 @@ import numpy.typing as npt
 from positioner_control.errors import EstimationError
 from positioner_control.estimation import estimator_kernel as kernel
 from positioner_control.estimation.config import EstimatorConfig
-from positioner_control.estimation.kalman import PoseFilter
+from positioner_control.estimation.kalman import PoseFilter, gain_periods
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_control.estimation.solver import checked_vector
 from positioner_description import Stage, load_stage, sensor_readings
@@ -163,9 +164,16 @@ class PoseEstimator:
         self._sensor_count = len(stage.sensors)
         self._shape = (self._sensor_count,)
         self._geo = kernel.geometry_table(stage)
-        par = np.zeros((kernel.PAR_ROWS, 6))
-        gain = PoseFilter(cfg.dt_s, self.pose_noise_std, np.array(cfg.filter_corner_hz)).gain
-        par[kernel.P_GAIN : kernel.P_GAIN + 3] = gain
+        gains = PoseFilter(
+            cfg.dt_s,
+            self.pose_noise_std,
+            np.array(cfg.filter_corner_hz),
+            gain_periods(cfg.dt_s, cfg.invalid_after_s),
+        ).gains
+        par = np.zeros((kernel.PAR_ROWS + 3 * len(gains), 6))
+        par[kernel.P_GAIN : kernel.P_GAIN + 3] = gains[0]
+        par[kernel.P_GAINS :] = gains.reshape(-1, 6)
+        par[kernel.P_PERIOD, kernel.S_DT] = cfg.dt_s
         lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
         margins = np.array([cfg.travel_margin_m] * 3 + [cfg.travel_margin_rad] * 3)
         par[kernel.P_CENTRE] = 0.5 * (lower + upper)

@@ -30,8 +30,9 @@ Arrays (row layouts below, width 6 = one column per DOF or sensor):
 * ``mem`` (``MEM_ROWS``, 6): the mutable state -- filter state (position, velocity,
   acceleration rows, paper goal 2), cached Jacobian and inverse, linearisation pose, last
   accepted fit, warm-start pose, flags, scratch rows.
-* ``par`` (``PAR_ROWS``, 6): constants -- Kalman gains, travel centre and reach, relinearise
-  thresholds, scalar settings.
+* ``par`` (``PAR_ROWS`` + 3 per gain, 6): constants -- Kalman gains, travel centre and reach,
+  relinearise thresholds, scalar settings, the nominal period, then one gain (3 rows) per whole
+  number of periods between corrections, 1, 2, ... (``estimation.kalman``: skipped samples).
 * ``geo``: the sensor geometry table (above).
 * ``out`` (``OUT_ROWS``, 6): pose, velocity, acceleration, measured pose, residual;
   ``codes`` (6,) uint8: the effective sensor status; the return value packs iterations,
@@ -216,9 +217,11 @@ M_SCRATCH = 32  # the readings of a Jacobian evaluation (not used: only the Jaco
 MEM_ROWS = 33
 F_INITIALIZED, F_LAST_TIME, F_LAST_ACCEPT, F_HAS_FIT = 0, 1, 2, 3  # times NaN = none yet
 # rows of ``par``
-P_GAIN, P_CENTRE, P_REACH, P_RELINEARIZE, P_SCALARS = 0, 3, 4, 5, 6
-PAR_ROWS = 7
+P_GAIN, P_CENTRE, P_REACH, P_RELINEARIZE, P_SCALARS, P_PERIOD = 0, 3, 4, 5, 6, 7
+P_GAINS = 8  # 3 rows per gain: gain for n periods at P_GAINS + 3 (n - 1); P_GAIN = n = 1
+PAR_ROWS = 8  # without the gains
 S_GATE, S_INVALID_AFTER, S_TOLERANCE, S_MAX_ITERATIONS, S_RANGE_LOW, S_RANGE_HIGH = range(6)
+S_DT = 0  # column of the P_PERIOD row: nominal sample period [s]
 # rows of ``out`` (``OUT_ROWS``, 6); the last row holds the residual in column 0
 O_POSE, O_VELOCITY, O_ACCELERATION, O_MEASURED, O_RESIDUAL = 0, 1, 2, 3, 4
 OUT_ROWS = 5
@@ -387,9 +390,24 @@ def _predict(mem: FloatArray, dt_s: float) -> None:
 
 
 @njit
+def _gain_row(par: FloatArray, elapsed_s: float) -> int:
+    """First ``par`` row of the gain for ``elapsed_s`` since the last correction
+    (``kalman.periods_between``: whole periods, rounded, within the table)."""
+    periods: int = (par.shape[0] - P_GAINS) // 3
+    if periods < 1:
+        return P_GAIN
+    dt_s: float = par[P_PERIOD, S_DT]
+    n = int(elapsed_s / dt_s + 0.5) if elapsed_s > 0.0 else 1
+    n = min(max(n, 1), periods)
+    return P_GAINS + 3 * (n - 1)
+
+
+@njit
 def _accept(mem: FloatArray, par: FloatArray, geo: FloatArray, stale: bool, time_s: float) -> None:
-    """Reset (stale) or Kalman-correct with the fit in ``M_POSE``; remember the fit."""
+    """Reset (stale) or Kalman-correct with the fit in ``M_POSE`` (the gain for the time since
+    the previous correction); remember the fit."""
     pose = mem[M_POSE]
+    row = P_GAIN if stale else _gain_row(par, time_s - mem[M_FLAGS, F_LAST_ACCEPT])
     for j in range(6):
         if stale:
             mem[M_FILTER, j] = pose[j]
@@ -397,7 +415,7 @@ def _accept(mem: FloatArray, par: FloatArray, geo: FloatArray, stale: bool, time
         else:
             error = pose[j] - mem[M_FILTER, j]
             for i in range(3):
-                mem[M_FILTER + i, j] += par[P_GAIN + i, j] * error
+                mem[M_FILTER + i, j] += par[row + i, j] * error
     moved = False
     for j in range(6):
         if abs(pose[j] - mem[M_LINEARIZATION, j]) > par[P_RELINEARIZE, j]:

@@ -12,6 +12,13 @@ Butterworth low-pass of the measurement with corner ``omega = (q / r_c)^(1/6)``,
 ``r_c = r dt`` is the measurement noise density. :func:`jerk_psd_for_bandwidth` inverts that,
 so the filter is configured by its position bandwidth [Hz]; :func:`frequency_response` gives
 the discrete filter's exact response (the tests check the -3 dB point).
+
+Skipped samples: a correction ``n`` nominal periods after the previous one uses the steady-state
+gain of a filter sampled every ``n dt`` (same bandwidth), not the one-period gain. The one-period
+gain applied after a longer prediction is a different, slower and worse-damped filter (spectral
+radius of ``(I - K H) F(n dt)``: 0.939 at n = 1, 0.957 at 2, 1.0003 at 4, i.e. unstable from 4
+periods on), and a 1 kHz loop whose estimator skips every second sample lost the platen with it
+(docs/driver.md). :func:`periods_between` rounds the elapsed time to whole periods.
 """
 
 from __future__ import annotations
@@ -78,6 +85,22 @@ def frequency_response(gain: FloatArray, dt_s: float, frequency_hz: float) -> Fl
     return response
 
 
+MAX_GAIN_PERIODS = 64
+"""Most sample periods between corrections with a gain of their own (longer gaps use this one)."""
+
+
+def gain_periods(dt_s: float, invalid_after_s: float) -> int:
+    """How many gains a filter needs: one per whole period up to ``invalid_after_s`` (a longer
+    gap restarts the filter), at most :data:`MAX_GAIN_PERIODS`."""
+    return max(1, min(MAX_GAIN_PERIODS, int(invalid_after_s / dt_s + 1e-9) + 1))
+
+
+def periods_between(elapsed_s: float, dt_s: float, periods: int) -> int:
+    """``elapsed_s`` in whole periods of ``dt_s``, rounded, within ``[1, periods]``."""
+    n = int(elapsed_s / dt_s + 0.5) if elapsed_s > 0.0 else 1
+    return min(max(n, 1), periods)
+
+
 class PoseFilter:
     """Six independent steady-state constant-acceleration Kalman filters (one per DOF).
 
@@ -89,15 +112,32 @@ class PoseFilter:
         Noise of the solved pose per DOF [m or rad], shape (6,).
     bandwidth_hz
         Position bandwidth (-3 dB) per DOF [Hz], shape (6,).
+    periods
+        Gains for corrections 1 .. ``periods`` nominal periods apart (module docstring).
     """
 
-    def __init__(self, dt_s: float, measurement_std: FloatArray, bandwidth_hz: FloatArray) -> None:
-        self.gain: FloatArray = np.column_stack(
+    def __init__(
+        self,
+        dt_s: float,
+        measurement_std: FloatArray,
+        bandwidth_hz: FloatArray,
+        periods: int = 1,
+    ) -> None:
+        self.dt_s = dt_s
+        self.gains: FloatArray = np.array(
             [
-                steady_state_gain(dt_s, float(std) ** 2, float(band))
-                for std, band in zip(measurement_std, bandwidth_hz, strict=True)
+                np.column_stack(
+                    [
+                        steady_state_gain(n * dt_s, float(std) ** 2, float(band))
+                        for std, band in zip(measurement_std, bandwidth_hz, strict=True)
+                    ]
+                )
+                for n in range(1, max(1, periods) + 1)
             ]
         )
+        """``gains[n - 1]``: rows (position, velocity, acceleration) for ``n`` periods,
+        shape (periods, 3, 6)."""
+        self.gain: FloatArray = self.gains[0]
         self.state: FloatArray = np.zeros((3, 6))
         self._transition = transition_matrix(dt_s)
 
@@ -118,9 +158,13 @@ class PoseFilter:
         """Drop the acceleration estimate: while coasting, extrapolate at constant velocity."""
         self.state[2] = 0.0
 
-    def correct(self, measured_pose: FloatArray) -> None:
-        """Blend in one measured pose with the steady-state gains."""
-        self.state += self.gain * (measured_pose - self.state[0])
+    def correct(self, measured_pose: FloatArray, elapsed_s: float | None = None) -> None:
+        """Blend in one measured pose with the steady-state gains for ``elapsed_s`` since the
+        previous correction (None: one period)."""
+        periods = (
+            1 if elapsed_s is None else periods_between(elapsed_s, self.dt_s, len(self.gains))
+        )
+        self.state += self.gains[periods - 1] * (measured_pose - self.state[0])
 
     @property
     def pose(self) -> FloatArray:

@@ -27,7 +27,7 @@ from positioner_control.estimation.estimator_kernel import (
     TIME_RESOLUTION_S,
     UInt8Array,
 )
-from positioner_control.estimation.kalman import PoseFilter
+from positioner_control.estimation.kalman import PoseFilter, gain_periods
 from positioner_control.estimation.sensor_model import FloatArray
 from positioner_control.estimation.solver import PoseFit, PoseSolver, checked_vector
 from positioner_description import Stage
@@ -59,7 +59,10 @@ class ReferencePoseEstimator:
             stage, self.config.solver_tolerance_m, self.config.max_iterations
         )
         self._filter = PoseFilter(
-            self.config.dt_s, self.pose_noise_std, np.array(self.config.filter_corner_hz)
+            self.config.dt_s,
+            self.pose_noise_std,
+            np.array(self.config.filter_corner_hz),
+            gain_periods(self.config.dt_s, self.config.invalid_after_s),
         )
         margins = np.array([self.config.travel_margin_m] * 3 + [self.config.travel_margin_rad] * 3)
         lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
@@ -205,7 +208,8 @@ class ReferencePoseEstimator:
         if stale:
             self._filter.reset(fit.pose)
         else:
-            self._filter.correct(fit.pose)
+            assert self._last_accept_s is not None  # not stale
+            self._filter.correct(fit.pose, time_s - self._last_accept_s)
         if (np.abs(fit.pose - self._solver.linearization_pose) > self._relinearize_after).any():
             self._solver.relinearize(fit.pose)
         self._last_fit = fit
