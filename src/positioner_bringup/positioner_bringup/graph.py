@@ -337,9 +337,10 @@ TAIL_S = 0.3
 DRIVER_RATE_HZ = 500.0
 """Default loop rate of the driver stage [Hz]. Measured on this 2-core machine (driver,
 pose_estimator, controller, trajectory as Python processes over DDS, docs/driver.md): at 1 kHz
-the estimator -> controller chain answers only ~45 % of the samples and the ASMC, stepping
-with a fixed dt, loses the platen; at 500 Hz 70-90 % are answered and it holds 2 mm within
-~6 um. ``--rate 1000`` asks for the paper's rate."""
+the estimator -> controller chain answers 30-72 % of the driver's cycles with gaps of 25-125 ms
+(CPU contention), during which the last currents hold the open-loop unstable platen: xy
+steady-state max 13-73 um; at 500 Hz 82-94 % are answered, gaps 10-40 ms, ~3-6 um on a quiet
+machine. ``--rate 1000`` asks for the paper's rate."""
 
 DRIVER_WATCHDOG_S = 0.2
 """Command watchdog of the driver stage [s] (``watchdog_periods`` = this times the rate). The
