@@ -1,0 +1,82 @@
+"""Optional real-time (SCHED_FIFO) scheduling of the calling thread (pure: no rclpy).
+
+The loop nodes (driver, sim, pose_estimator, controller) take an integer ``realtime_priority``
+parameter (:data:`PRIORITY_PARAMETER`, described by :data:`PRIORITY_DESCRIPTION`) and apply it
+with :func:`apply_realtime_priority` in the thread that runs their loop. On a shared or loaded
+machine the loop's misses are mostly off-CPU stalls (the thread ready but not scheduled,
+docs/realtime.md); a SCHED_FIFO thread preempts every normal one. This is a scheduling choice,
+not part of the paper's control law (no equation number).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+PRIORITY_PARAMETER = 'realtime_priority'
+"""Name of the node parameter."""
+
+PRIORITY_MAX = 99
+"""Highest SCHED_FIFO priority on Linux (``os.sched_get_priority_max(os.SCHED_FIFO)``)."""
+
+PRIORITY_DESCRIPTION = (
+    f'SCHED_FIFO real-time priority 1..{PRIORITY_MAX} of the loop thread; 0 = normal '
+    'scheduling. If the OS refuses (no rtprio limit), a warning is logged and the loop runs '
+    'with normal scheduling [1]'
+)
+"""Description of the node parameter (every node declares it with this text)."""
+
+HOW_TO_ALLOW = (
+    'allow it with `ulimit -r 99` (or an `@group - rtprio 99` line in '
+    '/etc/security/limits.conf), or run the process under `chrt -f N`'
+)
+
+
+def apply_realtime_priority(priority: int) -> str | None:
+    """Put the CALLING thread under SCHED_FIFO at ``priority``; 0 leaves it alone.
+
+    On Linux ``sched_setscheduler(0, ...)`` acts on the calling thread only (pid 0 = this
+    thread's id), so other threads of the process keep their policy.
+
+    Returns None when applied (or for 0, a no-op), else a one-line reason the OS refused it,
+    saying how to allow it; the caller logs it and goes on with the normal scheduler.
+    Raises ValueError when ``priority`` is outside 0..99 or above the OS's SCHED_FIFO maximum.
+    """
+    if not 0 <= priority <= PRIORITY_MAX:
+        raise ValueError(
+            f'{PRIORITY_PARAMETER} {priority} outside 0..{PRIORITY_MAX} (0 = normal scheduling)'
+        )
+    if priority == 0:
+        return None
+    setter = getattr(os, 'sched_setscheduler', None)
+    fifo = getattr(os, 'SCHED_FIFO', None)
+    if setter is None or fifo is None:
+        return 'this platform has no os.sched_setscheduler / SCHED_FIFO (Linux only)'
+    high = os.sched_get_priority_max(fifo)
+    if priority > high:
+        raise ValueError(
+            f'{PRIORITY_PARAMETER} {priority} outside 0..{high} (this OS: SCHED_FIFO 1..{high})'
+        )
+    try:
+        setter(0, fifo, os.sched_param(priority))
+    except OSError as error:  # PermissionError: no rtprio limit / CAP_SYS_NICE
+        return f'SCHED_FIFO {priority} refused ({error.strerror or error}): {HOW_TO_ALLOW}'
+    return None
+
+
+def apply_and_report(
+    priority: int, where: str, info: Callable[[str], None], warning: Callable[[str], None]
+) -> str | None:
+    """:func:`apply_realtime_priority`, then one info line (applied) or warning (refused).
+
+    ``where`` names the thread (e.g. ``driver loop thread``); nothing is logged for 0.
+    Returns the refusal reason (None when applied or 0).
+    """
+    reason = apply_realtime_priority(priority)
+    if reason is not None:
+        warning(
+            f'{where}: {PRIORITY_PARAMETER} {priority} not applied, normal scheduling: {reason}'
+        )
+    elif priority > 0:
+        info(f'{where}: SCHED_FIFO real-time priority {priority}')
+    return reason
