@@ -80,3 +80,20 @@ def apply_and_report(
     elif priority > 0:
         info(f'{where}: SCHED_FIFO real-time priority {priority}')
     return reason
+
+
+def fifo_threads(pid: int) -> dict[int, int]:
+    """Thread id -> SCHED_FIFO priority of every thread of process ``pid`` under SCHED_FIFO.
+
+    Reads ``/proc/<pid>/task`` (Linux); threads that end while being read are left out.
+    """
+    found: dict[int, int] = {}
+    fifo = getattr(os, 'SCHED_FIFO', None)
+    for name in os.listdir(f'/proc/{pid}/task'):
+        tid = int(name)
+        try:
+            if fifo is not None and os.sched_getscheduler(tid) == fifo:
+                found[tid] = os.sched_getparam(tid).sched_priority
+        except (ProcessLookupError, FileNotFoundError):
+            continue
+    return found

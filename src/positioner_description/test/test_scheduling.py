@@ -75,3 +75,26 @@ def test_apply_and_report_logs_nothing_for_priority_zero() -> None:
     logged: list[str] = []
     assert scheduling.apply_and_report(0, 'loop thread', logged.append, logged.append) is None
     assert logged == []
+
+
+def test_fifo_threads_lists_only_the_thread_that_took_the_priority() -> None:
+    applied = threading.Event()
+    release = threading.Event()
+    seen: dict[str, object] = {}
+
+    def child() -> None:
+        seen['tid'] = threading.get_native_id()
+        seen['reason'] = scheduling.apply_realtime_priority(7)
+        applied.set()
+        release.wait(5.0)
+
+    thread = threading.Thread(target=child)
+    thread.start()
+    try:
+        assert applied.wait(5.0)
+        found = scheduling.fifo_threads(os.getpid())
+    finally:
+        release.set()
+        thread.join()
+    expected = {seen['tid']: 7} if seen['reason'] is None else {}
+    assert found == expected

@@ -34,6 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from positioner_description import load_stage
+from positioner_description.scheduling import apply_and_report
 from positioner_description.topics import (
     COIL_CURRENTS,
     DIAGNOSTICS,
@@ -257,6 +258,10 @@ class DriverNode(LifecycleNode):
     def _loop(self) -> None:
         driver, settings = self.driver, self.settings
         assert driver is not None and settings is not None
+        logger = self.get_logger()
+        apply_and_report(
+            settings.realtime_priority, 'driver loop thread', logger.info, logger.warning
+        )
         status_every = max(1, round(settings.driver.rate_hz / settings.status_rate_hz))
         diag_every = max(1, round(settings.driver.rate_hz / settings.diagnostics_rate_hz))
         cycles = 0

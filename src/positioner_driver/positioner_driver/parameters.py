@@ -11,6 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from positioner_description.scheduling import (
+    PRIORITY_DESCRIPTION,
+    PRIORITY_MAX,
+    PRIORITY_PARAMETER,
+)
 from positioner_driver.calibration import default_calibration_path
 from positioner_driver.driver import DriverConfig
 from positioner_driver.errors import ConfigError
@@ -57,6 +62,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec('status_rate_hz', 10.0, 'rate of /positioner/driver/status [Hz]', 0.1, 100.0),
     ParameterSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]', 0.1, 10.0),
+    ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
     ParameterSpec(
         'true_state_decimation',
         1,
@@ -123,6 +129,7 @@ class DriverSettings:
     status_rate_hz: float
     diagnostics_rate_hz: float
     true_state_decimation: int
+    realtime_priority: int
 
 
 def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
@@ -200,4 +207,5 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         status_rate_hz=float(values['status_rate_hz']),
         diagnostics_rate_hz=float(values['diagnostics_rate_hz']),
         true_state_decimation=int(values['true_state_decimation']),
+        realtime_priority=int(values[PRIORITY_PARAMETER]),
     )

@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger
 
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
+from positioner_description.scheduling import fifo_threads
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 
 QOS1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -156,3 +157,23 @@ def test_services_arm_disarm_and_land_change_the_state(loop: tuple[Loop, NodePro
     rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.ARMED)
     assert rig.status[-1].state == DriverStatus.ARMED
     assert call(rig, '/driver/land').success
+
+
+def test_realtime_priority_puts_the_sample_loop_thread_alone_under_sched_fifo(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(120 + os.getpid() % 90))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    driver = NodeProcess(
+        'positioner_driver', 'driver', log_dir=tmp_path, parameters={'realtime_priority': 30}
+    )
+    with driver:
+        driver.wait_for_log('driver ready', timeout_s=20.0)
+        threads = fifo_threads(driver.pid)
+        log = driver.log_text()
+    if 'driver loop thread: SCHED_FIFO real-time priority 30' in log:
+        assert list(threads.values()) == [30], log  # one thread: the loop, not the executor's
+        assert driver.pid not in threads
+    else:  # refused by the OS: a warning saying how to allow it, normal scheduling
+        assert 'realtime_priority 30 not applied' in log and 'ulimit -r' in log, log
+        assert threads == {}
