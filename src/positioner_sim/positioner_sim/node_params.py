@@ -12,6 +12,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from positioner_description.scheduling import (
+    PRIORITY_DESCRIPTION,
+    PRIORITY_MAX,
+    PRIORITY_PARAMETER,
+)
 from positioner_sim.config import (
     CoilFault,
     Mismatch,
@@ -78,6 +83,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')
     ),
+    ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
     ParameterSpec('stage_path', '', 'stage description YAML; empty = the installed one'),
     ParameterSpec(
         'seed', 0, 'seed of all random streams (noise, dropouts, spikes) [1]', 0, 2**31 - 1

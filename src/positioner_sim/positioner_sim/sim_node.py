@@ -45,6 +45,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
 from positioner_description.topics import (
     CLOCK,
     COIL_CURRENTS,
@@ -130,6 +131,7 @@ class SimNode(Node):
         self.wait_for_peers_s = float(values['wait_for_peers_s'])
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
+        self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
         self.sim = Simulator(stage, config_from_parameters(values))
         warm_up(stage)  # load every sim kernel from numba's cache now, not in the loop
         self.loop_started = math.nan
@@ -387,6 +389,8 @@ def main(argv: list[str] | None = None) -> int:
     node = SimNode()
     executor = _make_executor(node.executor_kind)
     executor.add_node(node)
+    logger = node.get_logger()
+    apply_and_report(node.realtime_priority, 'sim loop thread', logger.info, logger.warning)
     wall = time.monotonic()
     code = 0
     loop = math.nan

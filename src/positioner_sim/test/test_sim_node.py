@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.scheduling import fifo_threads
 from positioner_description.topics import CLOCK, COIL_CURRENTS, SENSORS, SIM_TRUE_STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_sim import equilibrium_currents
@@ -196,3 +197,17 @@ def test_node_parameters_translate_into_the_sim_config() -> None:
     assert config.disturbances[0].frequency_hz == 3.0
     assert config.sensor_faults[0].sensor == 2 and config.sensor_faults[0].end_s == np.inf
     assert config.coil_faults[0].coil == 5 and config.mismatch.mass_scale == 1.2
+
+
+def test_realtime_priority_puts_the_loop_thread_under_sched_fifo(start_node: Any) -> None:
+    sim = start_node(
+        'positioner_sim', 'sim', parameters={'realtime_priority': 20, 'wait_for_peers_s': 30.0}
+    )
+    sim.wait_for_log('sim loop thread: ', timeout_s=30.0)  # applied or refused, before the loop
+    threads = fifo_threads(sim.pid)
+    log = sim.log_text()
+    if 'sim loop thread: SCHED_FIFO real-time priority 20' in log:
+        assert threads == {sim.pid: 20}, log  # the main thread runs the loop; no other thread
+    else:  # refused by the OS: a warning saying how to allow it, normal scheduling
+        assert 'realtime_priority 20 not applied' in log and 'ulimit -r' in log, log
+        assert threads == {}
