@@ -45,7 +45,11 @@ from positioner_control.control.parameters import (
     config_with_changes,
 )
 from positioner_control.errors import ControlError
-from positioner_control.ros_node import qos_from_spec, spin_until_shutdown
+from positioner_control.ros_node import (
+    declare_realtime_priority,
+    qos_from_spec,
+    spin_until_shutdown,
+)
 from positioner_description import load_stage
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
@@ -88,6 +92,7 @@ class ControllerNode(Node):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
         for spec in PARAMETERS:
             self.declare_parameter(spec.name, _declared_value(spec), _descriptor(spec))
+        declare_realtime_priority(self)  # read-only, applied by the spinning thread
         stage_path = str(self.get_parameter('stage_path').value)
         self._stage = load_stage(stage_path or None)
         self._dt_s = float(self.get_parameter('dt_s').value)

@@ -24,7 +24,11 @@ from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
-from positioner_control.ros_node import qos_from_spec, spin_until_shutdown
+from positioner_control.ros_node import (
+    declare_realtime_priority,
+    qos_from_spec,
+    spin_until_shutdown,
+)
 from positioner_description import load_stage
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
@@ -161,6 +165,7 @@ class PoseEstimatorNode(Node):
                 integer_range=[IntegerRange(from_value=1, to_value=100, step=1)],
             ),
         )
+        declare_realtime_priority(self)  # read-only, applied by the spinning thread
 
     def _config(self) -> EstimatorConfig:
         values = {p.name: float(self.get_parameter(p.name).value) for p in FLOAT_PARAMETERS}

@@ -2,7 +2,9 @@
 
 The QoS of a topic comes from its plain-data spec in ``positioner_description.topics``; the
 executor is rclpy's EventsExecutor where available (spun with timeouts: its ``spin()`` without
-one hangs in Jazzy, see docs/realtime.md).
+one hangs in Jazzy, see docs/realtime.md). Each loop node declares ``realtime_priority``
+(:func:`declare_realtime_priority`) and :func:`spin_until_shutdown` applies it in the spinning
+thread.
 """
 
 from __future__ import annotations
@@ -10,10 +12,17 @@ from __future__ import annotations
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from positioner_description.scheduling import (
+    PRIORITY_DESCRIPTION,
+    PRIORITY_MAX,
+    PRIORITY_PARAMETER,
+    apply_and_report,
+)
 from positioner_description.topics import TopicSpec
 
 
@@ -39,10 +48,33 @@ def make_executor() -> Any:
         return SingleThreadedExecutor()
 
 
+def declare_realtime_priority(node: Node) -> int:
+    """Declare the read-only ``realtime_priority`` parameter (0..99, default 0); its value."""
+    descriptor = ParameterDescriptor(
+        name=PRIORITY_PARAMETER,
+        description=PRIORITY_DESCRIPTION,
+        read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=PRIORITY_MAX, step=1)],
+    )
+    return int(node.declare_parameter(PRIORITY_PARAMETER, 0, descriptor).value)
+
+
+def apply_node_priority(node: Node) -> None:
+    """Apply ``node``'s ``realtime_priority`` (if declared) to the calling thread, and log it."""
+    if node.has_parameter(PRIORITY_PARAMETER):
+        logger = node.get_logger()
+        priority = int(node.get_parameter(PRIORITY_PARAMETER).value)
+        apply_and_report(priority, 'spin thread', logger.info, logger.warning)
+
+
 def spin_until_shutdown(node: Node) -> int:
-    """Spin ``node`` on its own executor until shutdown or Ctrl-C, then clean up; returns 0."""
+    """Spin ``node`` on its own executor until shutdown or Ctrl-C, then clean up; returns 0.
+
+    The node's ``realtime_priority`` (if declared) is applied to this (the spinning) thread.
+    """
     executor = make_executor()
     executor.add_node(node)
+    apply_node_priority(node)
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

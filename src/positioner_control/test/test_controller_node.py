@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
+from positioner_description.scheduling import fifo_threads
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 
@@ -174,3 +175,22 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
         status = next(m for m in statuses if m.sample_index == index)
         tracked = stage.operating_pose[1] - status.tracking_error[1]  # E = X - X_d
         assert tracked == pytest.approx(y_m, abs=1e-12), f'state {index}'
+
+
+@pytest.mark.parametrize('executable', ['controller', 'pose_estimator'])
+def test_realtime_priority_puts_the_spinning_thread_under_sched_fifo_and_is_read_only(
+    start_node: Any, probe: Node, executable: str
+) -> None:
+    node = start_node('positioner_control', executable, parameters={'realtime_priority': 15})
+    node.wait_for_log('spin thread: ', timeout_s=30.0)  # applied or refused, once spinning
+    threads = fifo_threads(node.pid)
+    log = node.log_text()
+    if 'spin thread: SCHED_FIFO real-time priority 15' in log:
+        assert threads == {node.pid: 15}, log  # the main thread spins; no other thread
+    else:  # refused by the OS: a warning saying how to allow it, normal scheduling
+        assert 'realtime_priority 15 not applied' in log and 'ulimit -r' in log, log
+        assert threads == {}
+    params = probe.create_client(SetParameters, f'/{executable}/set_parameters')
+    change = SetParameters.Request()
+    change.parameters = [Parameter('realtime_priority', value=0).to_parameter_msg()]
+    assert not _call(probe, params, change).results[0].successful
