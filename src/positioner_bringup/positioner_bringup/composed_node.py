@@ -11,6 +11,9 @@ DDS),
 attached before anything is published. One EventsExecutor (spun with finite timeouts only)
 serves all nodes' timers, services and external messages; the simulator's own lockstep /
 realtime loop drives it.
+All nodes share that one thread, so it runs at the highest ``realtime_priority`` any node
+asks for (:func:`apply_highest_priority`, once); the driver's sample loop keeps its own thread
+and applies its own.
 
 Prints ``composed ready`` once every node is constructed, ``PROGRESS t=<sim s>`` twice a
 second (wall), and closes the recorder's bag on SIGINT / SIGTERM or at the end.
@@ -23,11 +26,13 @@ import json
 import signal
 import sys
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from positioner_bringup.intra_process_node import IntraProcess, from_env
 from positioner_control.ros_node import make_executor
+from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
 
 PROGRESS_PERIOD_S = 0.5
 
@@ -76,6 +81,21 @@ def build_nodes(plan: dict[str, Any], intra: IntraProcess | None = None) -> dict
     return nodes
 
 
+def apply_highest_priority(nodes: Iterable[Any]) -> str | None:
+    """Apply the highest ``realtime_priority`` of ``nodes`` to the calling thread, once.
+
+    Logged (info when applied, warning with the reason when refused) by the node that asked for
+    it; returns the refusal reason, None when applied or when no node asked (all 0).
+    """
+    asking = [n for n in nodes if n.has_parameter(PRIORITY_PARAMETER)]
+    if not asking:
+        return None
+    node = max(asking, key=lambda n: int(n.get_parameter(PRIORITY_PARAMETER).value))
+    logger = node.get_logger()
+    priority = int(node.get_parameter(PRIORITY_PARAMETER).value)
+    return apply_and_report(priority, 'composed spin thread', logger.info, logger.warning)
+
+
 def run(plan: dict[str, Any]) -> int:
     """Build, run until the stage is done (or interrupted), close the bag. Exit code."""
     import rclpy
@@ -99,6 +119,7 @@ def run(plan: dict[str, Any]) -> int:
             print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
         executor.add_node(clock_node)
         print('composed ready: ' + ', '.join(nodes), flush=True)
+        apply_highest_priority(nodes.values())
         wall, cpu = time.monotonic(), time.process_time()
         _run_stage(plan, stage, executor)
         wall, cpu = time.monotonic() - wall, time.process_time() - cpu

@@ -1,0 +1,68 @@
+"""Composed topology: the one shared thread runs at the highest realtime_priority asked for."""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Iterator
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from positioner_bringup.composed_node import apply_highest_priority
+from positioner_control.ros_node import declare_realtime_priority
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def nodes() -> Iterator[list[Node]]:
+    rclpy.init()
+    made = []
+    try:
+        for name, priority in (('low', 5), ('high', 12), ('normal', 0)):
+            node = Node(name, parameter_overrides=[Parameter('realtime_priority', value=priority)])
+            declare_realtime_priority(node)
+            made.append(node)
+        made.append(Node('undeclared'))  # a node without the parameter asks for nothing
+        yield made
+    finally:
+        for node in made:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_the_calling_thread_gets_the_highest_priority_of_the_composed_nodes(
+    nodes: list[Node],
+) -> None:
+    main_policy = os.sched_getscheduler(0)
+    seen: dict[str, object] = {}
+
+    def composed_thread() -> None:
+        seen['reason'] = apply_highest_priority(nodes)
+        seen['policy'] = os.sched_getscheduler(0)
+        seen['priority'] = os.sched_getparam(0).sched_priority
+
+    thread = threading.Thread(target=composed_thread)
+    thread.start()
+    thread.join()
+    if seen['reason'] is None:  # permitted (this container allows SCHED_FIFO)
+        assert (seen['policy'], seen['priority']) == (os.SCHED_FIFO, 12)
+    else:  # refused: the reason says how to allow it; the thread kept its policy
+        assert 'ulimit -r' in str(seen['reason']) and seen['policy'] == main_policy
+    assert os.sched_getscheduler(0) == main_policy
+
+
+def test_no_priority_is_applied_when_every_composed_node_asks_for_0(nodes: list[Node]) -> None:
+    seen: dict[str, object] = {}
+
+    def composed_thread() -> None:
+        seen['reason'] = apply_highest_priority(nodes[2:])
+        seen['policy'] = os.sched_getscheduler(0)
+
+    thread = threading.Thread(target=composed_thread)
+    thread.start()
+    thread.join()
+    assert seen == {'reason': None, 'policy': os.SCHED_OTHER}
