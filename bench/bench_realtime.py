@@ -38,10 +38,12 @@ ROOT = Path(__file__).resolve().parent.parent
 REALTIME_S = float(os.environ.get('BENCH_REALTIME_S', '10'))
 LOCKSTEP_S = float(os.environ.get('BENCH_LOCKSTEP_S', '10'))
 COMPUTE_SAMPLES = 5000
+FIFO_PRIORITY = 50
+"""``realtime_priority`` of every node in the SCHED_FIFO rows."""
 
 
 # --------------------------------------------------------------------------- child side
-def _sim_overrides(mode: str, rate_hz: float, duration_s: float) -> list[Any]:
+def _sim_overrides(mode: str, rate_hz: float, duration_s: float, priority: int) -> list[Any]:
     from rclpy.parameter import Parameter
 
     from positioner_description import load_stage
@@ -56,16 +58,23 @@ def _sim_overrides(mode: str, rate_hz: float, duration_s: float) -> list[Any]:
         Parameter('initial_pose', value=[float(v) for v in stage.operating_pose]),
         Parameter('initial_currents', value=hover),
         Parameter('seed', value=1),
+        Parameter('realtime_priority', value=priority),
     ]
 
 
-def _node_overrides(mode: str, rate_hz: float) -> list[Any]:
+def _node_overrides(mode: str, rate_hz: float, priority: int) -> list[Any]:
     from rclpy.parameter import Parameter
 
-    return [
-        Parameter('dt_s', value=1.0 / rate_hz),
-        Parameter('use_sim_time', value=mode == 'lockstep'),
-    ]
+    return [Parameter(k, value=v) for k, v in _node_params(mode, rate_hz, priority).items()]
+
+
+def _node_params(mode: str, rate_hz: float, priority: int) -> dict[str, Any]:
+    """Estimator and controller parameters of a measurement (in-process or processes)."""
+    return {
+        'dt_s': 1.0 / rate_hz,
+        'use_sim_time': mode == 'lockstep',
+        'realtime_priority': priority,
+    }
 
 
 def _timed_sim_class() -> Any:
@@ -134,11 +143,17 @@ def child_sim(
     composed: bool,
     out: Path,
     profile: Path | None = None,
+    priority: int = 0,
 ) -> None:
-    """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON."""
+    """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
+
+    The loop thread takes the highest ``realtime_priority`` of its nodes, as the composed
+    runner does (``apply_highest_priority``).
+    """
     import rclpy
     from rclpy.experimental import EventsExecutor
 
+    from positioner_bringup.composed_node import apply_highest_priority
     from positioner_bringup.intra_process_node import from_env
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
@@ -150,21 +165,23 @@ def child_sim(
     try:
         capacity = int(duration_s * rate_hz) + 100
         sim = _timed_sim_class()(
-            capacity, parameter_overrides=_sim_overrides(mode, rate_hz, duration_s)
+            capacity, parameter_overrides=_sim_overrides(mode, rate_hz, duration_s, priority)
         )
         nodes.append(sim)
         if composed:
             from positioner_control.controller_node import ControllerNode
             from positioner_control.pose_estimator_node import PoseEstimatorNode
 
-            nodes.append(PoseEstimatorNode(parameter_overrides=_node_overrides(mode, rate_hz)))
-            nodes.append(ControllerNode(parameter_overrides=_node_overrides(mode, rate_hz)))
+            overrides = _node_overrides(mode, rate_hz, priority)
+            nodes.append(PoseEstimatorNode(parameter_overrides=overrides))
+            nodes.append(ControllerNode(parameter_overrides=overrides))
             if intra is not None:  # what positioner_bringup.composed_node does
                 for node in nodes:
                     intra.add_node(node)
         for node in nodes:
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
+        refused = apply_highest_priority(nodes)
         cpu0, thread0 = time.process_time(), time.thread_time()
         if profile is not None:
             import cProfile
@@ -180,6 +197,8 @@ def child_sim(
         )
         summary['loadavg'] = os.getloadavg()[0]
         summary['intra_process'] = intra is not None
+        summary['priority'] = priority
+        summary['priority_refused'] = refused
         out.write_text(json.dumps(summary), encoding='utf8')
     finally:
         executor.shutdown()
@@ -198,9 +217,16 @@ def _env() -> dict[str, str]:
     }
 
 
-def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict[str, Any]:
-    """One measurement in child processes; the sim's summary dict (see ``_summary``)."""
+def measure(
+    mode: str, rate_hz: float, duration_s: float, topology: str, priority: int = 0
+) -> dict[str, Any]:
+    """One measurement in child processes; the sim's summary dict (see ``_summary``).
+
+    ``priority``: the ``realtime_priority`` (SCHED_FIFO) of every node of the measurement; a
+    refusal by the OS (of the sim or of another process) is in ``priority_refused``.
+    """
     from positioner_bringup.processes import NodeProcess
+    from positioner_description.scheduling import fifo_threads
 
     log_dir = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
     out = log_dir / 'summary.json'
@@ -218,10 +244,12 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
         str(duration_s),
         '--out',
         str(out),
+        '--priority',
+        str(priority),
     ]
     if composed:
         command.append('--composed')
-    params = {'dt_s': 1.0 / rate_hz, 'use_sim_time': mode == 'lockstep'}
+    params = _node_params(mode, rate_hz, priority)
     others = (
         []
         if composed
@@ -232,6 +260,7 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
     )
     sim = NodeProcess('bench', 'timed_sim', command=command, log_dir=log_dir, env=env)
     timeout = 60.0 + (duration_s * 5 if mode == 'lockstep' else duration_s * 2)
+    unprioritized: list[str] = []
     try:
         for proc in others:
             proc.start()
@@ -239,6 +268,8 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
         deadline = time.monotonic() + timeout
         while sim.is_running() and time.monotonic() < deadline:
             time.sleep(0.1)
+        if priority > 0:  # every other process spins under SCHED_FIFO (checked from /proc)
+            unprioritized = [p.label for p in others if not fifo_threads(p.pid)]
     finally:
         sim.stop()
         for proc in others:
@@ -249,11 +280,19 @@ def measure(mode: str, rate_hz: float, duration_s: float, topology: str) -> dict
         )
     result: dict[str, Any] = json.loads(out.read_text('utf8'))
     result['log_dir'] = str(log_dir)
+    if unprioritized and not result['priority_refused']:
+        result['priority_refused'] = 'not under SCHED_FIFO: ' + ', '.join(unprioritized)
     return result
 
 
 def _delivery(r: dict[str, Any]) -> str:
     return '; in-process delivery' if r.get('intra_process') else ''
+
+
+def _priority(r: dict[str, Any]) -> str:
+    if not r.get('priority'):
+        return ''
+    return f'; every node realtime_priority {r["priority"]} (SCHED_FIFO)'
 
 
 def _by_construction(r: dict[str, Any]) -> str:
@@ -263,13 +302,32 @@ def _by_construction(r: dict[str, Any]) -> str:
 
 
 def _realtime_rows(
-    label: str, r: dict[str, Any], rate_hz: float, lost_target: str, latency_target: str
+    label: str,
+    r: dict[str, Any],
+    rate_hz: float,
+    lost_target: str,
+    latency_target: str,
+    suffix: str = '',
 ) -> list[dict[str, Any]]:
+    """Rate, missed cycles and latency rows of ``label RATE Hz{suffix}``; one row saying so
+    when the OS refused the measurement's real-time priority."""
+    label = f'{label} {rate_hz:.0f} Hz{suffix}'
+    if r.get('priority_refused'):
+        return [
+            {
+                'name': f'{label}: missed cycles',
+                'value': 'refused',
+                'unit': '',
+                'target': lost_target,
+                'note': f'not measured, the OS refused realtime_priority {r["priority"]}: '
+                f'{r["priority_refused"]}',
+            }
+        ]
     missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
     late_pct = 100.0 * r['late_samples'] / max(r['samples'] - 1, 1)
     return [
         {
-            'name': f'{label} {rate_hz:.0f} Hz: achieved sample rate',
+            'name': f'{label}: achieved sample rate',
             'value': r['rate_hz'],
             'unit': 'Hz',
             'target': f'>= {rate_hz - 1:.0f}',
@@ -278,10 +336,10 @@ def _realtime_rows(
             f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
             f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
             f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
-            f'{r["loadavg"]:.1f}',
+            f'{r["loadavg"]:.1f}{_priority(r)}',
         },
         {
-            'name': f'{label} {rate_hz:.0f} Hz: missed cycles',
+            'name': f'{label}: missed cycles',
             'value': missed_pct,
             'unit': '%',
             'target': lost_target,
@@ -291,7 +349,7 @@ def _realtime_rows(
             f'samples late ({late_pct:.2f} %); sim stats {r["stats"]}',
         },
         {
-            'name': f'{label} {rate_hz:.0f} Hz: sample -> command latency p50 / p99',
+            'name': f'{label}: sample -> command latency p50 / p99',
             'value': f'{r["latency_ms_p50"]:.3f} / {r["latency_ms_p99"]:.3f}',
             'unit': 'ms',
             'target': latency_target,
@@ -359,12 +417,17 @@ def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
 
 
 def run() -> list[dict[str, Any]]:
-    """Benchmark rows of the real-time loop (about 1.5 min wall)."""
+    """Benchmark rows of the real-time loop (about 2 min wall)."""
     rows = compute_rows()
     r = measure('realtime', 1000.0, REALTIME_S, 'composed')
     rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
+    fifo = f', SCHED_FIFO {FIFO_PRIORITY}'
+    r = measure('realtime', 1000.0, REALTIME_S, 'composed', FIFO_PRIORITY)
+    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', fifo)
     r = measure('realtime', 500.0, REALTIME_S, 'processes')
     rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
+    r = measure('realtime', 500.0, REALTIME_S, 'processes', FIFO_PRIORITY)
+    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', fifo)
     r = measure('realtime', 1000.0, REALTIME_S, 'processes')
     rows += _realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
     rows.append(
@@ -383,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, default=REALTIME_S)
     parser.add_argument('--composed', action='store_true')
     parser.add_argument('--out', type=Path)
+    parser.add_argument('--priority', type=int, default=0, help='realtime_priority of all nodes')
     parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
     parser.add_argument(
         '--one',
@@ -392,11 +456,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if args.child:
-        child_sim(args.child, args.rate, args.duration, args.composed, args.out, args.profile)
+        child_sim(
+            args.child,
+            args.rate,
+            args.duration,
+            args.composed,
+            args.out,
+            args.profile,
+            args.priority,
+        )
         return 0
     if args.one:
         mode, rate, topology = args.one
-        print(json.dumps(measure(mode, float(rate), args.duration, topology), indent=1))
+        result = measure(mode, float(rate), args.duration, topology, args.priority)
+        print(json.dumps(result, indent=1))
         return 0
     for row in run():
         print(row)
