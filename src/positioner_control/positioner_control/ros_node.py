@@ -9,43 +9,26 @@ thread.
 
 from __future__ import annotations
 
-from typing import Any
-
 import rclpy
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from positioner_description.qos_node import make_executor, qos_from_spec
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
     PRIORITY_PARAMETER,
     apply_and_report,
 )
-from positioner_description.topics import TopicSpec
 
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
-
-
-def make_executor() -> Any:
-    """An EventsExecutor (a SingleThreadedExecutor on an rclpy without it)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
+__all__ = [
+    'apply_node_priority',
+    'declare_realtime_priority',
+    'make_executor',
+    'qos_from_spec',
+    'spin_until_shutdown',
+]
 
 
 def declare_realtime_priority(node: Node) -> int:

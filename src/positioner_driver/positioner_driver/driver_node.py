@@ -30,10 +30,10 @@ from rcl_interfaces.msg import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from positioner_description import load_stage
+from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import apply_and_report
 from positioner_description.topics import (
     COIL_CURRENTS,
@@ -41,7 +41,6 @@ from positioner_description.topics import (
     DRIVER_STATUS,
     SENSORS,
     SIM_TRUE_STATE,
-    TopicSpec,
 )
 from positioner_driver.calibration import load_calibration
 from positioner_driver.daq import DaqConfig, create_backend
@@ -58,16 +57,6 @@ changed code): measured > 2 s on a loaded 2-core machine. Returns as soon as the
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
-
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
 
 
 def _descriptor(

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -41,10 +42,10 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
 from positioner_description.topics import (
     CLOCK,
@@ -52,7 +53,6 @@ from positioner_description.topics import (
     SENSORS,
     SETPOINT,
     SIM_TRUE_STATE,
-    TopicSpec,
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
 from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
@@ -70,16 +70,6 @@ SERVE_TIMEOUT_S = 0.1
 
 def _noop() -> None:
     pass
-
-
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
-    return QoSProfile(
-        depth=spec.depth,
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
-        durability=DurabilityPolicy[spec.durability.upper()],
-    )
 
 
 def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -168,12 +158,7 @@ class SimNode(Node):
                 Setpoint,
                 SETPOINT.name,
                 self._on_setpoint,
-                QoSProfile(
-                    depth=64,
-                    history=HistoryPolicy.KEEP_LAST,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                ),
+                qos_from_spec(replace(SETPOINT, depth=64)),
             )
             if self.clock_mode == 'lockstep' and self.wait_for_setpoint
             else None
