@@ -16,16 +16,9 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
-RECORDED = [
-    '/positioner/sensors',
-    '/positioner/state',
-    '/positioner/setpoint',
-    '/positioner/coil_currents',
-    '/positioner/controller/status',
-    '/positioner/sim/true_state',
-    '/positioner/driver/status',
-    '/diagnostics',
-]
+from positioner_bringup.graph import RECORDED_TOPICS
+
+RECORDED = list(RECORDED_TOPICS)  # what the positioner runner records, defined once
 
 
 def _config(name):
