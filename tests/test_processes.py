@@ -178,6 +178,33 @@ def test_waiting_for_a_log_line_fails_fast_when_the_child_dies(tmp_path: Path) -
         node.wait_for_log('never', 20.0)
 
 
+MATCHES_LATER = (
+    'import time\n'
+    'from positioner_description.topics import matched_log_line as line\n'
+    'print(line("/t", "subscriber", 1), flush=True)\n'
+    'time.sleep(0.5)\n'
+    'print(line("/t", "subscriber", 2), flush=True)\n'
+    'time.sleep(600)\n'
+)
+
+
+def test_waiting_for_matches_returns_once_the_newest_count_is_high_enough(
+    tmp_path: Path,
+) -> None:
+    node = NodeProcess(
+        'any', 'matcher', command=[sys.executable, '-c', MATCHES_LATER], log_dir=tmp_path
+    )
+    with node:
+        node.wait_for_matches('/t', 'subscriber', 1, 20.0)
+        t0 = time.monotonic()
+        node.wait_for_matches('/t', 'subscriber', 2, 20.0)
+        assert time.monotonic() - t0 > 0.2
+        with pytest.raises(ProcessError, match=r'/t has 2 matched subscriber\(s\) after 0.3 s'):
+            node.wait_for_matches('/t', 'subscriber', 3, 0.3)
+        with pytest.raises(ProcessError, match=r'/t has 0 matched publisher'):
+            node.wait_for_matches('/t', 'publisher', 1, 0.1)
+
+
 def test_the_smoke_graph_passes_samples_through_three_processes(tmp_path: Path) -> None:
     exe = find_executable('positioner_bringup', 'positioner')
     result = subprocess.run(

@@ -7,4 +7,6 @@ player:
     answer_topic: /positioner/coil_currents
     answer_timeout_s: 1.0                 # wait for the answer to each sample [s]
     wait_for_subscribers: 1
-    wait_timeout_s: 20.0
+    wait_timeout_s: 20.0                  # for the subscribers and the start file [s]
+    start_file: ''                        # if set: start once this file exists (the replay
+                                          # creates it when every connection is matched)

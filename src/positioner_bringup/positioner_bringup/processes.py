@@ -32,6 +32,7 @@ from types import TracebackType
 from typing import IO
 
 from positioner_bringup.errors import BringupError
+from positioner_description.topics import matched_counts
 
 ParamValue = (
     bool | int | float | str | Sequence[bool] | Sequence[int] | Sequence[float] | Sequence[str]
@@ -269,6 +270,27 @@ class NodeProcess:
         raise ProcessError(
             f'{self.label}: {text!r} not logged within {timeout_s} s; log:\n{self.log_tail()}'
         )
+
+    def wait_for_matches(self, topic: str, kind: str, at_least: int, timeout_s: float) -> None:
+        """Wait until the node's newest ``matched <topic>: N <kind>(s)`` log line says N >=
+        ``at_least`` (``kind``: 'publisher' for its subscription, 'subscriber' for its
+        publisher; see ``positioner_description.qos_node``)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            counts = matched_counts(self.log_text(), topic, kind)
+            if counts and counts[-1] >= at_least:
+                return
+            if not self.is_running():
+                raise ProcessError(
+                    f'{self.label}: exited ({self.returncode}) before {topic} had {at_least} '
+                    f'{kind}(s); log:\n{self.log_tail()}'
+                )
+            if time.monotonic() > deadline:
+                raise ProcessError(
+                    f'{self.label}: {topic} has {counts[-1] if counts else 0} matched {kind}(s) '
+                    f'after {timeout_s:g} s, wanted {at_least}; log:\n{self.log_tail()}'
+                )
+            time.sleep(0.05)
 
     # ----------------------------------------------------------------- context manager
     def __enter__(self) -> NodeProcess:

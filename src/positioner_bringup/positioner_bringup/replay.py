@@ -28,6 +28,19 @@ RECORDED = (
     '/positioner/coil_currents',
     '/positioner/controller/status',
 )
+# Every connection of the chain, as (process, topic, 'publisher' | 'subscriber', how many)
+# that process must report matched before the first sample: DDS matches the two sides of a
+# connection separately, and a sample sent before the receiving side has matched is lost
+# (volatile topics). The player checks its own side itself (``wait_for_subscribers``).
+MATCHES = (
+    ('pose_estimator', '/positioner/sensors', 'publisher', 1),
+    ('pose_estimator', '/positioner/state', 'subscriber', 2),  # controller, recorder
+    ('controller', '/positioner/state', 'publisher', 1),
+    ('controller', '/positioner/setpoint', 'publisher', 1),
+    ('controller', '/positioner/coil_currents', 'subscriber', 2),  # player, recorder
+    ('controller', '/positioner/controller/status', 'subscriber', 1),
+    *(('recorder', topic, 'publisher', 1) for topic in RECORDED),
+)
 
 
 def replay(
@@ -80,6 +93,8 @@ def replay(
             'mode': 'lockstep',
             'topics': list(REPLAYED),
             'wait_for_subscribers': 2,
+            'wait_timeout_s': 120.0,
+            'start_file': str(logs / 'start'),
             # lockstep: a loaded machine may stall a node for a while; waiting beats skipping
             'answer_timeout_s': 10.0,
         },
@@ -105,11 +120,11 @@ def replay(
     try:
         for key in ('recorder', 'controller', 'pose_estimator'):
             procs[key].start().wait_for_log('ready', timeout_s=60.0)
-        # the chain's outputs are recorded from their first message: the recorder subscribes
-        # to a topic once it sees its publisher (then the player waits for its own matches)
-        for topic in (t for t in RECORDED if t not in REPLAYED):
-            procs['recorder'].wait_for_log(f'recording {topic} ', timeout_s=60.0)
         procs['player'].start().wait_for_log('ready', timeout_s=60.0)
+        # nothing is lost at the start: every connection is matched on both sides first
+        for key, topic, kind, count in MATCHES:
+            procs[key].wait_for_matches(topic, kind, count, timeout_s=60.0)
+        (logs / 'start').touch()
         _wait_player(procs['player'], total, progress, timeout_s)
     finally:
         for key in ('player', 'controller', 'pose_estimator', 'recorder'):

@@ -40,6 +40,27 @@ node.destroy_node()
 rclpy.shutdown()
 """
 
+BURST_PUBLISHER = """
+import os, sys, time, rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('test_burst_publisher')
+pub = node.create_publisher(
+    String, '/bagtest/burst', QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+)
+while pub.get_subscription_count() < 1:
+    time.sleep(0.05)
+time.sleep(0.5)
+print('matched', flush=True)
+while not os.path.exists(sys.argv[1]):
+    time.sleep(0.01)
+for i in range(int(sys.argv[2])):
+    pub.publish(String(data=f'msg {i}'))
+print('published', flush=True)
+time.sleep(60)
+"""
+
 SUBSCRIBER = """
 import sys, time, rclpy
 from std_msgs.msg import String
@@ -139,6 +160,43 @@ def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mca
     assert decoded == [f'msg {i}' for i in range(N)]
     stamps = [m.stamp_ns for m in bag.messages()]
     assert stamps == sorted(stamps) and abs(stamps[0] / 1e9 - time.time()) < 120
+
+
+@pytest.mark.timeout(90)
+def test_messages_queued_when_the_recorder_is_stopped_are_still_written(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    """The recorder is frozen (SIGSTOP) while a burst is published, then told to stop: the
+    whole burst is waiting in its reader and must reach the bag before it closes."""
+    out, go, burst = tmp_path / 'recorded', tmp_path / 'go', 200
+    recorder = start(
+        [
+            '-m',
+            'positioner_bringup.bag.recorder_node',
+            '--ros-args',
+            '-p',
+            'topics:=[/bagtest/burst]',
+            '-p',
+            f'output:={out}',
+        ],
+        ros_env,
+        tmp_path / 'recorder.log',
+    )
+    publisher = start(['-c', BURST_PUBLISHER, str(go), str(burst)], ros_env, tmp_path / 'pub.log')
+    try:
+        wait_for(tmp_path / 'pub.log', 'matched', 60)
+        os.kill(recorder.pid, signal.SIGSTOP)
+        go.touch()
+        wait_for(tmp_path / 'pub.log', 'published')
+        time.sleep(0.5)
+        os.kill(recorder.pid, signal.SIGINT)
+        os.kill(recorder.pid, signal.SIGCONT)
+        assert recorder.wait(15) == 0, (tmp_path / 'recorder.log').read_text()
+    finally:
+        stop(publisher, signal.SIGKILL)
+        stop(recorder)
+    assert [m.data.data for m in open_bag(out).messages()] == [f'msg {i}' for i in range(burst)]
+    assert 'written after the stop signal' in (tmp_path / 'recorder.log').read_text()
 
 
 @pytest.mark.timeout(90)

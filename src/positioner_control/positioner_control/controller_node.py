@@ -47,11 +47,13 @@ from positioner_control.control.parameters import (
 from positioner_control.errors import ControlError
 from positioner_control.ros_node import (
     declare_realtime_priority,
+    publisher_match_events,
     qos_from_spec,
     spin_until_shutdown,
+    subscription_match_events,
 )
 from positioner_description import load_stage
-from positioner_description.topics import topic_by_name
+from positioner_description.topics import COIL_CURRENTS, CONTROLLER_STATUS, SETPOINT, STATE
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 
@@ -111,25 +113,33 @@ class ControllerNode(Node):
         self._controller.step(np.zeros(6), np.zeros(6), self._no_state_hold[0], valid=False)
         self._setpoint_clamped = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        currents, status = COIL_CURRENTS, CONTROLLER_STATUS
         self._currents_pub = self.create_publisher(
             CoilCurrents,
-            topic_by_name('/positioner/coil_currents').name,
-            qos_from_spec(topic_by_name('/positioner/coil_currents')),
+            currents.name,
+            qos_from_spec(currents),
+            event_callbacks=publisher_match_events(self, currents.name),
         )
         self._status_pub = self.create_publisher(
             ControllerStatus,
-            '/positioner/controller/status',
-            qos_from_spec(topic_by_name('/positioner/controller/status')),
+            status.name,
+            qos_from_spec(status),
+            event_callbacks=publisher_match_events(self, status.name),
         )
-        setpoint_qos = replace(topic_by_name('/positioner/setpoint'), depth=SETPOINT_BUFFER_SIZE)
+        setpoint = replace(SETPOINT, depth=SETPOINT_BUFFER_SIZE)
         self.create_subscription(
-            Setpoint, '/positioner/setpoint', self._on_setpoint, qos_from_spec(setpoint_qos)
+            Setpoint,
+            setpoint.name,
+            self._on_setpoint,
+            qos_from_spec(setpoint),
+            event_callbacks=subscription_match_events(self, setpoint.name),
         )
         self.create_subscription(
             PlatenState,
-            '/positioner/state',
+            STATE.name,
             self._on_state,
-            qos_from_spec(topic_by_name('/positioner/state')),
+            qos_from_spec(STATE),
+            event_callbacks=subscription_match_events(self, STATE.name),
         )
         self._create_services()
         self._currents_msg = CoilCurrents()

@@ -26,8 +26,10 @@ from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
 from positioner_control.ros_node import (
     declare_realtime_priority,
+    publisher_match_events,
     qos_from_spec,
     spin_until_shutdown,
+    subscription_match_events,
 )
 from positioner_description import load_stage
 from positioner_description.topics import SENSORS, STATE
@@ -123,11 +125,20 @@ class PoseEstimatorNode(Node):
         warm_up(self._estimator.stage)
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()
-        self._state_pub = self.create_publisher(PlatenState, STATE.name, qos_from_spec(STATE))
+        self._state_pub = self.create_publisher(
+            PlatenState,
+            STATE.name,
+            qos_from_spec(STATE),
+            event_callbacks=publisher_match_events(self, STATE.name),
+        )
         self._update = self._estimator.update  # bound once: called per sample
         self._publish = self._state_pub.publish
         self.create_subscription(
-            SensorReadings, SENSORS.name, self._on_sensors, qos_from_spec(SENSORS)
+            SensorReadings,
+            SENSORS.name,
+            self._on_sensors,
+            qos_from_spec(SENSORS),
+            event_callbacks=subscription_match_events(self, SENSORS.name),
         )
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.get_logger().info(f'ready: pose estimator, {self._estimator.config}')

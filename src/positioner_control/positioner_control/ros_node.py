@@ -14,7 +14,12 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from positioner_description.qos_node import make_executor, qos_from_spec
+from positioner_description.qos_node import (
+    make_executor,
+    publisher_match_events,
+    qos_from_spec,
+    subscription_match_events,
+)
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
@@ -26,7 +31,9 @@ __all__ = [
     'apply_node_priority',
     'declare_realtime_priority',
     'make_executor',
+    'publisher_match_events',
     'qos_from_spec',
+    'subscription_match_events',
     'spin_until_shutdown',
 ]
 

@@ -2,7 +2,9 @@
 
 ROS plumbing (it imports rclpy), hence named like a node module. The topics and their QoS are
 plain data in :mod:`positioner_description.topics`; this is the ONE conversion of a spec to an
-rclpy ``QoSProfile``, shared by the sim, driver, control and bringup nodes. The executor is
+rclpy ``QoSProfile``, shared by the sim, driver, control and bringup nodes. The match
+events log every change of an endpoint's matched peers (``matched_log_line``), which is how a
+supervisor knows that both sides of every connection are up before data flows. The executor is
 rclpy's EventsExecutor where available (spun with timeouts only: its ``spin()`` without one
 hangs in Jazzy, see docs/realtime.md).
 """
@@ -11,9 +13,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from positioner_description.topics import TopicSpec
+from positioner_description.topics import TopicSpec, matched_log_line
 
 
 def qos_from_spec(spec: TopicSpec) -> QoSProfile:
@@ -25,6 +29,29 @@ def qos_from_spec(spec: TopicSpec) -> QoSProfile:
         durability=DurabilityPolicy[spec.durability.upper()],
     )
     return profile
+
+
+def publisher_match_events(node: Node, topic: str) -> PublisherEventCallbacks:
+    """Event callbacks for a publisher on ``topic``: log each change of matched subscribers.
+
+    DDS matches the two sides of a connection separately; a publisher's count says that it
+    sends to a subscriber, not that the subscriber accepts its data yet.
+    """
+    return PublisherEventCallbacks(matched=_match_logger(node, topic, 'subscriber'))
+
+
+def subscription_match_events(node: Node, topic: str) -> SubscriptionEventCallbacks:
+    """Event callbacks for a subscription on ``topic``: log each change of matched publishers."""
+    return SubscriptionEventCallbacks(matched=_match_logger(node, topic, 'publisher'))
+
+
+def _match_logger(node: Node, topic: str, kind: str) -> Any:
+    logger = node.get_logger()  # type: ignore[no-untyped-call]
+
+    def on_matched(status: Any) -> None:
+        logger.info(matched_log_line(topic, kind, int(status.current_count)))
+
+    return on_matched
 
 
 def make_executor() -> Any:

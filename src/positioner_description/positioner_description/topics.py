@@ -20,6 +20,7 @@ QoS choices (see README, section Topics):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Final
 
@@ -136,3 +137,19 @@ def topic_by_name(name: str) -> TopicSpec:
         if spec.name == name:
             return spec
     raise KeyError(f'unknown topic {name!r}; known: {[s.name for s in ALL_TOPICS]}')
+
+
+def matched_log_line(topic: str, kind: str, count: int) -> str:
+    """The log line a node writes when the endpoints matched to one of its own change.
+
+    ``kind`` is what is counted: ``'publisher'`` (for a subscription) or ``'subscriber'`` (for
+    a publisher). :func:`matched_counts` reads these lines back (the bringup waits on them).
+    """
+    return f'matched {topic}: {count} {kind}(s)'
+
+
+def matched_counts(log: str, topic: str, kind: str) -> list[int]:
+    """Every count :func:`matched_log_line` logged for ``topic`` and ``kind``, in order."""
+    before, after = matched_log_line(topic, kind, 0).split(' 0 ')
+    pattern = re.escape(before) + r' (\d+) ' + re.escape(after)
+    return [int(m) for m in re.findall(pattern, log)]

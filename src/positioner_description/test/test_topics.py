@@ -45,3 +45,17 @@ def test_a_malformed_topic_spec_is_rejected(kwargs: dict[str, object]) -> None:
     base.update(kwargs)
     with pytest.raises(ValueError):
         topics.TopicSpec(**base)  # type: ignore[arg-type]
+
+
+def test_matched_counts_reads_back_every_logged_count_of_one_topic_and_kind() -> None:
+    log = '\n'.join(
+        [
+            f'[INFO] [1.0] [n]: {topics.matched_log_line("/a0", "subscriber", 1)}',
+            f'[INFO] [1.1] [n]: {topics.matched_log_line("/a0", "publisher", 7)}',
+            f'[INFO] [1.2] [n]: {topics.matched_log_line("/a0/b", "subscriber", 9)}',
+            f'[INFO] [1.3] [n]: {topics.matched_log_line("/a0", "subscriber", 12)}',
+        ]
+    )
+    assert topics.matched_counts(log, '/a0', 'subscriber') == [1, 12]
+    assert topics.matched_counts(log, '/a0', 'publisher') == [7]
+    assert topics.matched_counts(log, '/a', 'subscriber') == []

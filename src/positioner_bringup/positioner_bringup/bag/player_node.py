@@ -4,7 +4,9 @@ Parameters: ``bag`` (path), ``topics`` (string array, empty = all), ``mode``
 ('realtime' | 'fast' | 'lockstep'), ``rate`` (realtime speed factor), ``lockstep_topic``
 (the paced topic, e.g. ``/positioner/sensors``), ``answer_topic`` (e.g.
 ``/positioner/coil_currents``), ``answer_timeout_s`` [s], ``wait_for_subscribers`` (publish
-only once every topic has that many subscribers, up to ``wait_timeout_s`` [s]).
+only once every topic has that many subscribers, up to ``wait_timeout_s`` [s]), ``start_file``
+(path; when set, the first message waits, up to ``wait_timeout_s``, until this file exists: a
+supervisor creates it once every process reports its connections matched).
 Lockstep: after each message on ``lockstep_topic`` the player waits for a message on
 ``answer_topic`` whose ``sample_index`` is at least the sent one (or the timeout).
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -42,6 +45,7 @@ class PlayerNode(Node):
         self.declare_parameter('answer_timeout_s', 1.0)
         self.declare_parameter('wait_for_subscribers', 0)
         self.declare_parameter('wait_timeout_s', 10.0)
+        self.declare_parameter('start_file', '')
         self.mode = str(self.get_parameter('mode').value)
         if self.mode not in MODES:
             raise BagError(f'player: unknown mode {self.mode!r}; use one of {MODES}')
@@ -101,8 +105,18 @@ def _wait_for_subscribers(node: PlayerNode, executor: SingleThreadedExecutor) ->
         if answered and all(p.get_subscription_count() >= need for p in node.pubs.values()):
             # the matches we cannot see (e.g. estimator -> controller) complete meanwhile
             _spin_for(executor, 0.5)
-            return
+            break
         executor.spin_once(timeout_sec=0.05)
+    start_file = str(node.get_parameter('start_file').value)
+    if not start_file:
+        return
+    while not Path(start_file).exists():
+        if time.monotonic() > end:
+            raise BagError(
+                f'start file {start_file} not created within wait_timeout_s '
+                f'({node.get_parameter("wait_timeout_s").value} s)'
+            )
+        executor.spin_once(timeout_sec=0.01)
 
 
 def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
@@ -145,19 +159,23 @@ def main(args: list[str] | None = None) -> int:
         return 1
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    code = 0
     try:
         sent = play(node, executor)
         print(
             f'player: done, {sent} messages sent, {node.timeouts} lockstep timeouts',
             file=sys.stderr,
         )
+    except BagError as exc:
+        print(f'player: error: {exc}', file=sys.stderr)
+        code = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == '__main__':

@@ -6,13 +6,17 @@ Parameters: ``topics`` (string array), ``output`` (bag directory, must not exist
 Subscriptions are generic and serialized (``raw=True``); each topic's type is discovered from
 the graph and re-checked every ``discovery_period_s`` for topics that appear late. A message's
 stamp is its receive time on the node clock (rosbag2's convention; sim time under
-``use_sim_time``). SIGINT/SIGTERM close the bag cleanly.
+``use_sim_time``). Each subscription logs every change of its matched publishers
+(``matched <topic>: N publisher(s)``). SIGINT/SIGTERM close the bag cleanly: the messages
+already received by then are written first (drained for up to ``DRAIN_LIMIT_S``), so a
+recorder stopped right after its publishers loses nothing that reached it.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Any
 
 import rclpy
@@ -21,12 +25,17 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from positioner_description.qos_node import subscription_match_events
 
 from .errors import BagError
 from .ros_types import message_class, qos_yaml
 from .writer import BagWriter
 
 DEPTH = 1000
+DRAIN_LIMIT_S = 2.0  # longest the recorder keeps writing queued messages after a stop signal
+DRAIN_QUIET_S = 0.1  # ... and it stops sooner once no message has come for this long
 
 
 def _duration(value: Any) -> dict[str, int]:
@@ -73,6 +82,7 @@ class RecorderNode(Node):
         ).open()
         self.counts: dict[str, int] = {}
         self.dropped_before_clock = 0
+        self.drained = 0
         self._subs: dict[str, Any] = {}
         self.create_timer(self.get_parameter('discovery_period_s').value, self.discover)
         self.create_timer(self.get_parameter('flush_period_s').value, self.bag.flush)
@@ -123,7 +133,12 @@ class RecorderNode(Node):
             return
         self.counts[topic] = 0
         self._subs[topic] = self.create_subscription(
-            cls, topic, lambda raw, t=topic: self.on_message(t, raw), qos, raw=True
+            cls,
+            topic,
+            lambda raw, t=topic: self.on_message(t, raw),
+            qos,
+            raw=True,
+            event_callbacks=subscription_match_events(self, topic),
         )
         self.get_logger().info(f'recording {topic} ({msgtype})')
 
@@ -136,6 +151,22 @@ class RecorderNode(Node):
         self.bag.write_serialized(topic, raw, stamp)
         self.counts[topic] += 1
 
+    def drain(self, executor: SingleThreadedExecutor) -> None:
+        """Write the messages that have arrived but not been handled yet.
+
+        Spins until no message has come for ``DRAIN_QUIET_S`` or ``DRAIN_LIMIT_S`` has passed
+        (a publisher that keeps publishing must not hold the stop up).
+        """
+        start = now = time.monotonic()
+        total = sum(self.counts.values())
+        first, last_change = total, now
+        while now - last_change < DRAIN_QUIET_S and now - start < DRAIN_LIMIT_S:
+            executor.spin_once(timeout_sec=0.01)
+            now = time.monotonic()
+            if sum(self.counts.values()) != total:
+                total, last_change = sum(self.counts.values()), now
+        self.drained = total - first
+
     def close(self) -> None:
         """Finish the bag and log what was recorded."""
         self.bag.close()
@@ -144,15 +175,18 @@ class RecorderNode(Node):
             if self.dropped_before_clock
             else ''
         )
+        extra += f', {self.drained} written after the stop signal' if self.drained else ''
         # after SIGINT the context is gone: the ROS logger could no longer reach /rosout
         print(f'recorder: bag closed: {self.bag.path} {self.counts}{extra}', file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM, then close the bag."""
-    rclpy.init(args=args)
+    # our own SIGINT handler: rclpy's would shut the context down before the queue is drained
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[bool] = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.append(True))
     try:
         node = RecorderNode()
     except (BagError, ParameterException, ParameterUninitializedException) as exc:
@@ -164,6 +198,8 @@ def main(args: list[str] | None = None) -> int:
     try:
         while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
