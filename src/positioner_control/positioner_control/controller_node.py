@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
@@ -41,7 +41,6 @@ from positioner_control.control import (
 from positioner_control.control.parameters import (
     GAIN_NAMES,
     PARAMETERS,
-    ParameterSpec,
     config_with_changes,
 )
 from positioner_control.errors import ControlError
@@ -53,6 +52,7 @@ from positioner_control.ros_node import (
     subscription_match_events,
 )
 from positioner_description import load_stage
+from positioner_description.parameter_node import declare_parameters
 from positioner_description.topics import COIL_CURRENTS, CONTROLLER_STATUS, SETPOINT, STATE
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
@@ -64,26 +64,6 @@ STATUS_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the status topic's subscriber count [s]."""
 
 
-def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(
-        name=spec.name, description=spec.description, read_only=spec.read_only
-    )
-    if spec.low is not None and spec.high is not None:
-        if isinstance(spec.default, float):
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
-            ]
-        else:
-            descriptor.additional_constraints = f'every element in [{spec.low}, {spec.high}]'
-    if spec.choices:
-        descriptor.additional_constraints = f'one of {spec.choices}'
-    return descriptor
-
-
-def _declared_value(spec: ParameterSpec) -> Any:
-    return list(spec.default) if isinstance(spec.default, tuple) else spec.default
-
-
 class ControllerNode(Node):
     """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``)."""
 
@@ -92,8 +72,7 @@ class ControllerNode(Node):
         self._stamp_from_state = bool(self.get_parameter('use_sim_time').value)
         if self._stamp_from_state:  # see the module docstring
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-        for spec in PARAMETERS:
-            self.declare_parameter(spec.name, _declared_value(spec), _descriptor(spec))
+        declare_parameters(self, PARAMETERS)
         declare_realtime_priority(self)  # read-only, applied by the spinning thread
         stage_path = str(self.get_parameter('stage_path').value)
         self._stage = load_stage(stage_path or None)

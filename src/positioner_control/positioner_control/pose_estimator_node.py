@@ -13,11 +13,9 @@ Distances arrive in metres: calibration is the driver's job.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -32,80 +30,77 @@ from positioner_control.ros_node import (
     subscription_match_events,
 )
 from positioner_description import load_stage
+from positioner_description.parameter_node import declare_parameters
+from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
 
 NANOSECONDS = 1_000_000_000
 
 
-@dataclass(frozen=True)
-class FloatParameter:
-    """One floating-point parameter of the node: name, default, range, description."""
-
-    name: str
-    default: float
-    low: float
-    high: float
-    description: str
-
-
 _DEFAULTS = EstimatorConfig()
-FLOAT_PARAMETERS = (
-    FloatParameter('dt_s', _DEFAULTS.dt_s, 1e-5, 0.1, 'nominal sensor sample period [s]'),
-    FloatParameter(
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        'stage_path', '', 'stage description YAML; empty = the one shipped with the package'
+    ),
+    ParameterSpec('dt_s', _DEFAULTS.dt_s, 'nominal sensor sample period [s]', 1e-5, 0.1),
+    ParameterSpec(
         'innovation_gate_m',
         _DEFAULTS.innovation_gate_m,
+        'a reading this far from the prediction is rejected as a jump [m]',
         1e-7,
         0.01,
-        'a reading this far from the prediction is rejected as a jump [m]',
     ),
-    FloatParameter(
+    ParameterSpec(
         'invalid_after_s',
         _DEFAULTS.invalid_after_s,
+        'state invalid after this long without an accepted sample [s]',
         1e-5,
         10.0,
-        'state invalid after this long without an accepted sample [s]',
     ),
-    FloatParameter(
+    ParameterSpec(
         'solver_tolerance_m',
         _DEFAULTS.solver_tolerance_m,
+        'Gauss-Newton stops when every reading fits to this [m]',
         1e-14,
         1e-6,
-        'Gauss-Newton stops when every reading fits to this [m]',
     ),
-    FloatParameter(
+    ParameterSpec(
         'travel_margin_m',
         _DEFAULTS.travel_margin_m,
+        'solved poses beyond the travel by more than this are rejected [m]',
         1e-6,
         0.01,
-        'solved poses beyond the travel by more than this are rejected [m]',
     ),
-    FloatParameter(
+    ParameterSpec(
         'travel_margin_rad',
         _DEFAULTS.travel_margin_rad,
+        'solved rotations beyond the travel by more than this are rejected [rad]',
         1e-6,
         0.1,
-        'solved rotations beyond the travel by more than this are rejected [rad]',
     ),
-    FloatParameter(
+    ParameterSpec(
         'measurement_noise_rms_m',
         0.0,
+        "sensor noise the filter assumes [m]; 0 = the stage description's",
         0.0,
         1e-3,
-        "sensor noise the filter assumes [m]; 0 = the stage description's",
+    ),
+    ParameterSpec(
+        'filter_corner_hz',
+        tuple(_DEFAULTS.filter_corner_hz),
+        'Kalman filter corner per DOF x y z psi phi theta [Hz] (position -3 dB is ~2.7x higher)',
+        constraints='6 values, each in (0, 0.2 x Nyquist)',
+    ),
+    ParameterSpec(
+        'max_iterations',
+        _DEFAULTS.max_iterations,
+        'most Gauss-Newton steps per sample [1]',
+        1,
+        100,
     ),
 )
-
-
-def _float_descriptor(param: FloatParameter) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        name=param.name,
-        description=param.description,
-        read_only=True,
-        floating_point_range=[
-            FloatingPointRange(from_value=param.low, to_value=param.high, step=0.0)
-        ],
-    )
+"""The node's parameters (all read-only); EstimatorConfig validates their values."""
 
 
 class PoseEstimatorNode(Node):
@@ -144,42 +139,15 @@ class PoseEstimatorNode(Node):
         self.get_logger().info(f'ready: pose estimator, {self._estimator.config}')
 
     def _declare_parameters(self) -> None:
-        self.declare_parameter(
-            'stage_path',
-            '',
-            ParameterDescriptor(
-                name='stage_path',
-                read_only=True,
-                description='stage description YAML; empty = the one shipped with the package',
-            ),
-        )
-        for param in FLOAT_PARAMETERS:
-            self.declare_parameter(param.name, param.default, _float_descriptor(param))
-        self.declare_parameter(
-            'filter_corner_hz',
-            list(_DEFAULTS.filter_corner_hz),
-            ParameterDescriptor(
-                name='filter_corner_hz',
-                read_only=True,
-                description='Kalman filter corner per DOF x y z psi phi theta [Hz] '
-                '(position -3 dB is ~2.7x higher)',
-                additional_constraints='6 values, each in (0, 0.2 x Nyquist)',
-            ),
-        )
-        self.declare_parameter(
-            'max_iterations',
-            _DEFAULTS.max_iterations,
-            ParameterDescriptor(
-                name='max_iterations',
-                read_only=True,
-                description='most Gauss-Newton steps per sample [1]',
-                integer_range=[IntegerRange(from_value=1, to_value=100, step=1)],
-            ),
-        )
+        declare_parameters(self, PARAMETERS)
         declare_realtime_priority(self)  # read-only, applied by the spinning thread
 
     def _config(self) -> EstimatorConfig:
-        values = {p.name: float(self.get_parameter(p.name).value) for p in FLOAT_PARAMETERS}
+        values = {
+            p.name: float(self.get_parameter(p.name).value)
+            for p in PARAMETERS
+            if isinstance(p.default, float)
+        }
         noise = values.pop('measurement_noise_rms_m')
         return EstimatorConfig(
             **values,

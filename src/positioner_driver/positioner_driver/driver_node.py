@@ -22,17 +22,13 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-)
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 
 from positioner_description import load_stage
+from positioner_description.parameter_node import declare_parameters
 from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import apply_and_report
 from positioner_description.topics import (
@@ -59,41 +55,12 @@ SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 
 
-def _descriptor(
-    name: str,
-    description: str,
-    low: float | None,
-    high: float | None,
-    default: Any,
-    choices: tuple[str, ...],
-) -> ParameterDescriptor:
-    text = description + (f' (one of {", ".join(choices)})' if choices else '')
-    descriptor = ParameterDescriptor(name=name, description=text, read_only=True)
-    if low is not None and high is not None:
-        if isinstance(default, float):
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
-            ]
-        elif isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(low), to_value=int(high), step=1)
-            ]
-    return descriptor
-
-
 class DriverNode(LifecycleNode):
     """The coil driver / sensor DAQ node (see the module docstring)."""
 
     def __init__(self) -> None:
         super().__init__('driver')
-        for spec in PARAMETERS:
-            self.declare_parameter(
-                spec.name,
-                spec.default,
-                _descriptor(
-                    spec.name, spec.description, spec.low, spec.high, spec.default, spec.choices
-                ),
-            )
+        declare_parameters(self, PARAMETERS)
         self.settings: DriverSettings | None = None
         self.driver: Driver | None = None
         self._thread: threading.Thread | None = None

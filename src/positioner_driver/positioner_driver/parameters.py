@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
@@ -22,20 +23,7 @@ from positioner_driver.errors import ConfigError
 from positioner_driver.sim_backend import FAULT_KINDS
 
 ParamValue = bool | int | float | str
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One ROS parameter: name, default, description (with unit), optional range / choices."""
-
-    name: str
-    default: ParamValue
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-    read_only: bool = True
-
+"""A value as the node reads it (the driver has no array parameters)."""
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('backend', 'sim', 'DAQ backend: sim | nidaqmx | any registered name'),

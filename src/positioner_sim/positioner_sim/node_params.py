@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
+from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
@@ -26,20 +26,7 @@ from positioner_sim.config import (
 )
 from positioner_sim.errors import ConfigError
 
-ParamValue = bool | int | float | str | tuple[float, ...]
 CLOCK_MODES = ('realtime', 'lockstep')
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One node parameter: name, default (fixes the type), description with unit, limits."""
-
-    name: str
-    default: ParamValue
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (

@@ -39,12 +39,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.parameter_node import descriptor_of
 from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
 from positioner_description.topics import (
@@ -55,7 +55,7 @@ from positioner_description.topics import (
     SIM_TRUE_STATE,
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
-from positioner_sim.node_params import PARAMETERS, ParameterSpec, config_from_parameters
+from positioner_sim.node_params import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
 GRAPH_CHECK_PERIOD_S = 0.5
@@ -70,24 +70,6 @@ SERVE_TIMEOUT_S = 0.1
 
 def _noop() -> None:
     pass
-
-
-def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=spec.name, description=spec.description, read_only=True)
-    if spec.low is not None and spec.high is not None:
-        if isinstance(spec.default, bool) or isinstance(spec.default, str):
-            pass
-        elif isinstance(spec.default, int):
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
-            ]
-        elif isinstance(spec.default, float):
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
-            ]
-    if spec.choices:
-        descriptor.additional_constraints = f'one of {spec.choices}'
-    return descriptor
 
 
 def _make_executor(kind: str) -> Any:
@@ -108,8 +90,9 @@ class SimNode(Node):
         super().__init__('sim', **kwargs)
         values: dict[str, Any] = {}
         for spec in PARAMETERS:
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            values[spec.name] = self.declare_parameter(spec.name, default, _descriptor(spec)).value
+            values[spec.name] = self.declare_parameter(
+                spec.name, spec.declared_default, descriptor_of(spec)
+            ).value
         self.clock_mode = str(values['clock_mode'])
         if self.clock_mode not in ('realtime', 'lockstep'):
             raise ValueError(

@@ -8,26 +8,14 @@ the rows into ROS parameter descriptors and validates live changes with
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
 from positioner_control.errors import ConfigError
+from positioner_description.parameter_spec import ParameterSpec, ParamValue
 
-ParamValue = bool | float | str | tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One node parameter. ``low``/``high`` bound every element of a number or 6-vector."""
-
-    name: str
-    default: ParamValue
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = False
-    choices: tuple[str, ...] = ()
-
+LIVE = False
+"""``read_only`` of the rows that may change while the node runs (checked by
+:func:`config_with_changes`)."""
 
 _DEFAULTS = ControllerConfig()
 
@@ -52,7 +40,11 @@ _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
-        'controller', 'asmc', f'control law, one of {CONTROLLER_KINDS}', choices=CONTROLLER_KINDS
+        'controller',
+        'asmc',
+        f'control law, one of {CONTROLLER_KINDS}',
+        choices=CONTROLLER_KINDS,
+        read_only=LIVE,
     ),
     ParameterSpec(
         'dt_s',
@@ -69,10 +61,16 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'adaptation_path',
         'adaptation.json',
         'default file of save_adaptation / load_adaptation (JSON)',
+        read_only=LIVE,
     ),
     *(
         ParameterSpec(
-            name, tuple(getattr(_DEFAULTS, name)), f'{text}; order x y z psi phi theta', low, high
+            name,
+            tuple(getattr(_DEFAULTS, name)),
+            f'{text}; order x y z psi phi theta',
+            low,
+            high,
+            read_only=LIVE,
         )
         for name, text, low, high in _GAIN_ROWS
     ),
@@ -82,6 +80,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'projection: lower bound of B_u0_hat diagonal / nominal [1]',
         0.01,
         0.99,
+        read_only=LIVE,
     ),
     ParameterSpec(
         'bu_upper_fraction',
@@ -89,11 +88,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'projection: upper bound of B_u0_hat diagonal / nominal [1]',
         1.01,
         100.0,
+        read_only=LIVE,
     ),
     ParameterSpec(
         'leak_to_nominal',
         _DEFAULTS.leak_to_nominal,
         'sigma-modification leaks towards the nominal model (False: towards zero, as in eq. 24)',
+        read_only=LIVE,
     ),
 )
 
