@@ -6,5 +6,6 @@ driver:
     rate_hz: 1000.0           # sample clock [Hz]
     calibration_file: ''      # '' = shipped config/calibration_sim.yaml (sim backend only)
     autostart: true           # configure + activate (arm) at start-up
+    arm_when_steady_s: 0.0    # arm once commands were steady this long [s]; 0 = at once
     watchdog_periods: 20      # periods without a fresh command before landing [1]
     true_state_decimation: 1  # sim backend: /positioner/sim/true_state every N samples

@@ -257,7 +257,9 @@ def plan_graph(
 
     Driver stage: the loop runs at ``rate_hz`` (default :data:`DRIVER_RATE_HZ`; the driver's
     sample clock, the estimator's and controller's ``dt_s`` and the setpoint rate follow it),
-    the watchdog is :data:`DRIVER_WATCHDOG_S`, and the trajectory waits for the closed loop
+    the watchdog is :data:`DRIVER_WATCHDOG_S`, the driver arms once the controller's commands
+    have been steady for :data:`DRIVER_ARM_WHEN_STEADY_S`, and the trajectory waits for the
+    closed loop
     (``wait_for_driver``): :meth:`ProcessGraph.start` returns once the driver applies the
     controller's commands.
     """
@@ -305,6 +307,7 @@ def plan_graph(
             'sim.seed': seed,
             'rate_hz': float(rate),
             'watchdog_periods': max(1, math.ceil(DRIVER_WATCHDOG_S * rate)),
+            'arm_when_steady_s': DRIVER_ARM_WHEN_STEADY_S,
         }
         params['pose_estimator']['dt_s'] = 1.0 / rate
         params['controller']['dt_s'] = 1.0 / rate
@@ -347,6 +350,12 @@ DRIVER_WATCHDOG_S = 0.2
 chain of Python processes on 2 shared cores has command gaps up to ~0.1 s (measured); the
 driver's 20-period default would land the platen mid-run. A dead controller still lands it
 0.2 s after its last command."""
+
+DRIVER_ARM_WHEN_STEADY_S = 1.0
+"""Driver stage: the driver arms only once the commands have been steady this long [s]
+(``arm_when_steady_s``). While the processes discover each other, the loop stalls for up to
+0.34 s (measured: a controller's publish delayed 335 ms until its setpoint subscription had
+matched); armed at once, such a stall tripped the 0.2 s watchdog before take-off."""
 
 
 def _check_choice(what: str, value: str, choices: Sequence[str]) -> None:

@@ -187,6 +187,11 @@ class Driver:
         with self._lock:
             self.safety.arm()
 
+    def arm_when_steady(self, periods: int) -> None:
+        """Arm once commands have arrived steadily for ``periods`` periods (safety rule 8)."""
+        with self._lock:
+            self.safety.arm_when_steady(periods)
+
     def disarm(self) -> None:
         """Outputs to zero at once."""
         with self._lock:

@@ -127,12 +127,24 @@ class DriverNode(LifecycleNode):
         if self.driver is None:
             return FAILURE
         self._first_sample.wait(timeout=FIRST_SAMPLE_S)
+        assert self.settings is not None
+        steady_s = self.settings.arm_when_steady_s
         try:
-            self.driver.arm()
+            if steady_s > 0.0:
+                periods = max(1, math.ceil(steady_s * self.settings.driver.rate_hz))
+                self.driver.arm_when_steady(periods)
+            else:
+                self.driver.arm()
         except DriverError as error:
             self.get_logger().error(f'activate: arming refused: {error}')
             return FAILURE
-        self.get_logger().info('armed')
+        if steady_s > 0.0:
+            self.get_logger().info(
+                f'activated: arming once commands have been steady for {steady_s:g} s '
+                f'({periods} periods; outputs zero until then)'
+            )
+        else:
+            self.get_logger().info('armed')
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:

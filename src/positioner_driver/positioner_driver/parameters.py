@@ -36,6 +36,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('stage_file', '', "stage description YAML [path]; '' = the package default"),
     ParameterSpec('autostart', True, 'configure + activate (= arm) at start-up [bool]'),
     ParameterSpec(
+        'arm_when_steady_s',
+        0.0,
+        'activate arms only once commands have arrived with no gap over 3 periods for this '
+        'long (outputs zero until then) [s]; 0 = arm at once',
+        0.0,
+        60.0,
+    ),
+    ParameterSpec(
         'watchdog_periods', 20, 'periods without a fresh command before landing [1]', 1, 100000
     ),
     ParameterSpec(
@@ -114,6 +122,7 @@ class DriverSettings:
     driver: DriverConfig
     backend_options: Mapping[str, Any]
     autostart: bool
+    arm_when_steady_s: float
     status_rate_hz: float
     diagnostics_rate_hz: float
     true_state_decimation: int
@@ -192,6 +201,7 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         ),
         backend_options=options,
         autostart=bool(values['autostart']),
+        arm_when_steady_s=float(values['arm_when_steady_s']),
         status_rate_hz=float(values['status_rate_hz']),
         diagnostics_rate_hz=float(values['diagnostics_rate_hz']),
         true_state_decimation=int(values['true_state_decimation']),

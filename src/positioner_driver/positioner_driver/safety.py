@@ -21,6 +21,12 @@ Rules applied every period to the current command (in this order):
    mean of their last outputs (so the platen descends level) and ramp linearly to zero over
    ``landing_duration_s`` -- the buoyancy-offloaded platen settles onto its end stops.
 7. Outside ARMED and LANDING the output is exactly zero.
+8. Arming when steady (:meth:`SafetySupervisor.arm_when_steady`, the driver's
+   ``arm_when_steady_s``): the supervisor stays DISARMED, outputs zero, until valid commands
+   have arrived with no gap over :data:`STEADY_GAP_PERIODS` periods for the asked number of
+   periods in a row, then arms. A loop that is still connecting (DDS discovery stalls the
+   processes for up to ~0.35 s at start-up) is never armed into, so its hiccups cannot trip
+   the watchdog of a platen that has not yet taken off.
 """
 
 from __future__ import annotations
@@ -129,6 +135,10 @@ def validate_command(command: npt.ArrayLike) -> FloatArray | None:
     return array
 
 
+STEADY_GAP_PERIODS = 3
+"""Most periods between two commands of a stream that counts as steady (rule 8)."""
+
+
 class SafetySupervisor:
     """Applies the safety rules of the module docstring. Not thread-safe (the driver locks)."""
 
@@ -149,6 +159,9 @@ class SafetySupervisor:
         self._fault_after_landing = False
         self._sensors_ok: bool | None = None
         self._sensor_reason = 'no sensor sample yet'
+        self._arm_after = 0  # rule 8: periods of steady commands still wanted (0 = not asked)
+        self._steady_periods = 0
+        self._offer_age = STEADY_GAP_PERIODS + 1
 
     # -- operator requests ------------------------------------------------------------------
     def arm(self) -> None:
@@ -159,13 +172,34 @@ class SafetySupervisor:
             raise SafetyError('cannot arm while landing; wait for the landing to finish')
         if not self._sensors_ok:
             raise SafetyError(f'cannot arm: {self._sensor_reason}')
+        self._arm_after = 0
         self.state = DriverState.ARMED
         self.fault_reason = ''
         self._target = None
         self._age_periods = 0
 
+    def arm_when_steady(self, periods: int) -> None:
+        """Arm once the command stream has been steady for ``periods`` periods (rule 8).
+
+        From DISARMED or FAULT (as :meth:`arm`); outputs stay zero until then. :meth:`arm`,
+        :meth:`disarm` and a fault cancel the request.
+        """
+        if periods < 1:
+            raise ValueError(f'arm_when_steady needs periods >= 1, got {periods}')
+        if self.state in (DriverState.ARMED, DriverState.LANDING):
+            raise SafetyError(f'cannot wait to arm while {self.state.name}')
+        self._arm_after = periods
+        self._steady_periods = 0
+        self._offer_age = STEADY_GAP_PERIODS + 1
+
+    @property
+    def arm_pending(self) -> bool:
+        """True while :meth:`arm_when_steady` waits for a steady command stream."""
+        return self._arm_after > 0
+
     def disarm(self) -> None:
         """Outputs to zero at once (the platen sinks onto its stops under 5 % of its weight)."""
+        self._arm_after = 0
         if self._fault_after_landing:
             self.state = DriverState.FAULT
         elif self.state != DriverState.FAULT:
@@ -195,12 +229,16 @@ class SafetySupervisor:
             return
         self.state = DriverState.FAULT
         self.fault_reason = reason
+        self._arm_after = 0
         self._stop_outputs()
 
     # -- command stream ---------------------------------------------------------------------
     def submit(self, command: npt.ArrayLike) -> bool:
         """Offer a controller command [A]; True if accepted as the new target."""
         array = validate_command(command)
+        if array is not None and self._arm_after and self.state != DriverState.ARMED:
+            self._offer_age = 0  # rule 8: counts towards arming, is not a target yet
+            return False
         if array is None or self.state != DriverState.ARMED:
             self.rejected_commands += 1
             return False
@@ -225,6 +263,8 @@ class SafetySupervisor:
         self._sensor_reason = sensor_reason or ('sensors OK' if sensors_ok else 'sensor fault')
         if not sensors_ok and self.state in (DriverState.ARMED, DriverState.LANDING):
             self.fault(f'sensor fault: {self._sensor_reason}')
+        if self._arm_after:
+            self._count_steady()
         if self.state == DriverState.ARMED and self._target is not None:
             if self._age_periods >= self.config.watchdog_periods:
                 self.watchdog_trips += 1
@@ -254,6 +294,14 @@ class SafetySupervisor:
         if power > cfg.total_power_limit_w:
             slewed = slewed * math.sqrt(cfg.total_power_limit_w / power)
         return slewed
+
+    def _count_steady(self) -> None:
+        """Rule 8, once per period while an arm is pending."""
+        steady = self._offer_age <= STEADY_GAP_PERIODS
+        self._steady_periods = self._steady_periods + 1 if steady else 0
+        self._offer_age += 1
+        if self._steady_periods >= self._arm_after and self._sensors_ok:
+            self.arm()
 
     def _landing_target(self) -> FloatArray:
         cfg = self.config

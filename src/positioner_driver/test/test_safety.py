@@ -151,3 +151,71 @@ def test_arming_during_a_landing_is_refused(stage: Stage) -> None:
     supervisor.land()
     with pytest.raises(SafetyError, match='landing'):
         supervisor.arm()
+
+
+# -- rule 8: arming when the command stream is steady ---------------------------------------
+def _pending(stage: Stage, periods: int) -> SafetySupervisor:
+    s = SafetySupervisor(SafetyConfig.from_stage(stage, PERIOD_S))
+    s.step(True)  # a good sensor sample
+    s.arm_when_steady(periods)
+    return s
+
+
+def test_arming_when_steady_waits_with_zero_outputs_while_no_command_comes(stage: Stage) -> None:
+    s = _pending(stage, 10)
+    for _ in range(100):
+        assert not np.any(s.step(True))
+    assert s.state == DriverState.DISARMED and s.arm_pending
+
+
+def test_arming_when_steady_arms_after_exactly_the_asked_periods_of_commands(stage: Stage) -> None:
+    s = _pending(stage, 10)
+    for k in range(10):
+        assert not s.submit(np.full(8, 0.01))  # not a target while waiting
+        assert not np.any(s.step(True))
+        assert s.state == (DriverState.ARMED if k == 9 else DriverState.DISARMED)
+    assert not s.arm_pending and s.rejected_commands == 0
+    assert s.submit(np.full(8, 0.01))  # now a target
+    assert np.any(s.step(True))
+
+
+@pytest.mark.parametrize(('gap', 'armed_after'), [(3, 10), (4, 19)])
+def test_a_gap_longer_than_the_steady_limit_restarts_the_count(
+    stage: Stage, gap: int, armed_after: int
+) -> None:
+    """5 periods with commands, ``gap`` without, then commands until armed (needs 10): a
+    gap of up to 3 periods still counts as steady, a longer one starts the count again."""
+    s = _pending(stage, 10)
+    periods = 0
+    for k in range(40):
+        if not 5 <= k < 5 + gap:
+            s.submit(np.zeros(8))
+        s.step(True)
+        periods += 1
+        if s.state == DriverState.ARMED:
+            break
+    assert periods == armed_after
+
+
+def test_disarm_and_invalid_commands_do_not_arm_a_pending_supervisor(stage: Stage) -> None:
+    s = _pending(stage, 3)
+    for _ in range(5):
+        s.submit(np.full(8, np.nan))
+        s.step(True)
+    assert s.state == DriverState.DISARMED
+    s.disarm()
+    for _ in range(5):
+        s.submit(np.zeros(8))
+        s.step(True)
+    assert s.state == DriverState.DISARMED and not s.arm_pending
+
+
+def test_arming_when_steady_waits_for_good_sensors(stage: Stage) -> None:
+    s = _pending(stage, 2)
+    for _ in range(5):
+        s.submit(np.zeros(8))
+        s.step(False, 'z1 OUT_OF_RANGE')
+    assert s.state == DriverState.DISARMED and s.arm_pending
+    s.submit(np.zeros(8))
+    s.step(True)
+    assert s.state == DriverState.ARMED
