@@ -43,7 +43,9 @@ FIFO_PRIORITY = 50
 
 
 # --------------------------------------------------------------------------- child side
-def _sim_overrides(mode: str, rate_hz: float, duration_s: float, priority: int) -> list[Any]:
+def _sim_overrides(
+    mode: str, rate_hz: float, duration_s: float, priority: int, spin_wait: bool = False
+) -> list[Any]:
     from rclpy.parameter import Parameter
 
     from positioner_description import load_stage
@@ -59,6 +61,7 @@ def _sim_overrides(mode: str, rate_hz: float, duration_s: float, priority: int) 
         Parameter('initial_currents', value=hover),
         Parameter('seed', value=1),
         Parameter('realtime_priority', value=priority),
+        Parameter('spin_wait', value=spin_wait),
     ]
 
 
@@ -144,6 +147,7 @@ def child_sim(
     out: Path,
     profile: Path | None = None,
     priority: int = 0,
+    spin_wait: bool = False,
 ) -> None:
     """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
 
@@ -165,7 +169,8 @@ def child_sim(
     try:
         capacity = int(duration_s * rate_hz) + 100
         sim = _timed_sim_class()(
-            capacity, parameter_overrides=_sim_overrides(mode, rate_hz, duration_s, priority)
+            capacity,
+            parameter_overrides=_sim_overrides(mode, rate_hz, duration_s, priority, spin_wait),
         )
         nodes.append(sim)
         if composed:
@@ -199,6 +204,7 @@ def child_sim(
         summary['intra_process'] = intra is not None
         summary['priority'] = priority
         summary['priority_refused'] = refused
+        summary['spin_wait'] = spin_wait
         out.write_text(json.dumps(summary), encoding='utf8')
     finally:
         executor.shutdown()
@@ -218,7 +224,12 @@ def _env() -> dict[str, str]:
 
 
 def measure(
-    mode: str, rate_hz: float, duration_s: float, topology: str, priority: int = 0
+    mode: str,
+    rate_hz: float,
+    duration_s: float,
+    topology: str,
+    priority: int = 0,
+    spin_wait: bool = False,
 ) -> dict[str, Any]:
     """One measurement in child processes; the sim's summary dict (see ``_summary``).
 
@@ -249,6 +260,8 @@ def measure(
     ]
     if composed:
         command.append('--composed')
+    if spin_wait:
+        command.append('--spin-wait')
     params = _node_params(mode, rate_hz, priority)
     others = (
         []
@@ -290,6 +303,8 @@ def _delivery(r: dict[str, Any]) -> str:
 
 
 def _priority(r: dict[str, Any]) -> str:
+    if r.get('spin_wait'):
+        return '; sim spin_wait (its loop thread busy-waits: one whole core)'
     if not r.get('priority'):
         return ''
     return f'; every node realtime_priority {r["priority"]} (SCHED_FIFO)'
@@ -424,8 +439,13 @@ def run() -> list[dict[str, Any]]:
     fifo = f', SCHED_FIFO {FIFO_PRIORITY}'
     r = measure('realtime', 1000.0, REALTIME_S, 'composed', FIFO_PRIORITY)
     rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', fifo)
+    spin = ', sim spin_wait'
+    r = measure('realtime', 1000.0, REALTIME_S, 'composed', spin_wait=True)
+    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', spin)
     r = measure('realtime', 500.0, REALTIME_S, 'processes')
     rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
+    r = measure('realtime', 500.0, REALTIME_S, 'processes', spin_wait=True)
+    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', spin)
     r = measure('realtime', 500.0, REALTIME_S, 'processes', FIFO_PRIORITY)
     rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', fifo)
     r = measure('realtime', 1000.0, REALTIME_S, 'processes')
@@ -447,6 +467,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--composed', action='store_true')
     parser.add_argument('--out', type=Path)
     parser.add_argument('--priority', type=int, default=0, help='realtime_priority of all nodes')
+    parser.add_argument('--spin-wait', action='store_true', help='the sim busy-waits (spin_wait)')
     parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
     parser.add_argument(
         '--one',
@@ -464,11 +485,12 @@ def main(argv: list[str] | None = None) -> int:
             args.out,
             args.profile,
             args.priority,
+            args.spin_wait,
         )
         return 0
     if args.one:
         mode, rate, topology = args.one
-        result = measure(mode, float(rate), args.duration, topology, args.priority)
+        result = measure(mode, float(rate), args.duration, topology, args.priority, args.spin_wait)
         print(json.dumps(result, indent=1))
         return 0
     for row in run():

@@ -71,6 +71,13 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')
     ),
     ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
+    ParameterSpec(
+        'spin_wait',
+        False,
+        'realtime: busy-wait for each sample time instead of sleeping, so the loop thread '
+        'takes a whole core but never waits for an idle CPU to wake up (on a VM that took '
+        '2-9 ms); not together with realtime_priority',
+    ),
     ParameterSpec('stage_path', '', 'stage description YAML; empty = the installed one'),
     ParameterSpec(
         'seed', 0, 'seed of all random streams (noise, dropouts, spikes) [1]', 0, 2**31 - 1
@@ -148,6 +155,11 @@ def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
     """Build the SimConfig from the node's parameter values (missing ones take defaults)."""
     v: dict[str, Any] = {spec.name: spec.default for spec in PARAMETERS}
     v.update(values)
+    if v['spin_wait'] and int(v[PRIORITY_PARAMETER]) > 0:
+        raise ConfigError(
+            f'spin_wait with {PRIORITY_PARAMETER} {v[PRIORITY_PARAMETER]}: a SCHED_FIFO thread '
+            'that never sleeps starves everything else on its CPU; choose one'
+        )
     disturbances: tuple[WrenchDisturbance, ...] = ()
     kind = str(v['disturbance_kind'])
     if kind != 'none':

@@ -105,6 +105,7 @@ class SimNode(Node):
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
         self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
+        self.spin_wait = bool(values['spin_wait'])
         self.sim = Simulator(stage, config_from_parameters(values))
         warm_up(stage)  # load every sim kernel from numba's cache now, not in the loop
         self.loop_started = math.nan
@@ -297,15 +298,32 @@ def wait_for_peers(node: SimNode, executor: Any) -> None:
 
 def _wait_realtime(node: SimNode, executor: Any, deadline: float) -> None:
     """Until the monotonic ``deadline``: spin until the answering command, then sleep."""
+    index = node.sim.sample_index
+    if node.spin_wait:
+        _poll_until(node, executor, deadline, index)
+        return
     if not node.expects_commands:  # nothing to wait for: one timed wait serves any callbacks
         _spin_until(executor, deadline)
         return
-    index = node.sim.sample_index
     if _spin_until(executor, deadline, lambda: node.command_index >= index):
         node.serve(executor)
         remaining = deadline - time.monotonic()
         if remaining > 0.0:
             time.sleep(remaining)
+
+
+def _poll_until(node: SimNode, executor: Any, deadline: float, index: int) -> None:
+    """``spin_wait``: poll (never block) until ``deadline``, serving the answering command.
+
+    The CPU never goes idle: an idle (virtual) CPU woke up 2-9 ms late (docs/realtime.md).
+    """
+    waiting = node.expects_commands
+    while time.monotonic() < deadline:
+        if waiting and node.command_index >= index:
+            node.serve(executor)
+            waiting = False
+        if waiting or not node.expects_commands:
+            executor.spin_once(timeout_sec=0.0)
 
 
 def run_realtime(node: SimNode, executor: Any) -> None:
@@ -359,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     executor.add_node(node)
     logger = node.get_logger()
     apply_and_report(node.realtime_priority, 'sim loop thread', logger.info, logger.warning)
-    wall = time.monotonic()
+    wall, cpu = time.monotonic(), time.thread_time()
     code = 0
     loop = math.nan
     try:
@@ -378,7 +396,8 @@ def main(argv: list[str] | None = None) -> int:
             f'sim done: {samples} samples, {node.sim.time_s:.3f} s simulated in {wall:.3f} s '
             f'wall, loop {loop:.3f} s ({samples / loop if loop > 0 else 0.0:.1f} samples/s), '
             f'stats {node.stats}, '
-            f'max lateness {node.max_lateness_s * 1e3:.3f} ms'
+            f'max lateness {node.max_lateness_s * 1e3:.3f} ms, '
+            f'loop thread CPU {time.thread_time() - cpu:.3f} s'
         )
         executor.shutdown()
         node.destroy_node()

@@ -19,6 +19,7 @@ from positioner_description.scheduling import fifo_threads
 from positioner_description.topics import CLOCK, COIL_CURRENTS, SENSORS, SIM_TRUE_STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_sim import equilibrium_currents
+from positioner_sim.errors import ConfigError
 from positioner_sim.node_params import config_from_parameters
 from positioner_sim.sim_node import qos_from_spec
 
@@ -101,8 +102,10 @@ def _summary(log: str) -> dict[str, float]:
         r'sim done: (\d+) samples, ([\d.]+) s simulated in [\d.]+ s wall, loop ([\d.]+) s', log
     )
     stats = re.search(r"'overruns': (\d+), 'timeouts': (\d+)", log)
-    assert head and stats, log
+    cpu = re.search(r'loop thread CPU ([\d.]+) s', log)
+    assert head and stats and cpu, log
     return {
+        'loop_cpu_s': float(cpu.group(1)),
         'samples': float(head.group(1)),
         'sim_s': float(head.group(2)),
         'loop_s': float(head.group(3)),
@@ -172,7 +175,35 @@ def test_realtime_samples_at_the_rate_on_a_drift_free_schedule(
     offsets = np.array(answerer.stamps) - indices * 1e-3
     drift = np.min(offsets[-500:]) - np.min(offsets[:500])
     assert abs(drift) < 0.02, drift
+    # between samples the loop thread sleeps (~20 % of a core at 1 kHz, measured)
+    assert summary['loop_cpu_s'] < 0.5 * summary['loop_s'], summary
     print(f'realtime: {len(indices)} of 3000 samples answered, overruns {summary["overruns"]}')
+
+
+def test_spin_wait_busy_waits_between_samples_on_the_same_schedule(
+    start_node: Any, answerer: Answerer
+) -> None:
+    params = {
+        'clock_mode': 'realtime',
+        'duration_s': 1.0,
+        'rate_hz': 1000.0,
+        'spin_wait': True,
+        'initial_pose': [0.0, 0.0, 2e-3, 0.0, 0.0, 0.0],
+        'initial_currents': answerer.currents,
+    }
+    sim = start_node('positioner_sim', 'sim', parameters=params)
+    _spin_while_running(answerer, sim, timeout_s=60.0)
+    summary = _summary(sim.log_text())
+    assert summary['samples'] == 1000
+    assert 1.0 <= summary['loop_s'] < 1.5
+    assert answerer.indices and answerer.indices[-1] == 1000
+    # the loop thread never sleeps: it is on the CPU for (nearly) the whole loop
+    assert summary['loop_cpu_s'] > 0.5 * summary['loop_s'], summary
+
+
+def test_spin_wait_with_a_realtime_priority_is_refused_with_the_reason() -> None:
+    with pytest.raises(ConfigError, match='spin_wait with realtime_priority 10'):
+        config_from_parameters({'spin_wait': True, 'realtime_priority': 10})
 
 
 def test_node_parameters_translate_into_the_sim_config() -> None:
