@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from positioner_bringup.graph import DRIVER_RATE_HZ, DRIVER_WATCHDOG_S, ProcessGraph, plan_graph
+from positioner_bringup.graph import DRIVER_RATE_HZ, DRIVER_WATCHDOG_S, plan_graph
+from positioner_bringup.graph_run import ProcessGraph
 from positioner_description import load_stage
 
 TRUTH_DECIMATION = 5

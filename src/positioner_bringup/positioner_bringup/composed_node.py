@@ -1,7 +1,7 @@
 """Composed topology: every node of a run in ONE process on ONE executor.
 
 ``python -m positioner_bringup.composed_node PLAN.json`` (written by
-:class:`positioner_bringup.graph.ProcessGraph`; also the ``composed`` executable). The node
+:class:`positioner_bringup.graph_run.ProcessGraph`; also the ``composed`` executable). The node
 classes are instantiated as they are (``SimNode()``, ``PoseEstimatorNode()``, ...) and get
 their parameters exactly as separate processes do: the same params files, passed as the
 context's ``--params-file`` arguments (each file is keyed by node name). Messages between the

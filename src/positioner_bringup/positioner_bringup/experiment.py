@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from positioner_bringup.errors import BringupError
-from positioner_bringup.graph import GraphPlan, ProcessGraph, plan_graph
+from positioner_bringup.graph import GraphPlan, plan_graph
+from positioner_bringup.graph_run import ProcessGraph
 from positioner_bringup.processes import ParamValue
 
 PAPER_EXPERIMENTS = ('z_ramp', 'y_sine', 'spiral')
