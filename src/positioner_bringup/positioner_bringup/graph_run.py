@@ -60,8 +60,9 @@ class ProcessGraph:
             for key in first:
                 self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
             if 'recorder' in self.processes:
-                self.processes['recorder'].wait_for_log(
-                    'recording /positioner/sensors', timeout_s=ready_timeout_s
+                # its subscription's side of the match (the subscription alone is not enough)
+                self.processes['recorder'].wait_for_matches(
+                    '/positioner/sensors', 'publisher', 1, timeout_s=ready_timeout_s
                 )
             self._start_node(last)
             self.processes[last].wait_for_log('ready', timeout_s=ready_timeout_s)
