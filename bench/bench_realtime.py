@@ -302,7 +302,7 @@ def _delivery(r: dict[str, Any]) -> str:
     return '; in-process delivery' if r.get('intra_process') else ''
 
 
-def _priority(r: dict[str, Any]) -> str:
+def _loop_options(r: dict[str, Any]) -> str:
     if r.get('spin_wait'):
         return '; sim spin_wait (its loop thread busy-waits: one whole core)'
     if not r.get('priority'):
@@ -351,7 +351,7 @@ def _realtime_rows(
             f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
             f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
             f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
-            f'{r["loadavg"]:.1f}{_priority(r)}',
+            f'{r["loadavg"]:.1f}{_loop_options(r)}',
         },
         {
             'name': f'{label}: missed cycles',

@@ -102,6 +102,21 @@ def _wait(predicate: Callable[[], bool], timeout_s: float = 20.0, spin: Any = No
     return predicate()
 
 
+def _attached(*attach: Node) -> IntraProcess:
+    """In-process delivery among ``attach``, attached in that order."""
+    intra = IntraProcess()
+    for node in attach:
+        intra.add_node(node)
+    return intra
+
+
+def _events_executor(*spun: Node) -> EventsExecutor:
+    executor = EventsExecutor()
+    for node in spun:
+        executor.add_node(node)
+    return executor
+
+
 def _child(script: str, *args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, '-c', script, *args], stdout=subprocess.PIPE, text=True
@@ -116,9 +131,7 @@ def test_a_local_subscriber_gets_the_published_object_before_publish_returns(
     sub_node, pub_node = nodes('sub'), nodes('pub')
     sub_node.create_subscription(Int64, topic, got.append, RELIABLE)
     pub = pub_node.create_publisher(Int64, topic, RELIABLE)
-    intra = IntraProcess()
-    intra.add_node(sub_node)
-    intra.add_node(pub_node)
+    intra = _attached(sub_node, pub_node)
     msg = Int64(data=7)
     pub.publish(msg)
     assert got == [msg] and got[0] is msg  # no copy, no executor, no DDS
@@ -136,12 +149,8 @@ def test_an_external_subscriber_gets_every_message_over_dds_and_locals_get_each_
     sub_node, pub_node = nodes('sub'), nodes('pub')
     sub_node.create_subscription(Int64, topic, lambda m: got.append(m.data), RELIABLE)
     pub = pub_node.create_publisher(Int64, topic, QoSProfile(depth=1000))
-    intra = IntraProcess()
-    intra.add_node(sub_node)
-    intra.add_node(pub_node)
-    executor = EventsExecutor()
-    executor.add_node(sub_node)
-    executor.add_node(pub_node)
+    _delivery = _attached(sub_node, pub_node)
+    executor = _events_executor(sub_node, pub_node)
     child = _child(EXTERNAL_SUBSCRIBER, topic, str(N))
     try:
         assert _wait(lambda: pub.get_subscription_count() == 2), 'external never matched'
@@ -168,9 +177,7 @@ def test_a_raw_subscriber_gets_the_serialized_message_once_per_publish(
     sub_node.create_subscription(CoilCurrents, topic, raw.append, RELIABLE, raw=True)
     sub_node.create_subscription(CoilCurrents, topic, typed.append, RELIABLE)
     pub = pub_node.create_publisher(CoilCurrents, topic, RELIABLE)
-    intra = IntraProcess()
-    intra.add_node(sub_node)
-    intra.add_node(pub_node)
+    _delivery = _attached(sub_node, pub_node)
     msg = CoilCurrents()
     for k in range(3):  # one reused message object, as the controller does
         msg.sample_index = k
@@ -216,9 +223,7 @@ def test_a_late_local_subscriber_gets_the_latched_history_of_a_transient_local_p
     topic = _topic('latched')
     pub_node, sub_node = nodes('pub'), nodes('sub')
     pub = pub_node.create_publisher(Int64, topic, LATCHED)
-    intra = IntraProcess()
-    intra.add_node(pub_node)
-    intra.add_node(sub_node)
+    _delivery = _attached(pub_node, sub_node)
     msg = Int64()
     for i in range(5):  # a reused object: the history must hold copies
         msg.data = i
@@ -295,12 +300,8 @@ def test_a_publish_from_another_thread_is_delivered_in_the_executor_thread(
         Int64, topic, lambda m: got.append((m.data, threading.get_ident())), QoSProfile(depth=10)
     )
     pub = pub_node.create_publisher(Int64, topic, QoSProfile(depth=10))
-    intra = IntraProcess()
-    intra.add_node(sub_node)
-    intra.add_node(pub_node)
-    executor = EventsExecutor()
-    executor.add_node(sub_node)
-    executor.add_node(pub_node)
+    _delivery = _attached(sub_node, pub_node)
+    executor = _events_executor(sub_node, pub_node)
     msg = Int64()
 
     def publish_all() -> None:
@@ -328,8 +329,7 @@ def test_external_publishers_on_a_bypassed_topic_are_reported(
     node = nodes('both')
     node.create_subscription(Int64, topic, got.append, QoSProfile(depth=10))
     node.create_publisher(Int64, topic, QoSProfile(depth=10))
-    intra = IntraProcess()
-    intra.add_node(node)
+    intra = _attached(node)
     child = _child(EXTERNAL_PUBLISHER, topic)
     try:
         assert _wait(lambda: intra.external_publishers() == {topic: 1})
@@ -358,8 +358,7 @@ def test_a_subscription_created_after_attaching_is_converted_at_creation(
     topic = _topic('late')
     node = nodes('both')
     pub = node.create_publisher(Int64, topic, RELIABLE)
-    intra = IntraProcess()
-    intra.add_node(node)
+    _delivery = _attached(node)
     got: list[Any] = []
     sub = node.create_subscription(Int64, topic, got.append, RELIABLE)
     pub.publish(Int64(data=3))

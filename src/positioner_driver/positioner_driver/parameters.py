@@ -20,6 +20,7 @@ from positioner_description.scheduling import (
 from positioner_driver.calibration import default_calibration_path
 from positioner_driver.driver import DriverConfig
 from positioner_driver.errors import ConfigError
+from positioner_driver.safety import STEADY_GAP_PERIODS
 from positioner_driver.sim_backend import FAULT_KINDS
 
 ParamValue = bool | int | float | str
@@ -38,8 +39,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'arm_when_steady_s',
         0.0,
-        'activate arms only once commands have arrived with no gap over 3 periods for this '
-        'long (outputs zero until then) [s]; 0 = arm at once',
+        f'activate arms only once commands have arrived with no gap over {STEADY_GAP_PERIODS} '
+        'periods for this long (outputs zero until then) [s]; 0 = arm at once',
         0.0,
         60.0,
     ),

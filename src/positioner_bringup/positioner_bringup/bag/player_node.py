@@ -97,7 +97,8 @@ def _spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
         executor.spin_once(timeout_sec=min(left, 0.05))
 
 
-def _wait_for_subscribers(node: PlayerNode, executor: SingleThreadedExecutor) -> None:
+def _wait_to_start(node: PlayerNode, executor: SingleThreadedExecutor) -> None:
+    """Wait for ``wait_for_subscribers`` matches, then for ``start_file`` (if set)."""
     need = int(node.get_parameter('wait_for_subscribers').value)
     end = time.monotonic() + float(node.get_parameter('wait_timeout_s').value)
     while need > 0 and time.monotonic() < end:
@@ -121,7 +122,7 @@ def _wait_for_subscribers(node: PlayerNode, executor: SingleThreadedExecutor) ->
 
 def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
     """Publish every message of the chosen topics; return how many were sent."""
-    _wait_for_subscribers(node, executor)
+    _wait_to_start(node, executor)
     sent = 0
     first: int | None = None
     t0 = time.monotonic()
