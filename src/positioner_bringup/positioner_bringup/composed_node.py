@@ -13,7 +13,8 @@ serves all nodes' timers, services and external messages; the simulator's own lo
 realtime loop drives it.
 All nodes share that one thread, so it runs at the highest ``realtime_priority`` any node
 asks for (:func:`apply_highest_priority`, once); the driver's sample loop keeps its own thread
-and applies its own.
+and applies its own. The process is pinned to every CPU any node's ``cpu_affinity`` names
+(:func:`composed_affinity`).
 
 Prints ``composed ready`` once every node is constructed, ``PROGRESS t=<sim s>`` twice a
 second (wall), and closes the recorder's bag on SIGINT / SIGTERM or at the end.
@@ -32,6 +33,11 @@ from typing import Any
 
 from positioner_bringup.intra_process_node import IntraProcess, from_env
 from positioner_control.ros_node import make_executor
+from positioner_description.affinity import (
+    AFFINITY_PARAMETER,
+    apply_affinity_and_report,
+    cpus_from_value,
+)
 from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
 
 PROGRESS_PERIOD_S = 0.5
@@ -96,6 +102,15 @@ def apply_highest_priority(nodes: Iterable[Any]) -> str | None:
     return apply_and_report(priority, 'composed spin thread', logger.info, logger.warning)
 
 
+def composed_affinity(nodes: Iterable[Any]) -> frozenset[int]:
+    """Every CPU the nodes' ``cpu_affinity`` names (empty: no node asks to be pinned)."""
+    cpus: frozenset[int] = frozenset()
+    for node in nodes:
+        if node.has_parameter(AFFINITY_PARAMETER):
+            cpus |= cpus_from_value(node.get_parameter(AFFINITY_PARAMETER).value)
+    return cpus
+
+
 def run(plan: dict[str, Any]) -> int:
     """Build, run until the stage is done (or interrupted), close the bag. Exit code."""
     import rclpy
@@ -119,6 +134,8 @@ def run(plan: dict[str, Any]) -> int:
             print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
         executor.add_node(clock_node)
         print('composed ready: ' + ', '.join(nodes), flush=True)
+        logger = stage.get_logger()
+        apply_affinity_and_report(composed_affinity(nodes.values()), logger.info, logger.warning)
         apply_highest_priority(nodes.values())
         wall, cpu = time.monotonic(), time.process_time()
         _run_stage(plan, stage, executor)

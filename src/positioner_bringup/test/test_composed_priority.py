@@ -1,4 +1,5 @@
-"""Composed topology: the one shared thread runs at the highest realtime_priority asked for."""
+"""Composed topology: the one shared thread runs at the highest realtime_priority asked for,
+and the process is pinned to every CPU a node asks for."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from positioner_bringup.composed_node import apply_highest_priority
-from positioner_control.ros_node import declare_realtime_priority
+from positioner_bringup.composed_node import apply_highest_priority, composed_affinity
+from positioner_control.ros_node import declare_cpu_affinity, declare_realtime_priority
 
 pytestmark = pytest.mark.ros
 
@@ -66,3 +67,20 @@ def test_no_priority_is_applied_when_every_composed_node_asks_for_0(nodes: list[
     thread.start()
     thread.join()
     assert seen == {'reason': None, 'policy': os.SCHED_OTHER}
+
+
+def test_the_composed_process_is_pinned_to_every_cpu_any_node_names() -> None:
+    rclpy.init()
+    made: list[Node] = []
+    try:
+        for name, cpus in (('stage', '1'), ('estimator', '0,1'), ('free', ''), ('other', '3')):
+            node = Node(name, parameter_overrides=[Parameter('cpu_affinity', value=cpus)])
+            declare_cpu_affinity(node)
+            made.append(node)
+        made.append(Node('undeclared'))
+        assert composed_affinity(made) == {0, 1, 3}
+        assert composed_affinity(made[2:3] + made[4:]) == frozenset()
+    finally:
+        for node in made:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
 from positioner_control.ros_node import (
+    declare_cpu_affinity,
     declare_realtime_priority,
     publisher_match_events,
     qos_from_spec,
@@ -141,6 +142,7 @@ class PoseEstimatorNode(Node):
     def _declare_parameters(self) -> None:
         declare_parameters(self, PARAMETERS)
         declare_realtime_priority(self)  # read-only, applied by the spinning thread
+        declare_cpu_affinity(self)  # read-only, applied to the process before spinning
 
     def _config(self) -> EstimatorConfig:
         values = {

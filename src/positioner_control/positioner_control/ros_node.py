@@ -3,8 +3,8 @@
 The QoS of a topic comes from its plain-data spec in ``positioner_description.topics``; the
 executor is rclpy's EventsExecutor where available (spun with timeouts: its ``spin()`` without
 one hangs in Jazzy, see docs/realtime.md). Each loop node declares ``realtime_priority``
-(:func:`declare_realtime_priority`) and :func:`spin_until_shutdown` applies it in the spinning
-thread.
+(:func:`declare_realtime_priority`) and ``cpu_affinity`` (:func:`declare_cpu_affinity`);
+:func:`spin_until_shutdown` pins the process and applies the priority in the spinning thread.
 """
 
 from __future__ import annotations
@@ -14,6 +14,13 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from positioner_description.affinity import (
+    AFFINITY_PARAMETER,
+    AFFINITY_SPEC,
+    apply_affinity_and_report,
+    cpus_from_value,
+)
+from positioner_description.parameter_node import descriptor_of
 from positioner_description.qos_node import (
     make_executor,
     publisher_match_events,
@@ -28,7 +35,9 @@ from positioner_description.scheduling import (
 )
 
 __all__ = [
+    'apply_node_affinity',
     'apply_node_priority',
+    'declare_cpu_affinity',
     'declare_realtime_priority',
     'make_executor',
     'publisher_match_events',
@@ -49,6 +58,24 @@ def declare_realtime_priority(node: Node) -> int:
     return int(node.declare_parameter(PRIORITY_PARAMETER, 0, descriptor).value)
 
 
+def declare_cpu_affinity(node: Node) -> frozenset[int]:
+    """Declare the read-only ``cpu_affinity`` parameter (CPU list, default '' = unpinned).
+
+    Returns the CPUs; raises ValueError (from ``cpus_from_value``) for a malformed value.
+    """
+    spec = AFFINITY_SPEC
+    value = node.declare_parameter(spec.name, spec.declared_default, descriptor_of(spec)).value
+    return cpus_from_value(value)
+
+
+def apply_node_affinity(node: Node) -> None:
+    """Pin the whole process to ``node``'s ``cpu_affinity`` (if declared), and log it."""
+    if node.has_parameter(AFFINITY_PARAMETER):
+        logger = node.get_logger()
+        cpus = cpus_from_value(node.get_parameter(AFFINITY_PARAMETER).value)
+        apply_affinity_and_report(cpus, logger.info, logger.warning)
+
+
 def apply_node_priority(node: Node) -> None:
     """Apply ``node``'s ``realtime_priority`` (if declared) to the calling thread, and log it."""
     if node.has_parameter(PRIORITY_PARAMETER):
@@ -60,10 +87,12 @@ def apply_node_priority(node: Node) -> None:
 def spin_until_shutdown(node: Node) -> int:
     """Spin ``node`` on its own executor until shutdown or Ctrl-C, then clean up; returns 0.
 
-    The node's ``realtime_priority`` (if declared) is applied to this (the spinning) thread.
+    The node's ``cpu_affinity`` (if declared) pins the process first; its ``realtime_priority``
+    (if declared) is then applied to this (the spinning) thread.
     """
     executor = make_executor()
     executor.add_node(node)
+    apply_node_affinity(node)
     apply_node_priority(node)
     try:
         while rclpy.ok():

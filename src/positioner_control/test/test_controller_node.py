@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -16,6 +17,7 @@ from std_srvs.srv import Trigger
 
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
+from positioner_description.affinity import thread_affinities
 from positioner_description.scheduling import fifo_threads
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
@@ -175,6 +177,27 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
         status = next(m for m in statuses if m.sample_index == index)
         tracked = stage.operating_pose[1] - status.tracking_error[1]  # E = X - X_d
         assert tracked == pytest.approx(y_m, abs=1e-12), f'state {index}'
+
+
+@pytest.mark.parametrize(
+    ('executable', 'as_text'), [('controller', False), ('pose_estimator', True)]
+)
+def test_cpu_affinity_pins_every_thread_of_the_process_dds_threads_included(
+    start_node: Any, executable: str, as_text: bool
+) -> None:
+    cpu = max(os.sched_getaffinity(0))
+    value: int | str = str(cpu) if as_text else cpu  # '-p cpu_affinity:=1' arrives as an int
+    node = start_node('positioner_control', executable, parameters={'cpu_affinity': value})
+    node.wait_for_log(f'process pinned to CPU {cpu} (cpu_affinity)', timeout_s=30.0)
+    threads = thread_affinities(node.pid)
+    assert len(threads) >= 8, threads  # the Python threads and Fast DDS's
+    assert set(threads.values()) == {frozenset({cpu})}, threads
+
+
+def test_a_malformed_cpu_affinity_stops_the_node_with_the_reason(start_node: Any) -> None:
+    node = start_node('positioner_control', 'controller', parameters={'cpu_affinity': '1-'})
+    assert node.wait(timeout_s=30.0) != 0
+    assert "cpu_affinity '1-'" in node.log_text(), node.log_tail()
 
 
 @pytest.mark.parametrize('executable', ['controller', 'pose_estimator'])

@@ -22,7 +22,10 @@ from positioner_description.parameter_spec import ParameterSpec
 def descriptor_of(spec: ParameterSpec) -> ParameterDescriptor:
     """The descriptor of one row: a float / int range, or the bounds of every element."""
     descriptor = ParameterDescriptor(
-        name=spec.name, description=spec.description, read_only=spec.read_only
+        name=spec.name,
+        description=spec.description,
+        read_only=spec.read_only,
+        dynamic_typing=spec.dynamic_typing,
     )
     constraints = [spec.constraints] if spec.constraints else []
     default = spec.default

@@ -21,6 +21,8 @@ class ParameterSpec:
     ``read_only`` (the default) parameters are fixed at start-up; a node that accepts live
     changes of the others validates each one and rejects it with a reason.
     ``constraints`` is free text for the descriptor when a range alone does not say it.
+    ``dynamic_typing`` parameters take a value of another ROS type than the default's (e.g.
+    ``cpu_affinity``: ``'0-1'``, ``1`` or ``[0, 1]``); the node converts and checks it.
     """
 
     name: str
@@ -31,6 +33,7 @@ class ParameterSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = True
     constraints: str = ''
+    dynamic_typing: bool = False
 
     def __post_init__(self) -> None:
         if (self.low is None) != (self.high is None):

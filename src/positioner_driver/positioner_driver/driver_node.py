@@ -28,6 +28,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from std_srvs.srv import Trigger
 
 from positioner_description import load_stage
+from positioner_description.affinity import apply_affinity_and_report
 from positioner_description.parameter_node import declare_parameters
 from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import apply_and_report
@@ -117,6 +118,8 @@ class DriverNode(LifecycleNode):
             CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
         )
         self._first_sample.clear()
+        logger = self.get_logger()  # the process first, so the loop thread inherits it
+        apply_affinity_and_report(self.settings.cpu_affinity, logger.info, logger.warning)
         self._running.set()
         self._thread = threading.Thread(target=self._loop, name='driver-loop', daemon=True)
         self._thread.start()

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from positioner_description.affinity import AFFINITY_PARAMETER, AFFINITY_SPEC, cpus_from_value
 from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
@@ -60,6 +61,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('status_rate_hz', 10.0, 'rate of /positioner/driver/status [Hz]', 0.1, 100.0),
     ParameterSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]', 0.1, 10.0),
     ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
+    AFFINITY_SPEC,
     ParameterSpec(
         'true_state_decimation',
         1,
@@ -128,6 +130,7 @@ class DriverSettings:
     diagnostics_rate_hz: float
     true_state_decimation: int
     realtime_priority: int
+    cpu_affinity: frozenset[int]
 
 
 def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
@@ -148,6 +151,13 @@ def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
             },
         )
     return options
+
+
+def _cpu_affinity(values: Mapping[str, ParamValue]) -> frozenset[int]:
+    try:
+        return cpus_from_value(values[AFFINITY_PARAMETER])
+    except ValueError as error:
+        raise ConfigError(str(error)) from error
 
 
 def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings:
@@ -207,4 +217,5 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         diagnostics_rate_hz=float(values['diagnostics_rate_hz']),
         true_state_decimation=int(values['true_state_decimation']),
         realtime_priority=int(values[PRIORITY_PARAMETER]),
+        cpu_affinity=_cpu_affinity(values),
     )

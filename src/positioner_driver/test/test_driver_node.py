@@ -23,6 +23,7 @@ from std_srvs.srv import Trigger
 
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
+from positioner_description.affinity import thread_affinities
 from positioner_description.scheduling import fifo_threads
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 
@@ -157,6 +158,33 @@ def test_services_arm_disarm_and_land_change_the_state(loop: tuple[Loop, NodePro
     rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.ARMED)
     assert rig.status[-1].state == DriverStatus.ARMED
     assert call(rig, '/driver/land').success
+
+
+def test_cpu_affinity_pins_the_driver_process_and_a_bad_list_fails_configure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(120 + os.getpid() % 90))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    cpu = max(os.sched_getaffinity(0))
+    pinned = NodeProcess(
+        'positioner_driver', 'driver', log_dir=tmp_path, parameters={'cpu_affinity': [cpu]}
+    )
+    with pinned:
+        pinned.wait_for_log('driver ready', timeout_s=20.0)
+        threads = thread_affinities(pinned.pid)
+        log = pinned.log_text()
+    assert f'process pinned to CPU {cpu} (cpu_affinity)' in log, log
+    assert len(threads) >= 8 and set(threads.values()) == {frozenset({cpu})}, threads
+    bad = NodeProcess(
+        'positioner_driver',
+        'driver',
+        log_dir=tmp_path / 'bad',
+        parameters={'cpu_affinity': 'one'},
+    )
+    with bad:
+        bad.wait_for_log('configure failed', timeout_s=20.0)
+        log = bad.log_text()
+    assert "configure failed: cpu_affinity 'one'" in log, log
 
 
 def test_realtime_priority_puts_the_sample_loop_thread_alone_under_sched_fifo(

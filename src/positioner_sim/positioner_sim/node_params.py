@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from positioner_description.affinity import AFFINITY_SPEC
 from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     PRIORITY_DESCRIPTION,
@@ -71,6 +72,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')
     ),
     ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
+    AFFINITY_SPEC,
     ParameterSpec(
         'spin_wait',
         False,

@@ -44,6 +44,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.affinity import (
+    AFFINITY_PARAMETER,
+    apply_affinity_and_report,
+    cpus_from_value,
+)
 from positioner_description.parameter_node import descriptor_of
 from positioner_description.qos_node import qos_from_spec
 from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
@@ -105,6 +110,7 @@ class SimNode(Node):
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
         self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
+        self.cpu_affinity = cpus_from_value(values[AFFINITY_PARAMETER])  # applied by main
         self.spin_wait = bool(values['spin_wait'])
         self.sim = Simulator(stage, config_from_parameters(values))
         warm_up(stage)  # load every sim kernel from numba's cache now, not in the loop
@@ -376,6 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     executor = _make_executor(node.executor_kind)
     executor.add_node(node)
     logger = node.get_logger()
+    apply_affinity_and_report(node.cpu_affinity, logger.info, logger.warning)
     apply_and_report(node.realtime_priority, 'sim loop thread', logger.info, logger.warning)
     wall, cpu = time.monotonic(), time.thread_time()
     code = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from collections.abc import Iterator
@@ -15,6 +16,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
+from positioner_description.affinity import thread_affinities
 from positioner_description.scheduling import fifo_threads
 from positioner_description.topics import CLOCK, COIL_CURRENTS, SENSORS, SIM_TRUE_STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
@@ -228,6 +230,17 @@ def test_node_parameters_translate_into_the_sim_config() -> None:
     assert config.disturbances[0].frequency_hz == 3.0
     assert config.sensor_faults[0].sensor == 2 and config.sensor_faults[0].end_s == np.inf
     assert config.coil_faults[0].coil == 5 and config.mismatch.mass_scale == 1.2
+
+
+def test_cpu_affinity_pins_every_thread_of_the_sim_process(start_node: Any) -> None:
+    cpu = max(os.sched_getaffinity(0))
+    sim = start_node(
+        'positioner_sim', 'sim', parameters={'cpu_affinity': str(cpu), 'wait_for_peers_s': 30.0}
+    )
+    sim.wait_for_log(f'process pinned to CPU {cpu} (cpu_affinity)', timeout_s=30.0)
+    threads = thread_affinities(sim.pid)
+    assert len(threads) >= 8, threads  # the Python threads and Fast DDS's
+    assert set(threads.values()) == {frozenset({cpu})}, threads
 
 
 def test_realtime_priority_puts_the_loop_thread_under_sched_fifo(start_node: Any) -> None:
