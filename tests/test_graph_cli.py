@@ -42,6 +42,7 @@ def _one_line_error(result: object, *needles: str) -> None:
         (['run', 'z_ramp', '--stage', 'driver', '--clock', 'lockstep'], ['realtime']),
         (['run', 'hold'], ['--duration']),
         (['run', 'z_ramp', '--topology', 'composed', '--clock', 'realtime'], ['lockstep only']),
+        (['run', 'z_ramp', '--cpus', '1-x'], ['--cpus', "cpu_affinity '1-x'"]),
     ],
 )
 def test_run_rejects_bad_input_before_starting_anything(

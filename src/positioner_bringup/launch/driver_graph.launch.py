@@ -1,7 +1,8 @@
 """Lab PC (system ROS 2 Jazzy): the real stage through the driver + estimator + controller.
 
     ros2 launch positioner_bringup driver_graph.launch.py backend:=nidaqmx \
-        calibration_file:=/etc/positioner/calibration.yaml preset:=z_ramp bag:=runs/lab-z/bag
+        calibration_file:=/etc/positioner/calibration.yaml preset:=z_ramp bag:=runs/lab-z/bag \
+        cpus:=3
 
 Wall clock only (the driver's DAQ sample clock paces the loop). Uses the same params files
 (share/positioner_bringup/config/<node>.yaml) as the ``positioner`` runner. Never imported
@@ -16,6 +17,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 from positioner_bringup.graph import RECORDED_TOPICS
 
@@ -29,6 +31,8 @@ def _config(name):
 
 
 def generate_launch_description():
+    # a string even when it looks like a number ('3') or is empty
+    cpus = {'cpu_affinity': ParameterValue(LaunchConfiguration('cpus'), value_type=str)}
     return LaunchDescription(
         [
             DeclareLaunchArgument('backend', default_value='sim', description='sim | nidaqmx'),
@@ -44,6 +48,11 @@ def generate_launch_description():
             ),
             DeclareLaunchArgument(
                 'controller', default_value='asmc', description='asmc | smc | pid'
+            ),
+            DeclareLaunchArgument(
+                'cpus',
+                default_value='',
+                description="CPU list for the loop's processes (cpu_affinity), e.g. '3'; '' = any",
             ),
             DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
             DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
@@ -64,13 +73,14 @@ def generate_launch_description():
                 parameters=[
                     _config('controller'),
                     {'controller': LaunchConfiguration('controller')},
+                    cpus,
                 ],
             ),
             Node(
                 package='positioner_control',
                 executable='pose_estimator',
                 name='pose_estimator',
-                parameters=[_config('pose_estimator')],
+                parameters=[_config('pose_estimator'), cpus],
             ),
             Node(
                 package='positioner_control',
@@ -89,6 +99,7 @@ def generate_launch_description():
                         'backend': LaunchConfiguration('backend'),
                         'calibration_file': LaunchConfiguration('calibration_file'),
                     },
+                    cpus,
                 ],
             ),
         ]

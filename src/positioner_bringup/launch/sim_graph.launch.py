@@ -15,6 +15,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 from positioner_bringup.graph import RECORDED_TOPICS
 
@@ -32,6 +33,8 @@ def generate_launch_description():
     controller = LaunchConfiguration('controller')
     clock_mode = LaunchConfiguration('clock_mode')
     sim_time = PythonExpression(["'", clock_mode, "' == 'lockstep'"])
+    # a string even when it looks like a number ('3') or is empty
+    cpus = {'cpu_affinity': ParameterValue(LaunchConfiguration('cpus'), value_type=str)}
     return LaunchDescription(
         [
             DeclareLaunchArgument(
@@ -53,6 +56,11 @@ def generate_launch_description():
                 description='sim stops after this sim time [s]; 0 = never',
             ),
             DeclareLaunchArgument('seed', default_value='0', description='sim seed'),
+            DeclareLaunchArgument(
+                'cpus',
+                default_value='',
+                description="CPU list for the loop's processes (cpu_affinity), e.g. '3'; '' = any",
+            ),
             DeclareLaunchArgument('record', default_value='true', description='run the recorder'),
             DeclareLaunchArgument('bag', default_value='bag', description='bag directory (new)'),
             Node(
@@ -81,6 +89,7 @@ def generate_launch_description():
                         'duration_s': LaunchConfiguration('duration_s'),
                         'seed': LaunchConfiguration('seed'),
                     },
+                    cpus,
                 ],
             ),
             Node(
@@ -96,13 +105,14 @@ def generate_launch_description():
                 parameters=[
                     _config('controller'),
                     {'controller': controller, 'use_sim_time': sim_time},
+                    cpus,
                 ],
             ),
             Node(
                 package='positioner_control',
                 executable='pose_estimator',
                 name='pose_estimator',
-                parameters=[_config('pose_estimator'), {'use_sim_time': sim_time}],
+                parameters=[_config('pose_estimator'), {'use_sim_time': sim_time}, cpus],
             ),
         ]
     )

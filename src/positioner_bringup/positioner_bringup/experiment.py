@@ -120,6 +120,8 @@ class ExperimentRequest:
     rate_hz: float | None = None
     """Driver stage loop rate [Hz] (None: ``graph.DRIVER_RATE_HZ``)."""
     seed: int = 0
+    cpus: str = ''
+    """``cpu_affinity`` of the stage, pose_estimator and controller ('' = unpinned)."""
     overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
     runs_dir: Path = Path('runs')
     run_dir: Path | None = None
@@ -179,6 +181,7 @@ def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Pa
             custom_data=custom,
             overrides=overrides,
             rate_hz=request.rate_hz,
+            cpus=request.cpus,
         )
 
     plan_in(Path('unused'), {})  # every check before the run folder exists

@@ -23,6 +23,7 @@ from positioner_bringup.processes import (
     ParamValue,
     find_package_prefix,
 )
+from positioner_description.affinity import AFFINITY_PARAMETER, parse_cpu_list
 
 TOPOLOGIES = ('processes', 'composed')
 CLOCKS = ('lockstep', 'realtime')
@@ -240,11 +241,14 @@ def plan_graph(
     overrides: Mapping[str, Mapping[str, ParamValue]] | None = None,
     record: bool = True,
     rate_hz: float | None = None,
+    cpus: str = '',
 ) -> GraphPlan:
     """The closed-loop graph of a run: stage + pose_estimator + controller + trajectory + recorder.
 
     ``overrides`` (from ``--param``) win over everything the runner sets. ``record=False``
-    leaves the recorder out (whole-graph tests that observe the topics themselves).
+    leaves the recorder out (whole-graph tests that observe the topics themselves). ``cpus``
+    (a CPU list, ``--cpus``) becomes the ``cpu_affinity`` of the loop: the stage,
+    pose_estimator and controller (the trajectory and recorder stay unpinned).
 
     Driver stage: the loop runs at ``rate_hz`` (default :data:`DRIVER_RATE_HZ`; the driver's
     sample clock, the estimator's and controller's ``dt_s`` and the setpoint rate follow it),
@@ -306,6 +310,13 @@ def plan_graph(
         params['trajectory']['wait_for_driver'] = True
     for key in ('controller', 'pose_estimator', 'trajectory'):
         params[key]['use_sim_time'] = sim_time
+    if cpus:
+        try:
+            parse_cpu_list(cpus)
+        except ValueError as error:
+            raise GraphError(f'--cpus: {error}') from error
+        for key in LOOP_NODES:
+            params[stage if key == 'stage' else key][AFFINITY_PARAMETER] = cpus
     # wall-clock timers (topic discovery, flush) even in lockstep; the analysis uses the
     # messages' header stamps, which carry sim time
     params['recorder']['use_sim_time'] = False
@@ -324,6 +335,9 @@ def plan_graph(
         order = order[1:]
     return GraphPlan(order, params, duration_s, clock, topology, log_dir, stage_node=stage)
 
+
+LOOP_NODES = ('stage', 'pose_estimator', 'controller')
+"""The nodes ``--cpus`` pins ('stage' = the sim or the driver)."""
 
 TAIL_S = 0.3
 """Sim time [s] run past the trajectory's end so its last samples are recorded."""
