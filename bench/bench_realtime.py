@@ -34,17 +34,26 @@ from typing import Any
 
 import numpy as np
 
+from bench.machine import measure_vcpu_gaps, steal_ms, steal_since
+from bench.realtime_rows import compute_rows, lockstep_row, realtime_rows, vcpu_gaps_row
+
 ROOT = Path(__file__).resolve().parent.parent
 REALTIME_S = float(os.environ.get('BENCH_REALTIME_S', '10'))
 LOCKSTEP_S = float(os.environ.get('BENCH_LOCKSTEP_S', '10'))
-COMPUTE_SAMPLES = 5000
 FIFO_PRIORITY = 50
 """``realtime_priority`` of every node in the SCHED_FIFO rows."""
+ONE_CPU = str(max(os.sched_getaffinity(0)))
+"""``cpu_affinity`` of every loop process in the one-CPU rows: the last CPU this may use."""
 
 
 # --------------------------------------------------------------------------- child side
 def _sim_overrides(
-    mode: str, rate_hz: float, duration_s: float, priority: int, spin_wait: bool = False
+    mode: str,
+    rate_hz: float,
+    duration_s: float,
+    priority: int,
+    spin_wait: bool = False,
+    cpus: str = '',
 ) -> list[Any]:
     from rclpy.parameter import Parameter
 
@@ -62,21 +71,24 @@ def _sim_overrides(
         Parameter('seed', value=1),
         Parameter('realtime_priority', value=priority),
         Parameter('spin_wait', value=spin_wait),
+        Parameter('cpu_affinity', value=cpus),
     ]
 
 
-def _node_overrides(mode: str, rate_hz: float, priority: int) -> list[Any]:
+def _node_overrides(mode: str, rate_hz: float, priority: int, cpus: str = '') -> list[Any]:
     from rclpy.parameter import Parameter
 
-    return [Parameter(k, value=v) for k, v in _node_params(mode, rate_hz, priority).items()]
+    params = _node_params(mode, rate_hz, priority, cpus)
+    return [Parameter(k, value=v) for k, v in params.items()]
 
 
-def _node_params(mode: str, rate_hz: float, priority: int) -> dict[str, Any]:
+def _node_params(mode: str, rate_hz: float, priority: int, cpus: str = '') -> dict[str, Any]:
     """Estimator and controller parameters of a measurement (in-process or processes)."""
     return {
         'dt_s': 1.0 / rate_hz,
         'use_sim_time': mode == 'lockstep',
         'realtime_priority': priority,
+        'cpu_affinity': cpus,
     }
 
 
@@ -148,17 +160,20 @@ def child_sim(
     profile: Path | None = None,
     priority: int = 0,
     spin_wait: bool = False,
+    cpus: str = '',
 ) -> None:
     """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
 
-    The loop thread takes the highest ``realtime_priority`` of its nodes, as the composed
-    runner does (``apply_highest_priority``).
+    As the composed runner does, the process is pinned to its nodes' ``cpu_affinity``
+    (``composed_affinity``) and the loop thread takes the highest ``realtime_priority`` of its
+    nodes (``apply_highest_priority``).
     """
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from positioner_bringup.composed_node import apply_highest_priority
+    from positioner_bringup.composed_node import apply_highest_priority, composed_affinity
     from positioner_bringup.intra_process_node import from_env
+    from positioner_description.affinity import apply_process_affinity
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])
@@ -170,14 +185,16 @@ def child_sim(
         capacity = int(duration_s * rate_hz) + 100
         sim = _timed_sim_class()(
             capacity,
-            parameter_overrides=_sim_overrides(mode, rate_hz, duration_s, priority, spin_wait),
+            parameter_overrides=_sim_overrides(
+                mode, rate_hz, duration_s, priority, spin_wait, cpus
+            ),
         )
         nodes.append(sim)
         if composed:
             from positioner_control.controller_node import ControllerNode
             from positioner_control.pose_estimator_node import PoseEstimatorNode
 
-            overrides = _node_overrides(mode, rate_hz, priority)
+            overrides = _node_overrides(mode, rate_hz, priority, cpus)
             nodes.append(PoseEstimatorNode(parameter_overrides=overrides))
             nodes.append(ControllerNode(parameter_overrides=overrides))
             if intra is not None:  # what positioner_bringup.composed_node does
@@ -186,8 +203,10 @@ def child_sim(
         for node in nodes:
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
+        unpinned = apply_process_affinity(composed_affinity(nodes))
         refused = apply_highest_priority(nodes)
         cpu0, thread0 = time.process_time(), time.thread_time()
+        steal0 = steal_ms()
         if profile is not None:
             import cProfile
 
@@ -196,6 +215,7 @@ def child_sim(
             loop(sim, executor)
         loop_s = time.monotonic() - sim.loop_started
         summary = _summary(sim, loop_s)
+        summary['steal_ms'] = steal_since(steal0)
         summary['cpu_us_per_cycle'] = (time.process_time() - cpu0) / summary['samples'] * 1e6
         summary['thread_cpu_us_per_cycle'] = (
             (time.thread_time() - thread0) / summary['samples'] * 1e6
@@ -205,6 +225,8 @@ def child_sim(
         summary['priority'] = priority
         summary['priority_refused'] = refused
         summary['spin_wait'] = spin_wait
+        summary['cpus'] = cpus
+        summary['cpus_refused'] = unpinned
         out.write_text(json.dumps(summary), encoding='utf8')
     finally:
         executor.shutdown()
@@ -230,13 +252,17 @@ def measure(
     topology: str,
     priority: int = 0,
     spin_wait: bool = False,
+    cpus: str = '',
 ) -> dict[str, Any]:
     """One measurement in child processes; the sim's summary dict (see ``_summary``).
 
     ``priority``: the ``realtime_priority`` (SCHED_FIFO) of every node of the measurement; a
     refusal by the OS (of the sim or of another process) is in ``priority_refused``.
+    ``cpus``: the ``cpu_affinity`` of every loop process; a process found running anywhere else
+    (checked from /proc) is in ``cpus_refused``.
     """
     from positioner_bringup.processes import NodeProcess
+    from positioner_description.affinity import parse_cpu_list, thread_affinities
     from positioner_description.scheduling import fifo_threads
 
     log_dir = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
@@ -262,7 +288,9 @@ def measure(
         command.append('--composed')
     if spin_wait:
         command.append('--spin-wait')
-    params = _node_params(mode, rate_hz, priority)
+    if cpus:
+        command += ['--cpus', cpus]
+    params = _node_params(mode, rate_hz, priority, cpus)
     others = (
         []
         if composed
@@ -274,6 +302,7 @@ def measure(
     sim = NodeProcess('bench', 'timed_sim', command=command, log_dir=log_dir, env=env)
     timeout = 60.0 + (duration_s * 5 if mode == 'lockstep' else duration_s * 2)
     unprioritized: list[str] = []
+    unpinned: list[str] = []
     try:
         for proc in others:
             proc.start()
@@ -283,6 +312,11 @@ def measure(
             time.sleep(0.1)
         if priority > 0:  # every other process spins under SCHED_FIFO (checked from /proc)
             unprioritized = [p.label for p in others if not fifo_threads(p.pid)]
+        if cpus:  # every thread of every other process on those CPUs (checked from /proc)
+            wanted = parse_cpu_list(cpus)
+            unpinned = [
+                p.label for p in others if set(thread_affinities(p.pid).values()) != {wanted}
+            ]
     finally:
         sim.stop()
         for proc in others:
@@ -295,166 +329,41 @@ def measure(
     result['log_dir'] = str(log_dir)
     if unprioritized and not result['priority_refused']:
         result['priority_refused'] = 'not under SCHED_FIFO: ' + ', '.join(unprioritized)
+    if unpinned and not result['cpus_refused']:
+        result['cpus_refused'] = f'not on CPU {cpus} alone: ' + ', '.join(unpinned)
     return result
-
-
-def _delivery(r: dict[str, Any]) -> str:
-    return '; in-process delivery' if r.get('intra_process') else ''
-
-
-def _loop_options(r: dict[str, Any]) -> str:
-    if r.get('spin_wait'):
-        return '; sim spin_wait (its loop thread busy-waits: one whole core)'
-    if not r.get('priority'):
-        return ''
-    return f'; every node realtime_priority {r["priority"]} (SCHED_FIFO)'
-
-
-def _by_construction(r: dict[str, Any]) -> str:
-    if not r.get('intra_process'):
-        return ''
-    return ' (0 by construction in-process: the command is in when the publish returns)'
-
-
-def _realtime_rows(
-    label: str,
-    r: dict[str, Any],
-    rate_hz: float,
-    lost_target: str,
-    latency_target: str,
-    suffix: str = '',
-) -> list[dict[str, Any]]:
-    """Rate, missed cycles and latency rows of ``label RATE Hz{suffix}``; one row saying so
-    when the OS refused the measurement's real-time priority."""
-    label = f'{label} {rate_hz:.0f} Hz{suffix}'
-    if r.get('priority_refused'):
-        return [
-            {
-                'name': f'{label}: missed cycles',
-                'value': 'refused',
-                'unit': '',
-                'target': lost_target,
-                'note': f'not measured, the OS refused realtime_priority {r["priority"]}: '
-                f'{r["priority_refused"]}',
-            }
-        ]
-    missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
-    late_pct = 100.0 * r['late_samples'] / max(r['samples'] - 1, 1)
-    return [
-        {
-            'name': f'{label}: achieved sample rate',
-            'value': r['rate_hz'],
-            'unit': 'Hz',
-            'target': f'>= {rate_hz - 1:.0f}',
-            'note': f'{r["samples"]} samples in {r["loop_s"]:.1f} s; absolute schedule, '
-            f'lateness p99 {r["lateness_ms_p99"]:.3f} ms, max '
-            f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
-            f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
-            f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
-            f'{r["loadavg"]:.1f}{_loop_options(r)}',
-        },
-        {
-            'name': f'{label}: missed cycles',
-            'value': missed_pct,
-            'unit': '%',
-            'target': lost_target,
-            'note': f'a cycle is missed when its command came after the next sample or the '
-            f'next sample was taken > 1 period late: {r["late_commands"]} commands late '
-            f'({r["unanswered"]} never arrived){_by_construction(r)}, {r["late_samples"]} '
-            f'samples late ({late_pct:.2f} %); sim stats {r["stats"]}',
-        },
-        {
-            'name': f'{label}: sample -> command latency p50 / p99',
-            'value': f'{r["latency_ms_p50"]:.3f} / {r["latency_ms_p99"]:.3f}',
-            'unit': 'ms',
-            'target': latency_target,
-            'note': f'sensor publish -> CoilCurrents arrival in the sim, by sample_index; max '
-            f'{r["latency_ms_max"]:.2f} ms',
-        },
-    ]
-
-
-def _lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
-    return {
-        'name': f'lockstep {label}: sim s per wall s',
-        'value': r['sim_s'] / r['loop_s'],
-        'unit': 'x realtime',
-        'target': target,
-        'note': f'{r["sim_s"]:.1f} sim s in {r["loop_s"]:.2f} s wall; round trip p50 '
-        f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; '
-        f'timeouts {r["stats"]["timeouts"]}; sim process CPU '
-        f'{r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread {r["thread_cpu_us_per_cycle"]:.0f})'
-        f'{_delivery(r)}, load avg {r["loadavg"]:.1f}',
-    }
-
-
-def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
-    """Estimator update + controller step per cycle, in-process, no DDS, on a sim stream."""
-    from positioner_control.control import SetpointSample, make_controller
-    from positioner_control.estimation import PoseEstimator
-    from positioner_description import load_stage
-    from positioner_sim import SimConfig, Simulator, equilibrium_currents
-
-    stage = load_stage()
-    hover = equilibrium_currents(stage)
-    sim = Simulator(
-        stage,
-        SimConfig(initial_pose=tuple(stage.operating_pose), initial_currents=tuple(hover), seed=1),
-    )
-    estimator = PoseEstimator(stage)
-    controller = make_controller('asmc', stage)
-    setpoint = SetpointSample.at_rest(stage.operating_pose)
-    est_t, ctl_t = np.empty(samples), np.empty(samples)
-    sample = sim.sample()
-    currents = hover
-    for k in range(samples + 500):
-        t0 = time.perf_counter()
-        estimate = estimator.update(sample.distance, sample.status, sample.time_s)
-        t1 = time.perf_counter()
-        out = controller.step(estimate.pose, estimate.velocity, setpoint, estimate.valid)
-        t2 = time.perf_counter()
-        if k >= 500:  # after warm-up
-            est_t[k - 500], ctl_t[k - 500] = t1 - t0, t2 - t1
-        currents = out.currents
-        sample = sim.step(currents)
-    total = (est_t + ctl_t) * 1e6
-    return [
-        {
-            'name': 'estimator + controller compute per cycle p50 / p99',
-            'value': f'{np.median(total):.1f} / {np.percentile(total, 99):.1f}',
-            'unit': 'us',
-            'target': '< 50 (p50)',
-            'note': f'estimator {np.median(est_t) * 1e6:.1f} us + ASMC controller '
-            f'{np.median(ctl_t) * 1e6:.1f} us (p50), {samples} closed-loop samples, '
-            'core only (no messages, no DDS)',
-        }
-    ]
 
 
 def run() -> list[dict[str, Any]]:
     """Benchmark rows of the real-time loop (about 2 min wall)."""
     rows = compute_rows()
+    rows.append(vcpu_gaps_row(measure_vcpu_gaps(int(ONE_CPU), REALTIME_S)))
     r = measure('realtime', 1000.0, REALTIME_S, 'composed')
-    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
+    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
     fifo = f', SCHED_FIFO {FIFO_PRIORITY}'
     r = measure('realtime', 1000.0, REALTIME_S, 'composed', FIFO_PRIORITY)
-    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', fifo)
+    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', fifo)
     spin = ', sim spin_wait'
     r = measure('realtime', 1000.0, REALTIME_S, 'composed', spin_wait=True)
-    rows += _realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', spin)
+    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', spin)
     r = measure('realtime', 500.0, REALTIME_S, 'processes')
-    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
+    rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
+    one_cpu = f', one CPU ({ONE_CPU})'
+    r = measure('realtime', 500.0, REALTIME_S, 'processes', cpus=ONE_CPU)
+    rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', one_cpu)
     r = measure('realtime', 500.0, REALTIME_S, 'processes', spin_wait=True)
-    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', spin)
+    rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', spin)
     r = measure('realtime', 500.0, REALTIME_S, 'processes', FIFO_PRIORITY)
-    rows += _realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', fifo)
+    rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', fifo)
     r = measure('realtime', 1000.0, REALTIME_S, 'processes')
-    rows += _realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
+    rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
+    r = measure('realtime', 1000.0, REALTIME_S, 'processes', cpus=ONE_CPU)
+    rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort', one_cpu)
     rows.append(
-        _lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'), '>= 10')
+        lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'), '>= 10')
     )
     rows.append(
-        _lockstep_row('3 processes', measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1')
+        lockstep_row('3 processes', measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1')
     )
     return rows
 
@@ -468,6 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', type=Path)
     parser.add_argument('--priority', type=int, default=0, help='realtime_priority of all nodes')
     parser.add_argument('--spin-wait', action='store_true', help='the sim busy-waits (spin_wait)')
+    parser.add_argument('--cpus', default='', help='cpu_affinity of every loop process')
     parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
     parser.add_argument(
         '--one',
@@ -486,11 +396,14 @@ def main(argv: list[str] | None = None) -> int:
             args.profile,
             args.priority,
             args.spin_wait,
+            args.cpus,
         )
         return 0
     if args.one:
         mode, rate, topology = args.one
-        result = measure(mode, float(rate), args.duration, topology, args.priority, args.spin_wait)
+        result = measure(
+            mode, float(rate), args.duration, topology, args.priority, args.spin_wait, args.cpus
+        )
         print(json.dumps(result, indent=1))
         return 0
     for row in run():

@@ -1,0 +1,179 @@
+"""Rows of ``python -m bench realtime``: the measurements of :mod:`bench.bench_realtime` as table
+rows (``{'name', 'value', 'unit', 'target', 'note'}``), and the in-process compute row."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+COMPUTE_SAMPLES = 5000
+
+
+def _delivery(r: dict[str, Any]) -> str:
+    return '; in-process delivery' if r.get('intra_process') else ''
+
+
+def _loop_options(r: dict[str, Any]) -> str:
+    options = []
+    if r.get('spin_wait'):
+        options.append('sim spin_wait (its loop thread busy-waits: one whole core)')
+    if r.get('priority'):
+        options.append(f'every node realtime_priority {r["priority"]} (SCHED_FIFO)')
+    if r.get('cpus'):
+        options.append(f'every loop process on CPU {r["cpus"]} (cpu_affinity), checked')
+    return ''.join(f'; {option}' for option in options)
+
+
+def _steal(r: dict[str, Any]) -> str:
+    steal = r.get('steal_ms') or []
+    if not steal:
+        return ''
+    return '; host steal during it ' + ' / '.join(f'{v:.0f}' for v in steal) + ' ms (per vCPU)'
+
+
+def vcpu_gaps_row(r: dict[str, Any]) -> dict[str, Any]:
+    """The machine's floor (``measure_vcpu_gaps``): gaps of a busy loop alone on one vCPU."""
+    gaps = r['gaps_ms']
+    over_1 = sum(1 for g in gaps if g > 1.0)
+    return {
+        'name': f'machine: gaps of a busy loop alone on CPU {r["cpu"]} (> 0.5 / > 1 ms)',
+        'value': f'{len(gaps)} / {over_1}',
+        'unit': f'per {r["seconds"]:.0f} s',
+        'target': '(the floor)',
+        'note': f'longest {", ".join(f"{g:.2f}" for g in gaps[:5]) or "-"} ms: the vCPU was '
+        f'not running although the loop never waits, so a cycle on this CPU can be that late '
+        f'whatever the software does{_steal(r)}, load avg {r["loadavg"]:.1f}',
+    }
+
+
+def _by_construction(r: dict[str, Any]) -> str:
+    if not r.get('intra_process'):
+        return ''
+    return ' (0 by construction in-process: the command is in when the publish returns)'
+
+
+def realtime_rows(
+    label: str,
+    r: dict[str, Any],
+    rate_hz: float,
+    lost_target: str,
+    latency_target: str,
+    suffix: str = '',
+) -> list[dict[str, Any]]:
+    """Rate, missed cycles and latency rows of ``label RATE Hz{suffix}``; one row saying so
+    when the OS refused the measurement's real-time priority."""
+    label = f'{label} {rate_hz:.0f} Hz{suffix}'
+    if r.get('cpus_refused'):
+        return [
+            {
+                'name': f'{label}: missed cycles',
+                'value': 'refused',
+                'unit': '',
+                'target': lost_target,
+                'note': f'not measured, cpu_affinity {r["cpus"]} not applied: {r["cpus_refused"]}',
+            }
+        ]
+    if r.get('priority_refused'):
+        return [
+            {
+                'name': f'{label}: missed cycles',
+                'value': 'refused',
+                'unit': '',
+                'target': lost_target,
+                'note': f'not measured, the OS refused realtime_priority {r["priority"]}: '
+                f'{r["priority_refused"]}',
+            }
+        ]
+    missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
+    late_pct = 100.0 * r['late_samples'] / max(r['samples'] - 1, 1)
+    return [
+        {
+            'name': f'{label}: achieved sample rate',
+            'value': r['rate_hz'],
+            'unit': 'Hz',
+            'target': f'>= {rate_hz - 1:.0f}',
+            'note': f'{r["samples"]} samples in {r["loop_s"]:.1f} s; absolute schedule, '
+            f'lateness p99 {r["lateness_ms_p99"]:.3f} ms, max '
+            f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
+            f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
+            f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
+            f'{r["loadavg"]:.1f}{_loop_options(r)}{_steal(r)}',
+        },
+        {
+            'name': f'{label}: missed cycles',
+            'value': missed_pct,
+            'unit': '%',
+            'target': lost_target,
+            'note': f'a cycle is missed when its command came after the next sample or the '
+            f'next sample was taken > 1 period late: {r["late_commands"]} commands late '
+            f'({r["unanswered"]} never arrived){_by_construction(r)}, {r["late_samples"]} '
+            f'samples late ({late_pct:.2f} %); sim stats {r["stats"]}',
+        },
+        {
+            'name': f'{label}: sample -> command latency p50 / p99',
+            'value': f'{r["latency_ms_p50"]:.3f} / {r["latency_ms_p99"]:.3f}',
+            'unit': 'ms',
+            'target': latency_target,
+            'note': f'sensor publish -> CoilCurrents arrival in the sim, by sample_index; max '
+            f'{r["latency_ms_max"]:.2f} ms',
+        },
+    ]
+
+
+def lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
+    return {
+        'name': f'lockstep {label}: sim s per wall s',
+        'value': r['sim_s'] / r['loop_s'],
+        'unit': 'x realtime',
+        'target': target,
+        'note': f'{r["sim_s"]:.1f} sim s in {r["loop_s"]:.2f} s wall; round trip p50 '
+        f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; '
+        f'timeouts {r["stats"]["timeouts"]}; sim process CPU '
+        f'{r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread {r["thread_cpu_us_per_cycle"]:.0f})'
+        f'{_delivery(r)}, load avg {r["loadavg"]:.1f}',
+    }
+
+
+def compute_rows(samples: int = COMPUTE_SAMPLES) -> list[dict[str, Any]]:
+    """Estimator update + controller step per cycle, in-process, no DDS, on a sim stream."""
+    from positioner_control.control import SetpointSample, make_controller
+    from positioner_control.estimation import PoseEstimator
+    from positioner_description import load_stage
+    from positioner_sim import SimConfig, Simulator, equilibrium_currents
+
+    stage = load_stage()
+    hover = equilibrium_currents(stage)
+    sim = Simulator(
+        stage,
+        SimConfig(initial_pose=tuple(stage.operating_pose), initial_currents=tuple(hover), seed=1),
+    )
+    estimator = PoseEstimator(stage)
+    controller = make_controller('asmc', stage)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
+    est_t, ctl_t = np.empty(samples), np.empty(samples)
+    sample = sim.sample()
+    currents = hover
+    for k in range(samples + 500):
+        t0 = time.perf_counter()
+        estimate = estimator.update(sample.distance, sample.status, sample.time_s)
+        t1 = time.perf_counter()
+        out = controller.step(estimate.pose, estimate.velocity, setpoint, estimate.valid)
+        t2 = time.perf_counter()
+        if k >= 500:  # after warm-up
+            est_t[k - 500], ctl_t[k - 500] = t1 - t0, t2 - t1
+        currents = out.currents
+        sample = sim.step(currents)
+    total = (est_t + ctl_t) * 1e6
+    return [
+        {
+            'name': 'estimator + controller compute per cycle p50 / p99',
+            'value': f'{np.median(total):.1f} / {np.percentile(total, 99):.1f}',
+            'unit': 'us',
+            'target': '< 50 (p50)',
+            'note': f'estimator {np.median(est_t) * 1e6:.1f} us + ASMC controller '
+            f'{np.median(ctl_t) * 1e6:.1f} us (p50), {samples} closed-loop samples, '
+            'core only (no messages, no DDS)',
+        }
+    ]
