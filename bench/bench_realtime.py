@@ -337,7 +337,8 @@ def measure(
 def run() -> list[dict[str, Any]]:
     """Benchmark rows of the real-time loop (about 2 min wall)."""
     rows = compute_rows()
-    rows.append(vcpu_gaps_row(measure_vcpu_gaps(int(ONE_CPU), REALTIME_S)))
+    rows.append(vcpu_gaps_row(measure_vcpu_gaps([int(ONE_CPU)], REALTIME_S)))
+    rows.append(vcpu_gaps_row(measure_vcpu_gaps(sorted(os.sched_getaffinity(0)), REALTIME_S)))
     r = measure('realtime', 1000.0, REALTIME_S, 'composed')
     rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
     fifo = f', SCHED_FIFO {FIFO_PRIORITY}'

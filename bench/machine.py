@@ -54,26 +54,32 @@ print(json.dumps(gaps))
 """
 
 
-def measure_vcpu_gaps(cpu: int, seconds: float) -> dict[str, Any]:
-    """The machine's own floor: a busy loop alone on ``cpu``; every gap > 0.5 ms in it [s].
+def measure_vcpu_gaps(cpus: list[int], seconds: float) -> dict[str, Any]:
+    """The machine's own floor: a busy loop on each of ``cpus`` at once; its gaps > 0.5 ms.
 
     A gap is time the loop did not run although it never waits: the vCPU was preempted (by the
     host, or by an interrupt). Nothing on that CPU can answer within a period shorter than the
-    longest gap.
+    longest gap. One CPU alone is what a loop pinned to it faces; all of them at once is what a
+    loop spread over them faces when they are all busy.
     """
     steal0 = steal_ms()
-    done = subprocess.run(
-        ['taskset', '-c', str(cpu), sys.executable, '-c', VCPU_GAPS, str(seconds)],
-        capture_output=True,
-        text=True,
-        timeout=seconds + 60,
-        check=True,
-    )
-    gaps = np.array(json.loads(done.stdout))
+    loops = [
+        subprocess.Popen(
+            ['taskset', '-c', str(cpu), sys.executable, '-c', VCPU_GAPS, str(seconds)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for cpu in cpus
+    ]
+    gaps_ms: dict[int, list[float]] = {}
+    for cpu, loop in zip(cpus, loops, strict=True):
+        out, _ = loop.communicate(timeout=seconds + 60)
+        gaps = np.array(json.loads(out)) * 1e3
+        gaps_ms[cpu] = sorted(gaps.round(2).tolist(), reverse=True)
     return {
-        'cpu': cpu,
+        'cpus': list(cpus),
         'seconds': seconds,
-        'gaps_ms': sorted((gaps * 1e3).round(2).tolist(), reverse=True),
+        'gaps_ms': gaps_ms,
         'steal_ms': steal_since(steal0),
         'loadavg': os.getloadavg()[0],
     }

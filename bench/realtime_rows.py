@@ -34,17 +34,25 @@ def _steal(r: dict[str, Any]) -> str:
 
 
 def vcpu_gaps_row(r: dict[str, Any]) -> dict[str, Any]:
-    """The machine's floor (``measure_vcpu_gaps``): gaps of a busy loop alone on one vCPU."""
-    gaps = r['gaps_ms']
-    over_1 = sum(1 for g in gaps if g > 1.0)
+    """The machine's floor (``measure_vcpu_gaps``): gaps of busy loops, one per vCPU given."""
+    per_cpu = r['gaps_ms']
+    where = ', '.join(str(c) for c in r['cpus'])
+    alone = 'alone on CPU' if len(r['cpus']) == 1 else 'at once on CPUs'
+    counts = ' | '.join(
+        f'{len(gaps)} / {sum(1 for g in gaps if g > 1.0)}' for gaps in per_cpu.values()
+    )
+    longest = '; '.join(
+        f'CPU {cpu}: ' + (', '.join(f'{g:.2f}' for g in gaps[:4]) or '-')
+        for cpu, gaps in per_cpu.items()
+    )
     return {
-        'name': f'machine: gaps of a busy loop alone on CPU {r["cpu"]} (> 0.5 / > 1 ms)',
-        'value': f'{len(gaps)} / {over_1}',
+        'name': f'machine: gaps of busy loops {alone} {where} (> 0.5 / > 1 ms)',
+        'value': counts,
         'unit': f'per {r["seconds"]:.0f} s',
         'target': '(the floor)',
-        'note': f'longest {", ".join(f"{g:.2f}" for g in gaps[:5]) or "-"} ms: the vCPU was '
-        f'not running although the loop never waits, so a cycle on this CPU can be that late '
-        f'whatever the software does{_steal(r)}, load avg {r["loadavg"]:.1f}',
+        'note': f'longest [ms] {longest}: the vCPU was not running although the loop never '
+        f'waits, so a cycle on that CPU can be that late whatever the software does'
+        f'{_steal(r)}, load avg {r["loadavg"]:.1f}',
     }
 
 
