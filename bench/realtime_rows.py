@@ -38,8 +38,9 @@ def vcpu_gaps_row(r: dict[str, Any]) -> dict[str, Any]:
     per_cpu = r['gaps_ms']
     where = ', '.join(str(c) for c in r['cpus'])
     alone = 'alone on CPU' if len(r['cpus']) == 1 else 'at once on CPUs'
-    counts = ' | '.join(
-        f'{len(gaps)} / {sum(1 for g in gaps if g > 1.0)}' for gaps in per_cpu.values()
+    counts = ', '.join(  # no '|': the value goes into a markdown table
+        f'CPU {cpu}: {len(gaps)} / {sum(1 for g in gaps if g > 1.0)}'
+        for cpu, gaps in per_cpu.items()
     )
     longest = '; '.join(
         f'CPU {cpu}: ' + (', '.join(f'{g:.2f}' for g in gaps[:4]) or '-')
