@@ -63,6 +63,15 @@ def _by_construction(r: dict[str, Any]) -> str:
     return ' (0 by construction in-process: the command is in when the publish returns)'
 
 
+def _refusal(r: dict[str, Any]) -> str:
+    """Why the measurement did not run as asked ('' when it did)."""
+    if r.get('cpus_refused'):
+        return f'cpu_affinity {r["cpus"]} not applied: {r["cpus_refused"]}'
+    if r.get('priority_refused'):
+        return f'the OS refused realtime_priority {r["priority"]}: {r["priority_refused"]}'
+    return ''
+
+
 def realtime_rows(
     label: str,
     r: dict[str, Any],
@@ -72,27 +81,17 @@ def realtime_rows(
     suffix: str = '',
 ) -> list[dict[str, Any]]:
     """Rate, missed cycles and latency rows of ``label RATE Hz{suffix}``; one row saying so
-    when the OS refused the measurement's real-time priority."""
+    when the OS refused the measurement's real-time priority or CPU affinity."""
     label = f'{label} {rate_hz:.0f} Hz{suffix}'
-    if r.get('cpus_refused'):
+    refused = _refusal(r)
+    if refused:
         return [
             {
                 'name': f'{label}: missed cycles',
                 'value': 'refused',
                 'unit': '',
                 'target': lost_target,
-                'note': f'not measured, cpu_affinity {r["cpus"]} not applied: {r["cpus_refused"]}',
-            }
-        ]
-    if r.get('priority_refused'):
-        return [
-            {
-                'name': f'{label}: missed cycles',
-                'value': 'refused',
-                'unit': '',
-                'target': lost_target,
-                'note': f'not measured, the OS refused realtime_priority {r["priority"]}: '
-                f'{r["priority_refused"]}',
+                'note': f'not measured, {refused}',
             }
         ]
     missed_pct = 100.0 * r['missed'] / max(r['samples'] - 1, 1)
