@@ -8,11 +8,11 @@ integer or an integer array (:func:`cpus_from_value`). :func:`apply_process_affi
 every thread of the calling process, the DDS threads included, and threads started later
 inherit it.
 
-Why: each hop of the loop wakes a receiving thread. Across CPUs that wake-up is an
-inter-processor interrupt to an idle CPU; on the 2-core VM this project is measured on, an idle
-vCPU is woken by the host, sometimes milliseconds late. The three loop processes on ONE CPU hand
-each message to a thread on the same CPU instead (docs/realtime.md has the measurements). On a
-lab PC the same parameter puts the loop on a CPU kept free with ``isolcpus``. This is a
+Why: on a lab PC, to give the loop CPUs that ``isolcpus`` keeps free of everything else. On
+one CPU the three loop processes also hand each message to a thread on the same CPU, with no
+wake-up of another, idle CPU; on the 2-core VM this project is measured on that lost fewer
+500 Hz cycles in 5 of 6 pairs, but more when the host ran that vCPU slower, and it is too
+little CPU at 1 kHz (docs/realtime.md has the measurements). Off by default. This is a
 scheduling choice, not part of the paper's control law (no equation number).
 """
 
@@ -30,8 +30,9 @@ AFFINITY_PARAMETER = 'cpu_affinity'
 AFFINITY_DESCRIPTION = (
     "CPUs this node's process runs on, every thread of it (DDS's too), as a Linux CPU list "
     "like `taskset -c`: '1', '0,2', '2-3' (or an integer / integer array); '' = no pinning. "
-    'Put the stage, pose_estimator and controller on the same CPU (docs/realtime.md). If a '
-    'CPU is not available, a warning is logged and the process runs unpinned [1]'
+    'E.g. the CPUs isolcpus keeps free, for the stage, pose_estimator and controller '
+    '(docs/realtime.md). If a CPU is not available, a warning is logged and the process '
+    'runs unpinned [1]'
 )
 """Description of the node parameter."""
 
