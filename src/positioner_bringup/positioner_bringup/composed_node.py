@@ -38,7 +38,12 @@ from positioner_description.affinity import (
     apply_affinity_and_report,
     cpus_from_value,
 )
-from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
+from positioner_description.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    PRIORITY_PARAMETER,
+    apply_and_report,
+    apply_dds_priority,
+)
 
 PROGRESS_PERIOD_S = 0.5
 
@@ -102,6 +107,12 @@ def apply_highest_priority(nodes: Iterable[Any]) -> str | None:
     return apply_and_report(priority, 'composed spin thread', logger.info, logger.warning)
 
 
+def highest(nodes: Iterable[Any], name: str) -> int:
+    """The highest value of the integer parameter ``name`` among the nodes that declare it."""
+    values = [int(n.get_parameter(name).value) for n in nodes if n.has_parameter(name)]
+    return max(values, default=0)
+
+
 def composed_affinity(nodes: Iterable[Any]) -> frozenset[int]:
     """Every CPU the nodes' ``cpu_affinity`` names (empty: no node asks to be pinned)."""
     cpus: frozenset[int] = frozenset()
@@ -136,6 +147,8 @@ def run(plan: dict[str, Any]) -> int:
         print('composed ready: ' + ', '.join(nodes), flush=True)
         logger = stage.get_logger()
         apply_affinity_and_report(composed_affinity(nodes.values()), logger.info, logger.warning)
+        dds_priority = highest(nodes.values(), DDS_PRIORITY_PARAMETER)
+        apply_dds_priority(dds_priority, logger.info, logger.warning)
         apply_highest_priority(nodes.values())
         wall, cpu = time.monotonic(), time.process_time()
         _run_stage(plan, stage, executor)

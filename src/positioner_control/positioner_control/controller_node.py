@@ -46,6 +46,7 @@ from positioner_control.control.parameters import (
 from positioner_control.errors import ControlError
 from positioner_control.ros_node import (
     declare_cpu_affinity,
+    declare_dds_priority,
     declare_realtime_priority,
     publisher_match_events,
     qos_from_spec,
@@ -76,6 +77,7 @@ class ControllerNode(Node):
         declare_parameters(self, PARAMETERS)
         declare_realtime_priority(self)  # read-only, applied by the spinning thread
         declare_cpu_affinity(self)  # read-only, applied to the process before spinning
+        declare_dds_priority(self)  # read-only, applied to the Fast DDS threads before spinning
         stage_path = str(self.get_parameter('stage_path').value)
         self._stage = load_stage(stage_path or None)
         self._dt_s = float(self.get_parameter('dt_s').value)

@@ -24,6 +24,7 @@ from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
 from positioner_control.ros_node import (
     declare_cpu_affinity,
+    declare_dds_priority,
     declare_realtime_priority,
     publisher_match_events,
     qos_from_spec,
@@ -143,6 +144,7 @@ class PoseEstimatorNode(Node):
         declare_parameters(self, PARAMETERS)
         declare_realtime_priority(self)  # read-only, applied by the spinning thread
         declare_cpu_affinity(self)  # read-only, applied to the process before spinning
+        declare_dds_priority(self)  # read-only, applied to the Fast DDS threads before spinning
 
     def _config(self) -> EstimatorConfig:
         values = {

@@ -28,16 +28,21 @@ from positioner_description.qos_node import (
     subscription_match_events,
 )
 from positioner_description.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    DDS_PRIORITY_SPEC,
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
     PRIORITY_PARAMETER,
     apply_and_report,
+    apply_dds_priority,
 )
 
 __all__ = [
     'apply_node_affinity',
+    'apply_node_dds_priority',
     'apply_node_priority',
     'declare_cpu_affinity',
+    'declare_dds_priority',
     'declare_realtime_priority',
     'make_executor',
     'publisher_match_events',
@@ -68,12 +73,26 @@ def declare_cpu_affinity(node: Node) -> frozenset[int]:
     return cpus_from_value(value)
 
 
+def declare_dds_priority(node: Node) -> int:
+    """Declare the read-only ``dds_priority`` parameter (0..99, default 0); its value."""
+    spec = DDS_PRIORITY_SPEC
+    return int(node.declare_parameter(spec.name, spec.default, descriptor_of(spec)).value)
+
+
 def apply_node_affinity(node: Node) -> None:
     """Pin the whole process to ``node``'s ``cpu_affinity`` (if declared), and log it."""
     if node.has_parameter(AFFINITY_PARAMETER):
         logger = node.get_logger()
         cpus = cpus_from_value(node.get_parameter(AFFINITY_PARAMETER).value)
         apply_affinity_and_report(cpus, logger.info, logger.warning)
+
+
+def apply_node_dds_priority(node: Node) -> None:
+    """Raise the process's Fast DDS threads to ``node``'s ``dds_priority`` (if declared)."""
+    if node.has_parameter(DDS_PRIORITY_PARAMETER):
+        logger = node.get_logger()
+        priority = int(node.get_parameter(DDS_PRIORITY_PARAMETER).value)
+        apply_dds_priority(priority, logger.info, logger.warning)
 
 
 def apply_node_priority(node: Node) -> None:
@@ -87,12 +106,14 @@ def apply_node_priority(node: Node) -> None:
 def spin_until_shutdown(node: Node) -> int:
     """Spin ``node`` on its own executor until shutdown or Ctrl-C, then clean up; returns 0.
 
-    The node's ``cpu_affinity`` (if declared) pins the process first; its ``realtime_priority``
+    The node's ``cpu_affinity`` (if declared) pins the process first and its ``dds_priority``
+    raises the Fast DDS threads; its ``realtime_priority``
     (if declared) is then applied to this (the spinning) thread.
     """
     executor = make_executor()
     executor.add_node(node)
     apply_node_affinity(node)
+    apply_node_dds_priority(node)
     apply_node_priority(node)
     try:
         while rclpy.ok():

@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
 from positioner_description.affinity import thread_affinities
-from positioner_description.scheduling import fifo_threads
+from positioner_description.scheduling import dds_threads, fifo_threads
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 
@@ -192,6 +192,22 @@ def test_cpu_affinity_pins_every_thread_of_the_process_dds_threads_included(
     threads = thread_affinities(node.pid)
     assert len(threads) >= 8, threads  # the Python threads and Fast DDS's
     assert set(threads.values()) == {frozenset({cpu})}, threads
+
+
+@pytest.mark.parametrize('executable', ['controller', 'pose_estimator'])
+def test_dds_priority_puts_every_fast_dds_thread_and_only_those_under_sched_fifo(
+    start_node: Any, executable: str
+) -> None:
+    node = start_node('positioner_control', executable, parameters={'dds_priority': 25})
+    node.wait_for_log('dds_priority 25', timeout_s=30.0)  # applied or refused, before spinning
+    threads = fifo_threads(node.pid)
+    dds = dds_threads(node.pid)
+    assert len(dds) >= 5, dds  # receive, event, async writer, watchdog threads
+    if 'Fast DDS threads under SCHED_FIFO' in node.log_text():
+        assert threads == dict.fromkeys(dds, 25), (threads, dds)
+        assert node.pid not in threads  # the spinning thread keeps its realtime_priority (0)
+    else:  # refused by the OS: a warning saying how to allow it, normal scheduling
+        assert 'ulimit -r' in node.log_text() and threads == {}
 
 
 def test_a_malformed_cpu_affinity_stops_the_node_with_the_reason(start_node: Any) -> None:

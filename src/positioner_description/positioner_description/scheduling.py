@@ -4,14 +4,19 @@ The loop nodes (driver, sim, pose_estimator, controller) take an integer ``realt
 parameter (:data:`PRIORITY_PARAMETER`, described by :data:`PRIORITY_DESCRIPTION`) and apply it
 with :func:`apply_realtime_priority` in the thread that runs their loop. On a shared or loaded
 machine the loop's misses are mostly off-CPU stalls (the thread ready but not scheduled,
-docs/realtime.md); a SCHED_FIFO thread preempts every normal one. This is a scheduling choice,
-not part of the paper's control law (no equation number).
+docs/realtime.md); a SCHED_FIFO thread preempts every normal one. ``dds_priority``
+(:data:`DDS_PRIORITY_SPEC`, :func:`apply_dds_priority`) does the same for the process's Fast DDS
+threads, which receive and send the loop's messages. This is a scheduling choice, not part of
+the paper's control law (no equation number).
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from pathlib import Path
+
+from positioner_description.parameter_spec import ParameterSpec
 
 PRIORITY_PARAMETER = 'realtime_priority'
 """Name of the node parameter."""
@@ -32,12 +37,13 @@ HOW_TO_ALLOW = (
 )
 
 
-def apply_realtime_priority(priority: int) -> str | None:
+def apply_realtime_priority(priority: int, tid: int = 0) -> str | None:
     """Put the CALLING thread under SCHED_FIFO at ``priority``; 0 leaves it alone.
 
     On Linux ``sched_setscheduler(0, ...)`` acts on the calling thread only (pid 0 = this
     thread's id), so other threads of the process keep their policy.
 
+    ``tid`` names another thread of this process instead (0 = the calling one).
     Returns None when applied (or for 0, a no-op), else a one-line reason the OS refused it,
     saying how to allow it; the caller logs it and goes on with the normal scheduler.
     Raises ValueError when ``priority`` is outside 0..99 or above the OS's SCHED_FIFO maximum.
@@ -58,7 +64,9 @@ def apply_realtime_priority(priority: int) -> str | None:
             f'{PRIORITY_PARAMETER} {priority} outside 0..{high} (this OS: SCHED_FIFO 1..{high})'
         )
     try:
-        setter(0, fifo, os.sched_param(priority))
+        setter(tid, fifo, os.sched_param(priority))
+    except ProcessLookupError:  # another thread (tid), ended meanwhile: nothing to schedule
+        return None
     except OSError as error:  # PermissionError: no rtprio limit / CAP_SYS_NICE
         return f'SCHED_FIFO {priority} refused ({error.strerror or error}): {HOW_TO_ALLOW}'
     return None
@@ -80,6 +88,66 @@ def apply_and_report(
     elif priority > 0:
         info(f'{where}: SCHED_FIFO real-time priority {priority}')
     return reason
+
+
+DDS_PRIORITY_PARAMETER = 'dds_priority'
+"""Name of the node parameter for the middleware's threads."""
+
+DDS_THREAD_PREFIX = 'dds.'
+"""Fast DDS names its threads ``dds.<role>.<id>`` (receive, event, async writer, watchdog)."""
+
+DDS_PRIORITY_SPEC = ParameterSpec(
+    DDS_PRIORITY_PARAMETER,
+    0,
+    f'SCHED_FIFO real-time priority 1..{PRIORITY_MAX} of every Fast DDS thread of the process '
+    '(named dds.*: the ones that receive, acknowledge and send the messages); 0 = normal '
+    'scheduling. With the loop processes on one CPU this lets a message preempt whatever '
+    'runs there, e.g. the sim spin_wait loop (docs/realtime.md). Refused by the OS = a warning, '
+    'normal scheduling [1]',
+    0,
+    PRIORITY_MAX,
+)
+"""The parameter's row: every loop node declares it from this (read-only)."""
+
+
+def dds_threads(pid: int | None = None) -> list[int]:
+    """Thread ids of the Fast DDS threads of process ``pid`` (default: the calling one)."""
+    found = []
+    task = f'/proc/{pid or "self"}/task'
+    for name in os.listdir(task):
+        try:
+            comm = Path(task, name, 'comm').read_text('utf8').strip()
+        except OSError:  # the thread ended while being read
+            continue
+        if comm.startswith(DDS_THREAD_PREFIX):
+            found.append(int(name))
+    return found
+
+
+def apply_dds_priority(
+    priority: int, info: Callable[[str], None], warning: Callable[[str], None]
+) -> str | None:
+    """Put every Fast DDS thread of this process under SCHED_FIFO ``priority``; 0: no-op.
+
+    Call it once the node (and so its DDS participant) exists; DDS threads started later by a
+    raised thread inherit its policy. One info line when applied (how many threads), one warning
+    with the reason when the OS refuses (the threads keep normal scheduling); returns that
+    reason, None when applied or for 0. ValueError for a priority outside 0..99.
+    """
+    if not 0 <= priority <= PRIORITY_MAX:
+        raise ValueError(f'{DDS_PRIORITY_PARAMETER} {priority} outside 0..{PRIORITY_MAX}')
+    if priority == 0:
+        return None
+    threads = dds_threads()
+    for tid in threads:
+        reason = apply_realtime_priority(priority, tid)
+        if reason is not None:
+            warning(
+                f'{DDS_PRIORITY_PARAMETER} {priority} not applied, normal scheduling: {reason}'
+            )
+            return reason
+    info(f'{DDS_PRIORITY_PARAMETER} {priority}: {len(threads)} Fast DDS threads under SCHED_FIFO')
+    return None
 
 
 def fifo_threads(pid: int) -> dict[int, int]:

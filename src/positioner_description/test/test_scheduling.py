@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import os
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -98,3 +99,46 @@ def test_fifo_threads_lists_only_the_thread_that_took_the_priority() -> None:
         thread.join()
     expected = {seen['tid']: 7} if seen['reason'] is None else {}
     assert found == expected
+
+
+def test_dds_priority_zero_is_a_no_op_and_out_of_range_a_value_error() -> None:
+    logged: list[str] = []
+    assert scheduling.apply_dds_priority(0, logged.append, logged.append) is None
+    assert logged == []
+    with pytest.raises(ValueError, match=r'dds_priority 100 outside 0\.\.99'):
+        scheduling.apply_dds_priority(100, logged.append, logged.append)
+
+
+def test_a_refused_dds_priority_is_one_warning_saying_how_to_allow_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def refuse(pid: int, policy: int, param: os.sched_param) -> None:
+        raise PermissionError(errno.EPERM, 'Operation not permitted')
+
+    monkeypatch.setattr(scheduling, 'dds_threads', lambda pid=None: [threading.get_native_id()])
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)  # the OS says no, not our code
+    infos: list[str] = []
+    warnings: list[str] = []
+    reason = scheduling.apply_dds_priority(40, infos.append, warnings.append)
+    assert reason is not None and 'ulimit -r' in reason
+    assert infos == [] and len(warnings) == 1 and 'dds_priority 40 not applied' in warnings[0]
+
+
+def test_dds_threads_are_found_by_their_fast_dds_names() -> None:
+    started = threading.Event()
+    stop = threading.Event()
+
+    def named() -> None:
+        Path(f'/proc/self/task/{threading.get_native_id()}/comm').write_text('dds.test.0')
+        started.set()
+        stop.wait()
+
+    thread = threading.Thread(target=named)
+    thread.start()
+    started.wait(5.0)
+    try:
+        found = scheduling.dds_threads()  # other tests' rclpy nodes may have real ones
+        assert thread.native_id in found and threading.get_native_id() not in found
+    finally:
+        stop.set()
+        thread.join()

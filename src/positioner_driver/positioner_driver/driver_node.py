@@ -31,7 +31,7 @@ from positioner_description import load_stage
 from positioner_description.affinity import apply_affinity_and_report
 from positioner_description.parameter_node import declare_parameters
 from positioner_description.qos_node import qos_from_spec
-from positioner_description.scheduling import apply_and_report
+from positioner_description.scheduling import apply_and_report, apply_dds_priority
 from positioner_description.topics import (
     COIL_CURRENTS,
     DIAGNOSTICS,
@@ -120,6 +120,7 @@ class DriverNode(LifecycleNode):
         self._first_sample.clear()
         logger = self.get_logger()  # the process first, so the loop thread inherits it
         apply_affinity_and_report(self.settings.cpu_affinity, logger.info, logger.warning)
+        apply_dds_priority(self.settings.dds_priority, logger.info, logger.warning)
         self._running.set()
         self._thread = threading.Thread(target=self._loop, name='driver-loop', daemon=True)
         self._thread.start()

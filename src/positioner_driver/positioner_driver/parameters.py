@@ -14,6 +14,8 @@ from typing import Any
 from positioner_description.affinity import AFFINITY_PARAMETER, AFFINITY_SPEC, cpus_from_value
 from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    DDS_PRIORITY_SPEC,
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
     PRIORITY_PARAMETER,
@@ -62,6 +64,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]', 0.1, 10.0),
     ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
     AFFINITY_SPEC,
+    DDS_PRIORITY_SPEC,
     ParameterSpec(
         'true_state_decimation',
         1,
@@ -131,6 +134,7 @@ class DriverSettings:
     true_state_decimation: int
     realtime_priority: int
     cpu_affinity: frozenset[int]
+    dds_priority: int
 
 
 def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
@@ -218,4 +222,5 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         true_state_decimation=int(values['true_state_decimation']),
         realtime_priority=int(values[PRIORITY_PARAMETER]),
         cpu_affinity=_cpu_affinity(values),
+        dds_priority=int(values[DDS_PRIORITY_PARAMETER]),
     )

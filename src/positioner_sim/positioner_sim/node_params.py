@@ -14,6 +14,7 @@ from typing import Any
 from positioner_description.affinity import AFFINITY_SPEC
 from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
+    DDS_PRIORITY_SPEC,
     PRIORITY_DESCRIPTION,
     PRIORITY_MAX,
     PRIORITY_PARAMETER,
@@ -73,6 +74,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
     AFFINITY_SPEC,
+    DDS_PRIORITY_SPEC,
     ParameterSpec(
         'spin_wait',
         False,

@@ -51,7 +51,12 @@ from positioner_description.affinity import (
 )
 from positioner_description.parameter_node import descriptor_of
 from positioner_description.qos_node import qos_from_spec
-from positioner_description.scheduling import PRIORITY_PARAMETER, apply_and_report
+from positioner_description.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    PRIORITY_PARAMETER,
+    apply_and_report,
+    apply_dds_priority,
+)
 from positioner_description.topics import (
     CLOCK,
     COIL_CURRENTS,
@@ -111,6 +116,7 @@ class SimNode(Node):
         self.executor_kind = str(values['executor'])
         self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
         self.cpu_affinity = cpus_from_value(values[AFFINITY_PARAMETER])  # applied by main
+        self.dds_priority = int(values[DDS_PRIORITY_PARAMETER])  # applied by main
         self.spin_wait = bool(values['spin_wait'])
         self.sim = Simulator(stage, config_from_parameters(values))
         warm_up(stage)  # load every sim kernel from numba's cache now, not in the loop
@@ -383,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     executor.add_node(node)
     logger = node.get_logger()
     apply_affinity_and_report(node.cpu_affinity, logger.info, logger.warning)
+    apply_dds_priority(node.dds_priority, logger.info, logger.warning)
     apply_and_report(node.realtime_priority, 'sim loop thread', logger.info, logger.warning)
     wall, cpu = time.monotonic(), time.thread_time()
     code = 0

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
 from positioner_description.affinity import thread_affinities
-from positioner_description.scheduling import fifo_threads
+from positioner_description.scheduling import dds_threads, fifo_threads
 from positioner_description.topics import CLOCK, COIL_CURRENTS, SENSORS, SIM_TRUE_STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_sim import equilibrium_currents
@@ -241,6 +241,25 @@ def test_cpu_affinity_pins_every_thread_of_the_sim_process(start_node: Any) -> N
     threads = thread_affinities(sim.pid)
     assert len(threads) >= 8, threads  # the Python threads and Fast DDS's
     assert set(threads.values()) == {frozenset({cpu})}, threads
+
+
+def test_dds_priority_with_spin_wait_raises_the_fast_dds_threads_not_the_loop(
+    start_node: Any,
+) -> None:
+    sim = start_node(
+        'positioner_sim',
+        'sim',
+        parameters={'dds_priority': 30, 'spin_wait': True, 'wait_for_peers_s': 30.0},
+    )
+    sim.wait_for_log('dds_priority 30', timeout_s=30.0)  # applied or refused, before the loop
+    threads = fifo_threads(sim.pid)
+    dds = dds_threads(sim.pid)
+    assert len(dds) >= 5, dds
+    if 'Fast DDS threads under SCHED_FIFO' in sim.log_text():
+        assert threads == dict.fromkeys(dds, 30), (threads, dds)
+        assert sim.pid not in threads  # the (spinning) loop thread keeps normal scheduling
+    else:  # refused by the OS: a warning saying how to allow it, normal scheduling
+        assert 'ulimit -r' in sim.log_text() and threads == {}
 
 
 def test_realtime_priority_puts_the_loop_thread_under_sched_fifo(start_node: Any) -> None:
