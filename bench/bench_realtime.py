@@ -54,7 +54,10 @@ def _sim_overrides(
     priority: int,
     spin_wait: bool = False,
     cpus: str = '',
+    dds_priority: int = 0,
 ) -> list[Any]:
+    """The sim's parameters; with ``spin_wait`` its loop thread keeps normal scheduling (a
+    spinning SCHED_FIFO thread would starve its CPU; the sim refuses the two together)."""
     from rclpy.parameter import Parameter
 
     from positioner_description import load_stage
@@ -69,26 +72,32 @@ def _sim_overrides(
         Parameter('initial_pose', value=[float(v) for v in stage.operating_pose]),
         Parameter('initial_currents', value=hover),
         Parameter('seed', value=1),
-        Parameter('realtime_priority', value=priority),
+        Parameter('realtime_priority', value=0 if spin_wait else priority),
         Parameter('spin_wait', value=spin_wait),
         Parameter('cpu_affinity', value=cpus),
+        Parameter('dds_priority', value=dds_priority),
     ]
 
 
-def _node_overrides(mode: str, rate_hz: float, priority: int, cpus: str = '') -> list[Any]:
+def _node_overrides(
+    mode: str, rate_hz: float, priority: int, cpus: str = '', dds_priority: int = 0
+) -> list[Any]:
     from rclpy.parameter import Parameter
 
-    params = _node_params(mode, rate_hz, priority, cpus)
+    params = _node_params(mode, rate_hz, priority, cpus, dds_priority)
     return [Parameter(k, value=v) for k, v in params.items()]
 
 
-def _node_params(mode: str, rate_hz: float, priority: int, cpus: str = '') -> dict[str, Any]:
+def _node_params(
+    mode: str, rate_hz: float, priority: int, cpus: str = '', dds_priority: int = 0
+) -> dict[str, Any]:
     """Estimator and controller parameters of a measurement (in-process or processes)."""
     return {
         'dt_s': 1.0 / rate_hz,
         'use_sim_time': mode == 'lockstep',
         'realtime_priority': priority,
         'cpu_affinity': cpus,
+        'dds_priority': dds_priority,
     }
 
 
@@ -161,19 +170,25 @@ def child_sim(
     priority: int = 0,
     spin_wait: bool = False,
     cpus: str = '',
+    dds_priority: int = 0,
 ) -> None:
     """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
 
     As the composed runner does, the process is pinned to its nodes' ``cpu_affinity``
     (``composed_affinity``) and the loop thread takes the highest ``realtime_priority`` of its
-    nodes (``apply_highest_priority``).
+    nodes (``apply_highest_priority``), its Fast DDS threads the highest ``dds_priority``.
     """
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from positioner_bringup.composed_node import apply_highest_priority, composed_affinity
+    from positioner_bringup.composed_node import (
+        apply_highest_priority,
+        composed_affinity,
+        highest,
+    )
     from positioner_bringup.intra_process_node import from_env
     from positioner_description.affinity import apply_process_affinity
+    from positioner_description.scheduling import apply_dds_priority
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])
@@ -186,7 +201,7 @@ def child_sim(
         sim = _timed_sim_class()(
             capacity,
             parameter_overrides=_sim_overrides(
-                mode, rate_hz, duration_s, priority, spin_wait, cpus
+                mode, rate_hz, duration_s, priority, spin_wait, cpus, dds_priority
             ),
         )
         nodes.append(sim)
@@ -194,7 +209,7 @@ def child_sim(
             from positioner_control.controller_node import ControllerNode
             from positioner_control.pose_estimator_node import PoseEstimatorNode
 
-            overrides = _node_overrides(mode, rate_hz, priority, cpus)
+            overrides = _node_overrides(mode, rate_hz, priority, cpus, dds_priority)
             nodes.append(PoseEstimatorNode(parameter_overrides=overrides))
             nodes.append(ControllerNode(parameter_overrides=overrides))
             if intra is not None:  # what positioner_bringup.composed_node does
@@ -204,7 +219,9 @@ def child_sim(
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
         unpinned = apply_process_affinity(composed_affinity(nodes))
-        refused = apply_highest_priority(nodes)
+        logger = sim.get_logger()
+        refused = apply_dds_priority(highest(nodes, 'dds_priority'), logger.info, logger.warning)
+        refused = apply_highest_priority(nodes) or refused
         cpu0, thread0 = time.process_time(), time.thread_time()
         steal0 = steal_ms()
         if profile is not None:
@@ -223,6 +240,7 @@ def child_sim(
         summary['loadavg'] = os.getloadavg()[0]
         summary['intra_process'] = intra is not None
         summary['priority'] = priority
+        summary['dds_priority'] = dds_priority
         summary['priority_refused'] = refused
         summary['spin_wait'] = spin_wait
         summary['cpus'] = cpus
@@ -253,13 +271,15 @@ def measure(
     priority: int = 0,
     spin_wait: bool = False,
     cpus: str = '',
+    dds_priority: int = 0,
 ) -> dict[str, Any]:
     """One measurement in child processes; the sim's summary dict (see ``_summary``).
 
     ``priority``: the ``realtime_priority`` (SCHED_FIFO) of every node of the measurement; a
     refusal by the OS (of the sim or of another process) is in ``priority_refused``.
     ``cpus``: the ``cpu_affinity`` of every loop process; a process found running anywhere else
-    (checked from /proc) is in ``cpus_refused``.
+    (checked from /proc) is in ``cpus_refused``. ``dds_priority``: that of every loop process
+    (the Fast DDS threads under SCHED_FIFO; a process without is in ``priority_refused``).
     """
     from positioner_bringup.processes import NodeProcess
     from positioner_description.affinity import parse_cpu_list, thread_affinities
@@ -290,7 +310,9 @@ def measure(
         command.append('--spin-wait')
     if cpus:
         command += ['--cpus', cpus]
-    params = _node_params(mode, rate_hz, priority, cpus)
+    if dds_priority:
+        command += ['--dds-priority', str(dds_priority)]
+    params = _node_params(mode, rate_hz, priority, cpus, dds_priority)
     others = (
         []
         if composed
@@ -310,7 +332,7 @@ def measure(
         deadline = time.monotonic() + timeout
         while sim.is_running() and time.monotonic() < deadline:
             time.sleep(0.1)
-        if priority > 0:  # every other process spins under SCHED_FIFO (checked from /proc)
+        if priority > 0 or dds_priority > 0:  # SCHED_FIFO threads in every other process
             unprioritized = [p.label for p in others if not fifo_threads(p.pid)]
         if cpus:  # every thread of every other process on those CPUs (checked from /proc)
             wanted = parse_cpu_list(cpus)
@@ -334,6 +356,20 @@ def measure(
     return result
 
 
+def _tuned(mode: str, rate_hz: float) -> dict[str, Any]:
+    """3 processes on one CPU, the sim's loop spinning there, everything else SCHED_FIFO."""
+    return measure(
+        mode,
+        rate_hz,
+        REALTIME_S,
+        'processes',
+        FIFO_PRIORITY,
+        spin_wait=True,
+        cpus=ONE_CPU,
+        dds_priority=FIFO_PRIORITY,
+    )
+
+
 def run() -> list[dict[str, Any]]:
     """Benchmark rows of the real-time loop (about 2 min wall)."""
     rows = compute_rows()
@@ -352,6 +388,9 @@ def run() -> list[dict[str, Any]]:
     one_cpu = f', one CPU ({ONE_CPU})'
     r = measure('realtime', 500.0, REALTIME_S, 'processes', cpus=ONE_CPU)
     rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', one_cpu)
+    tuned = f', one CPU ({ONE_CPU}) + sim spin_wait + FIFO {FIFO_PRIORITY}'
+    r = _tuned('realtime', 500.0)
+    rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', tuned)
     r = measure('realtime', 500.0, REALTIME_S, 'processes', spin_wait=True)
     rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)', spin)
     r = measure('realtime', 500.0, REALTIME_S, 'processes', FIFO_PRIORITY)
@@ -360,6 +399,8 @@ def run() -> list[dict[str, Any]]:
     rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort')
     r = measure('realtime', 1000.0, REALTIME_S, 'processes', cpus=ONE_CPU)
     rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort', one_cpu)
+    r = _tuned('realtime', 1000.0)
+    rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort', tuned)
     rows.append(
         lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'), '>= 10')
     )
@@ -379,6 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--priority', type=int, default=0, help='realtime_priority of all nodes')
     parser.add_argument('--spin-wait', action='store_true', help='the sim busy-waits (spin_wait)')
     parser.add_argument('--cpus', default='', help='cpu_affinity of every loop process')
+    parser.add_argument('--dds-priority', type=int, default=0, help='dds_priority of all nodes')
     parser.add_argument('--profile', type=Path, help='child: cProfile the loop into this file')
     parser.add_argument(
         '--one',
@@ -398,12 +440,20 @@ def main(argv: list[str] | None = None) -> int:
             args.priority,
             args.spin_wait,
             args.cpus,
+            args.dds_priority,
         )
         return 0
     if args.one:
         mode, rate, topology = args.one
         result = measure(
-            mode, float(rate), args.duration, topology, args.priority, args.spin_wait, args.cpus
+            mode,
+            float(rate),
+            args.duration,
+            topology,
+            args.priority,
+            args.spin_wait,
+            args.cpus,
+            args.dds_priority,
         )
         print(json.dumps(result, indent=1))
         return 0

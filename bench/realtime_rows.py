@@ -20,7 +20,10 @@ def _loop_options(r: dict[str, Any]) -> str:
     if r.get('spin_wait'):
         options.append('sim spin_wait (its loop thread busy-waits: one whole core)')
     if r.get('priority'):
-        options.append(f'every node realtime_priority {r["priority"]} (SCHED_FIFO)')
+        which = 'every node but the spinning sim' if r.get('spin_wait') else 'every node'
+        options.append(f'{which} realtime_priority {r["priority"]} (SCHED_FIFO)')
+    if r.get('dds_priority'):
+        options.append(f'every Fast DDS thread dds_priority {r["dds_priority"]} (SCHED_FIFO)')
     if r.get('cpus'):
         options.append(f'every loop process on CPU {r["cpus"]} (cpu_affinity), checked')
     return ''.join(f'; {option}' for option in options)
