@@ -102,8 +102,9 @@ DDS_PRIORITY_SPEC = ParameterSpec(
     f'SCHED_FIFO real-time priority 1..{PRIORITY_MAX} of every Fast DDS thread of the process '
     '(named dds.*: the ones that receive, acknowledge and send the messages); 0 = normal '
     'scheduling. With the loop processes on one CPU this lets a message preempt whatever '
-    'runs there, e.g. the sim spin_wait loop (docs/realtime.md). Refused by the OS = a warning, '
-    'normal scheduling [1]',
+    'runs there, e.g. the sim spin_wait loop; but threads that need more than their CPU then '
+    'starve everything else on it (docs/realtime.md). Refused by the OS = a warning, normal '
+    'scheduling [1]',
     0,
     PRIORITY_MAX,
 )
