@@ -315,8 +315,8 @@ def plan_graph(
             parse_cpu_list(cpus)
         except ValueError as error:
             raise GraphError(f'--cpus: {error}') from error
-        for key in LOOP_NODES:
-            params[stage if key == 'stage' else key][AFFINITY_PARAMETER] = cpus
+        for key in (stage, 'pose_estimator', 'controller'):
+            params[key][AFFINITY_PARAMETER] = cpus
     # wall-clock timers (topic discovery, flush) even in lockstep; the analysis uses the
     # messages' header stamps, which carry sim time
     params['recorder']['use_sim_time'] = False
@@ -335,9 +335,6 @@ def plan_graph(
         order = order[1:]
     return GraphPlan(order, params, duration_s, clock, topology, log_dir, stage_node=stage)
 
-
-LOOP_NODES = ('stage', 'pose_estimator', 'controller')
-"""The nodes ``--cpus`` pins ('stage' = the sim or the driver)."""
 
 TAIL_S = 0.3
 """Sim time [s] run past the trajectory's end so its last samples are recorded."""

@@ -31,7 +31,6 @@ from positioner_bringup.graph import (
     TOPOLOGIES,
     parse_overrides,
 )
-from positioner_description.affinity import parse_cpu_list
 
 DEMO_TOPOLOGY = 'composed'
 """Measured on 2 cores: composed ~1100-1200 lockstep samples/s (demo 84 s), processes ~430-480
@@ -75,14 +74,6 @@ def _seed(text: str) -> int:
     return value
 
 
-def _cpu_list(text: str) -> str:
-    try:
-        parse_cpu_list(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from exc
-    return text
-
-
 def _add_graph_args(parser: argparse.ArgumentParser, topology: str = 'processes') -> None:
     parser.add_argument(
         '--controller', choices=CONTROLLERS, default='asmc', help='control law (default asmc)'
@@ -102,7 +93,6 @@ def _add_graph_args(parser: argparse.ArgumentParser, topology: str = 'processes'
     parser.add_argument('--seed', type=_seed, default=0, help='simulator seed [1]')
     parser.add_argument(
         '--cpus',
-        type=_cpu_list,
         default='',
         metavar='LIST',
         help="pin the stage, pose_estimator and controller processes to these CPUs, e.g. '1' "

@@ -10,7 +10,6 @@ one hangs in Jazzy, see docs/realtime.md). Each loop node declares ``realtime_pr
 from __future__ import annotations
 
 import rclpy
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -30,9 +29,8 @@ from positioner_description.qos_node import (
 from positioner_description.scheduling import (
     DDS_PRIORITY_PARAMETER,
     DDS_PRIORITY_SPEC,
-    PRIORITY_DESCRIPTION,
-    PRIORITY_MAX,
     PRIORITY_PARAMETER,
+    PRIORITY_SPEC,
     apply_and_report,
     apply_dds_priority,
 )
@@ -54,13 +52,8 @@ __all__ = [
 
 def declare_realtime_priority(node: Node) -> int:
     """Declare the read-only ``realtime_priority`` parameter (0..99, default 0); its value."""
-    descriptor = ParameterDescriptor(
-        name=PRIORITY_PARAMETER,
-        description=PRIORITY_DESCRIPTION,
-        read_only=True,
-        integer_range=[IntegerRange(from_value=0, to_value=PRIORITY_MAX, step=1)],
-    )
-    return int(node.declare_parameter(PRIORITY_PARAMETER, 0, descriptor).value)
+    spec = PRIORITY_SPEC
+    return int(node.declare_parameter(spec.name, spec.default, descriptor_of(spec)).value)
 
 
 def declare_cpu_affinity(node: Node) -> frozenset[int]:

@@ -16,6 +16,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+from positioner_description.affinity import process_threads
 from positioner_description.parameter_spec import ParameterSpec
 
 PRIORITY_PARAMETER = 'realtime_priority'
@@ -30,6 +31,9 @@ PRIORITY_DESCRIPTION = (
     'with normal scheduling [1]'
 )
 """Description of the node parameter (every node declares it with this text)."""
+
+PRIORITY_SPEC = ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX)
+"""The parameter's row: every loop node declares it from this (read-only)."""
 
 HOW_TO_ALLOW = (
     'allow it with `ulimit -r 99` (or an `@group - rtprio 99` line in '
@@ -114,14 +118,13 @@ DDS_PRIORITY_SPEC = ParameterSpec(
 def dds_threads(pid: int | None = None) -> list[int]:
     """Thread ids of the Fast DDS threads of process ``pid`` (default: the calling one)."""
     found = []
-    task = f'/proc/{pid or "self"}/task'
-    for name in os.listdir(task):
+    for tid in process_threads(pid):
         try:
-            comm = Path(task, name, 'comm').read_text('utf8').strip()
+            comm = Path(f'/proc/{pid or "self"}/task/{tid}/comm').read_text('utf8').strip()
         except OSError:  # the thread ended while being read
             continue
         if comm.startswith(DDS_THREAD_PREFIX):
-            found.append(int(name))
+            found.append(tid)
     return found
 
 
@@ -158,8 +161,7 @@ def fifo_threads(pid: int) -> dict[int, int]:
     """
     found: dict[int, int] = {}
     fifo = getattr(os, 'SCHED_FIFO', None)
-    for name in os.listdir(f'/proc/{pid}/task'):
-        tid = int(name)
+    for tid in process_threads(pid):
         try:
             if fifo is not None and os.sched_getscheduler(tid) == fifo:
                 found[tid] = os.sched_getparam(tid).sched_priority

@@ -16,9 +16,8 @@ from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     DDS_PRIORITY_PARAMETER,
     DDS_PRIORITY_SPEC,
-    PRIORITY_DESCRIPTION,
-    PRIORITY_MAX,
     PRIORITY_PARAMETER,
+    PRIORITY_SPEC,
 )
 from positioner_driver.calibration import default_calibration_path
 from positioner_driver.driver import DriverConfig
@@ -62,7 +61,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec('status_rate_hz', 10.0, 'rate of /positioner/driver/status [Hz]', 0.1, 100.0),
     ParameterSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]', 0.1, 10.0),
-    ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
+    PRIORITY_SPEC,
     AFFINITY_SPEC,
     DDS_PRIORITY_SPEC,
     ParameterSpec(

@@ -15,9 +15,8 @@ from positioner_description.affinity import AFFINITY_SPEC
 from positioner_description.parameter_spec import ParameterSpec
 from positioner_description.scheduling import (
     DDS_PRIORITY_SPEC,
-    PRIORITY_DESCRIPTION,
-    PRIORITY_MAX,
     PRIORITY_PARAMETER,
+    PRIORITY_SPEC,
 )
 from positioner_sim.config import (
     CoilFault,
@@ -72,7 +71,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')
     ),
-    ParameterSpec(PRIORITY_PARAMETER, 0, PRIORITY_DESCRIPTION, 0, PRIORITY_MAX),
+    PRIORITY_SPEC,
     AFFINITY_SPEC,
     DDS_PRIORITY_SPEC,
     ParameterSpec(
