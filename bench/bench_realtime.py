@@ -187,8 +187,8 @@ def child_sim(
         highest,
     )
     from positioner_bringup.intra_process_node import from_env
-    from positioner_description.affinity import apply_process_affinity
-    from positioner_description.scheduling import apply_dds_priority
+    from positioner_runtime.affinity import apply_process_affinity
+    from positioner_runtime.scheduling import apply_dds_priority
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
     rclpy.init(args=[])
@@ -282,8 +282,8 @@ def measure(
     (the Fast DDS threads under SCHED_FIFO; a process without is in ``priority_refused``).
     """
     from positioner_bringup.processes import NodeProcess
-    from positioner_description.affinity import parse_cpu_list, thread_affinities
-    from positioner_description.scheduling import fifo_threads
+    from positioner_runtime.affinity import parse_cpu_list, thread_affinities
+    from positioner_runtime.scheduling import fifo_threads
 
     log_dir = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
     out = log_dir / 'summary.json'

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from positioner_bringup.bag import open_bag
-from positioner_bringup.bag.writer import BagWriter
+from positioner_bag import open_bag
+from positioner_bag.writer import BagWriter
 from positioner_bringup.processes import find_executable
 
 REPO = Path(__file__).resolve().parents[1]

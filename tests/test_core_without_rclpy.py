@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 # ROS plumbing modules that may import rclpy besides the *_node.py files (none: shared node
-# plumbing is named *_node.py too, e.g. positioner_control/ros_node.py; the runner and CLI only
+# plumbing is named *_node.py too, e.g. positioner_runtime/ros_node.py; the runner and CLI only
 # start processes, so they stay rclpy-free).
 PLUMBING: set[str] = set()
 
@@ -63,8 +63,8 @@ def test_there_are_core_modules_to_check() -> None:
         'positioner_control.control.controller',
         'positioner_control.estimation.estimator',
         'positioner_driver.safety',
-        'positioner_bringup.analysis.metrics',
-        'positioner_bringup.bag.reader',
+        'positioner_analysis.metrics',
+        'positioner_bag.reader',
     ):
         assert expected in modules
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pytest
 
-from positioner_bringup.bag.reader import open_bag
+from positioner_bag.reader import open_bag
 from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
 
 PAPER_HOVER_POWER_W = 0.0477

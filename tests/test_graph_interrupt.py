@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from positioner_bringup.bag.reader import open_bag
+from positioner_bag.reader import open_bag
 from tests.graph_helpers import REPO, artifact_dir, processes_mentioning
 
 pytestmark = pytest.mark.ros

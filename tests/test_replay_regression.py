@@ -22,8 +22,8 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from positioner_bringup.bag import open_bag
-from positioner_bringup.bag.arrays import topic_to_arrays
+from positioner_bag import open_bag
+from positioner_bag.arrays import topic_to_arrays
 from positioner_bringup.replay import replay
 
 GOLDEN = Path(__file__).resolve().parent / 'golden'

@@ -12,6 +12,9 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>positioner_msgs</exec_depend>
   <exec_depend>positioner_description</exec_depend>
+  <exec_depend>positioner_analysis</exec_depend>
+  <exec_depend>positioner_bag</exec_depend>
+  <exec_depend>positioner_runtime</exec_depend>
   <exec_depend>positioner_sim</exec_depend>
   <exec_depend>positioner_control</exec_depend>
   <exec_depend>positioner_driver</exec_depend>

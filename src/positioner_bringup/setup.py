@@ -13,8 +13,8 @@ CONSOLE_SCRIPTS = [
     'echo_node = positioner_bringup.echo_node:main',
     'smoke_talker = positioner_bringup.smoke_node:talker_main',
     'smoke_listener = positioner_bringup.smoke_node:listener_main',
-    'recorder = positioner_bringup.bag.recorder_node:main',
-    'player = positioner_bringup.bag.player_node:main',
+    'recorder = positioner_bringup.recorder_node:main',
+    'player = positioner_bringup.player_node:main',
     'composed = positioner_bringup.composed_node:main',
 ]
 

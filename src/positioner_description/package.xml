@@ -3,11 +3,10 @@
 <package format="3">
   <name>positioner_description</name>
   <version>0.1.0</version>
-  <description>Stage description of the positioner: geometry, mass properties, sensor mounts, actuator layout and limits (stage.yaml), topic/QoS table.</description>
+  <description>Stage description of the positioner: geometry, mass properties, sensor mounts, actuator layout and limits (stage.yaml), topic / QoS table (plain data, no rclpy).</description>
   <maintainer email="positioner@example.com">positioner team</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -13,7 +13,12 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>positioner_msgs</exec_depend>
   <exec_depend>positioner_description</exec_depend>
+  <exec_depend>positioner_runtime</exec_depend>
+  <exec_depend>positioner_sim</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

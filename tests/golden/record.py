@@ -82,8 +82,8 @@ def _stamp_ns(msg: object) -> int:
 
 def trim(source: Path, target: Path, extra: dict[str, str]) -> int:
     """Copy :data:`KEPT` of ``source`` into a zstd bag ``target`` in causal order; count."""
-    from positioner_bringup.bag import open_bag
-    from positioner_bringup.bag.writer import BagWriter
+    from positioner_bag import open_bag
+    from positioner_bag.writer import BagWriter
 
     bag = open_bag(source)
     decoded = bag.messages(list(KEPT), decode=True)

@@ -12,8 +12,10 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from positioner_analysis.errors import AnalysisError
+from positioner_bag.cli import add_bag_arguments, run_bag
+from positioner_bag.errors import BagError
 from positioner_bringup import run_cli
-from positioner_bringup.bag.cli import add_bag_arguments, run_bag
 from positioner_bringup.errors import BringupError
 from positioner_bringup.processes import NodeProcess
 
@@ -118,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.run(args)
-    except BringupError as exc:
+    except (BringupError, AnalysisError, BagError) as exc:
         print(f'positioner {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -32,13 +32,13 @@ from pathlib import Path
 from typing import Any
 
 from positioner_bringup.intra_process_node import IntraProcess, from_env
-from positioner_control.ros_node import make_executor
-from positioner_description.affinity import (
+from positioner_runtime.affinity import (
     AFFINITY_PARAMETER,
     apply_affinity_and_report,
     cpus_from_value,
 )
-from positioner_description.scheduling import (
+from positioner_runtime.ros_node import make_executor
+from positioner_runtime.scheduling import (
     DDS_PRIORITY_PARAMETER,
     PRIORITY_PARAMETER,
     apply_and_report,

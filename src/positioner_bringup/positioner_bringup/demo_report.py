@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from positioner_bringup.analysis.outputs import make_run_dir
+from positioner_analysis.outputs import make_run_dir
 from positioner_bringup.experiment import ExperimentResult
 
 FIGURES = {

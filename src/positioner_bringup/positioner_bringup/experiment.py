@@ -158,7 +158,7 @@ def _git_commit() -> str:
 
 def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Path]:
     """Check the request, create the run folder, plan the graph."""
-    from positioner_bringup.analysis.outputs import make_run_dir
+    from positioner_analysis.outputs import make_run_dir
 
     overrides = {k: dict(v) for k, v in request.overrides.items()}
     choice, rest = resolve_trajectory(request.name, overrides.pop('trajectory', {}))
@@ -273,8 +273,8 @@ def analyse(
     bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
 ) -> tuple[Path, dict[str, Any]]:
     """``load_run`` + ``write_run_outputs`` into ``out_dir``; returns (report.md, metrics)."""
-    from positioner_bringup.analysis import load_run
-    from positioner_bringup.analysis.outputs import METRICS_FILE, write_run_outputs
+    from positioner_analysis import load_run
+    from positioner_analysis.outputs import METRICS_FILE, write_run_outputs
 
     run = load_run(bag, experiment=experiment, controller=controller)
     if run.t_s.size == 0:
@@ -294,8 +294,8 @@ def loop_rate_from_bag(bag: Path, topic: str = '/positioner/sensors') -> float |
     The recorder stamps on the wall clock, the messages carry sim time, so in lockstep this is
     the measured round-trip rate of the loop (None if it cannot be told).
     """
-    from positioner_bringup.bag.errors import BagError
-    from positioner_bringup.bag.reader import open_bag
+    from positioner_bag.errors import BagError
+    from positioner_bag.reader import open_bag
 
     try:
         stamps = [m.stamp_ns for m in open_bag(bag).messages([topic], decode=False)]

@@ -23,7 +23,7 @@ from positioner_bringup.processes import (
     ParamValue,
     find_package_prefix,
 )
-from positioner_description.affinity import AFFINITY_PARAMETER, parse_cpu_list
+from positioner_runtime.affinity import AFFINITY_PARAMETER, parse_cpu_list
 
 TOPOLOGIES = ('processes', 'composed')
 CLOCKS = ('lockstep', 'realtime')
@@ -103,7 +103,7 @@ NODES: Mapping[str, NodeSpec] = {
             'recorder',
             'positioner_bringup',
             'recorder',
-            'positioner_bringup.bag.recorder_node',
+            'positioner_bringup.recorder_node',
             'RecorderNode',
             'recorder.yaml',
         ),
@@ -111,7 +111,7 @@ NODES: Mapping[str, NodeSpec] = {
             'player',
             'positioner_bringup',
             'player',
-            'positioner_bringup.bag.player_node',
+            'positioner_bringup.player_node',
             'PlayerNode',
             'player.yaml',
         ),

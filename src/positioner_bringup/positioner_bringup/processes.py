@@ -274,7 +274,7 @@ class NodeProcess:
     def wait_for_matches(self, topic: str, kind: str, at_least: int, timeout_s: float) -> None:
         """Wait until the node's newest ``matched <topic>: N <kind>(s)`` log line says N >=
         ``at_least`` (``kind``: 'publisher' for its subscription, 'subscriber' for its
-        publisher; see ``positioner_description.qos_node``)."""
+        publisher; see ``positioner_runtime.qos_node``)."""
         deadline = time.monotonic() + timeout_s
         while True:
             counts = matched_counts(self.log_text(), topic, kind)

@@ -52,9 +52,9 @@ def replay(
     timeout_s: float = 1800.0,
 ) -> Path:
     """Replay ``bag``; return the new run folder (bag, report, metrics)."""
-    from positioner_bringup.analysis.outputs import make_run_dir
-    from positioner_bringup.bag.errors import BagError
-    from positioner_bringup.bag.reader import open_bag
+    from positioner_analysis.outputs import make_run_dir
+    from positioner_bag.errors import BagError
+    from positioner_bag.reader import open_bag
 
     try:
         source = open_bag(bag)

@@ -253,7 +253,7 @@ def add_analyze_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_analyze(args: argparse.Namespace) -> int:
     """``positioner analyze BAG``: metrics, plots and report for any bag."""
-    from positioner_bringup.analysis.outputs import make_run_dir
+    from positioner_analysis.outputs import make_run_dir
 
     bag: Path = args.bag
     if not bag.exists():
@@ -285,7 +285,7 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
     """``positioner compare RUN_DIR ...``: one Markdown table of the runs side by side."""
-    from positioner_bringup.analysis.report import compare_runs
+    from positioner_analysis.report import compare_runs
 
     files = []
     for folder in args.run_dirs:

@@ -77,7 +77,7 @@ def _warmers() -> list[tuple[str, Callable[[], object]]]:
 
 def main() -> int:
     """Warm every package's kernels; exit code 1 (with the error) if one fails."""
-    from positioner_description.jit import HAVE_NUMBA
+    from positioner_runtime.jit import HAVE_NUMBA
 
     if not HAVE_NUMBA:
         print('warm_kernels: numba is not installed: kernels run interpreted, nothing to compile')

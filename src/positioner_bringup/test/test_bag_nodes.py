@@ -15,8 +15,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from positioner_bringup.bag import open_bag
-from positioner_bringup.bag.writer import BagWriter
+from positioner_bag import open_bag
+from positioner_bag.writer import BagWriter
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 N = 200
@@ -124,7 +124,7 @@ def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mca
     recorder = start(
         [
             '-m',
-            'positioner_bringup.bag.recorder_node',
+            'positioner_bringup.recorder_node',
             '--ros-args',
             '-p',
             'topics:=[/bagtest/chatter, /bagtest/late]',
@@ -172,7 +172,7 @@ def test_messages_queued_when_the_recorder_is_stopped_are_still_written(
     recorder = start(
         [
             '-m',
-            'positioner_bringup.bag.recorder_node',
+            'positioner_bringup.recorder_node',
             '--ros-args',
             '-p',
             'topics:=[/bagtest/burst]',
@@ -218,7 +218,7 @@ def test_player_republishes_a_bag_and_another_process_receives_all_in_order(
         player = start(
             [
                 '-m',
-                'positioner_bringup.bag.player_node',
+                'positioner_bringup.player_node',
                 '--ros-args',
                 '-p',
                 f'bag:={path}',

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from positioner_bringup.composed_node import apply_highest_priority, composed_affinity
-from positioner_control.ros_node import declare_cpu_affinity, declare_realtime_priority
+from positioner_runtime.ros_node import declare_cpu_affinity, declare_realtime_priority
 
 pytestmark = pytest.mark.ros
 

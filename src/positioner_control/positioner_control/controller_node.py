@@ -44,7 +44,12 @@ from positioner_control.control.parameters import (
     config_with_changes,
 )
 from positioner_control.errors import ControlError
-from positioner_control.ros_node import (
+from positioner_description import load_stage
+from positioner_description.topics import COIL_CURRENTS, CONTROLLER_STATUS, SETPOINT, STATE
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
+from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
+from positioner_runtime.parameter_node import declare_parameters
+from positioner_runtime.ros_node import (
     declare_cpu_affinity,
     declare_dds_priority,
     declare_realtime_priority,
@@ -53,11 +58,6 @@ from positioner_control.ros_node import (
     spin_until_shutdown,
     subscription_match_events,
 )
-from positioner_description import load_stage
-from positioner_description.parameter_node import declare_parameters
-from positioner_description.topics import COIL_CURRENTS, CONTROLLER_STATUS, SETPOINT, STATE
-from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
-from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 
 SETPOINT_BUFFER_SIZE = 64
 """Setpoints buffered by stamp (and the setpoint subscription's queue depth)."""

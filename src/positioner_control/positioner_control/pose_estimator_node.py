@@ -22,7 +22,12 @@ from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
-from positioner_control.ros_node import (
+from positioner_description import load_stage
+from positioner_description.topics import SENSORS, STATE
+from positioner_msgs.msg import PlatenState, SensorReadings
+from positioner_runtime.parameter_node import declare_parameters
+from positioner_runtime.parameter_spec import ParameterSpec
+from positioner_runtime.ros_node import (
     declare_cpu_affinity,
     declare_dds_priority,
     declare_realtime_priority,
@@ -31,11 +36,6 @@ from positioner_control.ros_node import (
     spin_until_shutdown,
     subscription_match_events,
 )
-from positioner_description import load_stage
-from positioner_description.parameter_node import declare_parameters
-from positioner_description.parameter_spec import ParameterSpec
-from positioner_description.topics import SENSORS, STATE
-from positioner_msgs.msg import PlatenState, SensorReadings
 
 NANOSECONDS = 1_000_000_000
 

@@ -44,7 +44,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from positioner_control.errors import ControlError, TrajectoryError
-from positioner_control.ros_node import make_executor, qos_from_spec
 from positioner_control.trajectory import (
     Trajectory,
     build_profile,
@@ -54,6 +53,7 @@ from positioner_control.trajectory import (
 from positioner_description import DescriptionError, Stage, load_stage
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import DriverStatus, Setpoint
+from positioner_runtime.ros_node import make_executor, qos_from_spec
 
 EXIT_REJECTED = 2
 """Exit status when the profile is rejected before moving."""

@@ -31,7 +31,7 @@ from positioner_control.control.reference import ReferenceController
 from positioner_control.control.warm import warm_up
 from positioner_control.errors import AllocationError
 from positioner_description import Stage, load_stage
-from positioner_description.jit import HAVE_NUMBA, run_interpreted
+from positioner_runtime.jit import HAVE_NUMBA, run_interpreted
 
 FloatArray = npt.NDArray[np.float64]
 RTOL = 1e-12

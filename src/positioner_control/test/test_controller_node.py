@@ -17,10 +17,10 @@ from std_srvs.srv import Trigger
 
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
-from positioner_description.affinity import thread_affinities
-from positioner_description.scheduling import dds_threads, fifo_threads
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
+from positioner_runtime.affinity import thread_affinities
+from positioner_runtime.scheduling import dds_threads, fifo_threads
 
 pytestmark = pytest.mark.ros
 

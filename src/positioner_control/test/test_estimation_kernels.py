@@ -34,7 +34,7 @@ from positioner_control.estimation.estimator_kernel import (
     readings_and_jacobian,
 )
 from positioner_description import SensorStatus, load_stage, sensor_jacobian, sensor_readings
-from positioner_description.jit import HAVE_NUMBA, run_interpreted
+from positioner_runtime.jit import HAVE_NUMBA, run_interpreted
 
 STAGE = load_stage()
 DT_S = 1e-3

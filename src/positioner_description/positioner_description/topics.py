@@ -1,7 +1,7 @@
 """Topic names and QoS profiles of the positioner graph, as plain data (no rclpy).
 
 Every node builds its rclpy ``QoSProfile`` from these specs (depth, KEEP_LAST history,
-reliability and durability by name), e.g. with ``positioner_description.qos_node.qos_from_spec``;
+reliability and durability by name), e.g. with ``positioner_runtime.qos_node.qos_from_spec``;
 this module itself stays free of rclpy so that pure tools (bag analysis, docs) can read it.
 
 QoS choices (see README, section Topics):

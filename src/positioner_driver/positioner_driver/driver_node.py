@@ -28,10 +28,6 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from std_srvs.srv import Trigger
 
 from positioner_description import load_stage
-from positioner_description.affinity import apply_affinity_and_report
-from positioner_description.parameter_node import declare_parameters
-from positioner_description.qos_node import qos_from_spec
-from positioner_description.scheduling import apply_and_report, apply_dds_priority
 from positioner_description.topics import (
     COIL_CURRENTS,
     DIAGNOSTICS,
@@ -46,6 +42,10 @@ from positioner_driver.errors import DriverError
 from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_from_parameters
 from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
+from positioner_runtime.affinity import apply_affinity_and_report
+from positioner_runtime.parameter_node import declare_parameters
+from positioner_runtime.qos_node import qos_from_spec
+from positioner_runtime.scheduling import apply_and_report, apply_dds_priority
 
 FIRST_SAMPLE_S = 30.0
 """Most wall time activate waits for the first good sensor sample [s]. The first cycle of the

@@ -11,19 +11,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from positioner_description.affinity import AFFINITY_PARAMETER, AFFINITY_SPEC, cpus_from_value
-from positioner_description.parameter_spec import ParameterSpec
-from positioner_description.scheduling import (
-    DDS_PRIORITY_PARAMETER,
-    DDS_PRIORITY_SPEC,
-    PRIORITY_PARAMETER,
-    PRIORITY_SPEC,
-)
 from positioner_driver.calibration import default_calibration_path
 from positioner_driver.driver import DriverConfig
 from positioner_driver.errors import ConfigError
 from positioner_driver.safety import STEADY_GAP_PERIODS
 from positioner_driver.sim_backend import FAULT_KINDS
+from positioner_runtime.affinity import AFFINITY_PARAMETER, AFFINITY_SPEC, cpus_from_value
+from positioner_runtime.parameter_spec import ParameterSpec
+from positioner_runtime.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    DDS_PRIORITY_SPEC,
+    PRIORITY_PARAMETER,
+    PRIORITY_SPEC,
+)
 
 ParamValue = bool | int | float | str
 """A value as the node reads it (the driver has no array parameters)."""

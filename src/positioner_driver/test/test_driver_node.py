@@ -23,9 +23,9 @@ from std_srvs.srv import Trigger
 
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
-from positioner_description.affinity import thread_affinities
-from positioner_description.scheduling import fifo_threads
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
+from positioner_runtime.affinity import thread_affinities
+from positioner_runtime.scheduling import fifo_threads
 
 QOS1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 QOS50 = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)

@@ -43,7 +43,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from positioner_description.jit import njit
+from positioner_runtime.jit import njit
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -11,9 +11,9 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from positioner_description.affinity import AFFINITY_SPEC
-from positioner_description.parameter_spec import ParameterSpec
-from positioner_description.scheduling import (
+from positioner_runtime.affinity import AFFINITY_SPEC
+from positioner_runtime.parameter_spec import ParameterSpec
+from positioner_runtime.scheduling import (
     DDS_PRIORITY_SPEC,
     PRIORITY_PARAMETER,
     PRIORITY_SPEC,

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_description import SensorStatus, Stage
-from positioner_description.jit import njit
+from positioner_runtime.jit import njit
 from positioner_sim.config import SENSOR_KINDS, SensorFault, SimConfig
 from positioner_sim.dynamics import rotation
 

@@ -44,19 +44,6 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
-from positioner_description.affinity import (
-    AFFINITY_PARAMETER,
-    apply_affinity_and_report,
-    cpus_from_value,
-)
-from positioner_description.parameter_node import descriptor_of
-from positioner_description.qos_node import qos_from_spec
-from positioner_description.scheduling import (
-    DDS_PRIORITY_PARAMETER,
-    PRIORITY_PARAMETER,
-    apply_and_report,
-    apply_dds_priority,
-)
 from positioner_description.topics import (
     CLOCK,
     COIL_CURRENTS,
@@ -65,6 +52,19 @@ from positioner_description.topics import (
     SIM_TRUE_STATE,
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
+from positioner_runtime.affinity import (
+    AFFINITY_PARAMETER,
+    apply_affinity_and_report,
+    cpus_from_value,
+)
+from positioner_runtime.parameter_node import descriptor_of
+from positioner_runtime.qos_node import qos_from_spec
+from positioner_runtime.scheduling import (
+    DDS_PRIORITY_PARAMETER,
+    PRIORITY_PARAMETER,
+    apply_and_report,
+    apply_dds_priority,
+)
 from positioner_sim.node_params import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 

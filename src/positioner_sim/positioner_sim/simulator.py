@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_description import Stage
-from positioner_description.jit import njit
+from positioner_runtime.jit import njit
 from positioner_sim import dynamics as dyn
 from positioner_sim import sensing
 from positioner_sim.config import SimConfig

@@ -12,7 +12,7 @@ import pytest
 import positioner_description
 import positioner_sim
 from positioner_description import Stage
-from positioner_description.jit import HAVE_NUMBA, run_interpreted
+from positioner_runtime.jit import HAVE_NUMBA, run_interpreted
 from positioner_sim import BatchResult, CoilFault, SensorFault, SimConfig, Simulator
 
 FloatArray = npt.NDArray[np.float64]
@@ -90,7 +90,7 @@ import json, sys
 import numpy as np
 from positioner_description import load_stage
 from positioner_sim import SimConfig, Simulator, equilibrium_currents
-from positioner_description.jit import HAVE_NUMBA
+from positioner_runtime.jit import HAVE_NUMBA
 from numba.core import config
 stage = load_stage()
 hover = equilibrium_currents(stage)

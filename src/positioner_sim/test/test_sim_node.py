@@ -16,10 +16,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from positioner_description import load_stage
-from positioner_description.affinity import thread_affinities
-from positioner_description.scheduling import dds_threads, fifo_threads
 from positioner_description.topics import CLOCK, COIL_CURRENTS, SENSORS, SIM_TRUE_STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
+from positioner_runtime.affinity import thread_affinities
+from positioner_runtime.scheduling import dds_threads, fifo_threads
 from positioner_sim import equilibrium_currents
 from positioner_sim.errors import ConfigError
 from positioner_sim.node_params import config_from_parameters

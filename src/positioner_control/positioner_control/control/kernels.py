@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from positioner_control.control.config import CONTROLLER_KINDS, FloatArray
-from positioner_description.jit import njit
+from positioner_runtime.jit import njit
 
 KIND_ASMC = CONTROLLER_KINDS.index('asmc')
 KIND_SMC = CONTROLLER_KINDS.index('smc')

@@ -11,7 +11,7 @@ import math
 
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
 from positioner_control.errors import ConfigError
-from positioner_description.parameter_spec import ParameterSpec, ParamValue
+from positioner_runtime.parameter_spec import ParameterSpec, ParamValue
 
 LIVE = False
 """``read_only`` of the rows that may change while the node runs (checked by

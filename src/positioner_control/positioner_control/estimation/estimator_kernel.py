@@ -49,7 +49,7 @@ import numpy.typing as npt
 
 from positioner_control.estimation.sensor_model import FloatArray
 from positioner_description import SensorStatus, Stage
-from positioner_description.jit import njit
+from positioner_runtime.jit import njit
 
 UInt8Array = npt.NDArray[np.uint8]
 CodeArray = npt.NDArray[np.integer[Any]]

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>positioner_bag</name>
+  <version>0.1.0</version>
+  <description>Reading, writing and reindexing rosbag2 MCAP bags without rclpy (rosbags + mcap), and the bag CLI.</description>
+  <maintainer email="positioner@example.com">positioner team</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>positioner_description</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,183 @@
+"""Player node: publish a bag's topics back, serialized (``player`` executable).
+
+Parameters: ``bag`` (path), ``topics`` (string array, empty = all), ``mode``
+('realtime' | 'fast' | 'lockstep'), ``rate`` (realtime speed factor), ``lockstep_topic``
+(the paced topic, e.g. ``/positioner/sensors``), ``answer_topic`` (e.g.
+``/positioner/coil_currents``), ``answer_timeout_s`` [s], ``wait_for_subscribers`` (publish
+only once every topic has that many subscribers, up to ``wait_timeout_s`` [s]), ``start_file``
+(path; when set, the first message waits, up to ``wait_timeout_s``, until this file exists: a
+supervisor creates it once every process reports its connections matched).
+Lockstep: after each message on ``lockstep_topic`` the player waits for a message on
+``answer_topic`` whose ``sample_index`` is at least the sent one (or the timeout).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from positioner_bag.errors import BagError
+from positioner_bag.reader import open_bag
+from positioner_bag.ros_types import message_class
+
+MODES = ('realtime', 'fast', 'lockstep')
+
+
+class PlayerNode(Node):
+    """Publishes the raw CDR bytes of a bag's messages."""
+
+    def __init__(self) -> None:
+        super().__init__('player')
+        self.declare_parameter('bag', '')
+        self.declare_parameter('topics', [''])
+        self.declare_parameter('mode', 'realtime')
+        self.declare_parameter('rate', 1.0)
+        self.declare_parameter('lockstep_topic', '/positioner/sensors')
+        self.declare_parameter('answer_topic', '/positioner/coil_currents')
+        self.declare_parameter('answer_timeout_s', 1.0)
+        self.declare_parameter('wait_for_subscribers', 0)
+        self.declare_parameter('wait_timeout_s', 10.0)
+        self.declare_parameter('start_file', '')
+        self.mode = str(self.get_parameter('mode').value)
+        if self.mode not in MODES:
+            raise BagError(f'player: unknown mode {self.mode!r}; use one of {MODES}')
+        self.rate = float(self.get_parameter('rate').value)
+        if self.rate <= 0:
+            raise BagError(f'player: rate must be > 0, got {self.rate}')
+        self.bag = open_bag(str(self.get_parameter('bag').value))
+        listed = [t for t in self.get_parameter('topics').value or [] if t]
+        chosen = listed or list(self.bag.topics)
+        # transient local matches volatile AND latched subscribers (e.g. /positioner/setpoint)
+        qos = QoSProfile(
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        answer_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.pubs: dict[str, Any] = {}
+        self.classes: dict[str, Any] = {}
+        for topic in chosen:
+            info = self.bag.topics.get(topic)
+            if info is None or not info.message_count:
+                continue
+            self.classes[topic] = message_class(info.msgtype)
+            self.pubs[topic] = self.create_publisher(self.classes[topic], topic, qos)
+        self.lockstep_topic = str(self.get_parameter('lockstep_topic').value)
+        self.answer_timeout_s = float(self.get_parameter('answer_timeout_s').value)
+        self.last_answer = -1
+        self.timeouts = 0
+        self.answer_sub: Any = None
+        if self.mode == 'lockstep':
+            answer = str(self.get_parameter('answer_topic').value)
+            graph = dict(self.get_topic_names_and_types())
+            answer_type = (graph.get(answer) or ['positioner_msgs/msg/CoilCurrents'])[0]
+            self.answer_sub = self.create_subscription(
+                message_class(answer_type), answer, self.on_answer, answer_qos
+            )
+        self.get_logger().info(
+            f'player ready: {self.bag.path} mode={self.mode} topics={list(self.pubs)}'
+        )
+
+    def on_answer(self, msg: Any) -> None:
+        """Remember the newest answered ``sample_index``."""
+        self.last_answer = max(self.last_answer, int(msg.sample_index))
+
+
+def _spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        executor.spin_once(timeout_sec=min(left, 0.05))
+
+
+def _wait_to_start(node: PlayerNode, executor: SingleThreadedExecutor) -> None:
+    """Wait for ``wait_for_subscribers`` matches, then for ``start_file`` (if set)."""
+    need = int(node.get_parameter('wait_for_subscribers').value)
+    end = time.monotonic() + float(node.get_parameter('wait_timeout_s').value)
+    while need > 0 and time.monotonic() < end:
+        answered = node.answer_sub is None or node.answer_sub.get_publisher_count() > 0
+        if answered and all(p.get_subscription_count() >= need for p in node.pubs.values()):
+            # the matches we cannot see (e.g. estimator -> controller) complete meanwhile
+            _spin_for(executor, 0.5)
+            break
+        executor.spin_once(timeout_sec=0.05)
+    start_file = str(node.get_parameter('start_file').value)
+    if not start_file:
+        return
+    while not Path(start_file).exists():
+        if time.monotonic() > end:
+            raise BagError(
+                f'start file {start_file} not created within wait_timeout_s '
+                f'({node.get_parameter("wait_timeout_s").value} s)'
+            )
+        executor.spin_once(timeout_sec=0.01)
+
+
+def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
+    """Publish every message of the chosen topics; return how many were sent."""
+    _wait_to_start(node, executor)
+    sent = 0
+    first: int | None = None
+    t0 = time.monotonic()
+    for item in node.bag.messages(list(node.pubs), decode=False):
+        if not rclpy.ok():
+            break
+        first = item.stamp_ns if first is None else first
+        if node.mode == 'realtime':
+            _spin_for(executor, t0 + (item.stamp_ns - first) / 1e9 / node.rate - time.monotonic())
+        node.pubs[item.topic].publish(bytes(item.data))
+        sent += 1
+        if node.mode == 'lockstep' and item.topic == node.lockstep_topic:
+            index = int(
+                deserialize_message(bytes(item.data), node.classes[item.topic]).sample_index
+            )
+            end = time.monotonic() + node.answer_timeout_s
+            while node.last_answer < index and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.01)
+            if node.last_answer < index:
+                node.timeouts += 1
+        elif sent % 100 == 0:
+            executor.spin_once(timeout_sec=0.0)
+    _spin_for(executor, 0.5)  # let the middleware deliver the tail
+    return sent
+
+
+def main(args: list[str] | None = None) -> int:
+    """Play the bag once, then exit (0; 1 on bad parameters or bag)."""
+    rclpy.init(args=args)
+    try:
+        node = PlayerNode()
+    except (BagError, ImportError, AttributeError) as exc:
+        print(f'player: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    code = 0
+    try:
+        sent = play(node, executor)
+        print(
+            f'player: done, {sent} messages sent, {node.timeouts} lockstep timeouts',
+            file=sys.stderr,
+        )
+    except BagError as exc:
+        print(f'player: error: {exc}', file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""Recorder node: record chosen topics into a rosbag2 MCAP bag (``recorder`` executable).
+
+Parameters: ``topics`` (string array), ``output`` (bag directory, must not exist),
+``compression`` ('none'|'zstd'), ``description`` (string), ``custom_data`` (string array of
+``key=value``), ``discovery_period_s`` [s], ``flush_period_s`` [s].
+Subscriptions are generic and serialized (``raw=True``); each topic's type is discovered from
+the graph and re-checked every ``discovery_period_s`` for topics that appear late. A message's
+stamp is its receive time on the node clock (rosbag2's convention; sim time under
+``use_sim_time``). Each subscription logs every change of its matched publishers
+(``matched <topic>: N publisher(s)``). SIGINT/SIGTERM close the bag cleanly: the messages
+already received by then are written first (drained for up to ``DRAIN_LIMIT_S``), so a
+recorder stopped right after its publishers loses nothing that reached it.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Any
+
+import rclpy
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from positioner_bag.errors import BagError
+from positioner_bag.ros_types import message_class, qos_yaml
+from positioner_bag.writer import BagWriter
+from positioner_runtime.qos_node import subscription_match_events
+
+DEPTH = 1000
+DRAIN_LIMIT_S = 2.0  # longest the recorder keeps writing queued messages after a stop signal
+DRAIN_QUIET_S = 0.1  # ... and it stops sooner once no message has come for this long
+
+
+def _duration(value: Any) -> dict[str, int]:
+    ns = int(value.nanoseconds)
+    return {'sec': ns // 10**9, 'nsec': ns % 10**9}
+
+
+def _qos_dict(qos: QoSProfile) -> dict[str, Any]:
+    """One offered QoS profile in rosbag2's (v8, integer enums) metadata form."""
+    return {
+        'history': int(qos.history),
+        'depth': int(qos.depth),
+        'reliability': int(qos.reliability),
+        'durability': int(qos.durability),
+        'deadline': _duration(qos.deadline),
+        'lifespan': _duration(qos.lifespan),
+        'liveliness': int(qos.liveliness),
+        'liveliness_lease_duration': _duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+class RecorderNode(Node):
+    """Generic serialized recorder writing through :class:`BagWriter`."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+        self.declare_parameter('output', 'bag')
+        self.declare_parameter('compression', 'none')
+        self.declare_parameter('description', '')
+        self.declare_parameter('custom_data', [''])
+        self.declare_parameter('discovery_period_s', 0.5)
+        self.declare_parameter('flush_period_s', 0.25)
+        self.wanted: list[str] = list(self.get_parameter('topics').value or [])
+        pairs = [p.split('=', 1) for p in self.get_parameter('custom_data').value or [] if p]
+        custom = {k: v for k, v in (p if len(p) == 2 else (p[0], '') for p in pairs)}
+        custom['topics'] = ','.join(self.wanted)
+        self.bag = BagWriter(
+            self.get_parameter('output').value,
+            compression=self.get_parameter('compression').value,
+            description=self.get_parameter('description').value,
+            custom_data=custom,
+        ).open()
+        self.counts: dict[str, int] = {}
+        self.dropped_before_clock = 0
+        self.drained = 0
+        self._subs: dict[str, Any] = {}
+        self.create_timer(self.get_parameter('discovery_period_s').value, self.discover)
+        self.create_timer(self.get_parameter('flush_period_s').value, self.bag.flush)
+        self.discover()
+        self.get_logger().info(f'recorder ready: {self.wanted} -> {self.bag.path}')
+
+    def discover(self) -> None:
+        """Subscribe to wanted topics that have appeared on the graph."""
+        missing = [t for t in self.wanted if t not in self._subs]
+        if not missing:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in missing:
+            types = graph.get(topic)
+            if types:
+                self._subscribe(topic, types[0])
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self.get_logger().error(
+                f'cannot record {topic}: type {msgtype} not importable '
+                f'({exc}); source the workspace that builds it'
+            )
+            self._subs[topic] = None
+            return
+        infos = self.get_publishers_info_by_topic(topic)
+        reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        latched = bool(infos) and all(
+            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+        )
+        qos = QoSProfile(
+            depth=DEPTH,
+            reliability=(
+                ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+            ),
+            durability=(
+                DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+            ),
+        )
+        offered = [_qos_dict(i.qos_profile) for i in infos]
+        try:
+            self.bag.add_topic(topic, msgtype, qos_yaml(offered))
+        except BagError as exc:
+            self.get_logger().error(f'cannot record {topic}: {exc}')
+            self._subs[topic] = None
+            return
+        self.counts[topic] = 0
+        self._subs[topic] = self.create_subscription(
+            cls,
+            topic,
+            lambda raw, t=topic: self.on_message(t, raw),
+            qos,
+            raw=True,
+            event_callbacks=subscription_match_events(self, topic),
+        )
+        self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def on_message(self, topic: str, raw: bytes) -> None:
+        """Write one serialized message stamped with its receive time [ns]."""
+        stamp = self.get_clock().now().nanoseconds
+        if stamp == 0:  # use_sim_time before the first /clock: no meaningful stamp yet
+            self.dropped_before_clock += 1
+            return
+        self.bag.write_serialized(topic, raw, stamp)
+        self.counts[topic] += 1
+
+    def drain(self, executor: SingleThreadedExecutor) -> None:
+        """Write the messages that have arrived but not been handled yet.
+
+        Spins until no message has come for ``DRAIN_QUIET_S`` or ``DRAIN_LIMIT_S`` has passed
+        (a publisher that keeps publishing must not hold the stop up).
+        """
+        start = now = time.monotonic()
+        total = sum(self.counts.values())
+        first, last_change = total, now
+        while now - last_change < DRAIN_QUIET_S and now - start < DRAIN_LIMIT_S:
+            executor.spin_once(timeout_sec=0.01)
+            now = time.monotonic()
+            if sum(self.counts.values()) != total:
+                total, last_change = sum(self.counts.values()), now
+        self.drained = total - first
+
+    def close(self) -> None:
+        """Finish the bag and log what was recorded."""
+        self.bag.close()
+        extra = (
+            f', {self.dropped_before_clock} dropped before the first /clock'
+            if self.dropped_before_clock
+            else ''
+        )
+        extra += f', {self.drained} written after the stop signal' if self.drained else ''
+        # after SIGINT the context is gone: the ROS logger could no longer reach /rosout
+        print(f'recorder: bag closed: {self.bag.path} {self.counts}{extra}', file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM, then close the bag."""
+    # our own SIGINT handler: rclpy's would shut the context down before the queue is drained
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[bool] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.append(True))
+    try:
+        node = RecorderNode()
+    except (BagError, ParameterException, ParameterUninitializedException) as exc:
+        print(f'recorder: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            node.drain(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
