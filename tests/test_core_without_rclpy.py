@@ -2,6 +2,9 @@
 
 Node modules (``*_node.py``) and the ROS plumbing listed in ``PLUMBING`` may import rclpy;
 everything else under ``src/<pkg>/<pkg>/`` must not, directly or through what it imports.
+The packages in ``ROS_FREE_PACKAGES`` (the stage description, the bag tools, the run
+analysis) hold no node module at all: every one of their modules imports without rclpy, so
+they are usable on a machine without ROS, like rosbags.
 """
 
 from __future__ import annotations
@@ -11,12 +14,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 # ROS plumbing modules that may import rclpy besides the *_node.py files (none: shared node
 # plumbing is named *_node.py too, e.g. positioner_runtime/ros_node.py; the runner and CLI only
 # start processes, so they stay rclpy-free).
 PLUMBING: set[str] = set()
+
+# Packages with no rclpy anywhere (no *_node.py either).
+ROS_FREE_PACKAGES = ('positioner_description', 'positioner_bag', 'positioner_analysis')
 
 BLOCKER = """
 import importlib, importlib.abc, json, sys
@@ -69,8 +77,27 @@ def test_there_are_core_modules_to_check() -> None:
         assert expected in modules
 
 
+def package_modules(package: str) -> list[str]:
+    """Dotted names of every module of one package under src/, node modules included."""
+    python_root = ROOT / 'src' / package / package
+    modules = []
+    for path in sorted(python_root.rglob('*.py')):
+        parts = list(path.relative_to(python_root.parent).with_suffix('').parts)
+        if parts[-1] == '__init__':
+            parts.pop()
+        modules.append('.'.join(parts))
+    return modules
+
+
+@pytest.mark.parametrize('package', ROS_FREE_PACKAGES)
+def test_ros_free_packages_have_modules_and_no_node_module(package: str) -> None:
+    modules = package_modules(package)
+    assert package in modules and len(modules) > 3
+    assert [m for m in modules if m.endswith('_node')] == []
+
+
 def test_core_modules_import_with_rclpy_blocked() -> None:
-    modules = core_modules()
+    modules = sorted(set(core_modules()).union(*(package_modules(p) for p in ROS_FREE_PACKAGES)))
     paths = [str(p.parent) for p in sorted((ROOT / 'src').glob('*/package.xml'))]
     env_path = ':'.join(paths)
     result = subprocess.run(
