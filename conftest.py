@@ -2,14 +2,24 @@
 
 Pure core tests thus run from a plain checkout; with `source ros2_ws/activate` the installed
 (symlinked, develop-mode) packages resolve to the same source files.
+
+Test data that is not in the repository: the bags written by the real ``ros2 bag`` live in
+``shared/testdata/rosbag2-made`` of the folder ``shared/`` next to the repository (or under
+``$POSITIONER_SHARED``). Only the tests that take the :func:`rosbag2_made` fixture need it;
+without it they fail with the expected path, and every other test still runs.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent
+SHARED = Path(os.environ.get('POSITIONER_SHARED', ROOT.parent / 'shared'))
+ROSBAG2_MADE = SHARED / 'testdata' / 'rosbag2-made'
 
 for _pkg in sorted((ROOT / 'src').glob('*/package.xml')):
     _path = str(_pkg.parent)
@@ -20,3 +30,21 @@ if str(ROOT) not in sys.path:
 
 # ROS domain per run, node fixtures, /dev/shm cleanup: for src/*/test and tests/ alike
 pytest_plugins = ['positioner_bringup.pytest_plugin']
+
+
+@pytest.fixture(scope='session')
+def rosbag2_made() -> Path:
+    """The folder of bags recorded by the real rosbag2 (``shared/testdata/rosbag2-made``).
+
+    Looked up when a test asks for it, never at collection: a checkout without ``shared/``
+    collects and runs every other test, and each test that needs the bags fails with one line
+    naming the folder it expected.
+    """
+    if not ROSBAG2_MADE.is_dir():
+        pytest.fail(
+            f'the rosbag2-made test bags are missing: expected the folder {ROSBAG2_MADE} '
+            '(shared/testdata/rosbag2-made next to the repository, or set POSITIONER_SHARED '
+            'to the folder holding testdata/)',
+            pytrace=False,
+        )
+    return ROSBAG2_MADE

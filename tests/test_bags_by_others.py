@@ -21,9 +21,15 @@ from positioner_bag.writer import BagWriter
 from positioner_bringup.processes import find_executable
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get('POSITIONER_SHARED', REPO.parent / 'shared'))
-MADE = SHARED / 'testdata' / 'rosbag2-made'
-SHARED_BAGS = sorted(p.name for p in MADE.iterdir() if p.is_dir())
+SHARED_BAGS = (
+    'bag_with_topics_and_service_events',
+    'cdr_test',
+    'multiple_files',
+    'talker',
+    'wbag',
+)
+"""The bags of ``rosbag2-made`` (fixture ``rosbag2_made``); a test checks that none is missing
+or new."""
 GOLDEN = REPO / 'tests' / 'golden' / 'y_sine_1s'
 TIMEOUT_S = 120.0
 NOT_INSTALLED = {'cdr_test', 'bag_with_topics_and_service_events'}
@@ -96,10 +102,14 @@ def variant(
     return target
 
 
+def test_the_rosbag2_made_folder_holds_exactly_the_bags_tested_here(rosbag2_made: Path) -> None:
+    assert tuple(sorted(p.name for p in rosbag2_made.iterdir() if p.is_dir())) == SHARED_BAGS
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('name', SHARED_BAGS)
-def test_bag_info_on_a_rosbag2_made_bag_lists_its_topics(name: str) -> None:
-    result = cli('bag', 'info', str(MADE / name))
+def test_bag_info_on_a_rosbag2_made_bag_lists_its_topics(name: str, rosbag2_made: Path) -> None:
+    result = cli('bag', 'info', str(rosbag2_made / name))
     assert_no_traceback(result)
     assert result.returncode == 0, result.stderr
     assert 'Topics:' in result.stdout and 'Messages:' in result.stdout
@@ -110,9 +120,9 @@ def test_bag_info_on_a_rosbag2_made_bag_lists_its_topics(name: str) -> None:
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('name', SHARED_BAGS)
 def test_analyze_on_a_bag_without_positioner_topics_says_so_in_one_line(
-    name: str, tmp_path: Path
+    name: str, tmp_path: Path, rosbag2_made: Path
 ) -> None:
-    result = cli('analyze', str(MADE / name), '--out', str(tmp_path / 'out'))
+    result = cli('analyze', str(rosbag2_made / name), '--out', str(tmp_path / 'out'))
     assert_no_traceback(result)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
@@ -122,8 +132,10 @@ def test_analyze_on_a_bag_without_positioner_topics_says_so_in_one_line(
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize('name', SHARED_BAGS)
-def test_player_plays_a_rosbag2_made_bag_or_refuses_in_one_line(name: str) -> None:
-    result = player(MADE / name)
+def test_player_plays_a_rosbag2_made_bag_or_refuses_in_one_line(
+    name: str, rosbag2_made: Path
+) -> None:
+    result = player(rosbag2_made / name)
     assert_no_traceback(result)
     output = result.stdout + result.stderr
     if name in NOT_INSTALLED:
@@ -131,13 +143,13 @@ def test_player_plays_a_rosbag2_made_bag_or_refuses_in_one_line(name: str) -> No
         assert 'player: error:' in output and 'test_msgs' in output, output
     else:
         assert result.returncode == 0, output
-        count = open_bag(MADE / name).message_count
+        count = open_bag(rosbag2_made / name).message_count
         assert f'player: done, {count} messages sent' in output, output
 
 
 @pytest.mark.timeout(300)
-def test_player_plays_only_the_chosen_topics_of_a_bag() -> None:
-    bag = MADE / 'talker'
+def test_player_plays_only_the_chosen_topics_of_a_bag(rosbag2_made: Path) -> None:
+    bag = rosbag2_made / 'talker'
     topics = {t.name: t.message_count for t in open_bag(bag).topics.values()}
     result = player(bag, 'topics:=["/topic"]')
     assert_no_traceback(result)

@@ -15,9 +15,6 @@ from positioner_bag import BagMessage, open_bag
 from positioner_bag.cli import info
 from positioner_bag.reindex import reindex_bag
 
-SHARED = Path(os.environ.get('POSITIONER_SHARED', Path(__file__).resolve().parents[4] / 'shared'))
-MADE = SHARED / 'testdata' / 'rosbag2-made'
-
 # bag -> (files, messages, decoded messages, topics with messages, problem text or '')
 EXPECTED = {
     'wbag': (5, 6074, 6074, 8, ''),
@@ -36,9 +33,9 @@ def read_all(path: Path) -> tuple[list[BagMessage], list[str]]:
 
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('name', sorted(EXPECTED))
-def test_shared_rosbag2_bag_opens_and_decodes_as_expected(name: str) -> None:
+def test_shared_rosbag2_bag_opens_and_decodes_as_expected(name: str, rosbag2_made: Path) -> None:
     files, total, decoded, topics, problem = EXPECTED[name]
-    bag = open_bag(MADE / name)
+    bag = open_bag(rosbag2_made / name)
     items = list(bag.messages())
     assert len(bag.files) == files
     assert bag.message_count == total == len(items)
@@ -51,8 +48,8 @@ def test_shared_rosbag2_bag_opens_and_decodes_as_expected(name: str) -> None:
         assert problems == []
 
 
-def test_wbag_split_files_keep_per_topic_counts_of_its_metadata() -> None:
-    bag = open_bag(MADE / 'wbag')
+def test_wbag_split_files_keep_per_topic_counts_of_its_metadata(rosbag2_made: Path) -> None:
+    bag = open_bag(rosbag2_made / 'wbag')
     assert {t.name: t.message_count for t in bag.topics.values()} == {
         'AAA': 804,
         'BBB': 742,
@@ -66,8 +63,8 @@ def test_wbag_split_files_keep_per_topic_counts_of_its_metadata() -> None:
     assert all(isinstance(m.data.data, str) for m in bag.messages())
 
 
-def test_cdr_test_basic_types_decode_to_the_values_rosbag2_wrote() -> None:
-    msgs = [m for m in open_bag(MADE / 'cdr_test').messages(['/test_topic'])]
+def test_cdr_test_basic_types_decode_to_the_values_rosbag2_wrote(rosbag2_made: Path) -> None:
+    msgs = [m for m in open_bag(rosbag2_made / 'cdr_test').messages(['/test_topic'])]
     assert [m.msgtype for m in msgs] == ['test_msgs/msg/BasicTypes'] * 3
     first = msgs[0].data
     assert first.bool_value is False
@@ -75,17 +72,21 @@ def test_cdr_test_basic_types_decode_to_the_values_rosbag2_wrote() -> None:
     assert isinstance(first.float64_value, float)
 
 
-def test_early_format_talker_bag_yields_its_twenty_messages_unlike_rosbags() -> None:
-    with AnyReader([MADE / 'talker'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+def test_early_format_talker_bag_yields_its_twenty_messages_unlike_rosbags(
+    rosbag2_made: Path,
+) -> None:
+    with AnyReader(
+        [rosbag2_made / 'talker'], default_typestore=get_typestore(Stores.ROS2_JAZZY)
+    ) as r:
         assert sum(1 for _ in r.messages()) == 0
-    bag = open_bag(MADE / 'talker')
+    bag = open_bag(rosbag2_made / 'talker')
     chatter = [m.data.data for m in bag.messages(['/topic'])]
     assert len(chatter) == 10 and chatter == [f'Hello, world! {i}' for i in range(10)]
     assert bag.topics['/parameter_events'].message_count == 0
 
 
-def test_service_events_are_decoded_from_the_srv_text_rosbag2_embedded() -> None:
-    bag = open_bag(MADE / 'bag_with_topics_and_service_events')
+def test_service_events_are_decoded_from_the_srv_text_rosbag2_embedded(rosbag2_made: Path) -> None:
+    bag = open_bag(rosbag2_made / 'bag_with_topics_and_service_events')
     events = list(bag.messages(['/test_service1/_service_event']))
     assert len(events) == 4
     types = [m.data.info.event_type for m in events]
@@ -94,15 +95,17 @@ def test_service_events_are_decoded_from_the_srv_text_rosbag2_embedded() -> None
     assert all(len(m.data.request) + len(m.data.response) == 1 for m in events)
 
 
-def test_single_mcap_file_of_a_split_bag_opens_alone() -> None:
-    bag = open_bag(MADE / 'multiple_files' / 'multiple_files_1.mcap')
+def test_single_mcap_file_of_a_split_bag_opens_alone(rosbag2_made: Path) -> None:
+    bag = open_bag(rosbag2_made / 'multiple_files' / 'multiple_files_1.mcap')
     assert bag.message_count == 1324
     assert bag.problems == []
 
 
-def test_multiple_files_bag_after_reindex_opens_in_rosbags_too(tmp_path: Path) -> None:
+def test_multiple_files_bag_after_reindex_opens_in_rosbags_too(
+    tmp_path: Path, rosbag2_made: Path
+) -> None:
     copy = tmp_path / 'multiple_files'
-    shutil.copytree(MADE / 'multiple_files', copy)
+    shutil.copytree(rosbag2_made / 'multiple_files', copy)
     for path in copy.iterdir():
         path.chmod(0o644)
     copy.chmod(0o755)
@@ -114,16 +117,18 @@ def test_multiple_files_bag_after_reindex_opens_in_rosbags_too(tmp_path: Path) -
 
 
 @pytest.mark.parametrize('name', sorted(EXPECTED))
-def test_info_reports_every_shared_bag_without_error(name: str) -> None:
+def test_info_reports_every_shared_bag_without_error(name: str, rosbag2_made: Path) -> None:
     out, err = io.StringIO(), io.StringIO()
-    assert info(MADE / name, out=out, err=err) == 0
+    assert info(rosbag2_made / name, out=out, err=err) == 0
     assert f'Messages:     {EXPECTED[name][1]}' in out.getvalue()
     assert err.getvalue() == ''
 
 
-def test_reindex_of_a_read_only_shared_bag_fails_with_one_clear_line(tmp_path: Path) -> None:
+def test_reindex_of_a_read_only_shared_bag_fails_with_one_clear_line(
+    tmp_path: Path, rosbag2_made: Path
+) -> None:
     readonly = tmp_path / 'ro'
-    shutil.copytree(MADE / 'talker', readonly)
+    shutil.copytree(rosbag2_made / 'talker', readonly)
     for path in readonly.iterdir():
         path.chmod(0o444)
     readonly.chmod(0o555)

@@ -9,11 +9,11 @@ import pytest
 
 from positioner_bringup.cli import main
 
-MADE = Path(__file__).resolve().parents[4] / 'shared' / 'testdata' / 'rosbag2-made'
 
-
-def test_bag_info_prints_topics_and_counts(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(['bag', 'info', str(MADE / 'talker')]) == 0
+def test_bag_info_prints_topics_and_counts(
+    capsys: pytest.CaptureFixture[str], rosbag2_made: Path
+) -> None:
+    assert main(['bag', 'info', str(rosbag2_made / 'talker')]) == 0
     out = capsys.readouterr().out
     assert '/topic' in out and 'std_msgs/msg/String' in out and 'Messages:     20' in out
 
@@ -27,10 +27,10 @@ def test_bag_info_on_a_missing_path_fails_with_one_line(
 
 
 def test_bag_reindex_writes_metadata_for_a_bag_without_it(
-    capsys: pytest.CaptureFixture[str], tmp_path: Path
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, rosbag2_made: Path
 ) -> None:
     copy = tmp_path / 'mf'
-    shutil.copytree(MADE / 'multiple_files', copy)
+    shutil.copytree(rosbag2_made / 'multiple_files', copy)
     for path in [copy, *copy.iterdir()]:
         path.chmod(0o755)
     assert main(['bag', 'reindex', str(copy)]) == 0

@@ -65,7 +65,7 @@ from positioner_runtime.scheduling import (
     apply_and_report,
     apply_dds_priority,
 )
-from positioner_sim.node_params import PARAMETERS, config_from_parameters
+from positioner_sim.parameters import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
 GRAPH_CHECK_PERIOD_S = 0.5

@@ -22,7 +22,7 @@ from positioner_runtime.affinity import thread_affinities
 from positioner_runtime.scheduling import dds_threads, fifo_threads
 from positioner_sim import equilibrium_currents
 from positioner_sim.errors import ConfigError
-from positioner_sim.node_params import config_from_parameters
+from positioner_sim.parameters import config_from_parameters
 from positioner_sim.sim_node import qos_from_spec
 
 pytestmark = pytest.mark.ros
