@@ -32,19 +32,26 @@ if str(ROOT) not in sys.path:
 pytest_plugins = ['positioner_bringup.pytest_plugin']
 
 
+MISSING_ROSBAG2_MADE = (
+    f'the rosbag2-made test bags are missing: expected the folder {ROSBAG2_MADE} '
+    '(shared/testdata/rosbag2-made next to the repository, or set POSITIONER_SHARED to the '
+    'folder holding testdata/)'
+)
+
+
 @pytest.fixture(scope='session')
 def rosbag2_made() -> Path:
     """The folder of bags recorded by the real rosbag2 (``shared/testdata/rosbag2-made``).
 
-    Looked up when a test asks for it, never at collection: a checkout without ``shared/``
-    collects and runs every other test, and each test that needs the bags fails with one line
-    naming the folder it expected.
+    Looked up when a test runs, never at collection: a checkout without ``shared/`` collects
+    and runs every other test, and each test that takes this fixture fails (not skips) with
+    :data:`MISSING_ROSBAG2_MADE` (see :func:`pytest_runtest_call`).
     """
-    if not ROSBAG2_MADE.is_dir():
-        pytest.fail(
-            f'the rosbag2-made test bags are missing: expected the folder {ROSBAG2_MADE} '
-            '(shared/testdata/rosbag2-made next to the repository, or set POSITIONER_SHARED '
-            'to the folder holding testdata/)',
-            pytrace=False,
-        )
     return ROSBAG2_MADE
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_call(item: pytest.Item) -> None:
+    """Fail a test that takes ``rosbag2_made`` when the folder is missing (one line)."""
+    if 'rosbag2_made' in getattr(item, 'fixturenames', ()) and not ROSBAG2_MADE.is_dir():
+        pytest.fail(MISSING_ROSBAG2_MADE, pytrace=False)
