@@ -42,8 +42,11 @@ rclpy.init()
 node = rclpy.create_node('external_subscriber')
 got = []
 qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-node.create_subscription(Int64, sys.argv[1], lambda m: got.append(m.data), qos)
+sub = node.create_subscription(Int64, sys.argv[1], lambda m: got.append(m.data), qos)
 end = time.monotonic() + 30
+while sub.get_publisher_count() < 1 and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print('matched' if sub.get_publisher_count() else 'never matched', flush=True)
 while len(got) < int(sys.argv[2]) and time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.05)
 print(json.dumps(got), flush=True)
@@ -154,7 +157,8 @@ def test_an_external_subscriber_gets_every_message_over_dds_and_locals_get_each_
     child = _child(EXTERNAL_SUBSCRIBER, topic, str(N))
     try:
         assert _wait(lambda: pub.get_subscription_count() == 2), 'external never matched'
-        time.sleep(0.5)  # the reverse match
+        assert child.stdout is not None
+        assert child.stdout.readline().strip() == 'matched'  # the reverse match: its reader
         for i in range(N):
             pub.publish(Int64(data=i))
             executor.spin_once(timeout_sec=0.0)  # nothing may arrive twice through here
@@ -196,7 +200,9 @@ def test_raw_subscribers_can_stay_on_dds_and_then_get_every_message_through_the_
     raw: list[bytes] = []
     typed: list[Any] = []
     sub_node, pub_node = nodes('sub'), nodes('pub')
-    sub_node.create_subscription(Int64, topic, raw.append, QoSProfile(depth=100), raw=True)
+    raw_sub = sub_node.create_subscription(
+        Int64, topic, raw.append, QoSProfile(depth=100), raw=True
+    )
     sub_node.create_subscription(Int64, topic, typed.append, RELIABLE)
     pub = pub_node.create_publisher(Int64, topic, QoSProfile(depth=100))
     intra = IntraProcess(raw='dds')
@@ -206,7 +212,9 @@ def test_raw_subscribers_can_stay_on_dds_and_then_get_every_message_through_the_
     executor.add_node(sub_node)
     try:
         assert _wait(lambda: pub_node.count_subscribers(topic) == 1)
-        time.sleep(0.3)
+        # both ends of the one DDS connection (the raw reader; the writer: 1 DDS + 1 local)
+        assert _wait(lambda: raw_sub.get_publisher_count() == 1)
+        assert _wait(lambda: pub.get_subscription_count() == 2)
         for i in range(10):
             pub.publish(Int64(data=i))
         assert len(typed) == 10 and not raw  # local at once; the raw one needs the executor
@@ -330,15 +338,20 @@ def test_external_publishers_on_a_bypassed_topic_are_reported(
     node.create_subscription(Int64, topic, got.append, QoSProfile(depth=10))
     node.create_publisher(Int64, topic, QoSProfile(depth=10))
     intra = _attached(node)
+    heard: list[Any] = []
+    listener = nodes('listener')  # not attached: a plain DDS subscriber of this process
+    listener.create_subscription(Int64, topic, heard.append, QoSProfile(depth=10))
+    executor = _events_executor(listener)
     child = _child(EXTERNAL_PUBLISHER, topic)
     try:
         assert _wait(lambda: intra.external_publishers() == {topic: 1})
-        time.sleep(0.3)
+        assert _wait(lambda: bool(heard), spin=executor), 'the external publisher never arrived'
         rclpy.spin_once(node, timeout_sec=0.1)
         assert got == []  # documented: not heard by the composed subscribers
     finally:
         child.kill()
         child.wait()
+        executor.shutdown()
 
 
 def test_the_switch_off_variable_disables_it(monkeypatch: pytest.MonkeyPatch) -> None:
