@@ -340,24 +340,23 @@ TAIL_S = 0.3
 """Sim time [s] run past the trajectory's end so its last samples are recorded."""
 
 DRIVER_RATE_HZ = 500.0
-"""Default loop rate of the driver stage [Hz]. Measured on this 2-core machine (driver,
-pose_estimator, controller, trajectory as Python processes over DDS, docs/driver.md): at 1 kHz
-the estimator -> controller chain answers 30-72 % of the driver's cycles with gaps of 25-125 ms
-(CPU contention), during which the last currents hold the open-loop unstable platen: xy
-steady-state max 13-73 um; at 500 Hz 82-94 % are answered, gaps 10-40 ms, ~3-6 um on a quiet
-machine. ``--rate 1000`` asks for the paper's rate."""
+"""Default loop rate of the driver stage [Hz]. With the driver, pose_estimator, controller and
+trajectory as Python processes over DDS on a machine with few cores, the estimator ->
+controller chain leaves many 1 kHz cycles unanswered (CPU contention), and during the gaps the
+last currents hold the open-loop unstable platen; at 500 Hz it keeps up (docs/driver.md has
+the measurements). ``--rate 1000`` asks for the paper's rate."""
 
 DRIVER_WATCHDOG_S = 0.2
 """Command watchdog of the driver stage [s] (``watchdog_periods`` = this times the rate). The
-chain of Python processes on 2 shared cores has command gaps up to ~0.1 s (measured); the
-driver's 20-period default would land the platen mid-run. A dead controller still lands it
+chain of Python processes leaves gaps between commands longer than the driver's 20-period
+default (docs/driver.md), which would land the platen mid-run. A dead controller still lands it
 0.2 s after its last command."""
 
 DRIVER_ARM_WHEN_STEADY_S = 1.0
 """Driver stage: the driver arms only once the commands have been steady this long [s]
-(``arm_when_steady_s``). While the processes discover each other, the loop stalls for up to
-0.34 s (measured: a controller's publish delayed 335 ms until its setpoint subscription had
-matched); armed at once, such a stall tripped the 0.2 s watchdog before take-off."""
+(``arm_when_steady_s``). While the processes discover each other, the loop can stall for longer
+than the watchdog (a controller's publish held up until its setpoint subscription had matched,
+docs/driver.md); armed at once, such a stall tripped the 0.2 s watchdog before take-off."""
 
 
 def _check_choice(what: str, value: str, choices: Sequence[str]) -> None:

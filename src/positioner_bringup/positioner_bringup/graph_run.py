@@ -254,7 +254,8 @@ LANDING_WAIT_S = 3.0
 """Driver stage, at stop: most wall time [s] to wait for the landing past the watchdog."""
 LOOP_CLOSED_TIMEOUT_S = 30.0
 """Driver stage: most wall time [s] from the controller's start until the driver applies its
-commands (measured 0.1-3 s on a loaded 2-core machine: DDS discovery, first-call start-up)."""
+commands (DDS discovery and first-call start-up take seconds on a loaded machine,
+docs/driver.md)."""
 PROGRESS_PREFIX = 'PROGRESS t='
 
 

@@ -33,8 +33,8 @@ from positioner_bringup.graph import (
 )
 
 DEMO_TOPOLOGY = 'composed'
-"""Measured on 2 cores: composed ~1100-1200 lockstep samples/s (demo 84 s), processes ~430-480
-(demo 180 s): in one process a round trip never leaves the process' middleware."""
+"""The demo's topology: in one process a round trip never leaves the process (in-process
+delivery), several times faster in lockstep than a process per node (docs/development.md)."""
 
 
 def _sigterm_as_interrupt() -> None:
@@ -138,8 +138,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         type=_rate,
         default=None,
         metavar='HZ',
-        help=f'driver stage loop rate [Hz] (default {DRIVER_RATE_HZ:g}: what this 2-core '
-        'machine sustains with Python nodes, docs/driver.md; the paper runs 1000)',
+        help=f'driver stage loop rate [Hz] (default {DRIVER_RATE_HZ:g}, the rate Python nodes '
+        'keep up with on a small machine, docs/driver.md; the paper runs 1000)',
     )
     _add_graph_args(parser)
 

@@ -256,7 +256,7 @@ def _derivative(
     """:func:`derivative`; leaves the net wrench (:func:`net_wrench`) in ``wrench`` (6,).
 
     Scratch: ``rot`` (3, 3), ``arm`` (3,). The force terms are called from here directly
-    (one call level less per RK4 stage is ~20 % of the integration time).
+    (one call level less per RK4 stage; see the Speed section of the package README).
     """
     psi, phi, theta = s[3], s[4], s[5]
     rotation(psi, phi, theta, rot)

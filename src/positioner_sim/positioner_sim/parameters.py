@@ -78,8 +78,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'spin_wait',
         False,
         'realtime: busy-wait for each sample time instead of sleeping, so the loop thread '
-        'takes a whole core but never waits for an idle CPU to wake up (on a VM that took '
-        '2-9 ms); not together with realtime_priority',
+        'takes a whole core but never waits for an idle CPU to wake up (docs/realtime.md); not '
+        'together with realtime_priority',
     ),
     ParameterSpec('stage_path', '', 'stage description YAML; empty = the installed one'),
     ParameterSpec(
