@@ -38,11 +38,11 @@ def _step_times(kind: str, steps: int = 5000) -> dict[str, float]:
     reference, on the same states (two controllers, each its own state).
     """
     from positioner_control.control import ControllerConfig
-    from positioner_control.control.reference import ReferenceController
+    from positioner_control.reference import ControllerOracle
 
     stage = load_stage()
     fast = make_controller(kind, stage)
-    reference = ReferenceController(kind, stage, ControllerConfig(), 1e-3)
+    reference = ControllerOracle(kind, stage, ControllerConfig(), 1e-3)
     rng = np.random.default_rng(0)
     poses = stage.operating_pose + rng.normal(0.0, 2e-6, (steps, 6))
     rates = rng.normal(0.0, 1e-4, (steps, 6))

@@ -3,7 +3,7 @@
 ``run()`` returns rows {'name', 'value', 'unit', 'target', 'note'}. Compute time is measured
 on the paper's 0.25 Hz, 2 mm y sine with the description's sensor noise (2 um RMS, rounded to
 1 um), 20 000 samples (BENCH_ESTIMATOR_SAMPLES to change), wall clock and thread CPU time, for
-the compiled :class:`PoseEstimator` and the pure-numpy :class:`ReferencePoseEstimator`
+the compiled :class:`PoseEstimator` and the numpy oracle :class:`PoseEstimatorOracle`
 interleaved sample by sample in the same run (same load on both). The node's per-message
 overhead and the start-up costs (cold numba compile, warm import) are measured in fresh
 child interpreters (``bench/estimator_startup.py``).
@@ -23,11 +23,11 @@ import numpy as np
 from bench.estimator_startup import run_child
 from positioner_control.estimation import (
     PoseEstimator,
-    ReferencePoseEstimator,
     frequency_response,
     solve_pose,
     warm_up,
 )
+from positioner_control.reference import PoseEstimatorOracle
 from positioner_description import Stage, load_stage, sensor_readings
 
 DT_S = 1e-3
@@ -49,7 +49,7 @@ def _timed_run(
     stage: Stage, readings: np.ndarray, status: np.ndarray, reference: bool = False
 ) -> list[dict[str, Any]]:
     """The estimator (and the reference, interleaved sample by sample) on the samples."""
-    estimators = [PoseEstimator(stage)] + ([ReferencePoseEstimator(stage)] if reference else [])
+    estimators = [PoseEstimator(stage)] + ([PoseEstimatorOracle(stage)] if reference else [])
     count = len(readings)
     runs = [
         {
@@ -136,7 +136,7 @@ def _timing_rows(
             f'{np.median(reference["cpu_us"]):.2f}',
             'unit': 'us',
             'target': '',
-            'note': 'kernel and ReferencePoseEstimator (the previous implementation) on the same '
+            'note': 'kernel and PoseEstimatorOracle (the previous implementation) on the same '
             f'samples, alternating: kernel {speed_up:.1f}x faster',
         },
         {

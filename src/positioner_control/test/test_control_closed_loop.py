@@ -114,7 +114,7 @@ def test_quick_plant_accelerates_along_a_positive_translation_command(
     model = nominal_model(stage)
     control = np.zeros(6)
     control[axis] = 0.01
-    from positioner_control.control import allocate_currents
+    from positioner_control.reference import allocate_currents
 
     plant.step(model.bias_currents + allocate_currents(control))
     expected = model.input_matrix[axis, axis] * 0.01 / stage.mass_kg

@@ -8,16 +8,18 @@ import pytest
 from positioner_control.control import (
     ControllerConfig,
     SetpointSample,
-    allocate_currents,
-    boundary_layer_saturation,
     clamp_setpoint,
-    limit_currents,
     make_controller,
     nominal_model,
+)
+from positioner_control.errors import ConfigError
+from positioner_control.reference import (
+    allocate_currents,
+    boundary_layer_saturation,
+    limit_currents,
     sliding_surface,
     tracking_error,
 )
-from positioner_control.errors import ConfigError
 from positioner_description import (
     Stage,
     allocation_matrix,

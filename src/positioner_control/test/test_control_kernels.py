@@ -1,7 +1,7 @@
-"""The compiled control step equals the numpy reference (and its own interpreted Python).
+"""The compiled control law equals its numpy oracle (and its own interpreted Python).
 
 Every law runs the same random sequence of states, setpoints, freezes and invalid samples
-through :class:`Controller` (kernel) and :class:`ReferenceController` (numpy); each output and
+through :class:`Controller` (kernel) and :class:`ControllerOracle` (numpy); each output and
 the internal state (estimates, PID integrator) must agree to 1e-12 of the array's largest
 magnitude, flags exactly. The sequences are made to pass through every regime: demand met,
 current limit, power limit, frozen adaptation, the B_u0 projection and the PID clamp (counted,
@@ -27,9 +27,9 @@ from positioner_control.control import (
     make_controller,
 )
 from positioner_control.control.controller import Controller
-from positioner_control.control.reference import ReferenceController
 from positioner_control.control.warm import warm_up
 from positioner_control.errors import AllocationError
+from positioner_control.reference import ControllerOracle
 from positioner_description import Stage, load_stage
 from positioner_runtime.jit import HAVE_NUMBA, run_interpreted
 
@@ -121,7 +121,7 @@ def test_the_compiled_step_matches_the_numpy_reference_in_every_regime(
 ) -> None:
     plant = stage if power_limit == 'stage' else _low_power(stage)
     fast = make_controller(kind, plant, HARD)
-    reference = ReferenceController(kind, plant, HARD, 1e-3)
+    reference = ControllerOracle(kind, plant, HARD, 1e-3)
     seen = dict.fromkeys(
         ('met', 'limited', 'power', 'coil', 'frozen', 'invalid', 'clamp', 'low', 'high'), 0
     )
@@ -157,7 +157,7 @@ def test_bias_currents_beyond_the_power_limit_raise_like_the_reference(stage: St
     messages = []
     for controller in (
         make_controller('asmc', starved),
-        ReferenceController('asmc', starved, ControllerConfig(), 1e-3),
+        ControllerOracle('asmc', starved, ControllerConfig(), 1e-3),
     ):
         with pytest.raises(AllocationError) as error:
             controller.step(stage.operating_pose, np.zeros(6), setpoint)
@@ -185,7 +185,7 @@ def test_a_non_finite_state_gives_the_bias_currents_and_holds_the_estimates(
 
 def test_warm_up_returns_the_kernels_it_compiled() -> None:
     names = warm_up()
-    assert 'control_step' in names
+    assert 'control_law_step' in names
 
 
 _INTERPRETED = """

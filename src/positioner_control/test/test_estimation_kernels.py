@@ -1,7 +1,7 @@
 """Compiled estimator kernels: same numbers as the description's model and the numpy reference.
 
-The kernel path (:class:`PoseEstimator`) is held to the pure-numpy
-:class:`ReferencePoseEstimator` on whole sample sequences (noisy sine, travel grid, flagged
+The kernel path (:class:`PoseEstimator`) is held to the numpy oracle
+:class:`PoseEstimatorOracle` on whole sample sequences (noisy sine, travel grid, flagged
 sensors, jumps, garbage), and the same kernels run interpreted (``NUMBA_DISABLE_JIT=1``, in a
 subprocess) must give the compiled results.
 """
@@ -22,17 +22,17 @@ import positioner_description
 from positioner_control.estimation import (
     Estimate,
     PoseEstimator,
-    ReferencePoseEstimator,
     SensorModel,
+    pose_update,
     warm_up,
 )
-from positioner_control.estimation import estimator_kernel as kernel
-from positioner_control.estimation.estimator_kernel import (
+from positioner_control.estimation.pose_update import (
     geometry_table,
     invert,
     readings,
     readings_and_jacobian,
 )
+from positioner_control.reference import PoseEstimatorOracle
 from positioner_description import SensorStatus, load_stage, sensor_jacobian, sensor_readings
 from positioner_runtime.jit import HAVE_NUMBA, run_interpreted
 
@@ -141,7 +141,7 @@ def _differences(new: Estimate, ref: Estimate) -> float:
 def test_compiled_estimator_gives_the_numpy_reference_results_sample_for_sample(
     seed: int,
 ) -> None:
-    new, ref = PoseEstimator(STAGE), ReferencePoseEstimator(STAGE)
+    new, ref = PoseEstimator(STAGE), PoseEstimatorOracle(STAGE)
     worst, accepted, relinearized = 0.0, 0, 0
     for distance, status, time_s in _scenario(seed):
         a, b = new.update(distance, status, time_s), ref.update(distance, status, time_s)
@@ -156,7 +156,7 @@ def test_compiled_estimator_gives_the_numpy_reference_results_sample_for_sample(
 
 
 def test_reset_to_a_pose_and_list_inputs_agree_with_the_reference() -> None:
-    new, ref = PoseEstimator(STAGE), ReferencePoseEstimator(STAGE)
+    new, ref = PoseEstimator(STAGE), PoseEstimatorOracle(STAGE)
     pose = np.array(STAGE.operating_pose) + 1e-4
     new.reset(pose)
     ref.reset(pose)
@@ -173,7 +173,8 @@ def test_reset_to_a_pose_and_list_inputs_agree_with_the_reference() -> None:
 def test_warm_up_compiles_the_update_for_every_argument_type_callers_pass() -> None:
     assert HAVE_NUMBA, 'numba is required (ros2_ws/requirements-python.txt)'
     warm_up(STAGE)
-    signatures = {tuple(str(t) for t in sig[:2]) for sig in kernel.update.signatures}
+    compiled = pose_update.pose_update_step.signatures
+    signatures = {tuple(str(t) for t in sig[:2]) for sig in compiled}
     for distance in ('array(float64, 1d, C)', 'readonly array(float64, 1d, C)'):
         for status in ('uint8', 'int64'):
             for writable in ('', 'readonly '):

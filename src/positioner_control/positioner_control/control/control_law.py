@@ -1,19 +1,21 @@
-"""The control period as one compiled kernel (numba), with the same code as plain-Python fallback.
+"""The control law that runs every control period: one compiled kernel (numba).
 
-:func:`control_step` does everything :meth:`Controller.step` promises in one call: error
+:func:`control_law_step` does everything :meth:`Controller.step` promises in one call: error
 coordinates (eq. 16), sliding surface (eq. 17), the law of eq. 19-20 (ASMC / SMC) or the PID
 baseline, allocation ``u = P U`` (eq. 9), the direction-preserving current and power limiting
 (eq. 13), the ASMC adaptation of eq. 24 with sigma-modification and the B_u0 projection, the
 PID integrator with anti-windup, and the output quantities (wrench, power, estimate norms).
-The arithmetic follows the numpy reference (:mod:`positioner_control.control.reference`)
-operation by operation; only the summation order of the small matrix products may differ
-(agreement ~1e-15 relative, tested to 1e-12).
+The arithmetic follows the numpy oracle
+(:class:`positioner_control.reference.controller_oracle.ControllerOracle`) operation by
+operation; only the summation order of the small matrix products may differ (agreement ~1e-15
+relative, tested to 1e-12).
 
 It is written in the subset numba compiles (scalar loops over float64 arrays, no objects), so
 with numba missing or ``NUMBA_DISABLE_JIT=1`` the same function runs interpreted (slowly).
 Shapes come from the arrays: ``axes`` = 6, ``coils`` = len(bias), ``inputs`` = axes + coils + 1
 (the regressor ``phi = [dX; dD; 1]`` of the packed ``Theta = [A0_hat | B_d0_hat | W_c0_hat]``).
-Constant data travel in a few packed arrays whose rows are named below; the controller
+Constant data travel in a few packed arrays whose rows are named below, passed as one tuple
+(:data:`LawConstants`), the estimates as another (:data:`LawEstimates`); the controller
 (:mod:`positioner_control.control.controller`) fills them.
 """
 
@@ -49,6 +51,11 @@ OUT_SIZE = 32
 # Return codes.
 OK, BIAS_OVER_CURRENT_LIMIT, BIAS_OVER_POWER_LIMIT = 0, 1, 2
 
+LawConstants = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+"""``(gains, theta_gains, maps, bias, scalars)``: the law's constant inputs."""
+LawEstimates = tuple[FloatArray, FloatArray, FloatArray]
+"""``(theta, bu0, integral)``: the law's state, updated in place."""
+
 
 @njit
 def _limit(
@@ -60,8 +67,8 @@ def _limit(
 ) -> tuple[int, float]:
     """Eq. 13 limiting of ``bias + s control_currents`` into ``currents``; (code, s).
 
-    Same cases as :func:`positioner_control.control.allocation.limit_currents`: the demand
-    met (s = 1), else the largest common s meeting every coil's current limit, then the
+    Same cases as :func:`positioner_control.reference.allocation_oracle.limit_currents`: the
+    demand met (s = 1), else the largest common s meeting every coil's current limit, then the
     power limit (root of a quadratic in s).
     """
     limit = scalars[S_CURRENT_LIMIT]
@@ -149,7 +156,7 @@ def _norms(theta: FloatArray, bu0: FloatArray, axes: int) -> tuple[float, float,
 
 
 @njit
-def control_step(
+def control_law_step(
     kind: int,
     valid: bool,
     frozen: bool,
@@ -157,28 +164,58 @@ def control_step(
     setpoint_pose: FloatArray,
     setpoint_velocity: FloatArray,
     setpoint_acceleration: FloatArray,
-    gains: FloatArray,
-    theta_gains: FloatArray,
-    maps: FloatArray,
-    bias: FloatArray,
-    scalars: FloatArray,
-    theta: FloatArray,
-    bu0: FloatArray,
-    integral: FloatArray,
+    constants: LawConstants,
+    estimates: LawEstimates,
     out: FloatArray,
     coil_saturated: np.ndarray,
 ) -> tuple[int, float, bool, float, tuple[float, float, float, float]]:
-    """One control period; returns (code, scale, adapted, coil power [W], estimate norms).
+    """One control period of the law (eq. 16-20, 9, 13, 24); the code that runs each period.
 
-    ``state`` (2, 6) = (pose, velocity); a non-finite entry makes the state invalid, and an
-    invalid state is taken as zero (the output is then the bias currents, eq. 12, and
-    adaptation and integrator hold). ASMC (eq. 17-20): ``U = B_u0_hat^-1 (ddX_d - Theta phi
-    - Lambda dE - K S - N sat(S/eps))``; SMC the same law on the frozen estimates; PID
-    ``U = B_u0^-1 (ddX_d - Kp E - Ki int E - Kd dE)``. ``theta``, ``bu0`` (eq. 24, ASMC, not
-    limited, not ``frozen``) and ``integral`` (PID, not limited; clamped) are updated in
-    place; ``out`` receives currents, U, wrench, E and S; ``coil_saturated`` the per-coil flags.
-    A code other than OK means the bias currents alone break a limit (nothing was changed).
+    ASMC (eq. 17-20): ``U = B_u0_hat^-1 (ddX_d - Theta phi - Lambda dE - K S - N sat(S/eps))``;
+    SMC the same law on the frozen estimates; PID ``U = B_u0^-1 (ddX_d - Kp E - Ki int E -
+    Kd dE)``. Then ``u = P U`` (eq. 9), the common-factor limiting around the bias (eq. 13),
+    eq. 24 (ASMC, not limited, not ``frozen``) and the PID integrator (not limited; clamped).
+
+    Parameters
+    ----------
+    kind
+        The law: ``KIND_ASMC``, ``KIND_SMC`` or ``KIND_PID`` (index in ``CONTROLLER_KINDS``).
+    valid
+        False when the pose is unknown. A non-finite entry of ``state`` makes it False too; an
+        invalid state is taken as zero (the output is then the bias currents, eq. 12, and
+        adaptation and integrator hold).
+    frozen
+        Adaptation frozen by the user (the ``freeze`` service): eq. 24 holds.
+    state
+        (2, 6) = (pose X [m, rad], velocity dX [m/s, rad/s]); zeroed in place when invalid.
+    setpoint_pose, setpoint_velocity, setpoint_acceleration
+        X_d, dX_d, ddX_d (6,) of eq. 16 and 19.
+    constants
+        ``(gains, theta_gains, maps, bias, scalars)``, built once per configuration:
+        ``gains`` (``GAIN_ROWS``, 6), rows ``G_*`` (Lambda, K, N, eps and 1/eps, PID gains and
+        clamp, operating pose, U_bias, nominal B_u0, the B_u0 Euler step and bounds);
+        ``theta_gains`` (3, 6, inputs), planes ``T_*`` (step, keep, leak of eq. 24 per element
+        of Theta); ``maps`` (3, coils, 6), planes ``M_*`` (gap Jacobian, allocation P, wrench
+        of currents transposed); ``bias`` the bias currents ``P U_bias`` (coils,) [A];
+        ``scalars`` (``SCALARS``,), entries ``S_*`` (current limit [A], coil resistance
+        [ohm], power limit [W], period dt [s]).
+    estimates
+        ``(theta, bu0, integral)``, the controller's own arrays, updated in place: ``theta``
+        the packed ``Theta = [A0_hat | B_d0_hat | W_c0_hat]`` (6, inputs), ``bu0`` the
+        B_u0_hat diagonal (6,), ``integral`` the PID integrator (6,).
+    out
+        Receives (``OUT_SIZE``,), slices ``O_*``: currents, U, wrench, E, S.
+    coil_saturated
+        Receives the per-coil flags (coils,) bool.
+
+    Returns
+    -------
+    tuple
+        (code, scale s, adapted, coil power [W], estimate norms (A0, B_d0, B_u0, W_c0)). A code
+        other than ``OK`` means the bias currents alone break a limit (nothing was changed).
     """
+    gains, theta_gains, maps, bias, scalars = constants
+    theta, bu0, integral = estimates
     axes = state.shape[1]
     coils = bias.shape[0]
     inputs = theta.shape[1]

@@ -2,8 +2,9 @@
 
 All three share the bias currents (eq. 12-13), the allocation (eq. 9) and the direction-
 preserving current limiting, and return the same :class:`ControlOutput`. A step is one call of
-the compiled kernel :func:`~positioner_control.control.kernels.control_step`; the numpy
-formulation it reproduces is :class:`~positioner_control.control.reference.ReferenceController`.
+the compiled control law :func:`~positioner_control.control.control_law.control_law_step`; the
+numpy oracle it is tested against is
+:class:`~positioner_control.reference.controller_oracle.ControllerOracle`.
 """
 
 from __future__ import annotations
@@ -15,14 +16,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from positioner_control.control import kernels as k
+from positioner_control.control import control_law as law
 from positioner_control.control.adaptation import Adaptation, AdaptiveEstimates
 from positioner_control.control.allocation import (
     BoolArray,
     allocation_error,
 )
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig, FloatArray
-from positioner_control.control.kernels import OUT_SIZE, control_step
+from positioner_control.control.control_law import OUT_SIZE, control_law_step
 from positioner_control.control.model import NominalModel, nominal_model
 from positioner_control.control.setpoint import SetpointSample
 from positioner_control.errors import ConfigError
@@ -86,21 +87,26 @@ class Controller:
         self._regressor[-1] = 1.0
         self._user_frozen = False
         self._resistance = stage.coils.resistance_ohm
-        # the kernel's packed inputs (row names in kernels.py)
+        # the control law's packed inputs (row names in control_law.py)
         self._kind_code = CONTROLLER_KINDS.index(kind)
         self._state = np.zeros((2, 6))
         self._bias = np.ascontiguousarray(self.model.bias_currents, dtype=np.float64)
         self._bu0 = self.adaptation.estimates.bu0
         self._maps = np.empty((3, len(stage.actuators), 6))
-        self._maps[k.M_GAP_JACOBIAN] = self.model.gap_jacobian
-        self._maps[k.M_ALLOCATION] = allocation_matrix()
-        self._maps[k.M_WRENCH_T] = self._wrench_of_currents.T
-        self._scalars = np.empty(k.SCALARS)
-        self._scalars[k.S_CURRENT_LIMIT] = stage.coils.current_limit_a
-        self._scalars[k.S_RESISTANCE] = stage.coils.resistance_ohm
-        self._scalars[k.S_POWER_LIMIT] = stage.coils.total_power_limit_w
-        self._scalars[k.S_DT] = self.dt_s
-        self._packed_gains = np.empty((k.GAIN_ROWS, 6))
+        self._maps[law.M_GAP_JACOBIAN] = self.model.gap_jacobian
+        self._maps[law.M_ALLOCATION] = allocation_matrix()
+        self._maps[law.M_WRENCH_T] = self._wrench_of_currents.T
+        self._scalars = np.empty(law.SCALARS)
+        self._scalars[law.S_CURRENT_LIMIT] = stage.coils.current_limit_a
+        self._scalars[law.S_RESISTANCE] = stage.coils.resistance_ohm
+        self._scalars[law.S_POWER_LIMIT] = stage.coils.total_power_limit_w
+        self._scalars[law.S_DT] = self.dt_s
+        self._packed_gains = np.empty((law.GAIN_ROWS, 6))
+        self._law_estimates: law.LawEstimates = (
+            self.adaptation.packed,
+            self._bu0,
+            self._integral,
+        )
         self.configure(config)
 
     @property
@@ -136,21 +142,28 @@ class Controller:
         self._inverse_epsilon = 1.0 / self._gains['epsilon']
         rows, g = self._packed_gains, self._gains
         for row, name in (
-            (k.G_LAMBDA, 'lambda_gain'),
-            (k.G_K, 'k_gain'),
-            (k.G_N, 'n_gain'),
-            (k.G_EPSILON, 'epsilon'),
-            (k.G_KP, 'pid_kp'),
-            (k.G_KI, 'pid_ki'),
-            (k.G_KD, 'pid_kd'),
-            (k.G_INTEGRAL_LIMIT, 'pid_integral_limit'),
+            (law.G_LAMBDA, 'lambda_gain'),
+            (law.G_K, 'k_gain'),
+            (law.G_N, 'n_gain'),
+            (law.G_EPSILON, 'epsilon'),
+            (law.G_KP, 'pid_kp'),
+            (law.G_KI, 'pid_ki'),
+            (law.G_KD, 'pid_kd'),
+            (law.G_INTEGRAL_LIMIT, 'pid_integral_limit'),
         ):
             rows[row] = g[name]
-        rows[k.G_INV_EPSILON] = self._inverse_epsilon
-        rows[k.G_OPERATING_POSE] = self.model.operating_pose
-        rows[k.G_BIAS_CONTROL] = self.model.bias_control
-        rows[k.G_BU_NOMINAL] = self.adaptation.nominal.bu0
-        rows[k.G_BU_STEP : k.G_BU_HIGH + 1] = self.adaptation.bu_gains
+        rows[law.G_INV_EPSILON] = self._inverse_epsilon
+        rows[law.G_OPERATING_POSE] = self.model.operating_pose
+        rows[law.G_BIAS_CONTROL] = self.model.bias_control
+        rows[law.G_BU_NOMINAL] = self.adaptation.nominal.bu0
+        rows[law.G_BU_STEP : law.G_BU_HIGH + 1] = self.adaptation.bu_gains
+        self._law_constants: law.LawConstants = (
+            self._packed_gains,
+            self.adaptation.theta_gains,
+            self._maps,
+            self._bias,
+            self._scalars,
+        )
 
     def reset(self) -> None:
         """Estimates back to nominal, PID integrator to zero."""
@@ -180,14 +193,14 @@ class Controller:
 
         With ``valid`` False, or a non-finite pose or velocity, the pose is unknown: it is taken
         as zero, the output is the bias currents alone (eq. 12) and adaptation and the PID
-        integrator hold. One call of the compiled :func:`~.kernels.control_step`.
+        integrator hold. One call of the compiled :func:`~.control_law.control_law_step`.
         """
         state = self._state
         state[0] = pose
         state[1] = velocity
         out = np.empty(OUT_SIZE)
         coil_saturated = np.empty(self._bias.shape[0], dtype=np.bool_)
-        code, scale, adapted, power_w, norms = control_step(
+        code, scale, adapted, power_w, norms = control_law_step(
             self._kind_code,
             bool(valid),
             self._user_frozen,
@@ -195,30 +208,24 @@ class Controller:
             setpoint.pose,
             setpoint.velocity,
             setpoint.acceleration,
-            self._packed_gains,
-            self.adaptation.theta_gains,
-            self._maps,
-            self._bias,
-            self._scalars,
-            self.adaptation.packed,
-            self._bu0,
-            self._integral,
+            self._law_constants,
+            self._law_estimates,
             out,
             coil_saturated,
         )
-        if code != k.OK:
+        if code != law.OK:
             raise allocation_error(
-                code == k.BIAS_OVER_POWER_LIMIT,
+                code == law.BIAS_OVER_POWER_LIMIT,
                 self._bias,
                 self.stage.coils.current_limit_a,
                 self.stage.coils.total_power_limit_w,
             )
         return _control_output(
-            currents=out[k.O_CURRENTS : k.O_VIRTUAL],
-            virtual_control=out[k.O_VIRTUAL : k.O_WRENCH],
-            wrench_command=out[k.O_WRENCH : k.O_ERROR],
-            tracking_error=out[k.O_ERROR : k.O_SURFACE],
-            sliding_surface=out[k.O_SURFACE : OUT_SIZE],
+            currents=out[law.O_CURRENTS : law.O_VIRTUAL],
+            virtual_control=out[law.O_VIRTUAL : law.O_WRENCH],
+            wrench_command=out[law.O_WRENCH : law.O_ERROR],
+            tracking_error=out[law.O_ERROR : law.O_SURFACE],
+            sliding_surface=out[law.O_SURFACE : OUT_SIZE],
             saturated=scale < 1.0,
             coil_saturated=coil_saturated,
             saturation_scale=scale,

@@ -12,7 +12,6 @@ from positioner_control.estimation.estimator import (
     warm_up,
 )
 from positioner_control.estimation.kalman import PoseFilter, frequency_response, steady_state_gain
-from positioner_control.estimation.reference import ReferencePoseEstimator
 from positioner_control.estimation.sensor_model import SensorModel
 from positioner_control.estimation.solver import PoseFit, PoseSolver, linear_pose, solve_pose
 
@@ -23,7 +22,6 @@ __all__ = [
     'PoseFilter',
     'PoseFit',
     'PoseSolver',
-    'ReferencePoseEstimator',
     'SensorModel',
     'frequency_response',
     'linear_pose',

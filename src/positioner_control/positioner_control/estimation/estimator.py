@@ -51,12 +51,12 @@ paper's 0.25 Hz, 2 mm y sine; ``bench/bench_estimator.py``, asserted by the test
 
 Implementation
     ``update`` checks and converts its arguments in Python and runs steps 1-5 as ONE compiled
-    kernel (:func:`positioner_control.estimation.estimator_kernel.update`, numba, on-disk
-    cache) on state held in arrays. The pure-numpy implementation it replaced is kept as
-    :class:`positioner_control.estimation.reference.ReferencePoseEstimator`; the two agree to
-    <= 1e-12 m / rad (tests). :func:`warm_up` compiles (or loads from the cache) every kernel
-    for the argument types the callers pass; call it once after installation to fill the cache
-    (``docs/estimation.md``: compile and start-up times).
+    kernel (:func:`positioner_control.estimation.pose_update.pose_update_step`, numba, on-disk
+    cache) on state held in arrays. The pure-numpy implementation it replaced is kept as the
+    test oracle :class:`positioner_control.reference.estimator_oracle.PoseEstimatorOracle`; the
+    two agree to <= 1e-12 m / rad (tests). :func:`warm_up` compiles (or loads from the cache)
+    every kernel for the argument types the callers pass; call it once after installation to
+    fill the cache (``docs/estimation.md``: compile and start-up times).
 """
 
 from __future__ import annotations
@@ -69,14 +69,14 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_control.errors import EstimationError
-from positioner_control.estimation import estimator_kernel as kernel
+from positioner_control.estimation import pose_update
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.kalman import PoseFilter, gain_periods
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_control.estimation.solver import checked_vector
 from positioner_description import Stage, load_stage, sensor_readings
 
-UInt8Array = kernel.UInt8Array
+UInt8Array = pose_update.UInt8Array
 _FLOAT64 = np.dtype(np.float64)
 _CODE_TYPES: tuple[np.dtype[Any], ...] = (np.dtype(np.uint8), np.dtype(np.int64))
 _NAN = float('nan')
@@ -134,7 +134,7 @@ def pose_noise_std(stage: Stage, config: EstimatorConfig) -> FloatArray:
     return measurement_noise_per_dof(stage, noise)
 
 
-def checked_status(status: npt.ArrayLike, shape: tuple[int, ...]) -> kernel.CodeArray:
+def checked_status(status: npt.ArrayLike, shape: tuple[int, ...]) -> pose_update.CodeArray:
     """``status`` as int64 codes of ``shape``; raise EstimationError otherwise."""
     try:
         codes = np.array(status, dtype=np.int64)
@@ -163,40 +163,40 @@ class PoseEstimator:
         self.pose_noise_std = pose_noise_std(stage, cfg)
         self._sensor_count = len(stage.sensors)
         self._shape = (self._sensor_count,)
-        self._geo = kernel.geometry_table(stage)
+        self._geo = pose_update.geometry_table(stage)
         gains = PoseFilter(
             cfg.dt_s,
             self.pose_noise_std,
             np.array(cfg.filter_corner_hz),
             gain_periods(cfg.dt_s, cfg.invalid_after_s),
         ).gains
-        par = np.zeros((kernel.PAR_ROWS + 3 * len(gains), 6))
-        par[kernel.P_GAIN : kernel.P_GAIN + 3] = gains[0]
-        par[kernel.P_GAINS :] = gains.reshape(-1, 6)
-        par[kernel.P_PERIOD, kernel.S_DT] = cfg.dt_s
+        par = np.zeros((pose_update.PAR_ROWS + 3 * len(gains), 6))
+        par[pose_update.P_GAIN : pose_update.P_GAIN + 3] = gains[0]
+        par[pose_update.P_GAINS :] = gains.reshape(-1, 6)
+        par[pose_update.P_PERIOD, pose_update.S_DT] = cfg.dt_s
         lower, upper = np.array(stage.travel_lower), np.array(stage.travel_upper)
         margins = np.array([cfg.travel_margin_m] * 3 + [cfg.travel_margin_rad] * 3)
-        par[kernel.P_CENTRE] = 0.5 * (lower + upper)
-        par[kernel.P_REACH] = 0.5 * (upper - lower) + margins
-        par[kernel.P_RELINEARIZE] = [cfg.relinearize_translation_m] * 3 + [
+        par[pose_update.P_CENTRE] = 0.5 * (lower + upper)
+        par[pose_update.P_REACH] = 0.5 * (upper - lower) + margins
+        par[pose_update.P_RELINEARIZE] = [cfg.relinearize_translation_m] * 3 + [
             cfg.relinearize_rotation_rad
         ] * 3
-        scalars = par[kernel.P_SCALARS]
-        scalars[kernel.S_GATE] = cfg.innovation_gate_m
-        scalars[kernel.S_INVALID_AFTER] = cfg.invalid_after_s
-        scalars[kernel.S_TOLERANCE] = cfg.solver_tolerance_m
-        scalars[kernel.S_MAX_ITERATIONS] = cfg.max_iterations
-        scalars[kernel.S_RANGE_LOW], scalars[kernel.S_RANGE_HIGH] = stage.sensor_range_m
+        scalars = par[pose_update.P_SCALARS]
+        scalars[pose_update.S_GATE] = cfg.innovation_gate_m
+        scalars[pose_update.S_INVALID_AFTER] = cfg.invalid_after_s
+        scalars[pose_update.S_TOLERANCE] = cfg.solver_tolerance_m
+        scalars[pose_update.S_MAX_ITERATIONS] = cfg.max_iterations
+        scalars[pose_update.S_RANGE_LOW], scalars[pose_update.S_RANGE_HIGH] = stage.sensor_range_m
         self._par = par
-        self._mem = np.zeros((kernel.MEM_ROWS, 6))
-        self._mem[kernel.M_WARM] = stage.operating_pose
-        kernel.relinearize(self._mem[kernel.M_WARM].copy(), self._mem, self._geo)
+        self._mem = np.zeros((pose_update.MEM_ROWS, 6))
+        self._mem[pose_update.M_WARM] = stage.operating_pose
+        pose_update.relinearize(self._mem[pose_update.M_WARM].copy(), self._mem, self._geo)
         self.reset()
 
     @property
     def filter_gain(self) -> FloatArray:
         """Steady-state Kalman gains, rows (position, velocity, acceleration), one column/DOF."""
-        result: FloatArray = self._par[kernel.P_GAIN : kernel.P_GAIN + 3].copy()
+        result: FloatArray = self._par[pose_update.P_GAIN : pose_update.P_GAIN + 3].copy()
         return result
 
     def reset(self, pose: npt.ArrayLike | None = None) -> None:
@@ -206,13 +206,13 @@ class PoseEstimator:
             start = checked_vector(pose, 6, 'pose')
             if not np.all(np.isfinite(start)):
                 raise EstimationError(f'reset pose must be finite, got {start}')
-            mem[kernel.M_WARM] = start
-        flags = mem[kernel.M_FLAGS]
+            mem[pose_update.M_WARM] = start
+        flags = mem[pose_update.M_FLAGS]
         flags[:] = 0.0
-        flags[kernel.F_LAST_TIME] = flags[kernel.F_LAST_ACCEPT] = _NAN
-        flags[kernel.F_INITIALIZED] = 0.0 if pose is None else 1.0
-        mem[kernel.M_FILTER : kernel.M_FILTER + 3] = 0.0
-        mem[kernel.M_FILTER] = mem[kernel.M_WARM]
+        flags[pose_update.F_LAST_TIME] = flags[pose_update.F_LAST_ACCEPT] = _NAN
+        flags[pose_update.F_INITIALIZED] = 0.0 if pose is None else 1.0
+        mem[pose_update.M_FILTER : pose_update.M_FILTER + 3] = 0.0
+        mem[pose_update.M_FILTER] = mem[pose_update.M_WARM]
 
     def update(self, distance: npt.ArrayLike, status: npt.ArrayLike, time_s: float) -> Estimate:
         """Process one sensor sample and return the new estimate.
@@ -247,23 +247,23 @@ class PoseEstimator:
         if not math.isfinite(time_s):
             raise EstimationError(f'time_s must be finite, got {time_s!r}')
         time_s = float(time_s)
-        out = np.empty((kernel.OUT_ROWS, 6))
+        out = np.empty((pose_update.OUT_ROWS, 6))
         codes = np.empty(self._sensor_count, dtype=np.uint8)
-        result = kernel.update(
+        result = pose_update.pose_update_step(
             distance, status, time_s, self._mem, self._par, self._geo, out, codes
         )
         out.setflags(write=False)
         codes.setflags(write=False)
         return Estimate(
-            out[kernel.O_POSE],
-            out[kernel.O_VELOCITY],
-            out[kernel.O_ACCELERATION],
-            out.item(kernel.O_RESIDUAL, 0),
-            result & kernel.VALID_BIT != 0,
+            out[pose_update.O_POSE],
+            out[pose_update.O_VELOCITY],
+            out[pose_update.O_ACCELERATION],
+            out.item(pose_update.O_RESIDUAL, 0),
+            result & pose_update.VALID_BIT != 0,
             codes,
-            result >> kernel.ITERATIONS_SHIFT,
-            out[kernel.O_MEASURED],
-            result & kernel.ACCEPTED_BIT != 0,
+            result >> pose_update.ITERATIONS_SHIFT,
+            out[pose_update.O_MEASURED],
+            result & pose_update.ACCEPTED_BIT != 0,
             time_s,
         )
 

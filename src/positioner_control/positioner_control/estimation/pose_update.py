@@ -1,4 +1,4 @@
-"""The estimator's compiled kernels (numba): sensor model and the whole per-sample update.
+"""The pose update that runs for every sensor sample: the estimator's compiled kernels (numba).
 
 Everything compiled lives in this ONE file on purpose: numba's on-disk cache is invalidated
 when the cached function's own source file changes, not when a kernel (or a constant) it uses
@@ -17,13 +17,14 @@ The geometry is one float64 table ``geo`` (6, ``GEO_COLS``) built by :func:`geom
 from the stage description: mount ``s``, beam ``m``, target normal ``n`` (body) and the
 constant ``q . n`` per sensor.
 
-:func:`update` is step 1-5 of :mod:`positioner_control.estimation.estimator` (status checks,
-prediction, innovation gate, Gauss-Newton chord iteration on the exact sensor model with the
-analytic Jacobian, travel check, steady-state Kalman correction or coasting, validity) in one
-call, so a sample costs one dispatch from Python. It is the same algorithm, step for step, as
-the pure-numpy :class:`~positioner_control.estimation.reference.ReferencePoseEstimator`
-(the tests hold the two to 1e-12 m / rad). Written in numba's subset (scalar loops, float64
-arrays); interpreted when numba is missing or ``NUMBA_DISABLE_JIT=1``.
+:func:`pose_update_step` is step 1-5 of :mod:`positioner_control.estimation.estimator`
+(status checks, prediction, innovation gate, Gauss-Newton chord iteration on the exact sensor
+model with the analytic Jacobian, travel check, steady-state Kalman correction or coasting,
+validity) in one call, so a sample costs one dispatch from Python. It is the same algorithm,
+step for step, as the numpy oracle
+:class:`~positioner_control.reference.estimator_oracle.PoseEstimatorOracle` (the tests hold the
+two to 1e-12 m / rad). Written in numba's subset (scalar loops, float64 arrays); interpreted
+when numba is missing or ``NUMBA_DISABLE_JIT=1``.
 
 Arrays (row layouts below, width 6 = one column per DOF or sensor):
 
@@ -225,7 +226,7 @@ S_DT = 0  # column of the P_PERIOD row: nominal sample period [s]
 # rows of ``out`` (``OUT_ROWS``, 6); the last row holds the residual in column 0
 O_POSE, O_VELOCITY, O_ACCELERATION, O_MEASURED, O_RESIDUAL = 0, 1, 2, 3, 4
 OUT_ROWS = 5
-# ``update``'s return value: ACCEPTED_BIT | VALID_BIT | iterations << ITERATIONS_SHIFT
+# ``pose_update_step``'s return value: ACCEPTED_BIT | VALID_BIT | iterations << ITERATIONS_SHIFT
 ACCEPTED_BIT, VALID_BIT, ITERATIONS_SHIFT = 1, 2, 2
 
 
@@ -445,7 +446,7 @@ def _innovation_of_usable(mem: FloatArray, geo: FloatArray, codes: UInt8Array) -
 
 
 @njit
-def update(
+def pose_update_step(
     distance: FloatArray,
     status: CodeArray,
     time_s: float,
@@ -455,10 +456,34 @@ def update(
     out: FloatArray,
     codes: UInt8Array,
 ) -> int:
-    """One sample (estimator.py steps 1-5); ``status`` integer codes, ``time_s`` finite.
+    """One sensor sample through estimator.py steps 1-5: status, predict, fit, correct, validity.
 
-    Fills ``out`` and ``codes``; returns
-    ``ACCEPTED_BIT | VALID_BIT | iterations << ITERATIONS_SHIFT``.
+    Parameters
+    ----------
+    distance
+        Readings of s1..s6 (6,) [m]; may be NaN where flagged.
+    status
+        ``SensorStatus`` integer code per sensor (6,); unknown codes count as FAULT.
+    time_s
+        Sample time [s], finite.
+    mem
+        The mutable state (``MEM_ROWS``, 6), rows ``M_*``: filter state, Jacobian and inverse,
+        linearisation pose, last fit, warm start, flags, scratch; updated in place.
+    par
+        The constants (``PAR_ROWS`` + 3 per gain, 6), rows ``P_*``: Kalman gains, travel centre
+        and reach, relinearise thresholds, scalar settings ``S_*``, nominal period.
+    geo
+        The sensor geometry (6, ``GEO_COLS``) of :func:`geometry_table`.
+    out
+        Receives (``OUT_ROWS``, 6), rows ``O_*``: pose, velocity, acceleration, measured pose,
+        residual [m] (column 0).
+    codes
+        Receives the effective sensor status (6,) uint8.
+
+    Returns
+    -------
+    int
+        ``ACCEPTED_BIT | VALID_BIT | iterations << ITERATIONS_SHIFT``.
     """
     low, high = par[P_SCALARS, S_RANGE_LOW], par[P_SCALARS, S_RANGE_HIGH]
     flagged = False

@@ -37,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_control.errors import EstimationError
-from positioner_control.estimation.estimator_kernel import REFRESH_RATIO
+from positioner_control.estimation.pose_update import REFRESH_RATIO
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage
 

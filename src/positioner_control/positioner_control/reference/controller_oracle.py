@@ -1,13 +1,14 @@
-"""The numpy formulation of the control step: the reference the compiled kernel must match.
+"""The controller's numpy oracle: what the compiled control law is tested against.
 
-:class:`ReferenceController` is a :class:`~positioner_control.control.controller.Controller`
-whose :meth:`~ReferenceController.step` is the array code the controller ran before the kernel
-(:mod:`positioner_control.control.kernels`): the law (eq. 16-20), allocation (eq. 9), limiting
-(:func:`~positioner_control.control.allocation.limit_currents`) and eq. 24
-(:meth:`~positioner_control.control.adaptation.Adaptation.update_packed`). The tests compare the
-two step by step; ``bench.bench_controller`` times them side by side. One difference is
-intended: the kernel takes an invalid or non-finite state as zero (what the controller node
-always passed), this reference uses the given pose for E and S.
+:class:`ControllerOracle` is a :class:`~positioner_control.control.controller.Controller`
+whose :meth:`~ControllerOracle.step` is the array code the controller ran before the compiled
+:func:`~positioner_control.control.control_law.control_law_step`; it does not run in the graph.
+Its step is the law (eq. 16-20, :mod:`positioner_control.reference.sliding_oracle`), allocation
+(eq. 9) and limiting (:func:`~positioner_control.reference.allocation_oracle.limit_currents`)
+and eq. 24 (:meth:`~positioner_control.control.adaptation.Adaptation.update_packed`). The
+tests compare the two step by step; ``bench.bench_controller`` times them side by side. One
+difference is intended: the control law takes an invalid or non-finite state as zero (what the
+controller node always passed), this oracle uses the given pose for E and S.
 """
 
 from __future__ import annotations
@@ -15,15 +16,15 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from positioner_control.control.allocation import (
+from positioner_control.control.config import FloatArray
+from positioner_control.control.controller import Controller, ControlOutput
+from positioner_control.control.setpoint import SetpointSample
+from positioner_control.reference.allocation_oracle import (
     AllocationResult,
     allocate_currents,
     limit_currents,
 )
-from positioner_control.control.config import FloatArray
-from positioner_control.control.controller import Controller, ControlOutput
-from positioner_control.control.setpoint import SetpointSample
-from positioner_control.control.sliding import (
+from positioner_control.reference.sliding_oracle import (
     sliding_mode_acceleration,
     sliding_mode_control,
     sliding_surface,
@@ -31,8 +32,9 @@ from positioner_control.control.sliding import (
 )
 
 
-class ReferenceController(Controller):
-    """:class:`Controller` with the numpy step (same state, gains and outputs; slower)."""
+class ControllerOracle(Controller):
+    """:class:`Controller` with the numpy step (same state, gains and outputs; slower): the oracle
+    of the compiled control law."""
 
     def step(
         self,

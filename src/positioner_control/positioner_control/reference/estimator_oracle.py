@@ -1,13 +1,13 @@
-"""The pure-numpy pose estimator, kept as the reference of the compiled one (test oracle).
+"""The pose estimator's numpy oracle: what the compiled per-sample update is tested against.
 
-:class:`ReferencePoseEstimator` is the implementation that
-:class:`~positioner_control.estimation.PoseEstimator` replaced: the same algorithm (see
-:mod:`positioner_control.estimation.estimator`) built from numpy array operations, the
-:class:`~positioner_control.estimation.PoseSolver` (Gauss-Newton chord iteration on
-:class:`~positioner_control.estimation.SensorModel`) and the
-:class:`~positioner_control.estimation.PoseFilter`. The tests hold the compiled kernel to it
-(<= 1e-12 m / rad on the same inputs) and ``bench/bench_estimator.py`` times both side by side
-(measured: ~38 us per sample against ~4-5 us for the kernel, thread CPU).
+:class:`PoseEstimatorOracle` is the implementation that
+:class:`~positioner_control.estimation.PoseEstimator` replaced; it does not run in the graph.
+The same algorithm (see :mod:`positioner_control.estimation.estimator`) is built here from numpy
+array operations, the :class:`~positioner_control.estimation.PoseSolver` (Gauss-Newton chord
+iteration on :class:`~positioner_control.estimation.SensorModel`) and the
+:class:`~positioner_control.estimation.PoseFilter`. The tests hold the compiled
+:func:`~positioner_control.estimation.pose_update.pose_update_step` to it (<= 1e-12 m / rad on
+the same inputs) and ``bench/bench_estimator.py`` times both side by side.
 """
 
 from __future__ import annotations
@@ -20,14 +20,14 @@ import numpy.typing as npt
 from positioner_control.errors import EstimationError
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.estimator import Estimate, measurement_noise_per_dof
-from positioner_control.estimation.estimator_kernel import (
+from positioner_control.estimation.kalman import PoseFilter, gain_periods
+from positioner_control.estimation.pose_update import (
     FAULT,
     OK,
     OUT_OF_RANGE,
     TIME_RESOLUTION_S,
     UInt8Array,
 )
-from positioner_control.estimation.kalman import PoseFilter, gain_periods
 from positioner_control.estimation.sensor_model import FloatArray
 from positioner_control.estimation.solver import PoseFit, PoseSolver, checked_vector
 from positioner_description import Stage
@@ -37,8 +37,8 @@ def _rms(values: FloatArray) -> float:
     return float(np.sqrt((values * values).mean())) if values.size else 0.0
 
 
-class ReferencePoseEstimator:
-    """Pure-numpy :class:`~positioner_control.estimation.PoseEstimator` (same API, results).
+class PoseEstimatorOracle:
+    """The numpy oracle of :class:`~positioner_control.estimation.PoseEstimator` (same API).
 
     Parameters
     ----------

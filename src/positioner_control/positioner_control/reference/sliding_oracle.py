@@ -1,6 +1,9 @@
-"""Sliding-mode pieces: error coordinates, sliding surface, boundary layer, control law.
+"""Sliding-mode pieces in numpy: error coordinates, sliding surface, boundary layer, control law.
 
-Paper eq. 16-20. Everything works on arrays in axis order (x, y, z, psi, phi, theta).
+Paper eq. 16-20, one function per equation: the oracle the compiled
+:func:`~positioner_control.control.control_law.control_law_step` is checked against (through
+:class:`~positioner_control.reference.controller_oracle.ControllerOracle`), not the code that
+runs. Everything works on arrays in axis order (x, y, z, psi, phi, theta).
 """
 
 from __future__ import annotations
