@@ -17,7 +17,7 @@ discussion with measurements in docs/realtime.md):
   reports it; the composed runner warns). A subscription stays local once converted.
 * **DDS side.** A local publisher publishes to DDS only while its DDS subscription count
   (external subscribers, and raw subscribers kept on DDS) is above zero (checked per message,
-  ~1 us); a transient-local publisher always does (DDS keeps its history for late external
+  a cheap count); a transient-local publisher always does (DDS keeps its history for late external
   subscribers). ``get_subscription_count()`` of a local publisher and ``get_publisher_count()``
   of a converted subscription keep their meaning (local + DDS).
 * **Synchronous, nested.** ``publish()`` calls the local callbacks before it returns, in

@@ -118,7 +118,7 @@ class PoseEstimatorNode(Node):
         stage_path = str(self.get_parameter('stage_path').value)
         self._estimator = PoseEstimator(load_stage(stage_path or None), self._config())
         # load the compiled update (numba cache) for every argument type now, not on the first
-        # sample (in-process the readings arrive read-only: another signature, ~40 ms to load)
+        # sample (in-process the readings arrive read-only: another signature to load)
         warm_up(self._estimator.stage)
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()

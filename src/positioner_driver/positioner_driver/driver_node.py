@@ -50,7 +50,7 @@ from positioner_runtime.scheduling import apply_and_report, apply_dds_priority
 FIRST_SAMPLE_S = 30.0
 """Most wall time activate waits for the first good sensor sample [s]. The first cycle of the
 sim backend compiles the plant's numba kernels when their cache is cold (a fresh checkout, or
-changed code): measured > 2 s on a loaded 2-core machine. Returns as soon as the sample is in."""
+changed code), which takes seconds. Returns as soon as the sample is in."""
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE

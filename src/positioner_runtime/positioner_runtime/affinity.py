@@ -10,9 +10,8 @@ inherit it.
 
 Why: on a lab PC, to give the loop CPUs that ``isolcpus`` keeps free of everything else. On
 one CPU the three loop processes also hand each message to a thread on the same CPU, with no
-wake-up of another, idle CPU; on the 2-core VM this project is measured on that lost fewer
-500 Hz cycles in 5 of 6 pairs, but more when the host ran that vCPU slower, and it is too
-little CPU at 1 kHz (docs/realtime.md has the measurements). Off by default. This is a
+wake-up of another, idle CPU; but the three then share that CPU's time, which may be too
+little for them (docs/realtime.md: what it costs, and the measurements). Off by default. This is a
 scheduling choice, not part of the paper's control law (no equation number).
 """
 

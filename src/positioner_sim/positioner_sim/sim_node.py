@@ -166,7 +166,7 @@ class SimNode(Node):
         self._truth_msg.header.frame_id = 'stator'
         self._truth_msg.valid = True
         self._clock_msg = Clock()
-        # realtime without sim time: the stamp written into the reused messages (~3 us less per
+        # realtime without sim time: the stamp written into the reused messages (cheaper per
         # sample than ``get_clock().now().to_msg()``)
         self._wall_stamp = (
             None if self.get_parameter('use_sim_time').value else self._sensors_msg.header.stamp
@@ -210,7 +210,7 @@ class SimNode(Node):
 
     # -- graph -------------------------------------------------------------------------------
     def check_graph(self, now: float | None = None) -> None:
-        """Re-read who subscribes to the truth and who publishes commands (cheap, ~1 us)."""
+        """Re-read who subscribes to the truth and who publishes commands (cheap)."""
         self._graph_checked_at = time.monotonic() if now is None else now
         self._truth_subscribed = self._truth_pub.get_subscription_count() > 0
         self._commands_published = self._commands_sub.get_publisher_count() > 0
@@ -226,8 +226,8 @@ class SimNode(Node):
         """Every ``SERVE_PERIOD_S`` of wall time: run everything the executor has queued.
 
         A no-op task is queued behind the pending events and the executor is spun until it
-        has run (FIFO): the whole backlog in one call, ~21 us of CPU when idle (an idle
-        ``spin_once(timeout_sec=0)`` handles at most one event and costs ~35 us).
+        has run (FIFO): the whole backlog in one call, and cheaper when idle than an idle
+        ``spin_once(timeout_sec=0)``, which handles at most one event (docs/realtime.md).
         """
         now = time.monotonic()
         if now - self._served_at >= SERVE_PERIOD_S:
@@ -327,7 +327,8 @@ def _wait_realtime(node: SimNode, executor: Any, deadline: float) -> None:
 def _poll_until(node: SimNode, executor: Any, deadline: float, index: int) -> None:
     """``spin_wait``: poll (never block) until ``deadline``, serving the answering command.
 
-    The CPU never goes idle: an idle (virtual) CPU woke up 2-9 ms late (docs/realtime.md).
+    The CPU never goes idle, so it never waits to be woken up (an idle virtual CPU can be woken
+    late, docs/realtime.md).
     """
     waiting = node.expects_commands
     while time.monotonic() < deadline:

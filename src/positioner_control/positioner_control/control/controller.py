@@ -56,7 +56,7 @@ class ControlOutput:
 
 def _control_output(**fields: Any) -> ControlOutput:
     """``ControlOutput(**fields)`` without the frozen dataclass's eleven ``object.__setattr__``
-    calls (~1 us of the step; same object, still frozen)."""
+    calls (a noticeable part of the step; same object, still frozen)."""
     output: ControlOutput = object.__new__(ControlOutput)
     output.__dict__.update(fields)
     return output

@@ -45,9 +45,8 @@ paper's 0.25 Hz, 2 mm y sine; ``bench/bench_estimator.py``, asserted by the test
     * velocity RMS error on y: 107 um/s (peak velocity 3142 um/s); velocity lag at 0.25 Hz:
       3.4 us, gain error 3e-4 (filter response; the 8 s simulation resolves |lag| < 1 ms);
     * position bandwidth (-3 dB) 54 Hz, response peak 1.5 near 30 Hz; phase +3 deg at 10 Hz,
-      -17 deg at 20 Hz. Velocity noise grows as corner^1.5: 10 Hz -> 38 um/s, 30 Hz -> 194;
-    * compute per sample (``update``, thread CPU, shared 2-core machine): median 3.9 us;
-      interleaved with the numpy reference in the same run 4.8 us against 37.7 us (7.9x).
+      -17 deg at 20 Hz. Velocity noise grows as corner^1.5: 10 Hz -> 38 um/s, 30 Hz -> 194.
+    Compute time per sample: ``docs/estimation.md``.
 
 Implementation
     ``update`` checks and converts its arguments in Python and runs steps 1-5 as ONE compiled

@@ -9,8 +9,8 @@ Linear solution
 
 Exact refinement
     Gauss-Newton on ``r(pose) = d - forward(pose)`` with a cached inverse Jacobian (chord
-    iteration). Each step costs one forward evaluation (~7 us); the Jacobian (analytic, ~45 us)
-    is refreshed when an iteration converges slowly (contraction > ``REFRESH_RATIO``) or when the
+    iteration). Each step costs one forward evaluation; the Jacobian (analytic, several times
+    dearer) is refreshed when an iteration converges slowly (contraction > ``REFRESH_RATIO``) or when the
     caller asks for it (the estimator refreshes after the pose has moved). Warm-started from the
     previous pose, one or two steps reach 1 nm.
 
