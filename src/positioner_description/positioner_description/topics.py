@@ -4,7 +4,7 @@ Every node builds its rclpy ``QoSProfile`` from these specs (depth, KEEP_LAST hi
 reliability and durability by name), e.g. with ``positioner_runtime.qos_node.qos_from_spec``;
 this module itself stays free of rclpy so that pure tools (bag analysis, docs) can read it.
 
-QoS choices (see README, section Topics):
+QoS choices (see docs/topics.md):
 
 * Control-loop topics (sensors, state, coil currents) are RELIABLE, KEEP_LAST depth 1. A
   controller must act on the newest sample only; a reader that falls behind loses the older
