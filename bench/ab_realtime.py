@@ -1,4 +1,4 @@
-"""Before / after of the real-time loop rows, side by side in one session.
+"""Before / after of the real-time loop rows, side by side in one run.
 
 ``python -m bench.ab_realtime BEFORE [--duration 10] [--repeat N] [ROW ...]`` runs each row
 (``MODE:RATE:TOPOLOGY``, e.g. ``lockstep:1000:composed``) with the "before" code and then with

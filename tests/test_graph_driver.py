@@ -35,7 +35,7 @@ HOLD_WINDOW_S = 1.0
 HOLD_TOLERANCE_M = 25e-6
 """Hold band about 2 mm (truth). Lockstep holds to ~1 um; in real time here the command stream
 has gaps of tens of ms (the last currents held meanwhile) and measured holds stay within
-~6 um. 25 um (the issue asks 50 um or better) still fails a loop that drifts or oscillates."""
+~6 um. 25 um (the requirement is 50 um or better) still fails a loop that drifts or oscillates."""
 LANDED_ABOVE_REST_M = 20e-6
 LANDING_TIMEOUT_S = 3.0
 """Wall time from the kill to landed: watchdog 0.2 s + landing ramp 0.5 s + settling, with
