@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 import pytest
-import rclpy
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
+from positioner_bringup.pytest_plugin import spin_until as _spin_until
 from positioner_control.controller_node import qos_from_spec
 from positioner_description import load_stage
 from positioner_description.topics import topic_by_name
@@ -23,13 +21,6 @@ from positioner_runtime.affinity import thread_affinities
 from positioner_runtime.scheduling import dds_threads, fifo_threads
 
 pytestmark = pytest.mark.ros
-
-
-def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.02)
-    return done()
 
 
 def _call(node: Node, client: Any, request: Any) -> Any:
@@ -50,13 +41,13 @@ def test_each_state_gets_one_current_command_with_its_sample_index(
     state_pub = probe.create_publisher(
         PlatenState, '/positioner/state', qos_from_spec(topic_by_name('/positioner/state'))
     )
-    probe.create_subscription(
+    currents_sub = probe.create_subscription(
         CoilCurrents,
         '/positioner/coil_currents',
         received.append,
         qos_from_spec(topic_by_name('/positioner/coil_currents')),
     )
-    probe.create_subscription(
+    status_sub = probe.create_subscription(
         ControllerStatus,
         '/positioner/controller/status',
         statuses.append,
@@ -66,7 +57,12 @@ def test_each_state_gets_one_current_command_with_its_sample_index(
     assert _spin_until(
         probe, lambda: probe.count_publishers('/positioner/coil_currents') > 0, 15.0
     )
-    time.sleep(0.5)
+    # both ends of each connection: the node's side from its match log, the probe's counts
+    node.wait_for_matches('/positioner/state', 'publisher', 1, timeout_s=15.0)
+    node.wait_for_matches('/positioner/coil_currents', 'subscriber', 1, timeout_s=15.0)
+    node.wait_for_matches('/positioner/controller/status', 'subscriber', 1, timeout_s=15.0)
+    assert _spin_until(probe, lambda: currents_sub.get_publisher_count() > 0, 15.0)
+    assert _spin_until(probe, lambda: status_sub.get_publisher_count() > 0, 15.0)
     for index in range(100, 120):
         state = PlatenState()
         state.pose = [float(v) for v in stage.operating_pose]
@@ -134,7 +130,7 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
         '/positioner/setpoint',
         qos_from_spec(replace(topic_by_name('/positioner/setpoint'), depth=10)),
     )
-    probe.create_subscription(
+    status_sub = probe.create_subscription(
         ControllerStatus,
         '/positioner/controller/status',
         statuses.append,
@@ -162,7 +158,10 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
         ([(-2e-4, base + 6 * ms)], base + 6 * ms, -2e-4),  # same stamp, newer: it wins
         ([(5e-4, base + 9 * ms)], base + 8 * ms, -2e-4),
     ]
-    time.sleep(0.3)
+    node.wait_for_matches('/positioner/state', 'publisher', 1, timeout_s=15.0)
+    node.wait_for_matches('/positioner/setpoint', 'publisher', 1, timeout_s=15.0)
+    node.wait_for_matches('/positioner/controller/status', 'subscriber', 1, timeout_s=15.0)
+    assert _spin_until(probe, lambda: status_sub.get_publisher_count() > 0, 15.0)
     for index, (setpoints, stamp_ns, y_m) in enumerate(plan):
         for y, stamp in setpoints:
             setpoint_pub.publish(_setpoint_at(y, stamp))

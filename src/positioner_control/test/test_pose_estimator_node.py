@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from positioner_bringup.pytest_plugin import spin_until as _spin_until
 from positioner_control.pose_estimator_node import qos_from_spec
 from positioner_description import SensorStatus, load_stage, sensor_readings
 from positioner_description.topics import SENSORS, STATE
@@ -21,13 +19,6 @@ pytestmark = pytest.mark.ros
 
 STAGE = load_stage()
 DT_NS = 1_000_000  # 1 kHz
-
-
-def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-    return done()
 
 
 def _reading(index: int, pose: np.ndarray, status: np.ndarray | None = None) -> SensorReadings:
@@ -51,10 +42,15 @@ def _connect(
     node.wait_for_log('ready', timeout_s=20.0)
     states: list[PlatenState] = []
     publisher = probe.create_publisher(SensorReadings, SENSORS.name, qos_from_spec(SENSORS))
-    probe.create_subscription(PlatenState, STATE.name, states.append, qos_from_spec(STATE))
+    subscription = probe.create_subscription(
+        PlatenState, STATE.name, states.append, qos_from_spec(STATE)
+    )
     assert _spin_until(probe, lambda: publisher.get_subscription_count() > 0, 15.0)
     assert _spin_until(probe, lambda: probe.count_publishers(STATE.name) > 0, 15.0)
-    time.sleep(0.5)
+    # both ends of each connection: the node's side from its match log, the probe's count
+    node.wait_for_matches(SENSORS.name, 'publisher', 1, timeout_s=15.0)
+    node.wait_for_matches(STATE.name, 'subscriber', 1, timeout_s=15.0)
+    assert _spin_until(probe, lambda: subscription.get_publisher_count() > 0, 15.0)
     return publisher, states
 
 
