@@ -10,9 +10,9 @@ Linear solution
 Exact refinement
     Gauss-Newton on ``r(pose) = d - forward(pose)`` with a cached inverse Jacobian (chord
     iteration). Each step costs one forward evaluation; the Jacobian (analytic, several times
-    dearer) is refreshed when an iteration converges slowly (contraction > ``REFRESH_RATIO``) or when the
-    caller asks for it (the estimator refreshes after the pose has moved). Warm-started from the
-    previous pose, one or two steps reach 1 nm.
+    dearer) is refreshed when an iteration converges slowly (contraction > ``REFRESH_RATIO``)
+    or when the caller asks for it (the estimator refreshes after the pose has moved).
+    Warm-started from the previous pose, one or two steps reach 1 nm.
 
 Final step
     Once the residual is within tolerance, one more chord step is applied without a new
