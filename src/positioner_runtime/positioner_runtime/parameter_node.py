@@ -2,19 +2,22 @@
 
 ROS plumbing (it imports rclpy), hence named like a node module. The ONE conversion of a
 parameter row into a ``ParameterDescriptor`` (range, read-only flag, constraints), shared by
-the sim, driver, pose_estimator and controller nodes.
+every node.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 from rcl_interfaces.msg import (  # type: ignore[import-untyped]
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from positioner_runtime.parameter_spec import ParameterSpec
 
@@ -49,6 +52,38 @@ def descriptor_of(spec: ParameterSpec) -> ParameterDescriptor:
 
 
 def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> None:
-    """Declare every row on ``node`` with its default and descriptor."""
+    """Declare every row on ``node`` with its default and descriptor.
+
+    A ``required`` row is declared with its type only: reading it without a value raises
+    ``ParameterUninitializedException``.
+    """
     for spec in specs:
-        node.declare_parameter(spec.name, spec.declared_default, descriptor_of(spec))
+        default: Any = spec.declared_default
+        if spec.required:
+            default = Parameter.Type.from_parameter_value(default)  # type: ignore[no-untyped-call]
+        node.declare_parameter(spec.name, default, descriptor_of(spec))
+
+
+def declare_over_overrides(node: Node, specs: Iterable[ParameterSpec]) -> list[str]:
+    """Declare every row on a node that declares its overrides automatically; the rejections.
+
+    A row already declared from an override (without a descriptor) is declared again with its
+    descriptor and the override's value, an integer taken for a float row
+    (:meth:`ParameterSpec.coerced`). A value of the wrong type or out of range leaves the
+    row at its default and is returned as one reason per row (the node reports them).
+    """
+    rejected: list[str] = []
+    for spec in specs:
+        value: Any = spec.declared_default
+        if node.has_parameter(spec.name):
+            value = spec.coerced(node.get_parameter(spec.name).value)
+            node.undeclare_parameter(spec.name)
+        descriptor = descriptor_of(spec)
+        try:
+            node.declare_parameter(spec.name, value, descriptor, ignore_override=True)
+        except ParameterException as error:
+            rejected.append(f'parameter {spec.name}: {error}')
+            node.declare_parameter(
+                spec.name, spec.declared_default, descriptor_of(spec), ignore_override=True
+            )
+    return rejected

@@ -1,17 +1,20 @@
 """One node parameter as plain data (no rclpy): every node's parameter table is made of these.
 
-The sim, driver, pose_estimator and controller nodes each keep their table (name, default,
-description with unit, range or choices) in a pure module next to the config it builds, and
-declare it through :func:`positioner_runtime.parameter_node.declare_parameters`; the
-default fixes the ROS type.
+Each of the seven nodes (sim, driver, pose_estimator, controller, trajectory, recorder,
+player) keeps its table (name, default, description with unit, range or choices) in its
+package's ``parameters.py`` and declares it through
+:func:`positioner_runtime.parameter_node.declare_parameters`; the default fixes the ROS type.
+``docs/parameters.md`` is generated from the tables
+(:mod:`positioner_runtime.parameter_docs`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
-ParamValue = bool | int | float | str | tuple[float, ...]
-"""A parameter value; a tuple is declared as a ROS double array."""
+ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...]
+"""A parameter value; a tuple is declared as a ROS double array, or string array if of text."""
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,8 @@ class ParameterSpec:
     ``constraints`` is free text for the descriptor when a range alone does not say it.
     ``dynamic_typing`` parameters take a value of another ROS type than the default's (e.g.
     ``cpu_affinity``: ``'0-1'``, ``1`` or ``[0, 1]``); the node converts and checks it.
+    ``required`` parameters have no default: the node declares the type of ``default`` only
+    and refuses to start without a value.
     """
 
     name: str
@@ -34,6 +39,7 @@ class ParameterSpec:
     read_only: bool = True
     constraints: str = ''
     dynamic_typing: bool = False
+    required: bool = False
 
     def __post_init__(self) -> None:
         if (self.low is None) != (self.high is None):
@@ -44,6 +50,22 @@ class ParameterSpec:
             raise ValueError(f'{self.name}: default {self.default!r} not in {self.choices}')
 
     @property
-    def declared_default(self) -> bool | int | float | str | list[float]:
+    def declared_default(self) -> bool | int | float | str | list[float] | list[str]:
         """The default as rclpy declares it (a tuple becomes a list)."""
-        return list(self.default) if isinstance(self.default, tuple) else self.default
+        if isinstance(self.default, tuple):
+            return cast('list[float] | list[str]', list(self.default))
+        return self.default
+
+    def coerced(self, value: object) -> object:
+        """``value`` as this row's type where that loses nothing (``500`` -> ``500.0``).
+
+        An integer for a float row, an integral float for an integer row (``-p rate_hz:=500``
+        arrives as an integer); any other value as it is.
+        """
+        if isinstance(value, bool) or isinstance(self.default, bool):
+            return value
+        if isinstance(self.default, float) and isinstance(value, int):
+            return float(value)
+        if isinstance(self.default, int) and isinstance(value, float) and value.is_integer():
+            return int(value)
+        return value
