@@ -1,6 +1,11 @@
 """positioner_description: the stage's one source of truth (geometry, masses, limits)."""
 
-from positioner_description.errors import ConfigError, DescriptionError
+from positioner_description.errors import (
+    ConfigError,
+    DescriptionError,
+    UnknownTopicError,
+    config_message,
+)
 from positioner_description.kinematics import (
     air_gaps,
     allocation_matrix,
@@ -31,9 +36,11 @@ __all__ = [
     'DescriptionError',
     'SensorStatus',
     'Stage',
+    'UnknownTopicError',
     'air_gaps',
     'allocation_matrix',
     'coil_power',
+    'config_message',
     'current_gains',
     'default_stage_path',
     'force_kinematics_matrix',

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from positioner_description.errors import ConfigError
+from positioner_description.errors import ConfigError, config_message, yaml_reason
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -52,11 +52,15 @@ def _unit_vector(values: Any, what: str) -> FloatArray:
     return vector
 
 
-def _positive(value: Any, what: str) -> float:
+def _number(value: Any, what: str) -> float:
     try:
-        number = float(value)
+        return float(value)
     except (TypeError, ValueError) as error:
         raise ConfigError(f'{what}: expected a number, got {value!r}') from error
+
+
+def _positive(value: Any, what: str) -> float:
+    number = _number(value, what)
     if not (math.isfinite(number) and number > 0.0):
         raise ConfigError(f'{what}: must be positive and finite, got {value!r}')
     return number
@@ -287,7 +291,7 @@ def _coil_face_point(
 
 
 def _hover_gain(raw: dict[str, Any], weight: float, count: int) -> float:
-    offload = float(raw['buoyancy']['offload_fraction'])
+    offload = _number(raw['buoyancy']['offload_fraction'], 'buoyancy.offload_fraction')
     current = _positive(
         raw['operating_point']['vertical_hover_current_a'],
         'operating_point.vertical_hover_current_a',
@@ -431,8 +435,8 @@ def _build_stage(raw: dict[str, Any], source: str) -> Stage:
         ),
         actuators=_build_actuators(raw, op_pose, gap, mass * gravity),
         sensors=_build_sensors(raw),
-        sensor_noise_rms_m=float(sensors_raw['noise_rms_m']),
-        sensor_resolution_m=float(sensors_raw['resolution_m']),
+        sensor_noise_rms_m=_number(sensors_raw['noise_rms_m'], 'sensors.noise_rms_m'),
+        sensor_resolution_m=_number(sensors_raw['resolution_m'], 'sensors.resolution_m'),
         sensor_range_m=_frozen_array(sensors_raw['range_m'], (2,), 'sensors.range_m'),
         motion_limits=_build_motion_limits(raw['motion_limits']),
         source=source,
@@ -447,30 +451,33 @@ def _validate(stage: Stage) -> None:
     from positioner_description.sensors import sensor_readings
 
     if not 0.0 < stage.buoyancy.offload_fraction < 1.0:
-        raise ConfigError('buoyancy.offload_fraction must lie in (0, 1)')
+        raise ConfigError('buoyancy.offload_fraction: must lie in (0, 1)')
     if np.any(stage.travel_lower >= stage.travel_upper):
         raise ConfigError('travel: every lower bound must be below its upper bound')
     if not stage.in_travel(stage.operating_pose):
-        raise ConfigError('operating_point.pose lies outside the travel')
+        raise ConfigError('operating_point.pose: lies outside the travel')
     rest_margin = stage.hydrostatic_stiffness_n_m * (
         float(stage.operating_pose[2]) - float(stage.travel_lower[2])
     )
     if rest_margin >= (1.0 - stage.buoyancy.offload_fraction) * stage.weight_n:
-        raise ConfigError('buoyancy would float the unpowered platen off its rest at z = 0')
+        raise ConfigError('buoyancy: would float the unpowered platen off its rest at z = 0')
     if stage.operating_immersion_m >= stage.buoyancy.cylinder_length_m:
-        raise ConfigError('cylinders too short for the immersion the offload requires')
+        raise ConfigError(
+            'buoyancy.cylinder_length_m: cylinders too short for the immersion the offload '
+            'requires'
+        )
     expected = paper_force_kinematics_matrix(
         stage.lever_arm_horizontal_m, stage.lever_arm_vertical_m
     )
     if not np.allclose(force_kinematics_matrix(stage, stage.operating_pose), expected, atol=1e-12):
-        raise ConfigError('actuators.layout does not reproduce the force kinematics of eq. 6')
+        raise ConfigError('actuators.layout: does not reproduce the force kinematics of eq. 6')
     low, high = stage.sensor_range_m
     for z in (float(stage.travel_lower[2]), float(stage.travel_upper[2])):
         pose = stage.operating_pose.copy()
         pose[2] = z
         readings = sensor_readings(stage, pose)
         if np.any(readings <= low) or np.any(readings >= high):
-            raise ConfigError(f'sensor readings {readings} leave the range at z = {z} m')
+            raise ConfigError(f'sensors.range_m: readings {readings} leave the range at z = {z} m')
     _validate_motion_limits(stage)
 
 
@@ -491,7 +498,7 @@ def _validate_motion_limits(stage: Stage) -> None:
     needed = np.diag(stage.mass_matrix) * stage.motion_limits.max_acceleration
     if np.any(needed > capacity):
         raise ConfigError(
-            f'motion_limits.max_acceleration needs wrench {needed}, more than the '
+            f'motion_limits.max_acceleration: needs wrench {needed}, more than the '
             f'coils can give within current_limit_a: {capacity}'
         )
 
@@ -512,20 +519,28 @@ def load_stage(path: str | Path | None = None) -> Stage:
     Raises
     ------
     ConfigError
-        When the file is missing, malformed or physically inconsistent.
+        When the file is missing, malformed or physically inconsistent; the one-line message
+        reads ``<file>: <key>: <reason>`` (no key when the whole file is concerned).
     """
     file = Path(path) if path is not None else default_stage_path()
     try:
         raw = yaml.safe_load(file.read_text(encoding='utf-8'))
     except OSError as error:
-        raise ConfigError(f'cannot read stage description {file}: {error}') from error
+        reason = f'cannot read the stage description: {error.strerror or error}'
+        raise ConfigError(config_message(file, '', reason)) from error
     except yaml.YAMLError as error:
-        raise ConfigError(f'stage description {file} is not valid YAML: {error}') from error
+        raise ConfigError(config_message(file, '', yaml_reason(error))) from error
     if not isinstance(raw, dict):
-        raise ConfigError(f'stage description {file} must be a mapping')
+        reason = f'the stage description must be a mapping, got {type(raw).__name__}'
+        raise ConfigError(config_message(file, '', reason))
     try:
         stage = _build_stage(raw, str(file))
-    except (KeyError, TypeError) as error:
-        raise ConfigError(f'stage description {file}: missing or malformed {error}') from error
-    _validate(stage)
+        _validate(stage)
+    except ConfigError as error:  # its message is '<key>: <reason>'
+        raise ConfigError(config_message(file, '', error)) from error
+    except KeyError as error:
+        raise ConfigError(config_message(file, str(error.args[0]), 'key is missing')) from error
+    except (TypeError, ValueError, AttributeError) as error:
+        reason = f'malformed ({type(error).__name__}: {error})'
+        raise ConfigError(config_message(file, '', reason)) from error
     return stage

@@ -24,6 +24,8 @@ import re
 from dataclasses import dataclass
 from typing import Final
 
+from positioner_description.errors import ConfigError, UnknownTopicError
+
 RELIABILITIES: Final = ('reliable', 'best_effort')
 DURABILITIES: Final = ('volatile', 'transient_local')
 
@@ -42,17 +44,17 @@ class TopicSpec:
 
     def __post_init__(self) -> None:
         if not self.name.startswith('/'):
-            raise ValueError(f'topic name must be absolute, got {self.name!r}')
+            raise ConfigError(f'topic name must be absolute, got {self.name!r}')
         if self.msg_type.count('/') != 2:
-            raise ValueError(f'msg_type must look like pkg/msg/Type, got {self.msg_type!r}')
+            raise ConfigError(f'msg_type must look like pkg/msg/Type, got {self.msg_type!r}')
         if self.depth < 1:
-            raise ValueError(f'{self.name}: depth must be >= 1, got {self.depth}')
+            raise ConfigError(f'{self.name}: depth must be >= 1, got {self.depth}')
         if self.reliability not in RELIABILITIES:
-            raise ValueError(f'{self.name}: reliability must be one of {RELIABILITIES}')
+            raise ConfigError(f'{self.name}: reliability must be one of {RELIABILITIES}')
         if self.durability not in DURABILITIES:
-            raise ValueError(f'{self.name}: durability must be one of {DURABILITIES}')
+            raise ConfigError(f'{self.name}: durability must be one of {DURABILITIES}')
         if self.rate_hz is not None and self.rate_hz <= 0.0:
-            raise ValueError(f'{self.name}: rate_hz must be positive')
+            raise ConfigError(f'{self.name}: rate_hz must be positive')
 
 
 SENSORS: Final = TopicSpec(
@@ -132,11 +134,17 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
 
 
 def topic_by_name(name: str) -> TopicSpec:
-    """Return the spec of topic ``name``; raise KeyError for an unknown topic."""
+    """Return the spec of topic ``name``.
+
+    Raises
+    ------
+    UnknownTopicError
+        ``name`` is not in :data:`ALL_TOPICS` (a ``KeyError``).
+    """
     for spec in ALL_TOPICS:
         if spec.name == name:
             return spec
-    raise KeyError(f'unknown topic {name!r}; known: {[s.name for s in ALL_TOPICS]}')
+    raise UnknownTopicError(f'unknown topic {name!r}; known: {[s.name for s in ALL_TOPICS]}')
 
 
 def matched_log_line(topic: str, kind: str, count: int) -> str:

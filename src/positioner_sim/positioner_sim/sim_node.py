@@ -65,6 +65,7 @@ from positioner_runtime.scheduling import (
     apply_and_report,
     apply_dds_priority,
 )
+from positioner_sim.errors import ConfigError
 from positioner_sim.parameters import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
@@ -105,8 +106,8 @@ class SimNode(Node):
             ).value
         self.clock_mode = str(values['clock_mode'])
         if self.clock_mode not in ('realtime', 'lockstep'):
-            raise ValueError(
-                f"clock_mode must be 'realtime' or 'lockstep', got {self.clock_mode!r}"
+            raise ConfigError(
+                f"clock_mode: must be 'realtime' or 'lockstep', got {self.clock_mode!r}"
             )
         self.timeout_s = float(values['lockstep_timeout_s'])
         self.wait_for_setpoint = bool(values['lockstep_wait_for_setpoint'])
