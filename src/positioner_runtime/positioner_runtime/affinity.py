@@ -21,6 +21,7 @@ import os
 import re
 from collections.abc import Callable, Iterable
 
+from positioner_runtime.errors import ConfigError
 from positioner_runtime.parameter_spec import ParameterSpec
 
 AFFINITY_PARAMETER = 'cpu_affinity'
@@ -44,8 +45,8 @@ _RANGE = re.compile(r'(\d+)(?:-(\d+))?')
 def parse_cpu_list(text: str) -> frozenset[int]:
     """``'0,2-3'`` -> ``{0, 2, 3}``; ``''`` (or blanks) -> the empty set, meaning no pinning.
 
-    Raises ValueError naming the parameter and the bad part for anything else: signs, empty
-    parts (``'1,'``), reversed ranges (``'3-1'``), words.
+    Raises ConfigError (a ValueError) naming the parameter and the bad part for anything
+    else: signs, empty parts (``'1,'``), reversed ranges (``'3-1'``), words.
     """
     cpus: set[int] = set()
     if not text.strip():
@@ -53,14 +54,14 @@ def parse_cpu_list(text: str) -> frozenset[int]:
     for part in text.split(','):
         match = _RANGE.fullmatch(part.strip())
         if match is None:
-            raise ValueError(
+            raise ConfigError(
                 f'{AFFINITY_PARAMETER} {text!r}: {part.strip()!r} is not a CPU number or a '
                 "range like '2-3'; expected a list like '1', '0,2' or '2-3' ('' = no pinning)"
             )
         low = int(match.group(1))
         high = int(match.group(2)) if match.group(2) is not None else low
         if high < low:
-            raise ValueError(f'{AFFINITY_PARAMETER} {text!r}: range {part.strip()!r} is reversed')
+            raise ConfigError(f'{AFFINITY_PARAMETER} {text!r}: range {part.strip()!r} is reversed')
         cpus.update(range(low, high + 1))
     return frozenset(cpus)
 
@@ -68,7 +69,8 @@ def parse_cpu_list(text: str) -> frozenset[int]:
 def cpus_from_value(value: object) -> frozenset[int]:
     """The parameter's value as CPUs: a CPU-list string, one integer, or integers.
 
-    Raises ValueError naming the parameter for anything else (floats, negative numbers, bools).
+    Raises ConfigError (a ValueError) naming the parameter for anything else (floats,
+    negative numbers, bools).
     """
     if isinstance(value, str):
         return parse_cpu_list(value)
@@ -78,7 +80,7 @@ def cpus_from_value(value: object) -> frozenset[int]:
         numbers = list(items)
         if all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in numbers):
             return frozenset(numbers)
-    raise ValueError(
+    raise ConfigError(
         f"{AFFINITY_PARAMETER} {value!r}: expected a CPU list like '1', '0,2' or '2-3', "
         'a CPU number or a list of CPU numbers'
     )

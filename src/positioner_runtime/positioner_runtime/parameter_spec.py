@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import cast
 
+from positioner_runtime.errors import ConfigError
+
 ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...]
 """A parameter value; a tuple is declared as a ROS double array, or string array if of text."""
 
@@ -43,11 +45,11 @@ class ParameterSpec:
 
     def __post_init__(self) -> None:
         if (self.low is None) != (self.high is None):
-            raise ValueError(f'{self.name}: give both low and high, or neither')
+            raise ConfigError(f'{self.name}: give both low and high, or neither')
         if self.low is not None and self.high is not None and self.low > self.high:
-            raise ValueError(f'{self.name}: low {self.low} > high {self.high}')
+            raise ConfigError(f'{self.name}: low {self.low} > high {self.high}')
         if self.choices and self.default not in self.choices:
-            raise ValueError(f'{self.name}: default {self.default!r} not in {self.choices}')
+            raise ConfigError(f'{self.name}: default {self.default!r} not in {self.choices}')
 
     @property
     def declared_default(self) -> bool | int | float | str | list[float] | list[str]:

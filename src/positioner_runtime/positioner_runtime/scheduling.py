@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from positioner_runtime.affinity import process_threads
+from positioner_runtime.errors import ConfigError
 from positioner_runtime.parameter_spec import ParameterSpec
 
 PRIORITY_PARAMETER = 'realtime_priority'
@@ -50,10 +51,11 @@ def apply_realtime_priority(priority: int, tid: int = 0) -> str | None:
     ``tid`` names another thread of this process instead (0 = the calling one).
     Returns None when applied (or for 0, a no-op), else a one-line reason the OS refused it,
     saying how to allow it; the caller logs it and goes on with the normal scheduler.
-    Raises ValueError when ``priority`` is outside 0..99 or above the OS's SCHED_FIFO maximum.
+    Raises ConfigError (a ValueError) when ``priority`` is outside 0..99 or above the OS's
+    SCHED_FIFO maximum.
     """
     if not 0 <= priority <= PRIORITY_MAX:
-        raise ValueError(
+        raise ConfigError(
             f'{PRIORITY_PARAMETER} {priority} outside 0..{PRIORITY_MAX} (0 = normal scheduling)'
         )
     if priority == 0:
@@ -64,7 +66,7 @@ def apply_realtime_priority(priority: int, tid: int = 0) -> str | None:
         return 'this platform has no os.sched_setscheduler / SCHED_FIFO (Linux only)'
     high = os.sched_get_priority_max(fifo)
     if priority > high:
-        raise ValueError(
+        raise ConfigError(
             f'{PRIORITY_PARAMETER} {priority} outside 0..{high} (this OS: SCHED_FIFO 1..{high})'
         )
     try:
@@ -136,10 +138,11 @@ def apply_dds_priority(
     Call it once the node (and so its DDS participant) exists; DDS threads started later by a
     raised thread inherit its policy. One info line when applied (how many threads), one warning
     with the reason when the OS refuses (the threads keep normal scheduling); returns that
-    reason, None when applied or for 0. ValueError for a priority outside 0..99.
+    reason, None when applied or for 0. ConfigError (a ValueError) for a priority outside
+    0..99.
     """
     if not 0 <= priority <= PRIORITY_MAX:
-        raise ValueError(f'{DDS_PRIORITY_PARAMETER} {priority} outside 0..{PRIORITY_MAX}')
+        raise ConfigError(f'{DDS_PRIORITY_PARAMETER} {priority} outside 0..{PRIORITY_MAX}')
     if priority == 0:
         return None
     threads = dds_threads()
