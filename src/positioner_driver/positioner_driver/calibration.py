@@ -35,6 +35,7 @@ import numpy.typing as npt
 import yaml
 
 from positioner_description import COIL_NAMES, Stage
+from positioner_description.errors import config_message, yaml_reason
 from positioner_driver.errors import CalibrationError
 
 FloatArray = npt.NDArray[np.float64]
@@ -377,14 +378,22 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
 
 
 def load_calibration(path: str | Path) -> Calibration:
-    """Load and validate a calibration YAML file (see the module docstring for the format)."""
+    """Load and validate a calibration YAML file (see the module docstring for the format).
+
+    Raises
+    ------
+    CalibrationError
+        The file is missing, not YAML or not a valid calibration; the one-line message reads
+        ``<file>: <key>: <reason>`` (no key when the whole file is concerned).
+    """
     file = Path(path)
     try:
         raw = yaml.safe_load(file.read_text(encoding='utf-8'))
     except OSError as error:
-        raise CalibrationError(f'cannot read calibration file {file}: {error}') from error
+        reason = f'cannot read calibration file: {error.strerror or error}'
+        raise CalibrationError(config_message(file, '', reason)) from error
     except yaml.YAMLError as error:
-        raise CalibrationError(f'calibration file {file} is not valid YAML: {error}') from error
+        raise CalibrationError(config_message(file, '', yaml_reason(error))) from error
     return calibration_from_dict(raw, str(file))
 
 

@@ -185,7 +185,7 @@ class SafetySupervisor:
         :meth:`disarm` and a fault cancel the request.
         """
         if periods < 1:
-            raise ValueError(f'arm_when_steady needs periods >= 1, got {periods}')
+            raise ConfigError(f'arm_when_steady: periods must be >= 1, got {periods}')
         if self.state in (DriverState.ARMED, DriverState.LANDING):
             raise SafetyError(f'cannot wait to arm while {self.state.name}')
         self._arm_after = periods
