@@ -61,7 +61,7 @@ class WrenchDisturbance:
     def __post_init__(self) -> None:
         if self.kind not in ('constant', 'step', 'sine'):
             raise ConfigError(
-                f"disturbance kind must be 'constant', 'step' or 'sine': {self.kind!r}"
+                f"disturbance.kind: must be 'constant', 'step' or 'sine', got {self.kind!r}"
             )
         object.__setattr__(self, 'wrench', _vector(self.wrench, 6, 'disturbance.wrench'))
         _finite(self.start_s, 'disturbance.start_s', 0.0)
@@ -69,7 +69,7 @@ class WrenchDisturbance:
         if self.kind == 'sine':
             _finite(self.frequency_hz, 'disturbance.frequency_hz', 1e-9)
         elif self.frequency_hz != 0.0:
-            raise ConfigError(f'{self.kind} disturbance: frequency_hz must be 0')
+            raise ConfigError(f'disturbance.frequency_hz: must be 0 for a {self.kind} disturbance')
 
 
 @dataclass(frozen=True)
@@ -93,14 +93,16 @@ class SensorFault:
 
     def __post_init__(self) -> None:
         if self.kind not in SENSOR_KINDS:
-            raise ConfigError(f'sensor fault kind must be one of {SENSOR_KINDS}: {self.kind!r}')
+            raise ConfigError(
+                f'sensor fault.kind: must be one of {SENSOR_KINDS}, got {self.kind!r}'
+            )
         if not (isinstance(self.sensor, int) and 0 <= self.sensor < SENSOR_COUNT):
-            raise ConfigError(f'sensor fault: sensor must be 0..5, got {self.sensor!r}')
+            raise ConfigError(f'sensor fault.sensor: must be 0..5, got {self.sensor!r}')
         _window(self.start_s, self.end_s, f'{self.kind} fault')
         _finite(self.probability, f'{self.kind} fault.probability', 0.0, 1.0)
         _finite(self.amplitude_m, f'{self.kind} fault.amplitude_m', 0.0)
         if self.kind == 'spikes' and self.amplitude_m <= 0.0:
-            raise ConfigError('spikes fault: amplitude_m must be positive')
+            raise ConfigError('spikes fault.amplitude_m: must be positive')
 
 
 @dataclass(frozen=True)
@@ -112,7 +114,7 @@ class CoilFault:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.coil, int) and 0 <= self.coil < COIL_COUNT):
-            raise ConfigError(f'coil fault: coil must be 0..7, got {self.coil!r}')
+            raise ConfigError(f'coil fault.coil: must be 0..7, got {self.coil!r}')
         _finite(self.start_s, 'coil fault.start_s', 0.0)
 
 
@@ -195,23 +197,24 @@ class SimConfig:
     def __post_init__(self) -> None:
         _finite(self.rate_hz, 'rate_hz', 1.0, 100_000.0)
         if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise ConfigError(f'seed must be a non-negative int, got {self.seed!r}')
+            raise ConfigError(f'seed: must be a non-negative int, got {self.seed!r}')
         for name in ('noise_rms_m', 'quantization_m'):
             value = getattr(self, name)
             if value is not None:
                 _finite(value, name, 0.0, 1e-3)
         if not (isinstance(self.latency_samples, int) and 0 <= self.latency_samples <= 1000):
             raise ConfigError(
-                f'latency_samples must be an int in 0..1000, got {self.latency_samples!r}'
+                f'latency_samples: must be an int in 0..1000, got {self.latency_samples!r}'
             )
         if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1024):
-            raise ConfigError(f'substeps must be an int in 1..1024, got {self.substeps!r}')
+            raise ConfigError(f'substeps: must be an int in 1..1024, got {self.substeps!r}')
         if not (
             isinstance(self.contact_substeps, int)
             and self.substeps <= self.contact_substeps <= 1024
         ):
             raise ConfigError(
-                f'contact_substeps must be an int in substeps..1024, got {self.contact_substeps!r}'
+                'contact_substeps: must be an int in substeps..1024, got '
+                f'{self.contact_substeps!r}'
             )
         for name in ('initial_pose', 'initial_velocity'):
             object.__setattr__(self, name, _vector(getattr(self, name), 6, name))
@@ -233,7 +236,7 @@ class SimConfig:
                 raise ConfigError(f'{name}: every item must be a {kind.__name__}')
             object.__setattr__(self, name, items)
         if not isinstance(self.mismatch, Mismatch):
-            raise ConfigError('mismatch must be a Mismatch')
+            raise ConfigError('mismatch: must be a Mismatch')
         _finite(self.stop_stiffness_n_m, 'stop_stiffness_n_m', 1.0, 1e9)
         _finite(self.stop_damping_n_s_m, 'stop_damping_n_s_m', 0.0, 1e6)
 
