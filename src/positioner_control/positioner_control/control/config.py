@@ -81,11 +81,11 @@ class ControllerConfig:
         )
         if not 0.0 < self.bu_lower_fraction < 1.0 < self.bu_upper_fraction:
             raise ConfigError(
-                'bu_lower_fraction must lie in (0, 1) and bu_upper_fraction > 1, '
+                'bu_lower_fraction: must lie in (0, 1) and bu_upper_fraction > 1, '
                 f'got {self.bu_lower_fraction}, {self.bu_upper_fraction}'
             )
         if not math.isfinite(self.bu_upper_fraction):
-            raise ConfigError('bu_upper_fraction must be finite')
+            raise ConfigError('bu_upper_fraction: must be finite')
 
     def array(self, name: str) -> FloatArray:
         """The 6-vector field ``name`` as a float array."""
@@ -96,7 +96,7 @@ class ControllerConfig:
         values = {item.name: getattr(self, item.name) for item in fields(self)}
         for name, value in changes.items():
             if name not in values:
-                raise ConfigError(f'unknown controller gain {name!r}')
+                raise ConfigError(f'{name}: unknown controller gain')
             if isinstance(values[name], tuple) and isinstance(value, (int, float)):
                 value = (float(value),) * 6
             values[name] = value

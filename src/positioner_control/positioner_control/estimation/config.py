@@ -12,7 +12,7 @@ DOF_COUNT = 6
 
 def _require_positive(value: float, what: str) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ConfigError(f'{what} must be a positive finite number, got {value!r}')
+        raise ConfigError(f'{what}: must be a positive finite number, got {value!r}')
 
 
 @dataclass(frozen=True)
@@ -73,18 +73,18 @@ class EstimatorConfig:
             _require_positive(self.measurement_noise_rms_m, 'measurement_noise_rms_m')
         corners = tuple(self.filter_corner_hz)
         if len(corners) != DOF_COUNT:
-            raise ConfigError(f'filter_corner_hz needs {DOF_COUNT} values, got {corners!r}')
+            raise ConfigError(f'filter_corner_hz: needs {DOF_COUNT} values, got {corners!r}')
         nyquist = 0.5 / self.dt_s
         for corner in corners:
             _require_positive(corner, 'filter_corner_hz')
             if corner >= 0.2 * nyquist:
                 raise ConfigError(
-                    f'filter_corner_hz {corner} must stay below 0.2 x Nyquist ({0.2 * nyquist})'
+                    f'filter_corner_hz: {corner} must stay below 0.2 x Nyquist ({0.2 * nyquist})'
                 )
         if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
             raise ConfigError(
-                f'max_iterations must be an integer >= 1, got {self.max_iterations!r}'
+                f'max_iterations: must be an integer >= 1, got {self.max_iterations!r}'
             )
         if self.invalid_after_s < self.dt_s:
-            raise ConfigError('invalid_after_s must be at least one sample period dt_s')
+            raise ConfigError('invalid_after_s: must be at least one sample period dt_s')
         object.__setattr__(self, 'filter_corner_hz', tuple(float(c) for c in corners))
