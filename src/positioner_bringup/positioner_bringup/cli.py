@@ -18,6 +18,9 @@ from positioner_bag.errors import BagError
 from positioner_bringup import run_cli
 from positioner_bringup.errors import BringupError
 from positioner_bringup.processes import NodeProcess
+from positioner_control.errors import ControlError
+from positioner_description.errors import DescriptionError
+from positioner_runtime.errors import PositionerRuntimeError
 
 SMOKE_TOPIC = '/positioner/sensors'
 ECHO_TOPIC = '/smoke/echo'
@@ -116,12 +119,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+USER_ERRORS: tuple[type[Exception], ...] = (
+    BringupError,
+    AnalysisError,
+    BagError,
+    DescriptionError,
+    ControlError,
+    PositionerRuntimeError,
+)
+"""The base errors of the packages the CLI runs in its own process: each is one line on stderr
+and exit code 2, never a traceback. (The sim and driver run in node processes of their own.)"""
+
+
+def one_line(error: BaseException) -> str:
+    """The error's message on one line (a multi-line message's breaks folded into spaces)."""
+    return ' '.join(str(error).split()) or type(error).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.run(args)
-    except (BringupError, AnalysisError, BagError) as exc:
-        print(f'positioner {args.command}: error: {exc}', file=sys.stderr)
+    except USER_ERRORS as exc:
+        print(f'positioner {args.command}: error: {one_line(exc)}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

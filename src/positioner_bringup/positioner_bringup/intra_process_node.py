@@ -66,6 +66,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
+from positioner_bringup.errors import ConfigError
+
 _DDS_PUBLISH = Publisher.publish
 _DDS_COUNT = Publisher.get_subscription_count
 _DDS_PUBLISHERS = Subscription.get_publisher_count
@@ -181,7 +183,7 @@ class IntraProcess:
 
     def __init__(self, raw: str = 'local') -> None:
         if raw not in RAW_MODES:
-            raise ValueError(f'raw must be one of {RAW_MODES}, got {raw!r}')
+            raise ConfigError(f'{ENV_RAW}: raw must be one of {RAW_MODES}, got {raw!r}')
         _install_hooks()
         self.raw = raw
         self._topics: dict[str, _Topic] = {}

@@ -10,6 +10,8 @@ import re
 import string
 from typing import Any
 
+from positioner_bringup.errors import BringupError
+
 _ARRAY = re.compile(r'^(?P<base>[\w/]+)\[(?P<size>\d*)\]$')
 _BOUNDED = re.compile(r'^sequence<(?P<base>[\w/]+)(?:, ?\d+)?>$')
 
@@ -43,7 +45,7 @@ def random_scalar(base: str, rng: random.Random) -> Any:
     if base in ('string', 'wstring') or base.startswith('string<'):
         alphabet = string.ascii_letters + string.digits
         return ''.join(rng.choice(alphabet) for _ in range(rng.randint(1, 12)))
-    raise ValueError(f'unsupported primitive type {base!r}')
+    raise BringupError(f'unsupported primitive type {base!r}')
 
 
 def fill_random(msg: Any, rng: random.Random) -> Any:
