@@ -1,5 +1,6 @@
 # positioner_control/controller: ASMC (eq. 17-24) + allocation (eq. 9). Every parameter, its
-# unit and range: positioner_control/control/parameters.py (defaults are the tuned gains).
+# unit and range: positioner_control/parameters.py (CONTROLLER_PARAMETERS; docs/parameters.md;
+# defaults are the tuned gains).
 # Shared by the runner and the launch files. The runner sets `controller` from --controller.
 controller:
   ros__parameters:

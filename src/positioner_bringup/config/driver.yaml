@@ -1,5 +1,6 @@
 # positioner_driver/driver: DAQ + safety (lifecycle node, autostart). Every parameter:
-# positioner_driver/parameters.py. Lab PC: backend nidaqmx and the lab calibration file.
+# positioner_driver/parameters.py (docs/parameters.md). Lab PC: backend nidaqmx and the lab
+# calibration file.
 driver:
   ros__parameters:
     backend: sim              # sim | nidaqmx

@@ -1,4 +1,5 @@
-# positioner_bringup/player: replays a recorded sensor stream (positioner replay).
+# positioner_bringup/player: replays a recorded sensor stream (positioner replay). Every
+# parameter: positioner_bringup/parameters.py (PLAYER_PARAMETERS; docs/parameters.md).
 player:
   ros__parameters:
     mode: lockstep                        # realtime | fast | lockstep

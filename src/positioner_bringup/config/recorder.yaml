@@ -1,5 +1,6 @@
 # positioner_bringup/recorder: rosbag2 MCAP recording of the run. The runner sets output,
-# description and custom_data (the run's parameters) per run.
+# description and custom_data (the run's parameters) per run. Every parameter:
+# positioner_bringup/parameters.py (RECORDER_PARAMETERS; docs/parameters.md).
 recorder:
   ros__parameters:
     topics:

@@ -1,5 +1,6 @@
 # positioner_control/trajectory: setpoints from a paper preset or a named profile.
 # The runner sets preset / profile / params per run; the launch files take them as arguments.
+# Every parameter: positioner_control/parameters.py (TRAJECTORY_PARAMETERS; docs/parameters.md).
 trajectory:
   ros__parameters:
     rate_hz: 1000.0           # setpoint rate [Hz] (sim time: at most one per /clock tick)

@@ -1,12 +1,11 @@
 """Player node: publish a bag's topics back, serialized (``player`` executable).
 
-Parameters: ``bag`` (path), ``topics`` (string array, empty = all), ``mode``
-('realtime' | 'fast' | 'lockstep'), ``rate`` (realtime speed factor), ``lockstep_topic``
-(the paced topic, e.g. ``/positioner/sensors``), ``answer_topic`` (e.g.
-``/positioner/coil_currents``), ``answer_timeout_s`` [s], ``wait_for_subscribers`` (publish
-only once every topic has that many subscribers, up to ``wait_timeout_s`` [s]), ``start_file``
-(path; when set, the first message waits, up to ``wait_timeout_s``, until this file exists: a
-supervisor creates it once every process reports its connections matched).
+Parameters: :data:`positioner_bringup.parameters.PLAYER_PARAMETERS` (docs/parameters.md):
+``bag``, ``topics`` (empty = all), ``mode``, ``rate`` (realtime speed factor), ``lockstep_topic``
+and ``answer_topic``, ``wait_for_subscribers`` (publish only once every topic has that many
+subscribers, up to ``wait_timeout_s``), ``start_file`` (when set, the first message waits, up to
+``wait_timeout_s``, until this file exists: a supervisor creates it once every process reports
+its connections matched).
 Lockstep: after each message on ``lockstep_topic`` the player waits for a message on
 ``answer_topic`` whose ``sample_index`` is at least the sent one (or the timeout).
 """
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -27,8 +27,10 @@ from rclpy.serialization import deserialize_message
 from positioner_bag.errors import BagError
 from positioner_bag.reader import open_bag
 from positioner_bag.ros_types import message_class
+from positioner_bringup.parameters import PLAYER_MODES, PLAYER_PARAMETERS
+from positioner_runtime.parameter_node import declare_parameters
 
-MODES = ('realtime', 'fast', 'lockstep')
+MODES = PLAYER_MODES
 
 
 class PlayerNode(Node):
@@ -36,16 +38,10 @@ class PlayerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('player')
-        self.declare_parameter('bag', '')
-        self.declare_parameter('topics', [''])
-        self.declare_parameter('mode', 'realtime')
-        self.declare_parameter('rate', 1.0)
-        self.declare_parameter('lockstep_topic', '/positioner/sensors')
-        self.declare_parameter('answer_topic', '/positioner/coil_currents')
-        self.declare_parameter('answer_timeout_s', 1.0)
-        self.declare_parameter('wait_for_subscribers', 0)
-        self.declare_parameter('wait_timeout_s', 10.0)
-        self.declare_parameter('start_file', '')
+        try:
+            declare_parameters(self, PLAYER_PARAMETERS)
+        except ParameterException as error:  # a wrong type or a value out of range
+            raise BagError(f'player: {error}') from error
         self.mode = str(self.get_parameter('mode').value)
         if self.mode not in MODES:
             raise BagError(f'player: unknown mode {self.mode!r}; use one of {MODES}')

@@ -1,8 +1,7 @@
 """Recorder node: record chosen topics into a rosbag2 MCAP bag (``recorder`` executable).
 
-Parameters: ``topics`` (string array), ``output`` (bag directory, must not exist),
-``compression`` ('none'|'zstd'), ``description`` (string), ``custom_data`` (string array of
-``key=value``), ``discovery_period_s`` [s], ``flush_period_s`` [s].
+Parameters: :data:`positioner_bringup.parameters.RECORDER_PARAMETERS` (``topics`` required;
+``output`` a bag directory that must not exist; docs/parameters.md).
 Subscriptions are generic and serialized (``raw=True``); each topic's type is discovered from
 the graph and re-checked every ``discovery_period_s`` for topics that appear late. A message's
 stamp is its receive time on the node clock (rosbag2's convention; sim time under
@@ -23,13 +22,14 @@ import rclpy
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from positioner_bag.errors import BagError
 from positioner_bag.ros_types import message_class, qos_yaml
 from positioner_bag.writer import BagWriter
+from positioner_bringup.parameters import RECORDER_PARAMETERS
+from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import subscription_match_events
 
 DEPTH = 1000
@@ -62,13 +62,7 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('output', 'bag')
-        self.declare_parameter('compression', 'none')
-        self.declare_parameter('description', '')
-        self.declare_parameter('custom_data', [''])
-        self.declare_parameter('discovery_period_s', 0.5)
-        self.declare_parameter('flush_period_s', 0.25)
+        declare_parameters(self, RECORDER_PARAMETERS)  # 'topics' has no default: required
         self.wanted: list[str] = list(self.get_parameter('topics').value or [])
         pairs = [p.split('=', 1) for p in self.get_parameter('custom_data').value or [] if p]
         custom = {k: v for k, v in (p if len(p) == 2 else (p[0], '') for p in pairs)}

@@ -38,21 +38,19 @@ from positioner_control.control import (
     clamp_setpoint,
     make_controller,
 )
-from positioner_control.control.parameters import (
+from positioner_control.errors import ControlError
+from positioner_control.parameters import (
+    CONTROLLER_PARAMETERS,
     GAIN_NAMES,
-    PARAMETERS,
     config_with_changes,
 )
-from positioner_control.errors import ControlError
 from positioner_description import load_stage
 from positioner_description.topics import COIL_CURRENTS, CONTROLLER_STATUS, SETPOINT, STATE
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
+from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.ros_node import (
-    declare_cpu_affinity,
-    declare_dds_priority,
-    declare_realtime_priority,
     publisher_match_events,
     qos_from_spec,
     spin_until_shutdown,
@@ -74,10 +72,9 @@ class ControllerNode(Node):
         self._stamp_from_state = bool(self.get_parameter('use_sim_time').value)
         if self._stamp_from_state:  # see the module docstring
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-        declare_parameters(self, PARAMETERS)
-        declare_realtime_priority(self)  # read-only, applied by the spinning thread
-        declare_cpu_affinity(self)  # read-only, applied to the process before spinning
-        declare_dds_priority(self)  # read-only, applied to the Fast DDS threads before spinning
+        # realtime_priority, cpu_affinity, dds_priority too: read-only, applied before spinning
+        declare_parameters(self, CONTROLLER_PARAMETERS)
+        cpus_from_value(self.get_parameter(AFFINITY_PARAMETER).value)  # a malformed list stops
         stage_path = str(self.get_parameter('stage_path').value)
         self._stage = load_stage(stage_path or None)
         self._dt_s = float(self.get_parameter('dt_s').value)

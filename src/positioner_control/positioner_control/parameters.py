@@ -1,8 +1,10 @@
-"""The controller node's parameter table (pure): one row per parameter, declared once.
+"""The parameter tables of the controller, pose_estimator and trajectory nodes (pure).
 
-Each row gives the name, default, description with unit and the allowed range; the node turns
-the rows into ROS parameter descriptors and validates live changes with
-:func:`config_with_changes`.
+One row per parameter, declared once by its node (name, default, description with unit, range
+or choices): :data:`CONTROLLER_PARAMETERS` (live changes validated by
+:func:`config_with_changes`), :data:`POSE_ESTIMATOR_PARAMETERS` and
+:data:`TRAJECTORY_PARAMETERS` (read once at start). ``docs/parameters.md`` is generated from
+them.
 """
 
 from __future__ import annotations
@@ -11,7 +13,14 @@ import math
 
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
 from positioner_control.errors import ConfigError
+from positioner_control.estimation.config import EstimatorConfig
+from positioner_control.trajectory import experiment_presets, profile_names
+from positioner_runtime.affinity import AFFINITY_SPEC
 from positioner_runtime.parameter_spec import ParameterSpec, ParamValue
+from positioner_runtime.scheduling import DDS_PRIORITY_SPEC, PRIORITY_SPEC
+
+PROCESS_PARAMETERS: tuple[ParameterSpec, ...] = (PRIORITY_SPEC, AFFINITY_SPEC, DDS_PRIORITY_SPEC)
+"""The scheduling rows of every loop node (read-only, applied before spinning)."""
 
 LIVE = False
 """``read_only`` of the rows that may change while the node runs (checked by
@@ -38,7 +47,7 @@ _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
     ('pid_integral_limit', 'PID integrator clamp [m s | rad s]', 1e-12, 1.0),
 )
 
-PARAMETERS: tuple[ParameterSpec, ...] = (
+CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'controller',
         'asmc',
@@ -55,12 +64,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         read_only=True,
     ),
     ParameterSpec(
-        'stage_path', '', 'stage description YAML; empty = the shipped one', read_only=True
+        'stage_path', '', "stage description YAML [path]; '' = the shipped one", read_only=True
     ),
     ParameterSpec(
         'adaptation_path',
         'adaptation.json',
-        'default file of save_adaptation / load_adaptation (JSON)',
+        'default file of save_adaptation / load_adaptation (JSON) [path]',
         read_only=LIVE,
     ),
     *(
@@ -96,6 +105,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'sigma-modification leaks towards the nominal model (False: towards zero, as in eq. 24)',
         read_only=LIVE,
     ),
+    *PROCESS_PARAMETERS,
 )
 
 GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
@@ -105,11 +115,11 @@ GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
 )
 """Parameters that map one-to-one onto :class:`ControllerConfig` fields."""
 
-_BY_NAME = {spec.name: spec for spec in PARAMETERS}
+_BY_NAME = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
 
 
 def spec_of(name: str) -> ParameterSpec:
-    """The row of parameter ``name``."""
+    """The row of the controller's parameter ``name``."""
     try:
         return _BY_NAME[name]
     except KeyError as error:
@@ -117,7 +127,8 @@ def spec_of(name: str) -> ParameterSpec:
 
 
 def check_value(name: str, value: ParamValue) -> None:
-    """Raise ConfigError with a reason when ``value`` is outside the row's range or choices."""
+    """Raise ConfigError with a reason when ``value`` is outside the controller row's range or
+    choices."""
     spec = spec_of(name)
     if spec.choices and value not in spec.choices:
         raise ConfigError(f'{name}: {value!r} is not one of {spec.choices}')
@@ -151,3 +162,125 @@ def config_with_changes(
             else:
                 gains[name] = value
     return config.replaced(**gains)
+
+
+_ESTIMATOR = EstimatorConfig()
+
+POSE_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        'stage_path', '', "stage description YAML [path]; '' = the one shipped with the package"
+    ),
+    ParameterSpec('dt_s', _ESTIMATOR.dt_s, 'nominal sensor sample period [s]', 1e-5, 0.1),
+    ParameterSpec(
+        'innovation_gate_m',
+        _ESTIMATOR.innovation_gate_m,
+        'a reading this far from the prediction is rejected as a jump [m]',
+        1e-7,
+        0.01,
+    ),
+    ParameterSpec(
+        'invalid_after_s',
+        _ESTIMATOR.invalid_after_s,
+        'state invalid after this long without an accepted sample [s]',
+        1e-5,
+        10.0,
+    ),
+    ParameterSpec(
+        'solver_tolerance_m',
+        _ESTIMATOR.solver_tolerance_m,
+        'Gauss-Newton stops when every reading fits to this [m]',
+        1e-14,
+        1e-6,
+    ),
+    ParameterSpec(
+        'travel_margin_m',
+        _ESTIMATOR.travel_margin_m,
+        'solved poses beyond the travel by more than this are rejected [m]',
+        1e-6,
+        0.01,
+    ),
+    ParameterSpec(
+        'travel_margin_rad',
+        _ESTIMATOR.travel_margin_rad,
+        'solved rotations beyond the travel by more than this are rejected [rad]',
+        1e-6,
+        0.1,
+    ),
+    ParameterSpec(
+        'measurement_noise_rms_m',
+        0.0,
+        "sensor noise the filter assumes [m]; 0 = the stage description's",
+        0.0,
+        1e-3,
+    ),
+    ParameterSpec(
+        'filter_corner_hz',
+        tuple(_ESTIMATOR.filter_corner_hz),
+        'Kalman filter corner per DOF x y z psi phi theta [Hz] (position -3 dB is ~2.7x higher)',
+        constraints='6 values, each in (0, 0.2 x Nyquist)',
+    ),
+    ParameterSpec(
+        'max_iterations',
+        _ESTIMATOR.max_iterations,
+        'most Gauss-Newton steps per sample [1]',
+        1,
+        100,
+    ),
+    *PROCESS_PARAMETERS,
+)
+"""The pose estimator's parameters (all read-only); EstimatorConfig validates their values."""
+
+MAX_LEAD_TICKS = 32
+"""Most ticks the trajectory publishes ahead of /clock (below the controller's 64-setpoint
+buffer); a clock jump of more ticks than this skips the passed ones (counted as missed)."""
+ON_FINISH = ('hold', 'exit')
+"""What the trajectory does after the profile."""
+
+TRAJECTORY_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        'profile',
+        'hold',
+        'profile name; profile parameters go in params or param.<name>',
+        choices=profile_names(),
+    ),
+    ParameterSpec(
+        'preset',
+        '',
+        "paper experiment preset; overrides 'profile'; '' = none",
+        choices=('', *experiment_presets()),
+    ),
+    ParameterSpec('params', '{}', 'profile parameters as a YAML/JSON mapping, SI units'),
+    ParameterSpec(
+        'rate_hz',
+        1000.0,
+        'setpoint rate [Hz] (wall clock; with sim time: at most one per tick)',
+        constraints='> 0, finite',
+    ),
+    ParameterSpec(
+        'on_finish',
+        'hold',
+        "after the profile: 'hold' (keep publishing the last setpoint) or 'exit'",
+        choices=ON_FINISH,
+    ),
+    ParameterSpec(
+        'start_delay_s',
+        0.0,
+        'time the first setpoint is held before the profile starts [s]',
+        constraints='>= 0',
+    ),
+    ParameterSpec(
+        'sim_lead_ticks',
+        1,
+        'with sim time: setpoints are published this many ticks (of rate_hz) ahead of /clock [1]',
+        0,
+        MAX_LEAD_TICKS,
+    ),
+    ParameterSpec('stage_path', '', "stage description YAML [path]; '' = the shipped one"),
+    ParameterSpec(
+        'wait_for_driver',
+        False,
+        'wall clock: start the schedule only once the driver status shows it ARMED and '
+        'applying commands (the loop is closed) [bool]',
+    ),
+)
+"""The trajectory's parameters (read once at start); ``param.<name>`` ones come on top."""

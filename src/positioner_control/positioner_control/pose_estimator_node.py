@@ -6,7 +6,8 @@ arrays -> ``update`` -> PlatenState, with the sample's header (stamp, frame_id) 
 first stamp seen, in integer nanoseconds, so it works under lockstep ``/clock`` and keeps full
 precision); the node's own clock is never read, so ``use_sim_time`` is switched off at start
 (it would only add a ``/clock`` subscription, one callback per lockstep sample). Parameters are
-read-only (declared once); ``~/reset`` forgets the state.
+read-only (declared once from ``positioner_control.parameters``); ``~/reset`` forgets the
+state.
 Distances arrive in metres: calibration is the driver's job.
 """
 
@@ -22,15 +23,13 @@ from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
+from positioner_control.parameters import POSE_ESTIMATOR_PARAMETERS
 from positioner_description import load_stage
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
+from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.parameter_node import declare_parameters
-from positioner_runtime.parameter_spec import ParameterSpec
 from positioner_runtime.ros_node import (
-    declare_cpu_affinity,
-    declare_dds_priority,
-    declare_realtime_priority,
     publisher_match_events,
     qos_from_spec,
     spin_until_shutdown,
@@ -38,71 +37,6 @@ from positioner_runtime.ros_node import (
 )
 
 NANOSECONDS = 1_000_000_000
-
-
-_DEFAULTS = EstimatorConfig()
-PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec(
-        'stage_path', '', 'stage description YAML; empty = the one shipped with the package'
-    ),
-    ParameterSpec('dt_s', _DEFAULTS.dt_s, 'nominal sensor sample period [s]', 1e-5, 0.1),
-    ParameterSpec(
-        'innovation_gate_m',
-        _DEFAULTS.innovation_gate_m,
-        'a reading this far from the prediction is rejected as a jump [m]',
-        1e-7,
-        0.01,
-    ),
-    ParameterSpec(
-        'invalid_after_s',
-        _DEFAULTS.invalid_after_s,
-        'state invalid after this long without an accepted sample [s]',
-        1e-5,
-        10.0,
-    ),
-    ParameterSpec(
-        'solver_tolerance_m',
-        _DEFAULTS.solver_tolerance_m,
-        'Gauss-Newton stops when every reading fits to this [m]',
-        1e-14,
-        1e-6,
-    ),
-    ParameterSpec(
-        'travel_margin_m',
-        _DEFAULTS.travel_margin_m,
-        'solved poses beyond the travel by more than this are rejected [m]',
-        1e-6,
-        0.01,
-    ),
-    ParameterSpec(
-        'travel_margin_rad',
-        _DEFAULTS.travel_margin_rad,
-        'solved rotations beyond the travel by more than this are rejected [rad]',
-        1e-6,
-        0.1,
-    ),
-    ParameterSpec(
-        'measurement_noise_rms_m',
-        0.0,
-        "sensor noise the filter assumes [m]; 0 = the stage description's",
-        0.0,
-        1e-3,
-    ),
-    ParameterSpec(
-        'filter_corner_hz',
-        tuple(_DEFAULTS.filter_corner_hz),
-        'Kalman filter corner per DOF x y z psi phi theta [Hz] (position -3 dB is ~2.7x higher)',
-        constraints='6 values, each in (0, 0.2 x Nyquist)',
-    ),
-    ParameterSpec(
-        'max_iterations',
-        _DEFAULTS.max_iterations,
-        'most Gauss-Newton steps per sample [1]',
-        1,
-        100,
-    ),
-)
-"""The node's parameters (all read-only); EstimatorConfig validates their values."""
 
 
 class PoseEstimatorNode(Node):
@@ -141,15 +75,14 @@ class PoseEstimatorNode(Node):
         self.get_logger().info(f'ready: pose estimator, {self._estimator.config}')
 
     def _declare_parameters(self) -> None:
-        declare_parameters(self, PARAMETERS)
-        declare_realtime_priority(self)  # read-only, applied by the spinning thread
-        declare_cpu_affinity(self)  # read-only, applied to the process before spinning
-        declare_dds_priority(self)  # read-only, applied to the Fast DDS threads before spinning
+        # realtime_priority, cpu_affinity, dds_priority too: read-only, applied before spinning
+        declare_parameters(self, POSE_ESTIMATOR_PARAMETERS)
+        cpus_from_value(self.get_parameter(AFFINITY_PARAMETER).value)  # a malformed list stops
 
     def _config(self) -> EstimatorConfig:
         values = {
             p.name: float(self.get_parameter(p.name).value)
-            for p in PARAMETERS
+            for p in POSE_ESTIMATOR_PARAMETERS
             if isinstance(p.default, float)
         }
         noise = values.pop('measurement_noise_rms_m')

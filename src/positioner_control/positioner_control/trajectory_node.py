@@ -37,13 +37,13 @@ from typing import Any
 import numpy as np
 import rclpy
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from positioner_control.errors import ControlError, TrajectoryError
+from positioner_control.parameters import MAX_LEAD_TICKS, ON_FINISH, TRAJECTORY_PARAMETERS
 from positioner_control.trajectory import (
     Trajectory,
     build_profile,
@@ -53,41 +53,13 @@ from positioner_control.trajectory import (
 from positioner_description import DescriptionError, Stage, load_stage
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import DriverStatus, Setpoint
+from positioner_runtime.parameter_node import declare_over_overrides
 from positioner_runtime.ros_node import make_executor, qos_from_spec
 
 EXIT_REJECTED = 2
 """Exit status when the profile is rejected before moving."""
 INDIVIDUAL_PREFIX = 'param'
 """Individual profile parameters are given as ``param.<name>`` (e.g. ``param.axis:=y``)."""
-ON_FINISH = ('hold', 'exit')
-MAX_LEAD_TICKS = 32
-"""Most ticks published ahead of /clock (below the controller's 64-setpoint buffer); a clock
-jump of more ticks than this skips the passed ones (counted as missed)."""
-
-PARAMETERS: Mapping[str, tuple[Any, str]] = {
-    'profile': (
-        'hold',
-        'profile name (hold, takeoff, landing, step, ramp, sine, spiral, lissajous, waypoints)',
-    ),
-    'preset': ('', "paper experiment preset (z_ramp, y_sine, spiral); overrides 'profile'"),
-    'params': ('{}', 'profile parameters as a YAML/JSON mapping, SI units'),
-    'rate_hz': (1000.0, 'setpoint rate [Hz] (wall clock; with sim time: at most one per tick)'),
-    'on_finish': (
-        'hold',
-        "after the profile: 'hold' (keep publishing the last setpoint) or 'exit'",
-    ),
-    'start_delay_s': (0.0, 'time [s] the first setpoint is held before the profile starts'),
-    'sim_lead_ticks': (
-        1,
-        'with sim time: setpoints are published this many ticks (of rate_hz) ahead of /clock',
-    ),
-    'stage_file': ('', 'stage description YAML (empty: the shipped one)'),
-    'wait_for_driver': (
-        False,
-        'wall clock: start the schedule only once the driver status shows it ARMED and '
-        'applying commands (the loop is closed)',
-    ),
-}
 LOOP_CLOSED = 'loop closed'
 """Logged when ``wait_for_driver`` sees the driver apply commands (the schedule starts)."""
 
@@ -156,9 +128,8 @@ class TrajectoryNode(Node):
             allow_undeclared_parameters=True,
             automatically_declare_parameters_from_overrides=True,
         )
-        for name, (default, description) in PARAMETERS.items():
-            if not self.has_parameter(name):
-                self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        # the rows with their descriptors (read-only); a rejected value is reported by prepare
+        self._rejected = declare_over_overrides(self, TRAJECTORY_PARAMETERS)
         # a queue for the ticks published at once (lead, filled gaps): KEEP_LAST 1 would drop them
         spec = replace(topic_by_name('/positioner/setpoint'), depth=MAX_LEAD_TICKS + 1)
         self._publisher = self.create_publisher(
@@ -180,6 +151,8 @@ class TrajectoryNode(Node):
 
     def prepare(self) -> None:
         """Build and validate the trajectory; raises :class:`ControlError` if rejected."""
+        if self._rejected:
+            raise TrajectoryError('; '.join(self._rejected))
         rate = float(self._value('rate_hz'))
         if not (rate > 0.0 and math.isfinite(rate)):
             raise TrajectoryError(f'rate_hz must be positive, got {rate}')
@@ -197,8 +170,8 @@ class TrajectoryNode(Node):
         self._on_finish = str(self._value('on_finish'))
         if self._on_finish not in ON_FINISH:
             raise TrajectoryError(f'on_finish must be one of {ON_FINISH}, got {self._on_finish!r}')
-        stage_file = str(self._value('stage_file'))
-        stage = load_stage(stage_file or None)
+        stage_path = str(self._value('stage_path'))
+        stage = load_stage(stage_path or None)
         individual = {
             name: _plain(p.value)
             for name, p in self.get_parameters_by_prefix(INDIVIDUAL_PREFIX).items()

@@ -86,7 +86,7 @@ class DriverNode(LifecycleNode):
         try:
             values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
             self.settings = settings_from_parameters(values)
-            stage = load_stage(self.settings.stage_file)
+            stage = load_stage(self.settings.stage_path)
             calibration = load_calibration(self.settings.calibration_file)
             backend = create_backend(
                 self.settings.backend,

@@ -36,7 +36,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         '',
         "calibration YAML [path]; '' = the shipped config/calibration_sim.yaml (sim backend only)",
     ),
-    ParameterSpec('stage_file', '', "stage description YAML [path]; '' = the package default"),
+    ParameterSpec('stage_path', '', "stage description YAML [path]; '' = the package default"),
     ParameterSpec('autostart', True, 'configure + activate (= arm) at start-up [bool]'),
     ParameterSpec(
         'arm_when_steady_s',
@@ -123,7 +123,7 @@ class DriverSettings:
 
     backend: str
     calibration_file: Path
-    stage_file: Path | None
+    stage_path: Path | None
     driver: DriverConfig
     backend_options: Mapping[str, Any]
     autostart: bool
@@ -202,11 +202,11 @@ def settings_from_parameters(values: Mapping[str, ParamValue]) -> DriverSettings
         }
     else:
         options = {}
-    stage = str(values['stage_file'])
+    stage = str(values['stage_path'])
     return DriverSettings(
         backend=backend,
         calibration_file=calibration_path,
-        stage_file=Path(stage) if stage else None,
+        stage_path=Path(stage) if stage else None,
         driver=DriverConfig(
             rate_hz=float(values['rate_hz']),
             watchdog_periods=int(values['watchdog_periods']),

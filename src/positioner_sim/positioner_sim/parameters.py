@@ -81,7 +81,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'takes a whole core but never waits for an idle CPU to wake up (docs/realtime.md); not '
         'together with realtime_priority',
     ),
-    ParameterSpec('stage_path', '', 'stage description YAML; empty = the installed one'),
+    ParameterSpec('stage_path', '', "stage description YAML [path]; '' = the installed one"),
     ParameterSpec(
         'seed', 0, 'seed of all random streams (noise, dropouts, spikes) [1]', 0, 2**31 - 1
     ),
