@@ -17,12 +17,14 @@ from rosbags.highlevel import AnyReader
 
 from positioner_bag import open_bag
 from positioner_bag.writer import BagWriter
+from positioner_description.topics import matched_log_line
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 N = 200
 
 PUBLISHER = """
-import sys, time, rclpy
+import os, sys, time, rclpy
+from rclpy.duration import Duration
 from std_msgs.msg import String
 rclpy.init()
 node = rclpy.create_node('test_publisher')
@@ -30,12 +32,13 @@ pub = node.create_publisher(String, '/bagtest/chatter', 100)
 end = time.monotonic() + 20
 while pub.get_subscription_count() < 1 and time.monotonic() < end:
     time.sleep(0.05)
-time.sleep(0.5)
+print('matched', flush=True)
+while not os.path.exists(sys.argv[2]) and time.monotonic() < end:
+    time.sleep(0.01)
 for i in range(int(sys.argv[1])):
     pub.publish(String(data=f'msg {i}'))
     time.sleep(0.002)
-time.sleep(0.5)
-print('published', flush=True)
+print('published' if pub.wait_for_all_acked(Duration(seconds=10)) else 'not acked', flush=True)
 node.destroy_node()
 rclpy.shutdown()
 """
@@ -51,6 +54,8 @@ pub = node.create_publisher(
 )
 while pub.get_subscription_count() < 1:
     time.sleep(0.05)
+# not a wait for the match (the test waits for the recorder's match line): the reader runs a
+# while past it before the test freezes it; frozen right at the match, it can miss the burst
 time.sleep(0.5)
 print('matched', flush=True)
 while not os.path.exists(sys.argv[1]):
@@ -138,7 +143,11 @@ def test_recorder_records_another_process_and_the_bag_decodes_in_rosbags_and_mca
     )
     try:
         wait_for(tmp_path / 'recorder.log', 'recorder ready')
-        publisher = start(['-c', PUBLISHER, str(N)], ros_env, tmp_path / 'publisher.log')
+        go = tmp_path / 'go'
+        publisher = start(['-c', PUBLISHER, str(N), str(go)], ros_env, tmp_path / 'publisher.log')
+        wait_for(tmp_path / 'publisher.log', 'matched', 60)  # its writer, then the reader:
+        wait_for(tmp_path / 'recorder.log', matched_log_line('/bagtest/chatter', 'publisher', 1))
+        go.touch()
         wait_for(tmp_path / 'publisher.log', 'published', 60)
         publisher.wait(15)
     finally:
@@ -184,7 +193,8 @@ def test_messages_queued_when_the_recorder_is_stopped_are_still_written(
     )
     publisher = start(['-c', BURST_PUBLISHER, str(go), str(burst)], ros_env, tmp_path / 'pub.log')
     try:
-        wait_for(tmp_path / 'pub.log', 'matched', 60)
+        wait_for(tmp_path / 'pub.log', 'matched', 60)  # its writer, then the reader:
+        wait_for(tmp_path / 'recorder.log', matched_log_line('/bagtest/burst', 'publisher', 1))
         os.kill(recorder.pid, signal.SIGSTOP)
         go.touch()
         wait_for(tmp_path / 'pub.log', 'published')
