@@ -1,9 +1,11 @@
-"""Determinism: seeds, batch == steps, compiled kernels == the same code interpreted, speed."""
+"""Determinism: seeds, batch == steps, compiled kernels == the same code interpreted, long batches.
+
+Speed is measured by bench/bench_sim.py, not asserted here.
+"""
 
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import numpy.typing as npt
@@ -117,18 +119,22 @@ def test_compiled_kernels_agree_with_the_interpreted_python(
     assert np.ptp(compiled.true_pose[:, 2]) > 1e-6  # the platen took off: contact exercised
 
 
-def test_sixty_seconds_at_one_kilohertz_take_well_under_two_seconds(
+def test_sixty_seconds_at_one_kilohertz_run_as_one_batch_and_hold_the_hover(
     stage: Stage, hover_currents: FloatArray
 ) -> None:
+    """One batch of 60 000 samples: every one returned, finite, at the hover pose.
+
+    Its speed (target: well under 2 s of wall time) is a benchmark row of bench/bench_sim.py
+    (``batch 60 s at 1 kHz: wall time``), not a test: wall time depends on the machine's load.
+    """
     sim = Simulator(
         stage, SimConfig(initial_pose=stage.operating_pose, initial_currents=hover_currents)
     )
-    sim.run(np.tile(hover_currents, (10, 1)))  # compiled (or loaded from cache) before timing
-    cmds = np.tile(hover_currents, (60_000, 1))
-    start = time.perf_counter()
-    sim.run(cmds)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 2.0, f'60 s of simulation took {elapsed:.2f} s'
+    result = sim.run(np.tile(hover_currents, (60_000, 1)))
+    assert result.true_pose.shape == (60_000, 6)
+    assert np.all(np.isfinite(result.true_pose)) and np.all(np.isfinite(result.distance))
+    drift_m = np.max(np.abs(result.true_pose[:, 2] - stage.operating_pose[2]))
+    assert drift_m < 0.1e-6, drift_m  # equilibrium currents, no controller
 
 
 @pytest.mark.parametrize(
