@@ -6,6 +6,8 @@
 * ``start_node``: start an installed executable as a child process (see
   :class:`positioner_bringup.processes.NodeProcess`); every node it started is stopped after
   the test, whatever happened; its log is printed if the test failed.
+* :func:`spin_until` (import it): spin a test process's node until a condition holds, on
+  :func:`positioner_runtime.executor_node.spin_until` (rclpy is imported only when called).
 * At session end: remove /dev/shm/fastrtps_* files created during this run that no live process
   holds any more (kill -9 leaves them behind).
 """
@@ -25,6 +27,29 @@ SHM_DIR = Path('/dev/shm')
 SHM_PATTERNS = ('fastrtps_*', 'sem.fastrtps_*')
 
 _shm_before: set[str] = set()
+
+
+SPIN_POLL_S = 0.01
+"""Longest one spin of :func:`spin_until` [s]: a matched peer wakes no executor."""
+
+
+def spin_until(
+    node: Any, done: Callable[[], bool], timeout_s: float, poll_s: float = SPIN_POLL_S
+) -> bool:
+    """Spin ``node`` (on rclpy's global executor) until ``done()`` or ``timeout_s`` [s]; done?
+
+    What a node test does in its own process: wait for a match, a message, a service answer.
+    """
+    import rclpy
+
+    from positioner_runtime.executor_node import spin_until as spin_executor_until
+
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        return spin_executor_until(executor, done, timeout_s, poll_s)
+    finally:
+        executor.remove_node(node)
 
 
 def domain_id_for(pid: int) -> int:

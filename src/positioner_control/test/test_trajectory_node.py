@@ -5,17 +5,16 @@ from __future__ import annotations
 import json
 import re
 import time
-from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from positioner_bringup.pytest_plugin import spin_until as _spin_until
 from positioner_control.errors import TrajectoryError
 from positioner_control.trajectory import build_profile
 from positioner_control.trajectory_node import EXIT_REJECTED, profile_request, qos_from_spec
@@ -26,13 +25,6 @@ from positioner_msgs.msg import Setpoint
 pytestmark = pytest.mark.ros
 
 SINE = {'axis': 'y', 'amplitude_m': 5e-4, 'frequency_hz': 2.0, 'cycles': 6, 'fade_s': 0.5}
-
-
-def _spin_until(node: Node, done: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not done() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-    return done()
 
 
 def _stamp_ns(msg: Setpoint) -> int:

@@ -1,12 +1,11 @@
-"""The rclpy side of the topic table: QoS profiles and the executor every node uses.
+"""The rclpy side of the topic table: QoS profiles and match events.
 
 ROS plumbing (it imports rclpy), hence named like a node module. The topics and their QoS are
 plain data in :mod:`positioner_description.topics`; this is the ONE conversion of a spec to an
 rclpy ``QoSProfile``, shared by the sim, driver, control and bringup nodes. The match
 events log every change of an endpoint's matched peers (``matched_log_line``), which is how a
-supervisor knows that both sides of every connection are up before data flows. The executor is
-rclpy's EventsExecutor where available (spun with timeouts only: its ``spin()`` without one
-hangs in Jazzy, see docs/realtime.md).
+supervisor knows that both sides of every connection are up before data flows. The executor
+and the spin loops are :mod:`positioner_runtime.executor_node`'s.
 """
 
 from __future__ import annotations
@@ -52,15 +51,3 @@ def _match_logger(node: Node, topic: str, kind: str) -> Any:
         logger.info(matched_log_line(topic, kind, int(status.current_count)))
 
     return on_matched
-
-
-def make_executor() -> Any:
-    """An EventsExecutor (a SingleThreadedExecutor on an rclpy without it)."""
-    try:
-        from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor()
