@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -54,7 +53,7 @@ from positioner_description import DescriptionError, Stage, load_stage
 from positioner_description.topics import topic_by_name
 from positioner_msgs.msg import DriverStatus, Setpoint
 from positioner_runtime.parameter_node import declare_over_overrides
-from positioner_runtime.ros_node import make_executor, qos_from_spec
+from positioner_runtime.ros_node import qos_from_spec, spin_until_shutdown, spin_while_ok
 
 EXIT_REJECTED = 2
 """Exit status when the profile is rejected before moving."""
@@ -250,8 +249,8 @@ class TrajectoryNode(Node):
             'the setpoints (wait_for_driver)'
         )
         t0 = time.monotonic()
-        while rclpy.ok() and not (closed and self._controller_matched()):
-            executor.spin_once(timeout_sec=0.05)
+        # graph changes do not wake the executor: poll
+        spin_while_ok(executor, lambda: bool(closed) and self._controller_matched(), 0.05)
         self.destroy_subscription(sub)
         if closed:
             self.get_logger().info(
@@ -274,8 +273,7 @@ class TrajectoryNode(Node):
     def run(self, executor: Any) -> None:
         """Publish until shutdown (or the end, with ``on_finish: exit``)."""
         if self._sim_time:
-            while rclpy.ok() and not self.done:
-                executor.spin_once(timeout_sec=0.1)
+            spin_while_ok(executor, lambda: self.done)
             return
         if bool(self._value('wait_for_driver')):
             self._wait_for_driver(executor)
@@ -314,17 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_REJECTED
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        node.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node, work=node.run)
 
 
 if __name__ == '__main__':

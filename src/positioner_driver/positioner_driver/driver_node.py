@@ -22,8 +22,6 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 
@@ -43,6 +41,7 @@ from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_fr
 from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 from positioner_runtime.affinity import apply_affinity_and_report
+from positioner_runtime.executor_node import spin_until_shutdown, spin_while_ok
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import qos_from_spec
 from positioner_runtime.scheduling import apply_and_report, apply_dds_priority
@@ -378,10 +377,8 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     node = DriverNode()
-    executor = EventsExecutor()
-    executor.add_node(node)
-    code = 0
-    try:
+
+    def serve(executor: Any) -> None:
         if node.get_parameter('autostart').value:
             node.trigger_configure()
             if node.driver is None:
@@ -389,15 +386,15 @@ def main(args: list[str] | None = None) -> int:
             else:
                 node.trigger_activate()
         node.get_logger().info('driver ready')
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node._stop()  # zero outputs whatever happened
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        spin_while_ok(executor)
+
+    # the scheduling parameters are the driver's own: configure pins, the loop thread raises
+    return spin_until_shutdown(
+        node,
+        work=serve,
+        on_shutdown=node._stop,  # zero outputs whatever happened
+        thread_name=None,
+    )
 
 
 if __name__ == '__main__':

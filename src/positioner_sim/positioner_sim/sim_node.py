@@ -39,7 +39,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -52,19 +51,16 @@ from positioner_description.topics import (
     SIM_TRUE_STATE,
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
-from positioner_runtime.affinity import (
-    AFFINITY_PARAMETER,
-    apply_affinity_and_report,
-    cpus_from_value,
+from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
+from positioner_runtime.executor_node import (
+    make_executor,
+    spin_for,
+    spin_until_deadline,
+    spin_until_shutdown,
 )
 from positioner_runtime.parameter_node import descriptor_of
 from positioner_runtime.qos_node import qos_from_spec
-from positioner_runtime.scheduling import (
-    DDS_PRIORITY_PARAMETER,
-    PRIORITY_PARAMETER,
-    apply_and_report,
-    apply_dds_priority,
-)
+from positioner_runtime.scheduling import DDS_PRIORITY_PARAMETER, PRIORITY_PARAMETER
 from positioner_sim.errors import ConfigError
 from positioner_sim.parameters import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
@@ -81,17 +77,6 @@ SERVE_TIMEOUT_S = 0.1
 
 def _noop() -> None:
     pass
-
-
-def _make_executor(kind: str) -> Any:
-    if kind == 'single':
-        return SingleThreadedExecutor()
-    try:
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover
-        return SingleThreadedExecutor()
 
 
 class SimNode(Node):
@@ -284,28 +269,18 @@ class SimNode(Node):
         )
 
 
-def _spin_until(executor: Any, deadline: float, done: Any = None) -> bool:
-    """Spin until the monotonic ``deadline`` or until ``done()``; True if done."""
-    while done is None or not done():
-        remaining = deadline - time.monotonic()
-        if remaining <= 0.0:
-            return done is not None and bool(done())
-        executor.spin_once(timeout_sec=remaining)
-    return True
-
-
 def wait_for_peers(node: SimNode, executor: Any) -> None:
     """Wait up to ``wait_for_peers_s`` for a sensors subscriber and a commands publisher."""
     if node.wait_for_peers_s <= 0.0:
         return
-    deadline = time.monotonic() + node.wait_for_peers_s
-    while not node.peers_ready() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)  # graph changes do not wake the executor
-    if not node.peers_ready():
+    # graph changes do not wake the executor: poll
+    if not spin_until_deadline(
+        executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready, poll_s=0.05
+    ):
         node.get_logger().warning(
             'no sensors subscriber / commands publisher matched; starting anyway'
         )
-    _spin_until(executor, time.monotonic() + 0.2)  # let the reverse matches settle
+    spin_for(executor, 0.2)  # let the reverse matches settle
     node.check_graph()
 
 
@@ -316,9 +291,9 @@ def _wait_realtime(node: SimNode, executor: Any, deadline: float) -> None:
         _poll_until(node, executor, deadline, index)
         return
     if not node.expects_commands:  # nothing to wait for: one timed wait serves any callbacks
-        _spin_until(executor, deadline)
+        spin_until_deadline(executor, deadline)
         return
-    if _spin_until(executor, deadline, lambda: node.command_index >= index):
+    if spin_until_deadline(executor, deadline, lambda: node.command_index >= index):
         node.serve(executor)
         remaining = deadline - time.monotonic()
         if remaining > 0.0:
@@ -366,7 +341,7 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
     while rclpy.ok() and not node.finished():
         node.serve(executor)
         index = node.sim.sample_index
-        answered = _spin_until(
+        answered = spin_until_deadline(
             executor,
             time.monotonic() + node.timeout_s,
             lambda index=index: node.command_index >= index,
@@ -374,7 +349,7 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
         if not answered:
             node.stats['timeouts'] += 1
         sample = node.sim.step(node.command)
-        if not _spin_until(
+        if not spin_until_deadline(
             executor,
             time.monotonic() + node.timeout_s,
             lambda t=sample.time_s: node.setpoint_due(t),
@@ -387,38 +362,36 @@ def main(argv: list[str] | None = None) -> int:
     """Console script ``sim``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = SimNode()
-    executor = _make_executor(node.executor_kind)
-    executor.add_node(node)
-    logger = node.get_logger()
-    apply_affinity_and_report(node.cpu_affinity, logger.info, logger.warning)
-    apply_dds_priority(node.dds_priority, logger.info, logger.warning)
-    apply_and_report(node.realtime_priority, 'sim loop thread', logger.info, logger.warning)
-    wall, cpu = time.monotonic(), time.thread_time()
-    code = 0
-    loop = math.nan
-    try:
+    started = {'wall': time.monotonic(), 'cpu': time.thread_time(), 'loop': math.nan}
+
+    def run(executor: Any) -> None:
+        started['wall'], started['cpu'] = time.monotonic(), time.thread_time()
         if node.clock_mode == 'lockstep':
             run_lockstep(node, executor)
         else:
             run_realtime(node, executor)
-        loop = time.monotonic() - node.loop_started
-        _spin_until(executor, time.monotonic() + 0.2)  # let reliable deliveries finish
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        wall = time.monotonic() - wall
+        started['loop'] = time.monotonic() - node.loop_started
+        spin_for(executor, 0.2)  # let reliable deliveries finish
+
+    def report() -> None:
+        wall = time.monotonic() - started['wall']
+        loop = started['loop']
         samples = node.sim.sample_index
         node.get_logger().info(
             f'sim done: {samples} samples, {node.sim.time_s:.3f} s simulated in {wall:.3f} s '
             f'wall, loop {loop:.3f} s ({samples / loop if loop > 0 else 0.0:.1f} samples/s), '
             f'stats {node.stats}, '
             f'max lateness {node.max_lateness_s * 1e3:.3f} ms, '
-            f'loop thread CPU {time.thread_time() - cpu:.3f} s'
+            f'loop thread CPU {time.thread_time() - started["cpu"]:.3f} s'
         )
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+
+    return spin_until_shutdown(
+        node,
+        executor=make_executor(node.executor_kind),
+        work=run,
+        on_shutdown=report,
+        thread_name='sim loop thread',
+    )
 
 
 if __name__ == '__main__':
