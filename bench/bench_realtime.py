@@ -175,19 +175,19 @@ def child_sim(
     """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
 
     As the composed runner does, the process is pinned to its nodes' ``cpu_affinity``
-    (``composed_affinity``) and the loop thread takes the highest ``realtime_priority`` of its
+    (``affinity_of_nodes``) and the loop thread takes the highest ``realtime_priority`` of its
     nodes (``apply_highest_priority``), its Fast DDS threads the highest ``dds_priority``.
     """
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from positioner_bringup.composed_node import (
-        apply_highest_priority,
-        composed_affinity,
-        highest,
-    )
     from positioner_bringup.intra_process_node import from_env
     from positioner_runtime.affinity import apply_process_affinity
+    from positioner_runtime.executor_node import (
+        affinity_of_nodes,
+        apply_highest_priority,
+        highest,
+    )
     from positioner_runtime.scheduling import apply_dds_priority
     from positioner_sim.sim_node import run_lockstep, run_realtime
 
@@ -218,7 +218,7 @@ def child_sim(
         for node in nodes:
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
-        unpinned = apply_process_affinity(composed_affinity(nodes))
+        unpinned = apply_process_affinity(affinity_of_nodes(nodes))
         logger = sim.get_logger()
         refused = apply_dds_priority(highest(nodes, 'dds_priority'), logger.info, logger.warning)
         refused = apply_highest_priority(nodes) or refused

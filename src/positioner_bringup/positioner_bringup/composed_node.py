@@ -11,10 +11,12 @@ DDS),
 attached before anything is published. One EventsExecutor (spun with finite timeouts only)
 serves all nodes' timers, services and external messages; the simulator's own lockstep /
 realtime loop drives it.
-All nodes share that one thread, so it runs at the highest ``realtime_priority`` any node
-asks for (:func:`apply_highest_priority`, once); the driver's sample loop keeps its own thread
-and applies its own. The process is pinned to every CPU any node's ``cpu_affinity`` names
-(:func:`composed_affinity`).
+All nodes share that one thread (spun by
+:func:`positioner_runtime.executor_node.spin_until_shutdown`), so it runs at the highest
+``realtime_priority`` any node asks for, once; the driver's sample loop keeps its own thread
+and applies its own. The process is pinned to every CPU any node's ``cpu_affinity`` names and
+its Fast DDS threads get the highest ``dds_priority``
+(:func:`positioner_runtime.executor_node.apply_scheduling`).
 
 Prints ``composed ready`` once every node is constructed, ``PROGRESS t=<sim s>`` twice a
 second (wall), and closes the recorder's bag on SIGINT / SIGTERM or at the end.
@@ -27,22 +29,15 @@ import json
 import signal
 import sys
 import time
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from positioner_bringup.intra_process_node import IntraProcess, from_env
-from positioner_runtime.affinity import (
-    AFFINITY_PARAMETER,
-    apply_affinity_and_report,
-    cpus_from_value,
-)
-from positioner_runtime.ros_node import make_executor
-from positioner_runtime.scheduling import (
-    DDS_PRIORITY_PARAMETER,
-    PRIORITY_PARAMETER,
-    apply_and_report,
-    apply_dds_priority,
+from positioner_runtime.executor_node import (
+    make_executor,
+    spin_for,
+    spin_until,
+    spin_until_shutdown,
 )
 
 PROGRESS_PERIOD_S = 0.5
@@ -92,36 +87,6 @@ def build_nodes(plan: dict[str, Any], intra: IntraProcess | None = None) -> dict
     return nodes
 
 
-def apply_highest_priority(nodes: Iterable[Any]) -> str | None:
-    """Apply the highest ``realtime_priority`` of ``nodes`` to the calling thread, once.
-
-    Logged (info when applied, warning with the reason when refused) by the node that asked for
-    it; returns the refusal reason, None when applied or when no node asked (all 0).
-    """
-    asking = [n for n in nodes if n.has_parameter(PRIORITY_PARAMETER)]
-    if not asking:
-        return None
-    node = max(asking, key=lambda n: int(n.get_parameter(PRIORITY_PARAMETER).value))
-    logger = node.get_logger()
-    priority = int(node.get_parameter(PRIORITY_PARAMETER).value)
-    return apply_and_report(priority, 'composed spin thread', logger.info, logger.warning)
-
-
-def highest(nodes: Iterable[Any], name: str) -> int:
-    """The highest value of the integer parameter ``name`` among the nodes that declare it."""
-    values = [int(n.get_parameter(name).value) for n in nodes if n.has_parameter(name)]
-    return max(values, default=0)
-
-
-def composed_affinity(nodes: Iterable[Any]) -> frozenset[int]:
-    """Every CPU the nodes' ``cpu_affinity`` names (empty: no node asks to be pinned)."""
-    cpus: frozenset[int] = frozenset()
-    for node in nodes:
-        if node.has_parameter(AFFINITY_PARAMETER):
-            cpus |= cpus_from_value(node.get_parameter(AFFINITY_PARAMETER).value)
-    return cpus
-
-
 def run(plan: dict[str, Any]) -> int:
     """Build, run until the stage is done (or interrupted), close the bag. Exit code."""
     import rclpy
@@ -130,48 +95,62 @@ def run(plan: dict[str, Any]) -> int:
     rclpy.init(args=_ros_args(plan), signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     nodes: dict[str, Any] = {}
-    executor = make_executor()
-    code = 0
     intra = from_env()  # before the nodes: it hooks Publisher.publish
     try:
         nodes = build_nodes(plan, intra)
-        for node in nodes.values():
-            executor.add_node(node)
         clock_node = rclpy.create_node('composed_progress')
-        stage = nodes[plan['stage_node']]
-        warned: set[str] = set()
-        clock_node.create_timer(PROGRESS_PERIOD_S, lambda: _progress(stage, intra, warned))
-        if intra is not None:
-            print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
-        executor.add_node(clock_node)
-        print('composed ready: ' + ', '.join(nodes), flush=True)
-        logger = stage.get_logger()
-        apply_affinity_and_report(composed_affinity(nodes.values()), logger.info, logger.warning)
-        dds_priority = highest(nodes.values(), DDS_PRIORITY_PARAMETER)
-        apply_dds_priority(dds_priority, logger.info, logger.warning)
-        apply_highest_priority(nodes.values())
-        wall, cpu = time.monotonic(), time.process_time()
-        _run_stage(plan, stage, executor)
-        wall, cpu = time.monotonic() - wall, time.process_time() - cpu
-        _progress(stage, intra, warned)
-        if plan['stage_node'] == 'sim':
-            samples = stage.sim.sample_index
-            print(
-                f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
-                f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
-                f'process CPU {cpu / max(samples, 1) * 1e6:.0f} us/sample, stats {stage.stats}',
-                flush=True,
-            )
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        _close(nodes)
+        return _report_failure(exc)
+    stage = nodes[plan['stage_node']]
+    warned: set[str] = set()
+    clock_node.create_timer(PROGRESS_PERIOD_S, lambda: _progress(stage, intra, warned))
+    if intra is not None:
+        print('composed: in-process delivery on ' + ', '.join(intra.bypassed()), flush=True)
+    print('composed ready: ' + ', '.join(nodes), flush=True)
+
+    def run_stage(executor: Any) -> int:
+        try:
+            wall, cpu = time.monotonic(), time.process_time()
+            _run_stage(plan, stage, executor)
+            wall, cpu = time.monotonic() - wall, time.process_time() - cpu
+            _progress(stage, intra, warned)
+            if plan['stage_node'] == 'sim':
+                samples = stage.sim.sample_index
+                print(
+                    f'sim done: {samples} samples, {stage.sim.time_s:.3f} s simulated in '
+                    f'{wall:.3f} s wall ({samples / wall if wall > 0 else 0.0:.1f} samples/s), '
+                    f'process CPU {cpu / max(samples, 1) * 1e6:.0f} us/sample, '
+                    f'stats {stage.stats}',
+                    flush=True,
+                )
+        except BaseException as exc:
+            return _report_failure(exc)
+        return 0
+
+    # the stage first: it logs the process-wide scheduling lines
+    spun = [stage, *(node for node in nodes.values() if node is not stage), clock_node]
+    try:
+        return spin_until_shutdown(
+            spun,
+            executor=make_executor(),
+            work=run_stage,
+            on_shutdown=lambda: _stop(nodes),
+            thread_name='composed spin thread',
+        )
+    except Exception as exc:  # noqa: BLE001 - the scheduling refused: one line
+        return _report_failure(exc)
+
+
+def _report_failure(exc: BaseException) -> int:
+    """One line for what ended the run early; the exit code (0 interrupted, 1 an error)."""
+    if isinstance(exc, KeyboardInterrupt):
         print('composed: interrupted', flush=True)
-    except Exception as exc:  # noqa: BLE001 - report any node's failure as one line
-        print(f'composed: error: {type(exc).__name__}: {exc}', flush=True)
-        code = 1
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        _close(nodes, executor)
-    return code
+        return 0
+    if not isinstance(exc, Exception):
+        raise exc
+    print(f'composed: error: {type(exc).__name__}: {exc}', flush=True)
+    return 1
 
 
 def _progress(stage: Any, intra: IntraProcess | None, warned: set[str]) -> None:
@@ -197,31 +176,33 @@ def _run_stage(plan: dict[str, Any], stage: Any, executor: Any) -> None:
         from positioner_sim.sim_node import run_lockstep, run_realtime
 
         (run_lockstep if stage.clock_mode == 'lockstep' else run_realtime)(stage, executor)
-        end = time.monotonic() + 0.2  # let reliable deliveries finish
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        spin_for(executor, 0.2, poll_s=0.05)  # let reliable deliveries finish
         return
-    end = time.monotonic() + float(plan['duration_s']) + 0.3
-    while ok() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
+    spin_until(executor, lambda: not ok(), float(plan['duration_s']) + 0.3, poll_s=0.05)
 
 
-def _close(nodes: dict[str, Any], executor: Any) -> None:
-    from rclpy.utilities import try_shutdown
-
+def _stop(nodes: dict[str, Any]) -> None:
+    """Ignore further stop signals, close the recorder's bag, zero the driver's outputs."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     recorder = nodes.get('recorder')
     if recorder is not None:
         recorder.close()
     driver = nodes.get('driver')
     if driver is not None and hasattr(driver, '_stop'):
         driver._stop()  # zero the outputs (what the driver's own main does)
+
+
+def _close(nodes: dict[str, Any]) -> None:
+    """:func:`_stop`, then destroy the nodes and shut rclpy down (before anything spun)."""
+    from rclpy.utilities import try_shutdown
+
     try:
-        executor.shutdown()
-    except Exception:  # noqa: BLE001 - shutting down anyway
-        pass
-    for node in nodes.values():
-        node.destroy_node()
-    try_shutdown()
+        _stop(nodes)
+    finally:
+        for node in nodes.values():
+            node.destroy_node()
+        try_shutdown()
 
 
 def main(argv: list[str] | None = None) -> int:

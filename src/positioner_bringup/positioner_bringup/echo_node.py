@@ -12,11 +12,11 @@ import sys
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from positioner_bringup.errors import BringupError
+from positioner_runtime.executor_node import make_executor, spin_until_shutdown
 
 
 def import_type(type_name: str) -> Any:
@@ -52,15 +52,11 @@ class EchoNode(Node):
 def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = EchoNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f'echoed {node.count} messages', flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(
+        node,
+        executor=make_executor('single'),
+        on_shutdown=lambda: print(f'echoed {node.count} messages', flush=True),
+    )
 
 
 if __name__ == '__main__':

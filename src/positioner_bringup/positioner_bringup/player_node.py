@@ -19,7 +19,6 @@ from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -28,6 +27,14 @@ from positioner_bag.errors import BagError
 from positioner_bag.reader import open_bag
 from positioner_bag.ros_types import message_class
 from positioner_bringup.parameters import PLAYER_MODES, PLAYER_PARAMETERS
+from positioner_runtime.executor_node import (
+    Spinner,
+    make_executor,
+    spin_for,
+    spin_until,
+    spin_until_deadline,
+    spin_until_shutdown,
+)
 from positioner_runtime.parameter_node import declare_parameters
 
 MODES = PLAYER_MODES
@@ -87,36 +94,33 @@ class PlayerNode(Node):
         self.last_answer = max(self.last_answer, int(msg.sample_index))
 
 
-def _spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while (left := end - time.monotonic()) > 0:
-        executor.spin_once(timeout_sec=min(left, 0.05))
+POLL_S = 0.05
+"""Longest one spin of the player's waits [s] (graph changes wake no executor)."""
 
 
-def _wait_to_start(node: PlayerNode, executor: SingleThreadedExecutor) -> None:
+def _wait_to_start(node: PlayerNode, executor: Spinner) -> None:
     """Wait for ``wait_for_subscribers`` matches, then for ``start_file`` (if set)."""
     need = int(node.get_parameter('wait_for_subscribers').value)
     end = time.monotonic() + float(node.get_parameter('wait_timeout_s').value)
-    while need > 0 and time.monotonic() < end:
+
+    def matched() -> bool:
         answered = node.answer_sub is None or node.answer_sub.get_publisher_count() > 0
-        if answered and all(p.get_subscription_count() >= need for p in node.pubs.values()):
-            # the matches we cannot see (e.g. estimator -> controller) complete meanwhile
-            _spin_for(executor, 0.5)
-            break
-        executor.spin_once(timeout_sec=0.05)
+        return answered and all(p.get_subscription_count() >= need for p in node.pubs.values())
+
+    if need > 0 and spin_until_deadline(executor, end, matched, POLL_S):
+        # the matches we cannot see (e.g. estimator -> controller) complete meanwhile
+        spin_for(executor, 0.5, POLL_S)
     start_file = str(node.get_parameter('start_file').value)
     if not start_file:
         return
-    while not Path(start_file).exists():
-        if time.monotonic() > end:
-            raise BagError(
-                f'start file {start_file} not created within wait_timeout_s '
-                f'({node.get_parameter("wait_timeout_s").value} s)'
-            )
-        executor.spin_once(timeout_sec=0.01)
+    if not spin_until_deadline(executor, end, Path(start_file).exists, 0.01):
+        raise BagError(
+            f'start file {start_file} not created within wait_timeout_s '
+            f'({node.get_parameter("wait_timeout_s").value} s)'
+        )
 
 
-def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
+def play(node: PlayerNode, executor: Spinner) -> int:
     """Publish every message of the chosen topics; return how many were sent."""
     _wait_to_start(node, executor)
     sent = 0
@@ -127,21 +131,21 @@ def play(node: PlayerNode, executor: SingleThreadedExecutor) -> int:
             break
         first = item.stamp_ns if first is None else first
         if node.mode == 'realtime':
-            _spin_for(executor, t0 + (item.stamp_ns - first) / 1e9 / node.rate - time.monotonic())
+            due = t0 + (item.stamp_ns - first) / 1e9 / node.rate
+            spin_for(executor, due - time.monotonic(), POLL_S)
         node.pubs[item.topic].publish(bytes(item.data))
         sent += 1
         if node.mode == 'lockstep' and item.topic == node.lockstep_topic:
             index = int(
                 deserialize_message(bytes(item.data), node.classes[item.topic]).sample_index
             )
-            end = time.monotonic() + node.answer_timeout_s
-            while node.last_answer < index and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.01)
-            if node.last_answer < index:
+            if not spin_until(
+                executor, lambda i=index: node.last_answer >= i, node.answer_timeout_s, 0.01
+            ):
                 node.timeouts += 1
         elif sent % 100 == 0:
             executor.spin_once(timeout_sec=0.0)
-    _spin_for(executor, 0.5)  # let the middleware deliver the tail
+    spin_for(executor, 0.5, POLL_S)  # let the middleware deliver the tail
     return sent
 
 
@@ -154,25 +158,20 @@ def main(args: list[str] | None = None) -> int:
         print(f'player: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    code = 0
-    try:
-        sent = play(node, executor)
+
+    def play_once(executor: Any) -> int:
+        try:
+            sent = play(node, executor)
+        except BagError as exc:
+            print(f'player: error: {exc}', file=sys.stderr)
+            return 1
         print(
             f'player: done, {sent} messages sent, {node.timeouts} lockstep timeouts',
             file=sys.stderr,
         )
-    except BagError as exc:
-        print(f'player: error: {exc}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        return 0
+
+    return spin_until_shutdown(node, executor=make_executor('single'), work=play_once)
 
 
 if __name__ == '__main__':

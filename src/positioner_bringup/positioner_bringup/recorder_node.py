@@ -20,7 +20,6 @@ from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -29,6 +28,12 @@ from positioner_bag.errors import BagError
 from positioner_bag.ros_types import message_class, qos_yaml
 from positioner_bag.writer import BagWriter
 from positioner_bringup.parameters import RECORDER_PARAMETERS
+from positioner_runtime.executor_node import (
+    Spinner,
+    make_executor,
+    spin_until_shutdown,
+    spin_while_ok,
+)
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import subscription_match_events
 
@@ -144,7 +149,7 @@ class RecorderNode(Node):
         self.bag.write_serialized(topic, raw, stamp)
         self.counts[topic] += 1
 
-    def drain(self, executor: SingleThreadedExecutor) -> None:
+    def drain(self, executor: Spinner) -> None:
         """Write the messages that have arrived but not been handled yet.
 
         Spins until no message has come for ``DRAIN_QUIET_S`` or ``DRAIN_LIMIT_S`` has passed
@@ -186,21 +191,15 @@ def main(args: list[str] | None = None) -> int:
         print(f'recorder: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.1)
+
+    def record(executor: Any) -> None:
+        spin_while_ok(executor, lambda: bool(stop))
         if rclpy.ok():
             node.drain(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return spin_until_shutdown(
+        node, executor=make_executor('single'), work=record, on_shutdown=node.close
+    )
 
 
 if __name__ == '__main__':

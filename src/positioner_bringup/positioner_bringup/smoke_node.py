@@ -9,15 +9,23 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from positioner_msgs.msg import SensorReadings
+from positioner_runtime.executor_node import (
+    make_executor,
+    spin_for,
+    spin_until,
+    spin_until_shutdown,
+)
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+POLL_S = 0.05
+"""Longest one spin of the waits [s] (a matched subscriber wakes no executor)."""
 
 
 def talker_main(argv: list[str] | None = None) -> int:
@@ -29,11 +37,9 @@ def talker_main(argv: list[str] | None = None) -> int:
     wait_s = float(node.declare_parameter('wait_for_subscriber_s', 15.0).value)
     pub = node.create_publisher(SensorReadings, topic, QOS)
     log = node.get_logger()
-    try:
-        deadline = time.monotonic() + wait_s
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if pub.get_subscription_count() == 0:
+
+    def talk(executor: Any) -> int:
+        if not spin_until(executor, lambda: pub.get_subscription_count() > 0, wait_s, POLL_S):
             log.error(f'no subscriber on {topic} within {wait_s} s')
             return 1
         time.sleep(0.5)  # let the rest of the graph finish matching
@@ -50,16 +56,13 @@ def talker_main(argv: list[str] | None = None) -> int:
             if delay > 0:
                 time.sleep(delay)
         # keep the writer alive so reliable retransmissions can finish
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_for(executor, 1.0, POLL_S)
         log.info('done')
         return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+    return spin_until_shutdown(
+        node, executor=make_executor('single'), work=talk, interrupted_status=130
+    )
 
 
 def listener_main(argv: list[str] | None = None) -> int:
@@ -73,22 +76,26 @@ def listener_main(argv: list[str] | None = None) -> int:
         SensorReadings, topic, lambda m: indices.append(int(m.sample_index)), QOS
     )
     node.get_logger().info(f'ready: listening on {topic}')
-    ok = False
-    try:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and len(indices) < min_count:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        ok = len(indices) >= min_count
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+    received: list[bool] = []  # [True] once min_count arrived in time
+
+    def listen(executor: Any) -> int:
+        if spin_until(executor, lambda: len(indices) >= min_count, timeout_s, POLL_S):
+            received.append(True)
+        return 0 if received else 1
+
+    def summary() -> None:
         first = indices[0] if indices else None
         last = indices[-1] if indices else None
         print(
-            f'SMOKE {"OK" if ok else "FAIL"}: received {len(indices)} (need {min_count}) '
+            f'SMOKE {"OK" if received else "FAIL"}: received {len(indices)} (need {min_count}) '
             f'on {topic}, first={first} last={last}',
             flush=True,
         )
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0 if ok else 1
+
+    return spin_until_shutdown(
+        node,
+        executor=make_executor('single'),
+        work=listen,
+        on_shutdown=summary,
+        interrupted_status=1,
+    )

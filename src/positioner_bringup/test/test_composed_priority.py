@@ -12,7 +12,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from positioner_bringup.composed_node import apply_highest_priority, composed_affinity
+from positioner_runtime.executor_node import affinity_of_nodes, apply_highest_priority
 from positioner_runtime.ros_node import declare_cpu_affinity, declare_realtime_priority
 
 pytestmark = pytest.mark.ros
@@ -78,8 +78,8 @@ def test_the_composed_process_is_pinned_to_every_cpu_any_node_names() -> None:
             declare_cpu_affinity(node)
             made.append(node)
         made.append(Node('undeclared'))
-        assert composed_affinity(made) == {0, 1, 3}
-        assert composed_affinity(made[2:3] + made[4:]) == frozenset()
+        assert affinity_of_nodes(made) == {0, 1, 3}
+        assert affinity_of_nodes(made[2:3] + made[4:]) == frozenset()
     finally:
         for node in made:
             node.destroy_node()
