@@ -202,7 +202,8 @@ def spin_until_shutdown(
         The spinning thread's name in the log; None applies no scheduling here (a node that
         applies its own, like the driver). Otherwise :func:`apply_scheduling` runs first.
     interrupted_status
-        The exit status after KeyboardInterrupt or an external shutdown (both end quietly).
+        The exit status after KeyboardInterrupt or an external shutdown (both end quietly, as
+        does any error raised once rclpy is shut down: a publish racing the shutdown).
 
     Returns
     -------
@@ -212,7 +213,8 @@ def spin_until_shutdown(
     Notes
     -----
     The clean-up: ``on_shutdown``, the executor's shutdown, every node's ``destroy_node``,
-    ``rclpy.try_shutdown``. Any other exception propagates after it.
+    ``rclpy.try_shutdown``. Any other exception (raised while rclpy is still up) propagates
+    after it.
     """
     spun = [nodes] if isinstance(nodes, Node) else list(nodes)
     executor = make_executor() if executor is None else executor
@@ -225,6 +227,12 @@ def spin_until_shutdown(
         result = (work if work is not None else spin_while_ok)(executor)
         status = 0 if result is None else int(result)
     except (KeyboardInterrupt, ExternalShutdownException):
+        status = interrupted_status
+    except Exception:
+        if ok():
+            raise
+        # rclpy was shut down (SIGTERM) under a call in flight, e.g. a publish on the closed
+        # context: the end of the loop, not an error of the node
         status = interrupted_status
     finally:
         try:

@@ -121,6 +121,15 @@ def test_any_other_error_propagates_after_the_clean_up(node: Node) -> None:
     assert _destroyed(node) and not rclpy.ok()
 
 
+def test_an_error_raised_once_rclpy_is_shut_down_ends_quietly(node: Node) -> None:
+    def work(executor: Any) -> None:
+        rclpy.shutdown()  # what rclpy's SIGTERM handler does under the node's loop
+        raise RuntimeError("Failed to publish: publisher's context is invalid")
+
+    assert spin_until_shutdown(node, work=work, interrupted_status=3) == 3
+    assert _destroyed(node) and not rclpy.ok()
+
+
 @pytest.mark.parametrize('kind', ['events', 'single'])
 def test_the_timed_waits_return_when_done_or_at_the_deadline(node: Node, kind: str) -> None:
     executor = make_executor(kind)
