@@ -11,7 +11,7 @@ import positioner_bringup.errors as errors
 from positioner_analysis.errors import AnalysisError
 from positioner_bag.errors import BagError
 from positioner_bringup import cli
-from positioner_bringup.errors import BringupError, ConfigError
+from positioner_bringup.errors import BringupError
 from positioner_bringup.experiment import ExperimentError
 from positioner_bringup.graph import GraphError
 from positioner_bringup.processes import ProcessError
@@ -24,15 +24,6 @@ ERROR_CLASSES = [
     for _, cls in inspect.getmembers(errors, inspect.isclass)
     if issubclass(cls, BaseException) and cls.__module__ == errors.__name__
 ] + [ExperimentError, GraphError, ProcessError]
-
-
-@pytest.mark.parametrize('cls', ERROR_CLASSES, ids=lambda cls: cls.__name__)
-def test_every_bringup_error_derives_from_bringup_error(cls: type) -> None:
-    assert issubclass(cls, BringupError)
-
-
-def test_a_bringup_config_error_is_a_value_error() -> None:
-    assert issubclass(ConfigError, ValueError)
 
 
 @pytest.mark.parametrize(

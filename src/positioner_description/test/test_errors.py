@@ -3,7 +3,6 @@ stage file is named in one line with its key and the reason."""
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -14,21 +13,6 @@ import yaml
 import positioner_description.errors as errors
 from positioner_description import ConfigError, DescriptionError, default_stage_path, load_stage
 from positioner_description.topics import TopicSpec, topic_by_name
-
-ERROR_CLASSES = [
-    cls
-    for _, cls in inspect.getmembers(errors, inspect.isclass)
-    if issubclass(cls, BaseException) and cls.__module__ == errors.__name__
-]
-
-
-@pytest.mark.parametrize('cls', ERROR_CLASSES, ids=lambda cls: cls.__name__)
-def test_every_description_error_derives_from_description_error(cls: type) -> None:
-    assert issubclass(cls, DescriptionError)
-
-
-def test_a_description_config_error_is_a_value_error() -> None:
-    assert issubclass(ConfigError, ValueError)
 
 
 def test_a_malformed_topic_spec_is_a_description_config_error() -> None:

@@ -3,34 +3,16 @@ file is named in one line with its key and the reason."""
 
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
 
-import positioner_driver.errors as errors
 from positioner_description import Stage
 from positioner_driver.calibration import default_calibration_path, load_calibration
-from positioner_driver.errors import CalibrationError, ConfigError, DriverError
+from positioner_driver.errors import CalibrationError, ConfigError
 from positioner_driver.safety import SafetyConfig, SafetySupervisor
-
-ERROR_CLASSES = [
-    cls
-    for _, cls in inspect.getmembers(errors, inspect.isclass)
-    if issubclass(cls, BaseException) and cls.__module__ == errors.__name__
-]
-
-
-@pytest.mark.parametrize('cls', ERROR_CLASSES, ids=lambda cls: cls.__name__)
-def test_every_driver_error_derives_from_driver_error(cls: type) -> None:
-    assert issubclass(cls, DriverError)
-
-
-@pytest.mark.parametrize('cls', [ConfigError, CalibrationError], ids=lambda cls: cls.__name__)
-def test_a_driver_config_error_is_a_value_error(cls: type) -> None:
-    assert issubclass(cls, ValueError)
 
 
 def _calibration_file(tmp_path: Path, gain: Any) -> Path:

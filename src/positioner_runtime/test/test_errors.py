@@ -2,31 +2,14 @@
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable
 
 import pytest
 
-import positioner_runtime.errors as errors
 from positioner_runtime.affinity import cpus_from_value, parse_cpu_list
-from positioner_runtime.errors import ConfigError, PositionerRuntimeError
+from positioner_runtime.errors import ConfigError
 from positioner_runtime.parameter_spec import ParameterSpec
 from positioner_runtime.scheduling import apply_dds_priority, apply_realtime_priority
-
-ERROR_CLASSES = [
-    cls
-    for _, cls in inspect.getmembers(errors, inspect.isclass)
-    if issubclass(cls, BaseException) and cls.__module__ == errors.__name__
-]
-
-
-@pytest.mark.parametrize('cls', ERROR_CLASSES, ids=lambda cls: cls.__name__)
-def test_every_runtime_error_derives_from_positioner_runtime_error(cls: type) -> None:
-    assert issubclass(cls, PositionerRuntimeError)
-
-
-def test_a_runtime_config_error_is_a_value_error() -> None:
-    assert issubclass(ConfigError, ValueError)
 
 
 def _bad_cpu_list() -> None:

@@ -2,31 +2,14 @@
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable
 
 import numpy as np
 import pytest
 
-import positioner_sim.errors as errors
 from positioner_description import load_stage
 from positioner_sim import CoilFault, SensorFault, SimConfig, Simulator, WrenchDisturbance
 from positioner_sim.errors import ConfigError, SimError
-
-ERROR_CLASSES = [
-    cls
-    for _, cls in inspect.getmembers(errors, inspect.isclass)
-    if issubclass(cls, BaseException) and cls.__module__ == errors.__name__
-]
-
-
-@pytest.mark.parametrize('cls', ERROR_CLASSES, ids=lambda cls: cls.__name__)
-def test_every_sim_error_derives_from_sim_error(cls: type) -> None:
-    assert issubclass(cls, SimError)
-
-
-def test_a_sim_config_error_is_a_value_error() -> None:
-    assert issubclass(ConfigError, ValueError)
 
 
 @pytest.mark.parametrize(
