@@ -20,13 +20,8 @@ from positioner_description.kinematics import (
     rotation_matrix,
 )
 from positioner_description.sensors import sensor_jacobian, sensor_readings
-from positioner_description.stage import (
-    AXIS_NAMES,
-    COIL_NAMES,
-    Stage,
-    default_stage_path,
-    load_stage,
-)
+from positioner_description.stage import AXIS_NAMES, COIL_NAMES, Stage
+from positioner_description.stage_loader import default_stage_path, load_stage
 from positioner_description.status import SensorStatus
 
 __all__ = [
