@@ -238,7 +238,9 @@ def _lockstep_rows() -> list[dict[str, Any]]:
     log_dir = Path(os.environ.get('TMPDIR', '/tmp')) / f'bench_sim_{os.getpid()}'
     rclpy.init()
     node = Node('bench_sim_answerer')
-    pub = node.create_publisher(CoilCurrents, COIL_CURRENTS.name, qos_from_spec(COIL_CURRENTS))
+    pub = node.create_publisher(
+        CoilCurrents, COIL_CURRENTS.name, qos_from_spec(COIL_CURRENTS, 'publisher')
+    )
     answer = CoilCurrents()
     answer.current = hover
     received = [0]

@@ -200,14 +200,15 @@ class Bag:
         for entry in (self.metadata or {}).get('topics_with_message_count') or []:
             tm = entry.get('topic_metadata', {}) if isinstance(entry, dict) else {}
             name = tm.get('name')
+            qos = tm.get('offered_qos_profiles', '')
+            qos_text = qos if isinstance(qos, str) else yaml.safe_dump(qos)
             if name and name not in types:
                 types[name] = tm.get('type', '')
                 counts[name] = 0
-                qos = tm.get('offered_qos_profiles', '')
-                meta[name] = (
-                    qos if isinstance(qos, str) else yaml.safe_dump(qos),
-                    tm.get('type_description_hash', ''),
-                )
+                meta[name] = (qos_text, tm.get('type_description_hash', ''))
+            elif name and qos and meta[name][0].strip() in ('', '[]'):
+                # filled at close for a publisher that appeared after the channel was made
+                meta[name] = (qos_text, meta[name][1])
         return {name: TopicInfo(name, types[name], counts[name], *meta[name]) for name in types}
 
     def _check_schema(self, scan: McapScan, cid: int) -> Typestore | None:

@@ -258,6 +258,28 @@ class BagWriter:
             ) from exc
         self._topics[name] = conn
 
+    def set_offered_qos(self, topic: str, qos_profiles: str) -> None:
+        """Set the offered QoS (rosbag2 YAML text) of a topic added without them.
+
+        For a topic subscribed before its publishers appeared: ``metadata.yaml`` (and the
+        rosbag2 metadata record written at close) list these profiles. The MCAP channel keeps
+        what it was registered with. A topic that has profiles already keeps them.
+        """
+        conn = self._topics.get(topic)
+        if conn is None:
+            raise BagWriteError(
+                self.path, f'topic {topic} was not added', 'call add_topic(name, msgtype) first'
+            )
+        profiles = conn.ext.offered_qos_profiles  # type: ignore[union-attr]
+        if profiles or not qos_profiles:
+            return
+        try:
+            profiles.extend(parse_qos(qos_profiles))
+        except Exception as exc:  # rosbags raises several unrelated types
+            raise BagWriteError(
+                self.path, f'bad QoS text for {topic}: {exc}', 'pass rosbag2 QoS YAML'
+            ) from exc
+
     def write_serialized(self, topic: str, cdr_bytes: bytes | memoryview, stamp_ns: int) -> None:
         """Write one CDR-serialized message with timestamp ``stamp_ns`` [ns]."""
         conn = self._topics.get(topic)

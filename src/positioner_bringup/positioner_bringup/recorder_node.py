@@ -28,6 +28,8 @@ from positioner_bag.errors import BagError
 from positioner_bag.ros_types import message_class, qos_yaml
 from positioner_bag.writer import BagWriter
 from positioner_bringup.parameters import RECORDER_PARAMETERS
+from positioner_description.errors import UnknownTopicError
+from positioner_description.topics import RECORDER_DEPTH, topic_by_name
 from positioner_runtime.executor_node import (
     Spinner,
     make_executor,
@@ -37,7 +39,6 @@ from positioner_runtime.executor_node import (
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import subscription_match_events
 
-DEPTH = 1000
 DRAIN_LIMIT_S = 2.0  # longest the recorder keeps writing queued messages after a stop signal
 DRAIN_QUIET_S = 0.1  # ... and it stops sooner once no message has come for this long
 
@@ -45,6 +46,15 @@ DRAIN_QUIET_S = 0.1  # ... and it stops sooner once no message has come for this
 def _duration(value: Any) -> dict[str, int]:
     ns = int(value.nanoseconds)
     return {'sec': ns // 10**9, 'nsec': ns % 10**9}
+
+
+def recorder_depth(topic: str) -> int:
+    """The reader queue [messages] of ``topic``: its spec's recorder depth, at least as deep as
+    its publishers' history (positioner_description.topics), else :data:`RECORDER_DEPTH`."""
+    try:
+        return topic_by_name(topic).qos_depth('recorder')
+    except UnknownTopicError:
+        return RECORDER_DEPTH
 
 
 def _qos_dict(qos: QoSProfile) -> dict[str, Any]:
@@ -82,13 +92,16 @@ class RecorderNode(Node):
         self.dropped_before_clock = 0
         self.drained = 0
         self._subs: dict[str, Any] = {}
+        self._offered_known: dict[str, bool] = {}  # publishers' QoS in the metadata yet
         self.create_timer(self.get_parameter('discovery_period_s').value, self.discover)
         self.create_timer(self.get_parameter('flush_period_s').value, self.bag.flush)
         self.discover()
         self.get_logger().info(f'recorder ready: {self.wanted} -> {self.bag.path}')
 
     def discover(self) -> None:
-        """Subscribe to wanted topics that have appeared on the graph."""
+        """Subscribe to wanted topics that have appeared on the graph; fill in the offered QoS
+        of topics subscribed before their publishers appeared."""
+        self.fill_offered_qos()
         missing = [t for t in self.wanted if t not in self._subs]
         if not missing:
             return
@@ -114,7 +127,7 @@ class RecorderNode(Node):
             i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
         )
         qos = QoSProfile(
-            depth=DEPTH,
+            depth=recorder_depth(topic),
             reliability=(
                 ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
             ),
@@ -130,6 +143,7 @@ class RecorderNode(Node):
             self._subs[topic] = None
             return
         self.counts[topic] = 0
+        self._offered_known[topic] = bool(offered)
         self._subs[topic] = self.create_subscription(
             cls,
             topic,
@@ -139,6 +153,20 @@ class RecorderNode(Node):
             event_callbacks=subscription_match_events(self, topic),
         )
         self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def fill_offered_qos(self) -> None:
+        """Put the publishers' QoS of topics that had none when subscribed into the metadata.
+
+        A topic can appear on the graph through a subscriber first (its publishers start
+        later); its ``offered_qos_profiles`` are filled once a publisher is seen.
+        """
+        for topic in [t for t, known in self._offered_known.items() if not known]:
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self.bag.set_offered_qos(
+                    topic, qos_yaml([_qos_dict(i.qos_profile) for i in infos])
+                )
+                self._offered_known[topic] = True
 
     def on_message(self, topic: str, raw: bytes) -> None:
         """Write one serialized message stamped with its receive time [ns]."""
@@ -196,6 +224,7 @@ def main(args: list[str] | None = None) -> int:
         spin_while_ok(executor, lambda: bool(stop))
         if rclpy.ok():
             node.drain(executor)
+            node.fill_offered_qos()
 
     return spin_until_shutdown(
         node, executor=make_executor('single'), work=record, on_shutdown=node.close

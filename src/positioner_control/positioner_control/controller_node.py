@@ -97,13 +97,13 @@ class ControllerNode(Node):
         self._currents_pub = self.create_publisher(
             CoilCurrents,
             currents.name,
-            qos_from_spec(currents),
+            qos_from_spec(currents, 'publisher'),
             event_callbacks=publisher_match_events(self, currents.name),
         )
         self._status_pub = self.create_publisher(
             ControllerStatus,
             status.name,
-            qos_from_spec(status),
+            qos_from_spec(status, 'publisher'),
             event_callbacks=publisher_match_events(self, status.name),
         )
         setpoint = replace(SETPOINT, depth=SETPOINT_BUFFER_SIZE)

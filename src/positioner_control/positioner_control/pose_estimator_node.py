@@ -59,7 +59,7 @@ class PoseEstimatorNode(Node):
         self._state_pub = self.create_publisher(
             PlatenState,
             STATE.name,
-            qos_from_spec(STATE),
+            qos_from_spec(STATE, 'publisher'),
             event_callbacks=publisher_match_events(self, STATE.name),
         )
         self._update = self._estimator.update  # bound once: called per sample

@@ -6,15 +6,23 @@ this module itself stays free of rclpy so that pure tools (bag analysis, docs) c
 
 QoS choices (see docs/topics.md):
 
-* Control-loop topics (sensors, state, coil currents) are RELIABLE, KEEP_LAST depth 1. A
-  controller must act on the newest sample only; a reader that falls behind loses the older
-  samples (visible as gaps in ``sample_index``) instead of queueing latency. Reliable rather
-  than best effort so that the lockstep simulation (one sample in flight) never loses a sample
-  to the transport and stalls.
-* The setpoint is RELIABLE + TRANSIENT_LOCAL depth 1: a late-joining controller gets the current
-  setpoint.
-* Status / truth topics meant for recording are RELIABLE with a deeper queue (50) so a
-  recorder can absorb short hiccups at 1 kHz.
+* Control-loop topics (sensors, state, coil currents) are RELIABLE; their subscribers in the
+  loop keep KEEP_LAST depth 1 (``depth``): a controller must act on the newest sample only, a
+  loop reader that falls behind skips to the newest instead of queueing latency. Their
+  publishers keep a deep history (``publisher_depth``, :data:`RECORDING_CATCH_UP_S` at the
+  rate): a reliable writer re-sends only what is still in its history, so a depth-1 writer
+  loses every sample a stalled reader (the recorder, starved of CPU for a moment) was behind
+  on; with the deep history the recorder catches up and the bag holds every sample. Reliable
+  rather than best effort so that the lockstep simulation (one sample in flight) never loses a
+  sample to the transport and stalls.
+* The setpoint is published RELIABLE + TRANSIENT_LOCAL depth 1 (:data:`SETPOINT`: a late
+  joiner that asks for it gets the last setpoint); the controller subscribes RELIABLE +
+  VOLATILE (:data:`SETPOINT_SUBSCRIPTION`), which matches every reliable publisher, volatile
+  (rclpy's default QoS, ``ros2 topic pub``) or transient local. A controller that joins late
+  therefore gets no latched sample: it holds the platen's pose until a setpoint arrives.
+* Status / truth topics meant for recording are RELIABLE with a deeper queue (50), their
+  publishers with the loop topics' deep history.
+* The recorder subscribes every topic with :data:`RECORDER_DEPTH` (``qos_depth('recorder')``).
 * ``/clock`` is published RELIABLE depth 1, which matches rclpy's best-effort clock subscriber.
 """
 
@@ -28,6 +36,14 @@ from positioner_description.errors import ConfigError, UnknownTopicError
 
 RELIABILITIES: Final = ('reliable', 'best_effort')
 DURABILITIES: Final = ('volatile', 'transient_local')
+ROLES: Final = ('subscriber', 'publisher', 'recorder')
+"""Who an endpoint's QoS is for: a loop subscriber, a publisher, the recorder."""
+RECORDING_CATCH_UP_S: Final = 2.0
+"""Longest stall [s] of a reliable recorder at 1 kHz that the loop publishers' history covers."""
+LOOP_PUBLISHER_DEPTH: Final = 2000
+"""History [messages] of the 1 kHz publishers: :data:`RECORDING_CATCH_UP_S` at 1 kHz."""
+RECORDER_DEPTH: Final = 10000
+"""The recorder's reader queue [messages] per topic: 10 s at 1 kHz of a slow write."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +57,8 @@ class TopicSpec:
     durability: str = 'volatile'
     rate_hz: float | None = None
     description: str = ''
+    publisher_depth: int | None = None
+    """History a publisher keeps [messages], for reliable readers to catch up; None = depth."""
 
     def __post_init__(self) -> None:
         if not self.name.startswith('/'):
@@ -55,6 +73,27 @@ class TopicSpec:
             raise ConfigError(f'{self.name}: durability must be one of {DURABILITIES}')
         if self.rate_hz is not None and self.rate_hz <= 0.0:
             raise ConfigError(f'{self.name}: rate_hz must be positive')
+        if self.publisher_depth is not None and self.publisher_depth < self.depth:
+            raise ConfigError(
+                f'{self.name}: publisher_depth must be >= depth ({self.depth}), '
+                f'got {self.publisher_depth}'
+            )
+
+    def qos_depth(self, role: str = 'subscriber') -> int:
+        """KEEP_LAST depth of an endpoint of this topic for ``role`` (one of :data:`ROLES`).
+
+        ``'subscriber'``: :attr:`depth` (the loop's readers act on the newest sample);
+        ``'publisher'``: :attr:`publisher_depth` (default :attr:`depth`); ``'recorder'``:
+        :data:`RECORDER_DEPTH`, at least the publishers' history.
+        """
+        if role == 'subscriber':
+            return self.depth
+        published = self.depth if self.publisher_depth is None else self.publisher_depth
+        if role == 'publisher':
+            return published
+        if role == 'recorder':
+            return max(RECORDER_DEPTH, published)
+        raise ConfigError(f'{self.name}: role must be one of {ROLES}, got {role!r}')
 
 
 SENSORS: Final = TopicSpec(
@@ -62,6 +101,7 @@ SENSORS: Final = TopicSpec(
     'positioner_msgs/msg/SensorReadings',
     depth=1,
     rate_hz=1000.0,
+    publisher_depth=LOOP_PUBLISHER_DEPTH,
     description='raw distances of sensors s1..s6 [m]',
 )
 STATE: Final = TopicSpec(
@@ -69,6 +109,7 @@ STATE: Final = TopicSpec(
     'positioner_msgs/msg/PlatenState',
     depth=1,
     rate_hz=1000.0,
+    publisher_depth=LOOP_PUBLISHER_DEPTH,
     description='estimated platen pose and velocity',
 )
 SETPOINT: Final = TopicSpec(
@@ -78,11 +119,20 @@ SETPOINT: Final = TopicSpec(
     durability='transient_local',
     description='desired pose, velocity, acceleration',
 )
+SETPOINT_SUBSCRIPTION: Final = TopicSpec(
+    SETPOINT.name,
+    SETPOINT.msg_type,
+    depth=64,
+    durability='volatile',
+    description="the controller's setpoint subscription: matches volatile and transient-local "
+    'reliable publishers; depth = its setpoint buffer',
+)
 COIL_CURRENTS: Final = TopicSpec(
     '/positioner/coil_currents',
     'positioner_msgs/msg/CoilCurrents',
     depth=1,
     rate_hz=1000.0,
+    publisher_depth=LOOP_PUBLISHER_DEPTH,
     description='commanded coil currents x1 x2 y1 y2 z1 z2 z3 z4 [A]',
 )
 CONTROLLER_STATUS: Final = TopicSpec(
@@ -90,6 +140,7 @@ CONTROLLER_STATUS: Final = TopicSpec(
     'positioner_msgs/msg/ControllerStatus',
     depth=50,
     rate_hz=1000.0,
+    publisher_depth=LOOP_PUBLISHER_DEPTH,
     description='controller internals per step',
 )
 SIM_TRUE_STATE: Final = TopicSpec(
@@ -97,6 +148,7 @@ SIM_TRUE_STATE: Final = TopicSpec(
     'positioner_msgs/msg/PlatenState',
     depth=50,
     rate_hz=1000.0,
+    publisher_depth=LOOP_PUBLISHER_DEPTH,
     description='true platen state of the simulator',
 )
 DRIVER_STATUS: Final = TopicSpec(
@@ -131,6 +183,16 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     DIAGNOSTICS,
     CLOCK,
 )
+
+SAMPLE_INDEXED: Final[tuple[TopicSpec, ...]] = (
+    SENSORS,
+    STATE,
+    COIL_CURRENTS,
+    CONTROLLER_STATUS,
+    SIM_TRUE_STATE,
+)
+"""The loop topics whose messages carry the ``sample_index`` of the sensor sample they answer
+(a bag holds every sample when none of these misses an index)."""
 
 
 def topic_by_name(name: str) -> TopicSpec:

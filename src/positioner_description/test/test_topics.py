@@ -23,6 +23,25 @@ def test_control_loop_topics_keep_only_the_newest_sample_reliably() -> None:
     assert topics.SETPOINT.durability == 'transient_local'
 
 
+@pytest.mark.parametrize('spec', topics.SAMPLE_INDEXED, ids=lambda s: s.name)
+def test_loop_publishers_keep_two_seconds_at_1_khz_for_a_recorder_to_catch_up(
+    spec: topics.TopicSpec,
+) -> None:
+    assert spec.rate_hz == 1000.0
+    depth = spec.qos_depth('publisher')
+    assert depth >= topics.RECORDING_CATCH_UP_S * spec.rate_hz
+    assert spec.qos_depth('recorder') >= depth > spec.qos_depth('subscriber') == spec.depth
+
+
+def test_a_topic_without_a_publisher_depth_publishes_with_its_depth() -> None:
+    spec = topics.DRIVER_STATUS
+    assert spec.publisher_depth is None
+    assert spec.qos_depth('publisher') == spec.qos_depth('subscriber') == spec.depth
+    assert spec.qos_depth('recorder') == topics.RECORDER_DEPTH
+    with pytest.raises(ValueError, match='role'):
+        spec.qos_depth('listener')
+
+
 def test_lookup_by_name_returns_the_spec_and_rejects_unknown_topics() -> None:
     assert topics.topic_by_name('/positioner/state') is topics.STATE
     with pytest.raises(KeyError, match='unknown topic'):
@@ -38,6 +57,7 @@ def test_lookup_by_name_returns_the_spec_and_rejects_unknown_topics() -> None:
         {'reliability': 'sometimes'},
         {'durability': 'forever'},
         {'rate_hz': -1.0},
+        {'depth': 5, 'publisher_depth': 4},
     ],
 )
 def test_a_malformed_topic_spec_is_rejected(kwargs: dict[str, object]) -> None:

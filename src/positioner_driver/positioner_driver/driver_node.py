@@ -101,17 +101,19 @@ class DriverNode(LifecycleNode):
         self.driver = driver
         self.get_logger().info(f'DAQ open: {capabilities}')
         self._pubs = {
-            'sensors': self.create_publisher(SensorReadings, SENSORS.name, qos_from_spec(SENSORS)),
+            'sensors': self.create_publisher(
+                SensorReadings, SENSORS.name, qos_from_spec(SENSORS, 'publisher')
+            ),
             'status': self.create_publisher(
-                DriverStatus, DRIVER_STATUS.name, qos_from_spec(DRIVER_STATUS)
+                DriverStatus, DRIVER_STATUS.name, qos_from_spec(DRIVER_STATUS, 'publisher')
             ),
             'diagnostics': self.create_publisher(
-                DiagnosticArray, DIAGNOSTICS.name, qos_from_spec(DIAGNOSTICS)
+                DiagnosticArray, DIAGNOSTICS.name, qos_from_spec(DIAGNOSTICS, 'publisher')
             ),
         }
         if self.settings.true_state_decimation > 0 and hasattr(driver.backend, 'true_state'):
             self._pubs['true_state'] = self.create_publisher(
-                PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE)
+                PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE, 'publisher')
             )
         self._sub = self.create_subscription(
             CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)

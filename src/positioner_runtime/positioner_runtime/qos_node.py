@@ -19,10 +19,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from positioner_description.topics import TopicSpec, matched_log_line
 
 
-def qos_from_spec(spec: TopicSpec) -> QoSProfile:
-    """The rclpy QoS of a topic spec (positioner_description.topics)."""
+def qos_from_spec(spec: TopicSpec, role: str = 'subscriber') -> QoSProfile:
+    """The rclpy QoS of a topic spec (positioner_description.topics) for an endpoint's ``role``.
+
+    ``role`` is ``'subscriber'`` (a loop reader: depth 1 on the loop topics, acting on the
+    newest sample), ``'publisher'`` (the deep history a stalled reliable recorder catches up
+    from) or ``'recorder'`` (its deep reader queue); see ``TopicSpec.qos_depth``.
+    """
     profile: QoSProfile = QoSProfile(
-        depth=spec.depth,
+        depth=spec.qos_depth(role),
         history=HistoryPolicy.KEEP_LAST,
         reliability=ReliabilityPolicy[spec.reliability.upper()],
         durability=DurabilityPolicy[spec.durability.upper()],

@@ -120,13 +120,13 @@ class SimNode(Node):
         }
         self.max_lateness_s = 0.0
         self._sensors_pub = self.create_publisher(
-            SensorReadings, SENSORS.name, qos_from_spec(SENSORS)
+            SensorReadings, SENSORS.name, qos_from_spec(SENSORS, 'publisher')
         )
         self._truth_pub = self.create_publisher(
-            PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE)
+            PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE, 'publisher')
         )
         self._clock_pub = (
-            self.create_publisher(Clock, CLOCK.name, qos_from_spec(CLOCK))
+            self.create_publisher(Clock, CLOCK.name, qos_from_spec(CLOCK, 'publisher'))
             if self.clock_mode == 'lockstep'
             else None
         )
