@@ -16,6 +16,7 @@ CONSOLE_SCRIPTS = [
     'recorder = positioner_bringup.recorder_node:main',
     'player = positioner_bringup.player_node:main',
     'composed = positioner_bringup.composed_node:main',
+    'loop = positioner_bringup.loop_node:main',
 ]
 
 setup(

@@ -12,7 +12,11 @@ import sys
 from pathlib import Path
 
 from positioner_bringup.graph import NODES
-from positioner_bringup.parameters import PLAYER_PARAMETERS, RECORDER_PARAMETERS
+from positioner_bringup.parameters import (
+    LOOP_PARAMETERS,
+    PLAYER_PARAMETERS,
+    RECORDER_PARAMETERS,
+)
 from positioner_control.parameters import (
     CONTROLLER_PARAMETERS,
     POSE_ESTIMATOR_PARAMETERS,
@@ -96,8 +100,16 @@ NODE_TABLES: tuple[NodeTable, ...] = (
         'PLAYER_PARAMETERS',
         PLAYER_PARAMETERS,
     ),
+    _table(
+        'loop',
+        'The loop host (stage, pose_estimator and controller in one loop); all read-only. '
+        'Its components read the tables of sim or driver, pose_estimator and controller.',
+        'positioner_bringup',
+        'LOOP_PARAMETERS',
+        LOOP_PARAMETERS,
+    ),
 )
-"""The seven nodes, in the order of the page."""
+"""The eight nodes, in the order of the page."""
 
 INTRO = """
 Generated from the parameter tables by `python -m positioner_bringup.parameter_docs --write`:

@@ -88,3 +88,39 @@ PLAYER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
 )
 """The player's parameters (read-only)."""
+
+LOOP_STAGES = ('sim', 'driver')
+"""What the loop host owns as its stage: the simulator or the coil driver."""
+
+LOOP_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        'stage',
+        'sim',
+        "the stage the loop host owns: 'sim' (the simulator; parameters of node sim) or "
+        "'driver' (the coil driver and its DAQ backend; parameters of node driver)",
+        choices=LOOP_STAGES,
+    ),
+    ParameterSpec(
+        'wait_for_topics',
+        ('',),
+        'before the first sample, wait (up to wait_for_subscribers_s) until each of these '
+        "topics published by the host has a subscriber (a recorder); [''] = no wait",
+    ),
+    ParameterSpec(
+        'wait_for_subscribers_s',
+        60.0,
+        'longest wait for the wait_for_topics subscribers [s] (wall clock)',
+        0.0,
+        3600.0,
+    ),
+    ParameterSpec(
+        'diagnostics_period_s',
+        1.0,
+        "period of the loop's timing on /diagnostics (samples, late samples, latency) [s] "
+        '(wall clock)',
+        0.01,
+        3600.0,
+    ),
+)
+"""The loop host's own parameters (node loop, read-only); its components' parameters are
+those of nodes sim or driver, pose_estimator and controller."""

@@ -1,0 +1,123 @@
+"""The loop host's timing core (pure, no rclpy): the sample schedule and the late-sample count.
+
+One sample of the loop host is read -> estimate -> control -> write, on ONE sample clock
+(:mod:`positioner_bringup.loop_node` calls the cores; this module only keeps time):
+
+* :class:`DeadlineSchedule`: sample ``k`` is due at ``start + k * period`` on the monotonic
+  clock (absolute, drift-free; never shifted after a stall, as the sim node's realtime loop).
+* :class:`LoopStats`: per sample, the read -> write latency; a sample is *late* when its
+  command was written more than one period after the sample was due (it missed the next
+  sample). Percentiles come from every recorded latency (a preallocated buffer; beyond its
+  capacity the oldest are overwritten).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_bringup.errors import ConfigError
+
+LATENCY_CAPACITY = 1 << 21
+"""Latencies kept for the percentiles (about 35 min at 1 kHz)."""
+
+
+@dataclass(frozen=True)
+class DeadlineSchedule:
+    """Sample ``k`` is due at ``start_s + k * period_s`` (monotonic clock) [s]."""
+
+    start_s: float
+    period_s: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ConfigError(f'period_s: must be a positive number, got {self.period_s}')
+        if not math.isfinite(self.start_s):
+            raise ConfigError(f'start_s: must be finite, got {self.start_s}')
+
+    def due(self, k: int) -> float:
+        """When sample ``k`` is due [s]."""
+        return self.start_s + k * self.period_s
+
+
+@dataclass
+class LoopStats:
+    """Samples, late samples and read -> write latencies of the loop.
+
+    Parameters
+    ----------
+    period_s
+        The sample period [s]: a command written later than this after its sample was due
+        answers the sample late.
+    capacity
+        Latencies kept for the percentiles.
+    """
+
+    period_s: float
+    capacity: int = LATENCY_CAPACITY
+    samples: int = 0
+    late: int = 0
+    latency_max_s: float = 0.0
+    _latencies: npt.NDArray[np.float64] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ConfigError(f'period_s: must be a positive number, got {self.period_s}')
+        if self.capacity < 1:
+            raise ConfigError(f'capacity: must be >= 1, got {self.capacity}')
+        self._latencies = np.empty(self.capacity, dtype=np.float64)
+
+    def record(self, due_s: float, read_s: float, written_s: float) -> bool:
+        """One sample: due at ``due_s``, read at ``read_s``, its command written at
+        ``written_s`` (monotonic seconds). Returns True when it was answered in time."""
+        latency = written_s - read_s
+        self._latencies[self.samples % self.capacity] = latency
+        self.samples += 1
+        if latency > self.latency_max_s:
+            self.latency_max_s = latency
+        in_time = written_s - due_s <= self.period_s
+        if not in_time:
+            self.late += 1
+        return in_time
+
+    @property
+    def answered_fraction(self) -> float:
+        """Samples answered within their period, over all samples (1 before any)."""
+        return 1.0 - self.late / self.samples if self.samples else 1.0
+
+    def latency_percentile_s(self, q: float, last: int | None = None) -> float:
+        """The ``q``-th percentile (0..100) of the read -> write latency [s] over every kept
+        sample, or over the ``last`` ones (nan before any)."""
+        kept = min(self.samples, self.capacity)
+        if last is not None and last < kept:
+            end = self.samples % self.capacity
+            window = np.take(self._latencies, np.arange(end - last, end), mode='wrap')
+            return float(np.percentile(window, q))
+        if kept == 0:
+            return math.nan
+        return float(np.percentile(self._latencies[:kept], q))
+
+    def summary(self) -> str:
+        """One line: samples, late ones, answered %, latency p50 / p99 / max [ms]."""
+        return (
+            f'{self.samples} samples, {self.late} late (command after the period), '
+            f'{self.answered_fraction * 100.0:.3f} % answered, read -> write latency '
+            f'p50 {self.latency_percentile_s(50) * 1e3:.3f} ms, '
+            f'p99 {self.latency_percentile_s(99) * 1e3:.3f} ms, '
+            f'max {self.latency_max_s * 1e3:.3f} ms'
+        )
+
+    def values(self, last: int = 1000) -> dict[str, str]:
+        """The figures as diagnostics key/value text (seconds, counts); the percentiles over
+        the ``last`` samples (cheap enough to compute inside the loop)."""
+        return {
+            'loop_samples': str(self.samples),
+            'loop_late_samples': str(self.late),
+            'loop_answered_fraction': f'{self.answered_fraction:.6f}',
+            'loop_latency_p50_s': f'{self.latency_percentile_s(50, last):.6g}',
+            'loop_latency_p99_s': f'{self.latency_percentile_s(99, last):.6g}',
+            'loop_latency_max_s': f'{self.latency_max_s:.6g}',
+        }

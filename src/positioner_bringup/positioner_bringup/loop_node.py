@@ -1,0 +1,335 @@
+"""The loop host: ONE real-time loop in ONE process (``ros2 run positioner_bringup loop``).
+
+As ros2_control's controller manager: the stage (node ``sim`` or ``driver``), the pose
+estimator (node ``pose_estimator``) and the controller (node ``controller``) are built as their
+own rclpy nodes (``hosted=True``: the same parameters, validation, services and publishers as
+the separate processes, minus the subscription the loop replaces), and each sample calls them
+in order on one sample clock::
+
+    read (sim step / DAQ sample) -> pose_estimator.on_sensors -> controller.on_state -> write
+
+Only the loop bypasses topics between the cores: every loop topic is still published (sensors,
+state, coil_currents, controller/status, sim/true_state and /clock, driver/status and
+/diagnostics) with the separate nodes' own conversion code, and setpoints come from
+/positioner/setpoint over DDS into the controller's own setpoint path. The host's own node
+``loop`` (:data:`positioner_bringup.parameters.LOOP_PARAMETERS`) picks the stage and the
+recorder wait, and publishes the loop timing on /diagnostics
+(:class:`positioner_bringup.loop.LoopStats`: late samples, read -> write latency).
+
+Clocks (the stage's parameters):
+
+* sim, ``clock_mode: realtime``: sample ``k`` is taken at ``start + k / rate_hz`` (drift-free
+  monotonic schedule); between samples the executor is drained (setpoints, parameters,
+  services) and the thread sleeps to the deadline (``spin_wait``: polls instead).
+* sim, ``clock_mode: lockstep``: as fast as the setpoints allow, publishing /clock; with
+  ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
+* driver: the driver's own sample-clock thread reads and writes; each sample is handed to the
+  executor thread (a guard condition), which estimates, controls and submits the command for
+  the next sample clock tick (as the separate driver applies the newest command).
+
+Prints ``loop ready`` once built, ``PROGRESS t=<s>`` twice a second and a ``loop done:`` summary
+at the end (also on Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from positioner_bringup.loop import DeadlineSchedule, LoopStats
+from positioner_bringup.parameters import LOOP_PARAMETERS
+from positioner_control.controller_node import ControllerNode
+from positioner_control.pose_estimator_node import PoseEstimatorNode
+from positioner_description.topics import DIAGNOSTICS
+from positioner_msgs.msg import SensorReadings
+from positioner_runtime.executor_node import (
+    make_executor,
+    spin_for,
+    spin_until_deadline,
+    spin_until_shutdown,
+    spin_while_ok,
+)
+from positioner_runtime.parameter_node import declare_parameters
+from positioner_runtime.qos_node import qos_from_spec
+
+PROGRESS_PERIOD_S = 0.5
+"""Wall time between ``PROGRESS t=`` lines [s]."""
+DRAIN_TIMEOUT_S = 0.1
+"""Longest one drain of the executor may take [s]."""
+LOOP_READY = 'loop ready'
+"""The line the host prints once every component is built."""
+
+
+def _noop() -> None:
+    pass
+
+
+class LoopHost(Node):
+    """Node ``loop``: builds the components and runs the loop (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('loop')
+        declare_parameters(self, LOOP_PARAMETERS)
+        self.stage_kind = str(self.get_parameter('stage').value)
+        self.stage: Any = self._build_stage()
+        self.estimator = PoseEstimatorNode(hosted=True)
+        self.controller = ControllerNode(hosted=True)
+        self.components: list[Node] = [self.stage, self.estimator, self.controller]
+        self.period_s = (
+            self.stage.period_s
+            if self.stage_kind == 'sim'
+            else 1.0 / float(self.stage.get_parameter('rate_hz').value)
+        )
+        self.stats = LoopStats(self.period_s)
+        self.command: npt.NDArray[np.float64] = np.zeros(8)
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, DIAGNOSTICS.name, qos_from_spec(DIAGNOSTICS)
+        )
+        self._diag_period_s = float(self.get_parameter('diagnostics_period_s').value)
+        self._diag_at = time.monotonic()
+        self._progress_at = -math.inf
+        self._started = time.monotonic()
+        self._pending: tuple[SensorReadings, float] | None = None
+        self._pending_lock = threading.Lock()
+        self._guard: Any = None
+
+    def _build_stage(self) -> Any:
+        if self.stage_kind == 'sim':
+            from positioner_sim.sim_node import SimNode
+
+            return SimNode(hosted=True)
+        from positioner_driver.driver_node import DriverNode
+
+        return DriverNode(hosted=True)
+
+    @property
+    def nodes(self) -> list[Node]:
+        """Every node of the process, the stage first (it logs the scheduling lines)."""
+        return [*self.components, self]
+
+    # -- one sample ------------------------------------------------------------------------
+    def answer(self, sensors: SensorReadings, due_s: float, read_s: float) -> bool:
+        """Estimate and control one published sample; the command in :attr:`command`.
+
+        Returns True when the command was written within the period of ``due_s``.
+        """
+        state = self.estimator.on_sensors(sensors)
+        if state is not None:
+            currents = self.controller.on_state(state)
+            self.command = np.array(currents.current, dtype=np.float64)
+        return self.stats.record(due_s, read_s, time.monotonic())
+
+    def tick(self, time_s: float) -> None:
+        """Housekeeping between samples: progress line and loop diagnostics (wall clock)."""
+        now = time.monotonic()
+        if now - self._progress_at >= PROGRESS_PERIOD_S:
+            self._progress_at = now
+            print(f'PROGRESS t={time_s:.3f}', flush=True)
+        if now - self._diag_at >= self._diag_period_s:
+            self._diag_at = now
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        """The loop timing as one DiagnosticStatus on /diagnostics."""
+        status = DiagnosticStatus()
+        status.name = 'loop: timing'
+        status.hardware_id = self.stage_kind
+        late = self.stats.late > 0
+        status.level = DiagnosticStatus.WARN if late else DiagnosticStatus.OK
+        status.message = f'{self.stats.late} late samples' if late else 'every sample in time'
+        values = {'period_s': f'{self.period_s:.6g}', **self.stats.values()}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self._diag_pub.publish(msg)
+
+    # -- waits -----------------------------------------------------------------------------
+    def drain(self, executor: Any) -> None:
+        """Run everything the executor has queued (a no-op task behind it, FIFO)."""
+        task = executor.create_task(_noop)
+        executor.spin_until_future_complete(task, timeout_sec=DRAIN_TIMEOUT_S)
+
+    def wait_for_subscribers(self, executor: Any) -> None:
+        """Until each ``wait_for_topics`` topic has a subscriber (a recorder), or the timeout."""
+        topics = [str(t) for t in self.get_parameter('wait_for_topics').value if str(t)]
+        timeout_s = float(self.get_parameter('wait_for_subscribers_s').value)
+        if not topics or timeout_s <= 0.0:
+            return
+
+        def matched() -> bool:
+            return all(self.count_subscribers(topic) > 0 for topic in topics)
+
+        if not spin_until_deadline(executor, time.monotonic() + timeout_s, matched, poll_s=0.05):
+            missing = [t for t in topics if self.count_subscribers(t) == 0]
+            self.get_logger().warning(f'no subscriber on {", ".join(missing)}; starting anyway')
+        spin_for(executor, 0.2)  # let the reverse matches settle
+
+    # -- the loops -------------------------------------------------------------------------
+    def run(self, executor: Any) -> None:
+        """The loop of the stage, until its duration (sim) or shutdown (driver)."""
+        self.wait_for_subscribers(executor)
+        self._started = time.monotonic()
+        if self.stage_kind == 'driver':
+            self.run_driver(executor)
+        elif self.stage.clock_mode == 'lockstep':
+            self.run_lockstep(executor)
+        else:
+            self.run_realtime(executor)
+
+    def run_realtime(self, executor: Any) -> None:
+        """Sim stage, real time: one sample per period on a drift-free deadline schedule."""
+        sim_node = self.stage
+        sim_node.check_graph()
+        schedule = DeadlineSchedule(time.monotonic(), self.period_s)
+        sample, k = sim_node.sim.sample(), 0
+        while rclpy.ok() and not sim_node.finished():
+            read = time.monotonic()
+            self.answer(sim_node.publish(sample), schedule.due(k), read)
+            self.tick(sample.time_s)
+            k += 1
+            deadline = schedule.due(k)
+            self._wait(executor, deadline)
+            sample = sim_node.sim.step(self.command)
+        sim_node.max_lateness_s = self.stats.latency_max_s
+
+    def _wait(self, executor: Any, deadline: float) -> None:
+        """Serve setpoints, parameters and services, then sleep (or poll) to ``deadline``."""
+        self.drain(executor)
+        if self.stage.spin_wait:
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.0)
+            return
+        remaining = deadline - time.monotonic()
+        if remaining > 0.0:
+            time.sleep(remaining)
+
+    def run_lockstep(self, executor: Any) -> None:
+        """Sim stage, lockstep: as fast as it can, each sample after its setpoint (if awaited)."""
+        sim_node = self.stage
+        sim_node.check_graph()
+        timeout_s = sim_node.timeout_s
+        sample = sim_node.sim.sample()
+        while rclpy.ok():
+            now = time.monotonic()
+            self.answer(sim_node.publish(sample), now, now)
+            self.tick(sample.time_s)
+            if sim_node.finished():
+                break
+            sample = sim_node.sim.step(self.command)
+            if not spin_until_deadline(
+                executor,
+                time.monotonic() + timeout_s,
+                lambda t=sample.time_s: sim_node.setpoint_due(t),
+            ):
+                sim_node.stats['setpoint_timeouts'] += 1
+            self.drain(executor)  # the controller's setpoint callback too
+
+    def run_driver(self, executor: Any) -> None:
+        """Driver stage: its sample-clock thread hands each sample to this (executor) thread."""
+        driver_node = self.stage
+        self._guard = self.create_guard_condition(self._on_driver_sample)
+        driver_node.on_sample = self._hand_over
+        if driver_node.get_parameter('autostart').value:
+            driver_node.trigger_configure()
+            if driver_node.driver is None:
+                self.get_logger().error('autostart: configure failed; staying unconfigured')
+            else:
+                driver_node.trigger_activate()
+        self.get_logger().info('driver ready')
+        spin_while_ok(executor)
+
+    def _hand_over(self, sensors: SensorReadings) -> None:
+        """Driver loop thread: keep the newest sample, wake the executor."""
+        with self._pending_lock:
+            self._pending = (sensors, time.monotonic())
+        self._guard.trigger()
+
+    def _on_driver_sample(self) -> None:
+        with self._pending_lock:
+            pending, self._pending = self._pending, None
+        driver = self.stage.driver
+        if pending is None or driver is None:
+            return
+        sensors, read = pending
+        self.answer(sensors, read, read)
+        driver.submit_command(self.command, int(sensors.sample_index), time.monotonic() - read)
+        self.tick(time.monotonic() - self._started)
+
+    # -- end -------------------------------------------------------------------------------
+    def land(self) -> None:
+        """Driver stage, armed: the controlled landing (the driver's loop thread ramps the
+        currents down), waited for up to the landing duration + 1 s."""
+        from positioner_driver.safety import DriverState
+
+        driver = self.stage.driver
+        if driver is None or driver.state != DriverState.ARMED:
+            return
+        driver.land()
+        deadline = time.monotonic() + driver.config.landing_duration_s + 1.0
+        while driver.state == DriverState.LANDING and time.monotonic() < deadline:
+            time.sleep(0.01)
+        print(f'loop: landed (driver {driver.state.name})', flush=True)
+
+    def summary(self) -> str:
+        """The ``loop done:`` line (samples/s over the loop's wall time, as the sim reports)."""
+        wall = time.monotonic() - self._started
+        rate = self.stats.samples / wall if wall > 0 else 0.0
+        return f'loop done: {self.stage_kind}, {self.stats.summary()} ({rate:.1f} samples/s)'
+
+    def shut_down(self) -> None:
+        """Zero the driver's outputs (driver stage) and log the summary."""
+        if self.stage_kind == 'driver':
+            self.land()
+            self.stage._stop()
+            print('loop: driver outputs zeroed', flush=True)
+        elif 'stats' in vars(self.stage):
+            print(f'sim stats {self.stage.stats}', flush=True)
+        print(self.summary(), flush=True)
+
+
+def _raise_interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``loop``."""
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(
+        args=list(argv) if argv is not None else sys.argv,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    signal.signal(signal.SIGINT, _raise_interrupt)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    host = LoopHost()
+    print(f'{LOOP_READY}: {", ".join(n.get_name() for n in host.nodes)}', flush=True)
+
+    def on_shutdown() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        host.shut_down()
+
+    return spin_until_shutdown(
+        host.nodes,
+        executor=make_executor(),
+        work=host.run,
+        on_shutdown=on_shutdown,
+        # the driver's loop thread applies the driver's own realtime_priority
+        thread_name=None if host.stage_kind == 'driver' else 'loop thread',
+    )
+
+
+if __name__ == '__main__':
+    sys.exit(main())
