@@ -67,7 +67,8 @@ STATUS_CHECK_PERIOD_S = 0.5
 class ControllerNode(Node):
     """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, hosted: bool = False, **kwargs: Any) -> None:
+        """``hosted``: no state subscription; the loop host calls :meth:`on_state`."""
         super().__init__('controller', **kwargs)
         self._stamp_from_state = bool(self.get_parameter('use_sim_time').value)
         if self._stamp_from_state:  # see the module docstring
@@ -114,13 +115,14 @@ class ControllerNode(Node):
             qos_from_spec(setpoint),
             event_callbacks=subscription_match_events(self, setpoint.name),
         )
-        self.create_subscription(
-            PlatenState,
-            STATE.name,
-            self._on_state,
-            qos_from_spec(STATE),
-            event_callbacks=subscription_match_events(self, STATE.name),
-        )
+        if not hosted:
+            self.create_subscription(
+                PlatenState,
+                STATE.name,
+                self._on_state,
+                qos_from_spec(STATE),
+                event_callbacks=subscription_match_events(self, STATE.name),
+            )
         self._create_services()
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
@@ -188,7 +190,8 @@ class ControllerNode(Node):
         stamp = msg.header.stamp
         self._setpoints.add(stamp.sec * 1_000_000_000 + stamp.nanosec, (setpoint, clamped))
 
-    def _on_state(self, msg: PlatenState) -> None:
+    def _on_state(self, msg: PlatenState) -> CoilCurrents:
+        """PlatenState -> ``Controller.step`` -> CoilCurrents (published and returned)."""
         # The message's float64[6] fields are numpy arrays: they go to the controller as they
         # are (copied once into its state buffer); the kernel treats a non-finite state as
         # invalid, so no finiteness check here (measured in bench_controller: node overhead).
@@ -206,6 +209,10 @@ class ControllerNode(Node):
         self._currents_pub.publish(currents)
         if self._status_wanted():
             self._publish_status(out, msg.sample_index, stamp)
+        return currents
+
+    on_state = _on_state
+    """The per-sample entry point the loop host calls (the subscription's callback)."""
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
         """The setpoint before the first one is due: the first valid pose, else the operating

@@ -42,7 +42,8 @@ NANOSECONDS = 1_000_000_000
 class PoseEstimatorNode(Node):
     """The pose estimator as a composable rclpy node (``PoseEstimatorNode(**node_kwargs)``)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, hosted: bool = False, **kwargs: Any) -> None:
+        """``hosted``: no sensors subscription; the loop host calls :meth:`on_sensors`."""
         super().__init__('pose_estimator', **kwargs)
         if self.get_parameter('use_sim_time').value:
             # the clock is the sample stamp: drop the time source's /clock subscription
@@ -64,13 +65,14 @@ class PoseEstimatorNode(Node):
         )
         self._update = self._estimator.update  # bound once: called per sample
         self._publish = self._state_pub.publish
-        self.create_subscription(
-            SensorReadings,
-            SENSORS.name,
-            self._on_sensors,
-            qos_from_spec(SENSORS),
-            event_callbacks=subscription_match_events(self, SENSORS.name),
-        )
+        if not hosted:
+            self.create_subscription(
+                SensorReadings,
+                SENSORS.name,
+                self._on_sensors,
+                qos_from_spec(SENSORS),
+                event_callbacks=subscription_match_events(self, SENSORS.name),
+            )
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.get_logger().info(f'ready: pose estimator, {self._estimator.config}')
 
@@ -93,8 +95,9 @@ class PoseEstimatorNode(Node):
             max_iterations=int(self.get_parameter('max_iterations').value),
         )
 
-    def _on_sensors(self, msg: SensorReadings) -> None:
-        """SensorReadings -> ``update`` -> PlatenState, with as little Python as possible.
+    def _on_sensors(self, msg: SensorReadings) -> PlatenState | None:
+        """SensorReadings -> ``update`` -> PlatenState (published and returned; None if the
+        sample was dropped), with as little Python as possible.
 
         The message's float64 / uint8 arrays go to the estimator as they are (it checks them);
         the stamp becomes seconds since the first stamp, from integer nanoseconds.
@@ -111,7 +114,7 @@ class PoseEstimatorNode(Node):
             self.get_logger().error(
                 f'sample {msg.sample_index} dropped: {error}', throttle_duration_sec=1.0
             )
-            return
+            return None
         state = self._state_msg
         state.header = header
         state.pose = estimate.pose  # float64 arrays go in as they are (no list round trip)
@@ -121,6 +124,10 @@ class PoseEstimatorNode(Node):
         state.sample_index = msg.sample_index
         state.sensor_status = estimate.sensor_status
         self._publish(state)
+        return state
+
+    on_sensors = _on_sensors
+    """The per-sample entry point the loop host calls (the subscription's callback)."""
 
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._estimator.reset()

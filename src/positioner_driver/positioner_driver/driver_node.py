@@ -17,6 +17,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -58,8 +59,12 @@ FAILURE = TransitionCallbackReturn.FAILURE
 class DriverNode(LifecycleNode):
     """The coil driver / sensor DAQ node (see the module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, *, hosted: bool = False) -> None:
+        """``hosted``: no commands subscription; the loop host sets :attr:`on_sample`, which the
+        loop thread calls with each published sample (it submits the command itself)."""
         super().__init__('driver')
+        self.hosted = hosted
+        self.on_sample: Callable[[SensorReadings], None] | None = None
         declare_parameters(self, PARAMETERS)
         self.settings: DriverSettings | None = None
         self.driver: Driver | None = None
@@ -115,9 +120,10 @@ class DriverNode(LifecycleNode):
             self._pubs['true_state'] = self.create_publisher(
                 PlatenState, SIM_TRUE_STATE.name, qos_from_spec(SIM_TRUE_STATE, 'publisher')
             )
-        self._sub = self.create_subscription(
-            CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
-        )
+        if not self.hosted:
+            self._sub = self.create_subscription(
+                CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+            )
         self._first_sample.clear()
         logger = self.get_logger()  # the process first, so the loop thread inherits it
         apply_affinity_and_report(self.settings.cpu_affinity, logger.info, logger.warning)
@@ -259,8 +265,10 @@ class DriverNode(LifecycleNode):
             self._log_error_once(result.error)
             time.sleep(settings.driver.period_s)
         else:
-            self._publish_sample(result)
+            sample = self._publish_sample(result)
             self._first_sample.set()
+            if self.on_sample is not None:
+                self.on_sample(sample)
         self._last_power = driver.safety.config.power_w(result.currents_a)
         if result.state != self._logged_state:
             self._log_state_change(driver, result.state)
@@ -288,7 +296,7 @@ class DriverNode(LifecycleNode):
             self.get_logger().error(f'DAQ failure, outputs zeroed, FAULT latched: {error}')
             self._last_error_logged = error
 
-    def _publish_sample(self, result: CycleResult) -> None:
+    def _publish_sample(self, result: CycleResult) -> SensorReadings:
         stamp = self.get_clock().now().to_msg()
         msg = SensorReadings()
         msg.header.stamp = stamp
@@ -309,6 +317,7 @@ class DriverNode(LifecycleNode):
             truth.valid = True
             truth.sample_index = msg.sample_index
             pub.publish(truth)
+        return msg
 
     def _publish_status(self, driver: Driver) -> None:
         window = driver.take_timing_window()

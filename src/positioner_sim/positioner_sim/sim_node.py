@@ -82,7 +82,8 @@ def _noop() -> None:
 class SimNode(Node):
     """The simulator behind the driver's topics. ``run()`` drives it until done."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, hosted: bool = False, **kwargs: Any) -> None:
+        """``hosted``: no commands subscription; the loop host steps :attr:`sim` itself."""
         super().__init__('sim', **kwargs)
         values: dict[str, Any] = {}
         for spec in PARAMETERS:
@@ -130,8 +131,12 @@ class SimNode(Node):
             if self.clock_mode == 'lockstep'
             else None
         )
-        self._commands_sub = self.create_subscription(
-            CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+        self._commands_sub = (
+            None
+            if hosted
+            else self.create_subscription(
+                CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+            )
         )
         # lockstep: the newest setpoint stamp published, so a sample never overtakes its setpoint
         self.setpoint_stamp_ns = -1
@@ -199,7 +204,9 @@ class SimNode(Node):
         """Re-read who subscribes to the truth and who publishes commands (cheap)."""
         self._graph_checked_at = time.monotonic() if now is None else now
         self._truth_subscribed = self._truth_pub.get_subscription_count() > 0
-        self._commands_published = self._commands_sub.get_publisher_count() > 0
+        self._commands_published = (
+            self._commands_sub is not None and self._commands_sub.get_publisher_count() > 0
+        )
         if self._setpoint_sub is not None:
             self._setpoints_published = self._setpoint_sub.get_publisher_count() > 0
 
@@ -227,8 +234,11 @@ class SimNode(Node):
         return self._commands_published
 
     # -- output ------------------------------------------------------------------------------
-    def publish(self, sample: SensorSample) -> None:
-        """Publish ``/clock`` (lockstep), the sensor sample and (if subscribed) the true state."""
+    def publish(self, sample: SensorSample) -> SensorReadings:
+        """Publish ``/clock`` (lockstep), the sensor sample and (if subscribed) the true state.
+
+        Returns the (reused) SensorReadings message, for the loop host's estimator.
+        """
         self._graph_check_due()
         if self._clock_pub is not None:
             seconds = int(sample.time_s)
@@ -248,7 +258,7 @@ class SimNode(Node):
         msg.sample_index = sample.sample_index
         self._sensors_pub.publish(msg)
         if not self._truth_subscribed:
-            return
+            return msg
         truth = self._truth_msg
         truth.header.stamp = stamp
         truth.pose = self.sim.true_pose
@@ -256,6 +266,7 @@ class SimNode(Node):
         truth.sample_index = sample.sample_index
         truth.sensor_status = sample.status
         self._truth_pub.publish(truth)
+        return msg
 
     def finished(self) -> bool:
         """True once ``duration_s`` of simulated time has run (never when it is 0)."""
@@ -263,9 +274,8 @@ class SimNode(Node):
 
     def peers_ready(self) -> bool:
         """A sensors subscriber and a commands publisher are matched."""
-        return (
-            self._sensors_pub.get_subscription_count() > 0
-            and self._commands_sub.get_publisher_count() > 0
+        return self._sensors_pub.get_subscription_count() > 0 and (
+            self._commands_sub is None or self._commands_sub.get_publisher_count() > 0
         )
 
 
