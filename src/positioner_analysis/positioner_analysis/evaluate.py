@@ -4,10 +4,21 @@
 
     {"experiment": "z_ramp", "controller": "asmc",
      "metrics": [{"name": "xy_steady_state_error_max", "unit": "m", "value": 3.1e-06,
-                  "paper": 8e-06, "source": "sensors", "window": "final_hold, last 5 s
-                  [10.000, 15.000] s", "compare": "at_most"}, ...],
+                  "paper": 8e-06, "source": "sensors", "window": "steady state (final hold),
+                  last 2 s: t = 3.000 .. 5.000 s", "compare": "at_most", "rel_tol": 0.25,
+                  "window_start_s": 3.0, "window_end_s": 5.0}, ...],
+     "windows": [{"window": "steady state (final hold), last 2 s: t = 3.000 .. 5.000 s",
+                  "start_s": 3.0, "end_s": 5.0, "metrics": ["xy_steady_state_error_max", ...]},
+                 ...],
      "not_computed": [{"name": ..., "source": ..., "reason": ...}],
      "notes": ["/positioner/sim/true_state is not in the bag: ..."], "run": "<bag path>"}
+
+Every metric says its window: in words (``whole run``, ``steady state (final hold)``, ``motion
+of y``, ``start (take-off and settling)``, with what was dropped) and as a span of run time;
+``windows`` lists each window once with the metrics computed over it. The start-transient
+peaks ``<axis>_start_peak_error`` (largest ``|pose - setpoint|`` in the first 3 s, see
+:data:`positioner_analysis.experiments.START`) report the take-off transient that the
+steady-state and motion windows leave out.
 
 Pose metrics come once from the estimate (``source: 'sensors'``) and, if the run has ground
 truth, once from the truth (``'truth'``). Power, saturation, timing and adaptive norms come from
@@ -28,7 +39,7 @@ from positioner_description import Stage, load_stage
 
 from . import metrics as m
 from .errors import AnalysisError, MissingDataError
-from .experiments import MetricSpec, ResolvedWindow, experiment_spec, resolve_window
+from .experiments import MetricSpec, ResolvedWindow, Window, experiment_spec, resolve_window
 from .rundata import AXES, AXIS_UNITS, RunData
 from .runlevel import run_level_metrics
 from .types import Metric, MetricsResult, NotComputed, Source
@@ -94,6 +105,8 @@ def _spec_metric(run: RunData, spec: MetricSpec, source: Source, stage: Stage) -
             win.describe(),
             spec.compare if spec.paper is not None else None,
             spec.rel_tol,
+            win.start_s,
+            win.end_s,
         )
     ], []
 
@@ -108,8 +121,37 @@ def _axis_metrics(
             name = f'{axis}_{what}_tracking_error'
             value = fn(err[:, a])
             if name not in skip and math.isfinite(value):
-                out.append(Metric(name, AXIS_UNITS[a], value, None, source, win.describe()))
+                out.append(_windowed(name, AXIS_UNITS[a], value, source, win))
     return out
+
+
+def _windowed(name: str, unit: str, value: float, source: Source, win: ResolvedWindow) -> Metric:
+    """A metric without a paper figure over ``win`` (its words and span)."""
+    return Metric(
+        name,
+        unit,
+        value,
+        None,
+        source,
+        win.describe(),
+        window_start_s=win.start_s,
+        window_end_s=win.end_s,
+    )
+
+
+def _start_metrics(run: RunData, window: Window, source: Source) -> Outcome:
+    """Per-axis peak ``|pose - setpoint|`` over the start window: the take-off transient."""
+    try:
+        win = resolve_window(run, window, source)
+    except MissingDataError as exc:
+        return [], [NotComputed('*_start_peak_error', source, str(exc))]
+    err = run.error(source)[win.mask]
+    out: list[Metric] = []
+    for a, axis in enumerate(AXES):
+        value = m.max_abs(err[:, a])
+        if math.isfinite(value):
+            out.append(_windowed(f'{axis}_start_peak_error', AXIS_UNITS[a], value, source, win))
+    return out, []
 
 
 def _estimation_metrics(run: RunData, win: ResolvedWindow) -> list[Metric]:
@@ -118,16 +160,8 @@ def _estimation_metrics(run: RunData, win: ResolvedWindow) -> list[Metric]:
     for a, axis in enumerate(AXES):
         value = m.rms(diff[:, a])
         if math.isfinite(value):
-            out.append(
-                Metric(
-                    f'{axis}_estimation_error_rms',
-                    AXIS_UNITS[a],
-                    value,
-                    None,
-                    'truth',
-                    win.describe(),
-                )
-            )
+            name = f'{axis}_estimation_error_rms'
+            out.append(_windowed(name, AXIS_UNITS[a], value, 'truth', win))
     return out
 
 
@@ -139,6 +173,9 @@ def _pose_metrics(run: RunData, experiment: str, source: Source, stage: Stage) -
         got, lost = _spec_metric(run, item, source, stage)
         metrics += got
         missing += lost
+    got, lost = _start_metrics(run, spec.start_window, source)
+    metrics += got
+    missing += lost
     try:
         main = resolve_window(run, spec.main_window, source)
     except MissingDataError as exc:
@@ -151,14 +188,7 @@ def _pose_metrics(run: RunData, experiment: str, source: Source, stage: Stage) -
         power = m.coil_powers(stage, run.currents[main.mask])
         if np.isfinite(power).any():
             metrics.append(
-                Metric(
-                    'mean_coil_power',
-                    'W',
-                    float(np.nanmean(power)),
-                    None,
-                    'sensors',
-                    main.describe(),
-                )
+                _windowed('mean_coil_power', 'W', float(np.nanmean(power)), 'sensors', main)
             )
     return metrics, missing
 

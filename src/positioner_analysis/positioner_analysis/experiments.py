@@ -8,7 +8,11 @@ Windows are found from the setpoint, not from fixed times, so they fit any traje
   on other axes is excluded);
 
 then ``skip_s`` seconds are dropped at the start, ``trim_end_s`` at the end and, if ``last_s``
-is set, only the final ``last_s`` seconds are kept.
+is set, only the final ``last_s`` seconds are kept (``first_s``: only the first ones).
+
+Every metric names its window in words and gives its span (e.g. ``steady state (final hold),
+last 2 s: t = 13.000 .. 15.000 s``); :data:`START` is the start of the run (take-off and the
+settling after it), where the per-axis start-transient peaks are taken.
 
 The paper's windows match the presets of ``positioner_control.trajectory.presets`` (found from
 the setpoint, so they also fit other timings): z_ramp steady state = the last 2 s of the 3 s
@@ -45,6 +49,14 @@ SETPOINT_TOL = 1e-13
 """Setpoint changes below this [m, rad] count as "not changing"."""
 ALL_AXES: tuple[int, ...] = tuple(range(6))
 XYZ: tuple[int, ...] = (0, 1, 2)
+KIND_WORDS: dict[str, str] = {
+    'run': 'whole run',
+    'final_hold': 'steady state (final hold)',
+    'motion': 'motion of',
+}
+"""How each window kind is named in reports and metrics.json."""
+START_S = 3.0
+"""Length of the start window [s]: the 2 s take-off of every preset and 1 s of settling."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +69,9 @@ class Window:
     last_s: float | None = None
     trim_end_s: float = 0.0
     min_s: float = 0.2
+    first_s: float | None = None
+    label: str = ''
+    """Words for the segment in :meth:`describe` (default: from ``kind``)."""
 
     def __post_init__(self) -> None:
         if self.kind not in ('run', 'final_hold', 'motion'):
@@ -64,24 +79,32 @@ class Window:
         if (
             self.skip_s < 0
             or self.trim_end_s < 0
-            or (self.last_s is not None and self.last_s <= 0)
+            or any(x is not None and x <= 0 for x in (self.last_s, self.first_s))
         ):
-            raise AnalysisError('Window.skip_s and trim_end_s must be >= 0, last_s > 0')
+            raise AnalysisError(
+                'Window.skip_s and trim_end_s must be >= 0, last_s and first_s > 0'
+            )
         if not self.axes or any(a not in ALL_AXES for a in self.axes):
             raise AnalysisError(f'Window.axes must be indices 0..5, got {self.axes}')
 
     def describe(self) -> str:
-        """Short text, e.g. ``final_hold, last 5 s``."""
-        text: str = self.kind
-        if self.kind == 'motion':
-            text += ' of ' + ','.join(AXES[a] for a in self.axes)
+        """Short text, e.g. ``steady state (final hold), last 2 s``."""
+        text = self.label or KIND_WORDS[self.kind]
+        if self.kind == 'motion' and not self.label:
+            text += ' ' + ','.join(AXES[a] for a in self.axes)
         if self.skip_s:
             text += f', skip first {self.skip_s:g} s'
         if self.trim_end_s:
             text += f', drop last {self.trim_end_s:g} s'
+        if self.first_s is not None:
+            text += f', first {self.first_s:g} s'
         if self.last_s is not None:
             text += f', last {self.last_s:g} s'
         return text
+
+
+START = Window('run', first_s=START_S, label='start (take-off and settling)')
+"""The start of the run: its first :data:`START_S` seconds."""
 
 
 @dataclass(frozen=True)
@@ -94,8 +117,13 @@ class ResolvedWindow:
     mask: npt.NDArray[np.bool_]
 
     def describe(self) -> str:
-        """Text with the span, e.g. ``final_hold, last 5 s [12.000, 17.000] s``."""
-        return f'{self.window.describe()} [{self.start_s:.3f}, {self.end_s:.3f}] s'
+        """Text with the span, e.g. ``whole run: t = 0.000 .. 17.000 s``."""
+        return f'{self.window.describe()}: {span_text(self.start_s, self.end_s)}'
+
+
+def span_text(start_s: float, end_s: float) -> str:
+    """``t = 12.000 .. 17.000 s``: a window's span in run time."""
+    return f't = {start_s:.3f} .. {end_s:.3f} s'
 
 
 @dataclass(frozen=True)
@@ -150,6 +178,8 @@ class ExperimentSpec:
     description: str
     main_window: Window
     metrics: tuple[MetricSpec, ...]
+    start_window: Window = START
+    """Where the per-axis start-transient peaks (``<axis>_start_peak_error``) are taken."""
 
 
 def paper_hover_power_w() -> float:
@@ -308,6 +338,8 @@ def resolve_window(run: RunData, window: Window, source: str = 'sensors') -> Res
     end -= window.trim_end_s
     if window.last_s is not None:
         start = max(start, end - window.last_s)
+    if window.first_s is not None:
+        end = min(end, start + window.first_s)
     if end - start < window.min_s:
         raise MissingDataError(
             f'window "{window.describe()}" lasts {max(end - start, 0):.3f} s '

@@ -235,6 +235,7 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
         notes=tuple(notes),
         t0_ns=t0_ns,
         source=str(bag_path),
+        clock=custom.get('clock', ''),
     )
 
 

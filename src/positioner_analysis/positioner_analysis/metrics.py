@@ -17,6 +17,8 @@ from .errors import AnalysisError
 
 FloatArray = npt.NDArray[np.float64]
 MAX_PATH_POINTS = 2_000_000
+STAMP_RESOLUTION_S = 1e-9
+"""Message stamps are whole nanoseconds [s]."""
 
 
 def _finite(values: npt.ArrayLike) -> FloatArray:
@@ -169,13 +171,18 @@ class PeriodStats:
 
 
 def period_stats(stamps_s: npt.ArrayLike) -> PeriodStats:
-    """Mean, RMS deviation from the mean (jitter) and max of the stamp intervals."""
+    """Mean, RMS deviation from the mean (jitter) and max of the stamp intervals.
+
+    The intervals are rounded to whole nanoseconds (the stamps' resolution), so an exact
+    period (lockstep) has a jitter of exactly 0, not the float rounding of the stamps.
+    """
     s = np.sort(_finite(stamps_s))
-    d = np.diff(s)
-    if d.size == 0:
+    ns = np.round(np.diff(s) / STAMP_RESOLUTION_S)
+    if ns.size == 0:
         nan = float('nan')
         return PeriodStats(nan, nan, nan)
-    return PeriodStats(float(d.mean()), float(d.std()), float(d.max()))
+    res = STAMP_RESOLUTION_S
+    return PeriodStats(float(ns.mean()) * res, float(ns.std()) * res, float(ns.max()) * res)
 
 
 def lost_samples(sample_index: npt.ArrayLike) -> int:

@@ -6,19 +6,22 @@ Positions are drawn in mm / um, angles in mrad / urad; the data stay SI.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
 
 from positioner_description import Stage, load_stage
 
 from .errors import MissingDataError
 from .experiments import experiment_spec
+from .metrics import STAMP_RESOLUTION_S as NS
 from .metrics import coil_powers
+from .report import format_value
 from .rundata import AXES, COILS, RunData
 
 MAX_POINTS = 20_000
@@ -147,19 +150,80 @@ def plot_adaptive(run: RunData, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_timing(run: RunData, path: Path) -> Path:
-    """Histogram of the sensor sample periods (us)."""
+@dataclass(frozen=True, eq=False)
+class PeriodDeviation:
+    """Sensor sample periods as deviations from their median, in whole nanoseconds.
+
+    Attributes
+    ----------
+    nominal_s
+        Median period [s], rounded to 1 ns.
+    deviation_s
+        Each period minus ``nominal_s`` [s], rounded to 1 ns: the float rounding of stamps
+        relative to the run start (well below 1 ns) is shown as zero, not as jitter.
+    """
+
+    nominal_s: float
+    deviation_s: npt.NDArray[np.float64]
+
+    @property
+    def exact(self) -> bool:
+        """True if every period equals the nominal one (lockstep: exact by construction)."""
+        return not bool(np.any(self.deviation_s))
+
+
+def period_deviation(stamps_s: npt.ArrayLike) -> PeriodDeviation:
+    """The periods between sorted stamps [s] as :class:`PeriodDeviation` (needs 2+ stamps)."""
+    stamps = np.sort(np.asarray(stamps_s, dtype=np.float64))
+    periods = np.diff(stamps[np.isfinite(stamps)])
+    if periods.size == 0:
+        raise MissingDataError('fewer than 2 sensor stamps to plot the loop timing from')
+    nominal = float(np.round(np.median(periods) / NS) * NS)
+    deviation = np.round((periods - nominal) / NS) * NS
+    return PeriodDeviation(nominal, np.asarray(deviation + 0.0, dtype=np.float64))
+
+
+def _plain_axis(ax: Axes) -> None:
+    """Tick labels as plain numbers: no offset (``1e-10+1e3``) that magnifies tiny spreads."""
+    formatter = ScalarFormatter(useOffset=False)
+    formatter.set_scientific(False)
+    ax.xaxis.set_major_formatter(formatter)
+
+
+def timing_figure(run: RunData) -> Figure:
+    """Histogram of the sensor sample period's deviation from its median (us).
+
+    An exact period (every deviation below 1 ns, as lockstep gives by construction) is drawn
+    as one bar at zero and said in words, not as jitter.
+    """
     if run.sensors_timing is None:
         raise MissingDataError('no sensor stamps to plot the loop timing from')
-    periods: npt.NDArray[np.float64] = np.diff(np.sort(run.sensors_timing.stamp_s))
+    dev = period_deviation(run.sensors_timing.stamp_s)
+    nominal = format_value(dev.nominal_s, 's')
     fig = Figure(figsize=(8, 4))
     ax = fig.add_subplot(1, 1, 1)
-    ax.hist(periods * 1e6, bins=100)
-    ax.set_xlabel('sensor sample period [us]')
+    if dev.exact:
+        ax.bar([0.0], [dev.deviation_s.size], width=0.1)
+        ax.set_xlim(-1.0, 1.0)
+        clock = 'lockstep: ' if run.clock == 'lockstep' else ''
+        ax.set_title(
+            f'{clock}exact period: all {dev.deviation_s.size} intervals are {nominal} (to 1 ns)',
+            fontsize='medium',
+        )
+    else:
+        ax.hist(dev.deviation_s * 1e6, bins=100)
+        ax.set_yscale('log')
+        ax.set_title(f'{run.clock or "clock unknown"}: median period {nominal}', fontsize='medium')
+    _plain_axis(ax)
+    ax.set_xlabel(f'sensor sample period - {nominal} [us]')
     ax.set_ylabel('count')
-    ax.set_yscale('log')
     fig.suptitle(f'{run.experiment or "run"}: loop timing')
-    return _save(fig, path)
+    return fig
+
+
+def plot_timing(run: RunData, path: Path) -> Path:
+    """Write :func:`timing_figure` to ``path``."""
+    return _save(timing_figure(run), path)
 
 
 def _wants_path(run: RunData, experiment: str) -> bool:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import html
 import json
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 
 from .errors import AnalysisError
 from .experiments import experiment_spec
+from .rundata import AXES
 from .types import SOURCES, Metric, MetricsResult
 
 _PREFIXES = {
@@ -23,6 +25,16 @@ _PREFIXES = {
     'W': ((1.0, 1e3, 'mW'),),
     's': ((1e-3, 1e6, 'us'), (1.0, 1e3, 'ms')),
 }
+
+
+def relative_link(target: Path | str, report_dir: Path | str) -> str:
+    """Link to ``target`` from a report in ``report_dir``: relative to the report, POSIX.
+
+    Both paths may be relative (to the working directory) or absolute; the link resolves from
+    the report's folder wherever the report is opened from.
+    """
+    rel = os.path.relpath(Path(target).resolve(), Path(report_dir).resolve())
+    return Path(rel).as_posix()
 
 
 def format_value(value: float | None, unit: str) -> str:
@@ -78,11 +90,13 @@ def paper_table(result: MetricsResult) -> Block:
             'ratio (sensors)',
             'pass (sensors)',
             'pass (truth)',
+            'window',
         )
     ]
     for name, (unit, paper) in _paper_rows(result).items():
         ours, truth = result.get(name, 'sensors'), result.get(name, 'truth')
         ratio = ours.ratio if ours is not None else None
+        ref = ours or truth
         rows.append(
             (
                 name,
@@ -92,6 +106,42 @@ def paper_table(result: MetricsResult) -> Block:
                 '-' if ratio is None else f'{ratio:.3g}',
                 _pass_text(ours),
                 _pass_text(truth),
+                ref.window if ref is not None else '-',
+            )
+        )
+    return Block('table', rows=tuple(rows))
+
+
+def start_table(result: MetricsResult) -> Block | None:
+    """Per-axis peak error at the start (take-off transient), sensors and truth, or None."""
+    rows: list[tuple[str, ...]] = [('axis', 'peak (sensors)', 'peak (truth)', 'window')]
+    for axis in AXES:
+        found = {s: result.get(f'{axis}_start_peak_error', s) for s in SOURCES}
+        ref = found['sensors'] or found['truth']
+        if ref is not None:
+            rows.append(
+                (
+                    axis,
+                    *(format_value(_value_of(x), ref.unit) for x in found.values()),
+                    ref.window,
+                )
+            )
+    return Block('table', rows=tuple(rows)) if len(rows) > 1 else None
+
+
+def windows_table(result: MetricsResult) -> Block:
+    """Every window the metrics use: its words, span [s], length [s] and how many metrics."""
+    rows: list[tuple[str, ...]] = [('window', 'from [s]', 'to [s]', 'length [s]', 'metrics')]
+    for w in result.windows():
+        start, end = w['start_s'], w['end_s']
+        known = start is not None and end is not None
+        rows.append(
+            (
+                w['window'],
+                f'{start:.3f}' if start is not None else '-',
+                f'{end:.3f}' if end is not None else '-',
+                f'{end - start:.3f}' if known else '-',
+                str(len(w['metrics'])),
             )
         )
     return Block('table', rows=tuple(rows))
@@ -119,14 +169,27 @@ def metrics_table(result: MetricsResult) -> Block:
 def report_blocks(
     result: MetricsResult, plots: Mapping[str, Path], base: Path, skipped: Sequence[str] = ()
 ) -> list[Block]:
-    """The report of one run as blocks; plot paths are made relative to ``base``."""
+    """The report of one run as blocks; image links are relative to ``base`` (its folder)."""
     blocks = [
         Block('heading', f'Run report: {result.experiment} ({result.controller or "?"})', level=1),
         Block('text', f'Run: {result.run or "-"}'),
     ]
     if _paper_rows(result):
         blocks += [Block('heading', 'Against the paper'), paper_table(result)]
-    blocks += [Block('heading', 'All metrics (SI values, shown scaled)'), metrics_table(result)]
+    start = start_table(result)
+    if start is not None:
+        blocks += [
+            Block('heading', 'Start transient (take-off)'),
+            Block('text', 'Largest |pose - setpoint| per axis at the start of the run.'),
+            start,
+        ]
+    blocks += [
+        Block('heading', 'Windows'),
+        Block('text', 'Each metric is taken over one of these spans of run time.'),
+        windows_table(result),
+        Block('heading', 'All metrics (SI values, shown scaled)'),
+        metrics_table(result),
+    ]
     if result.not_computed:
         blocks += [
             Block('heading', 'Not computed'),
@@ -140,8 +203,7 @@ def report_blocks(
     if plots:
         blocks.append(Block('heading', 'Plots'))
         for name, path in plots.items():
-            rel = path.resolve().relative_to(base.resolve()) if path.is_absolute() else path
-            blocks.append(Block('image', name, rows=((rel.as_posix(),),)))
+            blocks.append(Block('image', name, rows=((relative_link(path, base),),)))
     return blocks
 
 

@@ -102,6 +102,9 @@ class RunData:
         Absolute time [ns] of ``t_s = 0``.
     source
         Where the data came from (bag path or ``'arrays'``).
+    clock
+        ``'lockstep'`` (sim time, one sample per step: the sample period is exact),
+        ``'realtime'``, or '' if unknown (from the bag's ``custom_data``).
     """
 
     t_s: FloatArray
@@ -124,6 +127,7 @@ class RunData:
     notes: tuple[str, ...] = ()
     t0_ns: int = 0
     source: str = 'arrays'
+    clock: str = ''
 
     def __post_init__(self) -> None:
         n = self.t_s.shape[0] if self.t_s.ndim == 1 else -1
@@ -207,6 +211,7 @@ class RunData:
         controller: str = '',
         experiment: str = '',
         notes: tuple[str, ...] = (),
+        clock: str = '',
     ) -> RunData:
         """Build a run from arrays already aligned to ``t_s`` (tests, batch simulations).
 
@@ -242,4 +247,5 @@ class RunData:
             controller=controller,
             experiment=experiment,
             notes=notes,
+            clock=clock,
         )

@@ -6,12 +6,14 @@ All have ``source: 'sensors'`` (they come from the recorded commands, status and
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from positioner_description import Stage
 
 from . import metrics as m
+from .experiments import KIND_WORDS, span_text
 from .rundata import RunData, StreamTiming
 from .types import Metric, NotComputed
 
@@ -160,10 +162,25 @@ def _timing(sensors: StreamTiming | None, commands: StreamTiming | None, out: Ou
     _latency('receive_latency', receive, out, 'no receive times')
 
 
+def _whole_run(metric: Metric, run: RunData) -> Metric:
+    """The metric with its window said in words and span: the whole run."""
+    start, end = (float(run.t_s[0]), float(run.t_s[-1])) if run.n else (0.0, 0.0)
+    words = KIND_WORDS['run'] + metric.window.removeprefix('run')
+    return replace(
+        metric,
+        window=f'{words}: {span_text(start, end)}',
+        window_start_s=start,
+        window_end_s=end,
+    )
+
+
 def run_level_metrics(run: RunData, stage: Stage) -> Outcome:
-    """Power peak, saturation, adaptive norms (start/end/max), loop timing, latency."""
+    """Power peak, saturation, adaptive norms (start/end/max), loop timing, latency.
+
+    Every one is taken over the whole run (its window says so, with the span).
+    """
     out: Outcome = ([], [])
     _power_and_saturation(run, stage, out)
     _adaptive(run, out)
     _timing(run.sensors_timing, run.commands_timing, out)
-    return out
+    return [_whole_run(x, run) for x in out[0]], out[1]

@@ -22,9 +22,12 @@ class Metric:
     source
         ``'sensors'``: from the estimate / recorded commands; ``'truth'``: against ground truth.
     window
-        The time window used, with its span.
+        The time window used in words, with its span, e.g. ``steady state (final hold), last
+        2 s: t = 3.000 .. 5.000 s`` or ``whole run: t = 0.000 .. 5.000 s``.
     compare, rel_tol
         How ours is judged against ``paper``: ``'at_most'`` or ``'close'`` (within rel_tol).
+    window_start_s, window_end_s
+        The window's span [s] in run time (None if unknown, e.g. an older metrics.json).
     """
 
     name: str
@@ -35,6 +38,8 @@ class Metric:
     window: str = ''
     compare: str | None = None
     rel_tol: float = 0.25
+    window_start_s: float | None = None
+    window_end_s: float | None = None
 
     @property
     def ratio(self) -> float | None:
@@ -86,12 +91,30 @@ class MetricsResult:
         found = self.get(name, source)
         return None if found is None else found.value
 
+    def windows(self) -> list[dict[str, Any]]:
+        """Each distinct window once: its text, span [s] and the metric names computed on it."""
+        found: dict[str, dict[str, Any]] = {}
+        for x in self.metrics:
+            entry = found.setdefault(
+                x.window,
+                {
+                    'window': x.window,
+                    'start_s': x.window_start_s,
+                    'end_s': x.window_end_s,
+                    'metrics': [],
+                },
+            )
+            if x.name not in entry['metrics']:
+                entry['metrics'].append(x.name)
+        return list(found.values())
+
     def to_dict(self) -> dict[str, Any]:
         """The metrics.json layout."""
         return {
             'experiment': self.experiment,
             'controller': self.controller,
             'metrics': [asdict(x) for x in self.metrics],
+            'windows': self.windows(),
             'not_computed': [asdict(x) for x in self.not_computed],
             'notes': list(self.notes),
             'run': self.run,

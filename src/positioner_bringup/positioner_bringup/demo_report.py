@@ -1,17 +1,18 @@
 """The demo's combined report: the paper's three experiments, our metrics next to its figures.
 
 ``runs/<UTC time>-demo/`` holds one run folder per experiment and ``report.md`` (pure, no
-rclpy).
+rclpy). Its links (each run's report and plots) are relative to ``report.md``, so they resolve
+wherever the folder is and whatever the working directory was.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from positioner_analysis.outputs import make_run_dir
+from positioner_analysis.report import relative_link
 from positioner_bringup.experiment import ExperimentResult
 
 FIGURES = {
@@ -26,6 +27,8 @@ EXTRA = {
     'y_sine': ('y_max_tracking_error', 'y_tracking_lag'),
     'spiral': ('contour_max_error',),
 }
+START_PEAKS = ('x_start_peak_error', 'y_start_peak_error', 'z_start_peak_error')
+"""The take-off transient, shown for every experiment."""
 SCALE = {'m': (1e6, 'um'), 'W': (1e3, 'mW'), 's': (1.0, 's'), 'rad': (1e3, 'mrad')}
 
 
@@ -70,10 +73,10 @@ def _rows(result: ExperimentResult) -> list[str]:
         for m in result.metrics.get('metrics', [])
         if m.get('paper') is not None and m['source'] == 'sensors'
     ]
-    names += [n for n in EXTRA.get(result.request.name, ()) if n not in names]
+    names += [n for n in (*EXTRA.get(result.request.name, ()), *START_PEAKS) if n not in names]
     lines = [
-        '| metric | ours (estimate) | ours (true pose) | paper | vs paper |',
-        '| --- | --- | --- | --- | --- |',
+        '| metric | ours (estimate) | ours (true pose) | paper | vs paper | window |',
+        '| --- | --- | --- | --- | --- | --- |',
     ]
     for name in names:
         ours, truth = _metric(result, name, 'sensors'), _metric(result, name, 'truth')
@@ -86,7 +89,7 @@ def _rows(result: ExperimentResult) -> list[str]:
         lines.append(
             f'| {name} | {_fmt(ours_v, unit)} | '
             f'{_fmt(truth_v, unit)} | {_fmt(ref.get("paper"), unit)} '
-            f'| {_verdict(ours)} |'
+            f'| {_verdict(ours)} | {ref.get("window") or "-"} |'
         )
     return lines
 
@@ -110,7 +113,7 @@ def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s:
             f'{r.sim_s:.2f} s | {r.wall_s:.1f} s | {rate} |'
         )
     for r in results:
-        rel = Path(os.path.relpath(r.run_dir, folder))
+        rel = relative_link(r.run_dir, folder)
         lines += [
             '',
             f'## {r.request.name}',

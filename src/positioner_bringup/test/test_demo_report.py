@@ -1,0 +1,75 @@
+"""The demo's combined report: links relative to report.md, every metric with its window."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from positioner_bringup.demo_report import write_demo_report
+from positioner_bringup.experiment import ExperimentRequest, ExperimentResult
+
+MD_LINK = re.compile(r'\]\(([^)]+)\)')
+START = 'start (take-off and settling), first 3 s: t = 0.000 .. 3.000 s'
+STEADY = 'steady state (final hold), last 2 s: t = 3.000 .. 5.000 s'
+
+
+def metric(name: str, value: float, window: str, paper: float | None = None) -> dict[str, Any]:
+    return {
+        'name': name,
+        'unit': 'm',
+        'value': value,
+        'paper': paper,
+        'source': 'sensors',
+        'window': window,
+        'compare': 'at_most' if paper is not None else None,
+    }
+
+
+def finished(run_dir: Path) -> ExperimentResult:
+    """A finished z_ramp run folder with its report and two plots."""
+    (run_dir / 'plots').mkdir(parents=True)
+    for name in ('report.md', 'plots/pose.png', 'plots/tracking_error.png'):
+        (run_dir / name).write_bytes(b'x')
+    metrics = {
+        'metrics': [
+            metric('xy_steady_state_error_max', 3e-6, STEADY, 8e-6),
+            metric('z_start_peak_error', 130e-6, START),
+        ]
+    }
+    return ExperimentResult(
+        run_dir, run_dir / 'report.md', metrics, 1.0, 1.0, 5.0, 1000.0, ExperimentRequest('z_ramp')
+    )
+
+
+@pytest.mark.parametrize('absolute', [False, True])
+def test_demo_report_links_resolve_from_the_report_wherever_the_shell_is(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, absolute: bool
+) -> None:
+    shell = tmp_path / 'shell'
+    shell.mkdir()
+    monkeypatch.chdir(shell)
+    folder = (tmp_path if absolute else Path('..')) / 'lab' / 'runs' / '20250101T000000Z-demo'
+    run = finished(folder / '20250101T000001Z-z_ramp')
+    report = write_demo_report(folder, [run], 10.0)
+    links = MD_LINK.findall(report.read_text('utf8'))
+    assert len(links) == 3
+    for link in links:
+        assert not Path(link).is_absolute()
+        assert (report.parent / link).is_file(), f'{link} does not resolve from {report.parent}'
+
+
+@pytest.mark.parametrize(
+    'row',
+    [
+        f'| xy_steady_state_error_max | 3 um | - | 8 um | meets | {STEADY} |',
+        f'| z_start_peak_error | 130 um | - | - | - | {START} |',
+    ],
+)
+def test_demo_report_rows_say_their_window_and_show_the_start_transient(
+    tmp_path: Path, row: str
+) -> None:
+    report = write_demo_report(tmp_path, [finished(tmp_path / 'run')], 10.0)
+    assert row in report.read_text('utf8')
