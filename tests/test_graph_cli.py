@@ -41,7 +41,8 @@ def _one_line_error(result: object, *needles: str) -> None:
         (['run', 'z_ramp', '--param', 'nonode.x=1'], ['unknown node']),
         (['run', 'z_ramp', '--stage', 'driver', '--clock', 'lockstep'], ['realtime']),
         (['run', 'hold'], ['--duration']),
-        (['run', 'z_ramp', '--topology', 'composed', '--clock', 'realtime'], ['lockstep only']),
+        (['run', 'z_ramp', '--clock', 'realtime', '--param', 'loop.stage=moon'], ['loop.stage']),
+        (['run', 'z_ramp', '--topology', 'processes', '--param', 'loop.stage=sim'], ['loop']),
         (['run', 'z_ramp', '--cpus', '1-x'], ['--cpus', "cpu_affinity '1-x'"]),
     ],
 )

@@ -26,9 +26,41 @@ from positioner_bringup.processes import (
 from positioner_runtime.affinity import AFFINITY_PARAMETER, parse_cpu_list
 
 TOPOLOGIES = ('processes', 'composed')
+"""``processes``: one process per node over DDS (splits across processes or hosts; slower).
+``composed``: the loop host (:data:`HOSTED` in one process, one loop), the trajectory and the
+recorder as their own processes."""
+HOSTED = ('sim', 'driver', 'pose_estimator', 'controller')
+"""The nodes the loop host (node ``loop``) builds in its process when they are in the graph."""
+
+
+def default_topology(clock: str) -> str:
+    """The topology of a run that names none: the loop host (``composed``) in real time, one
+    process per node in lockstep."""
+    return 'composed' if clock == 'realtime' else 'processes'
+
+
 CLOCKS = ('lockstep', 'realtime')
 STAGES = ('sim', 'driver')
 CONTROLLERS = ('asmc', 'pid', 'smc')
+
+LOOP_TOPICS: Mapping[str, tuple[str, ...]] = {
+    'sim': (
+        '/positioner/sensors',
+        '/positioner/state',
+        '/positioner/coil_currents',
+        '/positioner/controller/status',
+        '/positioner/sim/true_state',
+    ),
+    'driver': (
+        '/positioner/sensors',
+        '/positioner/state',
+        '/positioner/coil_currents',
+        '/positioner/controller/status',
+        '/positioner/driver/status',
+    ),
+}
+"""What the loop host publishes and the recorder records, by stage: the host waits for their
+subscribers before its first sample."""
 
 RECORDED_TOPICS: tuple[str, ...] = (
     '/positioner/sensors',
@@ -115,6 +147,14 @@ NODES: Mapping[str, NodeSpec] = {
             'PlayerNode',
             'player.yaml',
         ),
+        NodeSpec(
+            'loop',
+            'positioner_bringup',
+            'loop',
+            'positioner_bringup.loop_node',
+            'LoopHost',
+            'loop.yaml',
+        ),
     )
 }
 """Every node the runner knows, by key (= node name = params file stem)."""
@@ -196,7 +236,7 @@ class GraphPlan:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         doc = {
             key: {'ros__parameters': dict(self.parameters.get(key, {}))}
-            for key in self.nodes
+            for key in (*self.nodes, *self.hosts)
             if self.parameters.get(key)
         }
         self.overrides_path.write_text(
@@ -207,8 +247,30 @@ class GraphPlan:
         return self.overrides_path
 
     def params_files(self, key: str) -> tuple[Path, ...]:
-        """The node's params file, its extras, then the run's overrides (last wins)."""
-        return (NODES[key].params_path, *self.extra_params_files.get(key, ()), self.overrides_path)
+        """The node's params file, its extras, then the run's overrides (last wins); for the
+        loop host (``loop``) its own file, then those of every node it hosts."""
+        own = (NODES[key].params_path, *self.extra_params_files.get(key, ()))
+        if key == 'loop':
+            for hosted in self.hosted:
+                own += (NODES[hosted].params_path, *self.extra_params_files.get(hosted, ()))
+        return (*own, self.overrides_path)
+
+    @property
+    def hosted(self) -> tuple[str, ...]:
+        """The nodes the loop host builds (composed), the stage first; () with processes."""
+        if self.topology != 'composed':
+            return ()
+        return tuple(k for k in HOSTED if k in self.nodes)
+
+    @property
+    def hosts(self) -> tuple[str, ...]:
+        """``('loop',)`` when the plan has a loop host, else ()."""
+        return ('loop',) if self.hosted else ()
+
+    @property
+    def processes(self) -> tuple[str, ...]:
+        """The processes to start, in order: every node not hosted, then the loop host."""
+        return (*(k for k in self.nodes if k not in self.hosted), *self.hosts)
 
     def to_json(self) -> str:
         """The plan as JSON (read by :mod:`positioner_bringup.composed_node`)."""
@@ -268,13 +330,6 @@ def plan_graph(
         raise GraphError('the driver stage runs on its own sample clock: use --clock realtime')
     if stage != 'driver' and rate_hz is not None:
         raise GraphError('--rate sets the driver stage loop; the sim stage has sim.rate_hz')
-    if topology == 'composed' and clock == 'realtime':
-        # the trajectory node streams wall-clock setpoints from its own loop, which cannot
-        # share the one thread with the stage's loop
-        raise GraphError(
-            'the composed topology runs lockstep only; use --topology processes '
-            'for --clock realtime'
-        )
     sim_time = clock == 'lockstep'
     params: dict[str, dict[str, ParamValue]] = {
         'recorder': {
@@ -320,6 +375,12 @@ def plan_graph(
     # wall-clock timers (topic discovery, flush) even in lockstep; the analysis uses the
     # messages' header stamps, which carry sim time
     params['recorder']['use_sim_time'] = False
+    if topology == 'composed':
+        params['loop'] = {
+            'stage': stage,
+            # every loop topic is recorded from its first sample
+            'wait_for_topics': list(LOOP_TOPICS[stage]) if record else [''],
+        }
     for key, values in (overrides or {}).items():
         if key not in params:
             raise GraphError(

@@ -1,5 +1,6 @@
 """Running a :class:`~positioner_bringup.graph.GraphPlan`: :class:`ProcessGraph` starts it as one
-process per node (:mod:`processes`) or as one composed process (:mod:`composed_node`), watches
+process per node (:mod:`processes`), or (composed) as the loop host (:mod:`loop_node`: the stage,
+pose_estimator and controller in one process) plus the trajectory and recorder processes, watches
 sim time (:class:`ClockMonitor`), and stops everything, the recorder last so the bag is always
 closed. The plan itself (:func:`~positioner_bringup.graph.plan_graph`) is pure data in
 :mod:`positioner_bringup.graph`.
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import os
 import re
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -48,26 +48,26 @@ class ProcessGraph:
     # ------------------------------------------------------------------ start
     def start(self, ready_timeout_s: float = 60.0) -> ProcessGraph:
         self.plan.write_overrides()
-        if self.plan.topology == 'composed':
-            self._start_composed(ready_timeout_s)
-        else:
-            # all but the last node start together (Python + rclpy start-up dominates); the
-            # last one (controller) completes the lockstep sim's peers once the recorder
-            # records the stage's sensors, so the bag has the loop from its first sample
-            *first, last = self.plan.nodes
-            for key in first:
-                self._start_node(key)
-            for key in first:
-                self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
-            if 'recorder' in self.processes:
-                # its subscription's side of the match (the subscription alone is not enough)
-                self.processes['recorder'].wait_for_matches(
-                    '/positioner/sensors', 'publisher', 1, timeout_s=ready_timeout_s
-                )
-            self._start_node(last)
-            self.processes[last].wait_for_log('ready', timeout_s=ready_timeout_s)
-            if self.plan.stage_node == 'driver' and 'trajectory' in self.processes:
-                self._wait_for_closed_loop(LOOP_CLOSED_TIMEOUT_S)
+        # all but the last process start together (Python + rclpy start-up dominates); the
+        # last one (controller, or the loop host) completes the loop once the recorder
+        # records the stage's sensors (the loop host waits for the recorder itself), so the
+        # bag has the loop from its first sample
+        *first, last = self.plan.processes
+        for key in first:
+            self._start_node(key)
+        for key in first:
+            self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
+        if 'recorder' in self.processes and not self.plan.hosted:
+            # its subscription's side of the match (the subscription alone is not enough)
+            self.processes['recorder'].wait_for_matches(
+                '/positioner/sensors', 'publisher', 1, timeout_s=ready_timeout_s
+            )
+        self._start_node(last)
+        self.processes[last].wait_for_log(
+            'loop ready' if last == 'loop' else 'ready', timeout_s=ready_timeout_s
+        )
+        if self.plan.stage_node == 'driver' and 'trajectory' in self.processes:
+            self._wait_for_closed_loop(LOOP_CLOSED_TIMEOUT_S)
         return self
 
     def _wait_for_closed_loop(self, timeout_s: float) -> None:
@@ -97,19 +97,10 @@ class ProcessGraph:
         )
         self.processes[key] = proc.start()
 
-    def _start_composed(self, timeout_s: float) -> None:
-        self.plan.log_dir.mkdir(parents=True, exist_ok=True)
-        plan_file = self.plan.log_dir / 'composed_plan.json'
-        plan_file.write_text(self.plan.to_json(), 'utf8')
-        proc = NodeProcess(
-            'positioner_bringup',
-            'composed',
-            label='composed',
-            command=[sys.executable, '-m', 'positioner_bringup.composed_node', str(plan_file)],
-            log_dir=self.plan.log_dir,
-        )
-        self.processes['composed'] = proc.start()
-        proc.wait_for_log('composed ready', timeout_s=timeout_s)
+    @property
+    def stage_process(self) -> NodeProcess:
+        """The process that runs the loop: the loop host, else the stage's own process."""
+        return self.processes.get('loop') or self.processes[self.plan.stage_node]
 
     # ------------------------------------------------------------------ run
     def run(self, progress: Progress | None = None) -> float:
@@ -119,7 +110,7 @@ class ProcessGraph:
         dies, or if sim time stands still for :data:`STALL_S`.
         """
         target = self.plan.duration_s + TAIL_S
-        stage = self.processes.get('composed') or self.processes[self.plan.stage_node]
+        stage = self.stage_process
         t0 = time.monotonic()
         last_change, last_seen, next_report = t0, -1.0, t0
         while True:
@@ -154,15 +145,15 @@ class ProcessGraph:
 
     def loop_rate_hz(self) -> float | None:
         """Samples per wall second the stage reported at its end ('sim done: ... samples/s')."""
-        proc = self.processes.get('composed') or self.processes.get(self.plan.stage_node)
+        proc = self.processes.get('loop') or self.processes.get(self.plan.stage_node)
         if proc is None:
             return None
         match = re.search(r'\(([0-9.]+) samples/s\)', proc.log_text())
         return float(match.group(1)) if match else None
 
     def _sim_time(self) -> float:
-        if self.plan.topology == 'composed':
-            return _last_progress(self.processes['composed'].log_path)
+        if self.plan.hosted:
+            return _last_progress(self.processes['loop'].log_path)
         if self._monitor is None:
             self._monitor = ClockMonitor(self.plan.clock == 'lockstep')
         return self._monitor.poll()
@@ -171,7 +162,7 @@ class ProcessGraph:
         """Driver stage: the driver's logged state changes so far (``ARMED -> LANDING: ...``)."""
         from positioner_driver.safety import STATE_LOG
 
-        proc = self.processes.get('driver')
+        proc = self.processes.get('loop') or self.processes.get('driver')
         text = proc.log_text() if proc is not None else ''
         return [
             line.split(STATE_LOG, 1)[1].strip()
@@ -194,12 +185,14 @@ class ProcessGraph:
         """Driver stage: stop the loop's other nodes first, so the driver's watchdog lands the
         platen (controlled ramp) before the driver stops; the bag records the landing (sensors,
         truth, driver status) but no states, so the analysis windows end before it."""
-        driver = self.processes.get('driver')
+        driver = self.processes.get('loop') or self.processes.get('driver')
         if driver is None or not driver.is_running():
             return
         for key in ('trajectory', 'pose_estimator', 'controller'):
             if key in self.processes:
                 self.processes[key].stop()
+        if 'loop' in self.processes:
+            return  # the loop host lands the platen itself when it is stopped
         deadline = time.monotonic() + DRIVER_WATCHDOG_S + LANDING_WAIT_S
         while time.monotonic() < deadline and driver.is_running():
             changes = self.driver_transitions()
@@ -231,14 +224,14 @@ class ProcessGraph:
                 'trajectory',
                 'controller',
                 'pose_estimator',
-                'composed',
+                'loop',
                 'recorder',
             )
             if k in self.processes
         ]
         for key in order:
             codes[key] = self.processes[key].stop(
-                sigint_timeout_s=10.0 if key in ('recorder', 'composed') else 5.0
+                sigint_timeout_s=10.0 if key in ('recorder', 'loop') else 5.0
             )
         return codes
 
@@ -260,7 +253,7 @@ PROGRESS_PREFIX = 'PROGRESS t='
 
 
 def _last_progress(log_path: Path) -> float:
-    """The newest ``PROGRESS t=<s>`` the composed process logged (0 before the first)."""
+    """The newest ``PROGRESS t=<s>`` the loop host logged (0 before the first)."""
     try:
         with log_path.open('rb') as fh:
             fh.seek(max(0, os.path.getsize(log_path) - 4096))

@@ -248,7 +248,8 @@ class LoopHost(Node):
             else:
                 driver_node.trigger_activate()
         self.get_logger().info('driver ready')
-        spin_while_ok(executor)
+        # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main
+        spin_while_ok(executor, until=lambda: bool(getattr(driver_node, 'finished', False)))
 
     def _hand_over(self, sensors: SensorReadings) -> None:
         """Driver loop thread: keep the newest sample, wake the executor."""
@@ -323,7 +324,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     return spin_until_shutdown(
         host.nodes,
-        executor=make_executor(),
+        # the driver's samples wake the executor through a guard condition, which the
+        # EventsExecutor does not support
+        executor=make_executor('single' if host.stage_kind == 'driver' else 'events'),
         work=host.run,
         on_shutdown=on_shutdown,
         # the driver's loop thread applies the driver's own realtime_priority

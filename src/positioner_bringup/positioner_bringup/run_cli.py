@@ -29,12 +29,13 @@ from positioner_bringup.graph import (
     DRIVER_RATE_HZ,
     STAGES,
     TOPOLOGIES,
+    default_topology,
     parse_overrides,
 )
 
 DEMO_TOPOLOGY = 'composed'
-"""The demo's topology: in one process a round trip never leaves the process (in-process
-delivery), several times faster in lockstep than a process per node (docs/development.md)."""
+"""The demo's topology: the loop host (the stage, pose_estimator and controller in one loop),
+several times faster in lockstep than a process per node (docs/development.md)."""
 
 
 def _sigterm_as_interrupt() -> None:
@@ -74,7 +75,7 @@ def _seed(text: str) -> int:
     return value
 
 
-def _add_graph_args(parser: argparse.ArgumentParser, topology: str = 'processes') -> None:
+def _add_graph_args(parser: argparse.ArgumentParser, topology: str | None = None) -> None:
     parser.add_argument(
         '--controller', choices=CONTROLLERS, default='asmc', help='control law (default asmc)'
     )
@@ -82,7 +83,11 @@ def _add_graph_args(parser: argparse.ArgumentParser, topology: str = 'processes'
         '--topology',
         choices=TOPOLOGIES,
         default=topology,
-        help=f'one process per node, or all in one (default {topology})',
+        help='composed: the loop host (stage, pose_estimator, controller in one loop) with the '
+        'trajectory and recorder; processes: one process per node over DDS (slower; splits '
+        'across processes or hosts) (default '
+        + (topology or 'composed with --clock realtime, else processes')
+        + ')',
     )
     parser.add_argument(
         '--clock',
@@ -149,7 +154,7 @@ def _request(args: argparse.Namespace, name: str, **extra: Any) -> ExperimentReq
     return ExperimentRequest(
         name=name,
         controller=args.controller,
-        topology=args.topology,
+        topology=args.topology or default_topology(args.clock),
         clock=args.clock,
         seed=args.seed,
         cpus=args.cpus,
