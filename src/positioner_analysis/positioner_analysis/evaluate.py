@@ -8,7 +8,8 @@
                   last 2 s: t = 3.000 .. 5.000 s", "compare": "at_most", "rel_tol": 0.25,
                   "window_start_s": 3.0, "window_end_s": 5.0}, ...],
      "windows": [{"window": "steady state (final hold), last 2 s: t = 3.000 .. 5.000 s",
-                  "start_s": 3.0, "end_s": 5.0, "metrics": ["xy_steady_state_error_max", ...]},
+                  "start_s": 3.0, "end_s": 5.0, "sources": ["sensors"],
+                  "metrics": ["xy_steady_state_error_max", ...]},
                  ...],
      "not_computed": [{"name": ..., "source": ..., "reason": ...}],
      "notes": ["/positioner/sim/true_state is not in the bag: ..."], "run": "<bag path>"}

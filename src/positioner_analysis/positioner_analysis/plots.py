@@ -18,7 +18,7 @@ from matplotlib.ticker import ScalarFormatter
 from positioner_description import Stage, load_stage
 
 from .errors import MissingDataError
-from .experiments import experiment_spec
+from .experiments import KIND_WORDS, experiment_spec, resolve_window
 from .metrics import STAMP_RESOLUTION_S as NS
 from .metrics import coil_powers
 from .report import format_value
@@ -69,11 +69,42 @@ def plot_pose(run: RunData, path: Path) -> Path:
     return _save(fig, path)
 
 
+def metric_windows(run: RunData) -> dict[str, tuple[str, float, float]]:
+    """``start`` and ``main`` (the experiment's main window) as (words, start [s], end [s]).
+
+    Marked on the tracking-error plot, so the plot shows which span the metrics cover.
+    """
+    spec = experiment_spec(run.experiment)
+    found: dict[str, tuple[str, float, float]] = {}
+    for key, window in (('start', spec.start_window), ('main', spec.main_window)):
+        try:
+            win = resolve_window(run, window)
+        except MissingDataError:
+            continue
+        found[key] = (window.describe(), win.start_s, win.end_s)
+    return found
+
+
+def _mark_windows(ax: Axes, windows: dict[str, tuple[str, float, float]]) -> None:
+    """The main window shaded (unless it is the whole run), the end of the start window."""
+    if 'main' in windows and windows['main'][0] != KIND_WORDS['run']:
+        words, start, end = windows['main']
+        ax.axvspan(start, end, color='tab:green', alpha=0.12, lw=0, label=words)
+    if 'start' in windows:
+        words, _, end = windows['start']
+        ax.axvline(end, color='tab:orange', ls=':', lw=1.2, label=f'end of {words}')
+
+
 def plot_tracking_error(run: RunData, path: Path) -> Path:
-    """Per-axis tracking error (pose - setpoint) from the estimate and the truth."""
+    """Per-axis tracking error (pose - setpoint) from the estimate and the truth.
+
+    The metric windows (:func:`metric_windows`) are marked.
+    """
     s = _stride(run)
     fig, axes = _six(f'{run.experiment or "run"}: tracking error')
+    windows = metric_windows(run)
     for a, ax in enumerate(axes):
+        _mark_windows(ax, windows)
         k, unit = _axis_scale(a, small=True)
         ax.plot(run.t_s[s], run.error('sensors')[s, a] * k, lw=0.8, label='estimate')
         if run.has_truth:

@@ -130,8 +130,10 @@ def start_table(result: MetricsResult) -> Block | None:
 
 
 def windows_table(result: MetricsResult) -> Block:
-    """Every window the metrics use: its words, span [s], length [s] and how many metrics."""
-    rows: list[tuple[str, ...]] = [('window', 'from [s]', 'to [s]', 'length [s]', 'metrics')]
+    """Every window the metrics use: words, span [s], length [s], sources, how many metrics."""
+    rows: list[tuple[str, ...]] = [
+        ('window', 'from [s]', 'to [s]', 'length [s]', 'sources', 'metrics')
+    ]
     for w in result.windows():
         start, end = w['start_s'], w['end_s']
         known = start is not None and end is not None
@@ -141,6 +143,7 @@ def windows_table(result: MetricsResult) -> Block:
                 f'{start:.3f}' if start is not None else '-',
                 f'{end:.3f}' if end is not None else '-',
                 f'{end - start:.3f}' if known else '-',
+                ', '.join(w['sources']),
                 str(len(w['metrics'])),
             )
         )

@@ -92,7 +92,7 @@ class MetricsResult:
         return None if found is None else found.value
 
     def windows(self) -> list[dict[str, Any]]:
-        """Each distinct window once: its text, span [s] and the metric names computed on it."""
+        """Each distinct window once: its text, span [s], sources and metric names taken on it."""
         found: dict[str, dict[str, Any]] = {}
         for x in self.metrics:
             entry = found.setdefault(
@@ -101,11 +101,13 @@ class MetricsResult:
                     'window': x.window,
                     'start_s': x.window_start_s,
                     'end_s': x.window_end_s,
+                    'sources': [],
                     'metrics': [],
                 },
             )
-            if x.name not in entry['metrics']:
-                entry['metrics'].append(x.name)
+            for key, item in (('sources', x.source), ('metrics', x.name)):
+                if item not in entry[key]:
+                    entry[key].append(item)
         return list(found.values())
 
     def to_dict(self) -> dict[str, Any]:

@@ -12,6 +12,7 @@ import pytest
 from positioner_analysis import AnalysisError, RunData, Window, compute_metrics
 from positioner_analysis.experiments import START, START_S
 from positioner_analysis.outputs import write_run_outputs
+from positioner_analysis.plots import metric_windows
 
 DT = 1e-3
 PEAK_Z_M = 130e-6
@@ -137,6 +138,7 @@ def test_metrics_json_lists_each_window_with_its_span_and_metrics(tmp_path: Path
     windows = {w['window']: w for w in data['windows']}
     start = windows[START_TEXT]
     assert (start['start_s'], start['end_s']) == (0.0, 3.0)
+    assert start['sources'] == ['sensors', 'truth']
     assert 'z_start_peak_error' in start['metrics']
     steady = windows['steady state (final hold), last 2 s: t = 8.000 .. 10.000 s']
     assert (steady['start_s'], steady['end_s']) == (8.0, 10.0)
@@ -151,9 +153,9 @@ def test_metrics_json_lists_each_window_with_its_span_and_metrics(tmp_path: Path
     [
         f'| z | 130 um | 65 um | {START_TEXT} |',
         f'| y | 20 um | 10 um | {START_TEXT} |',
-        f'| {START_TEXT} | 0.000 | 3.000 | 3.000 | 6 |',
+        f'| {START_TEXT} | 0.000 | 3.000 | 3.000 | sensors, truth | 6 |',
         '| steady state (final hold), last 2 s: t = 8.000 .. 10.000 s | 8.000 | 10.000 | 2.000 |',
-        '| whole run: t = 0.000 .. 10.000 s | 0.000 | 10.000 | 10.000 |',
+        '| whole run: t = 0.000 .. 10.000 s | 0.000 | 10.000 | 10.000 | sensors |',
     ],
 )
 def test_report_shows_the_start_transient_and_the_windows(tmp_path: Path, row: str) -> None:
@@ -172,3 +174,20 @@ def test_windows_with_non_positive_lengths_are_refused(kwargs: dict[str, float])
 
 def test_the_start_window_is_the_first_seconds_of_the_run() -> None:
     assert START.describe() == 'start (take-off and settling), first 3 s'
+
+
+@pytest.mark.parametrize(
+    ('experiment', 'main'),
+    [
+        ('z_ramp', ('steady state (final hold), last 2 s', 8.0, 10.0)),
+        ('hold', ('whole run', 0.0, 10.0)),
+    ],
+)
+def test_tracking_error_plot_marks_the_start_and_main_windows(
+    experiment: str, main: tuple[str, float, float]
+) -> None:
+    windows = metric_windows(take_off_run(experiment))
+    assert windows == {
+        'start': ('start (take-off and settling), first 3 s', 0.0, 3.0),
+        'main': main,
+    }
