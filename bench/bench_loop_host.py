@@ -70,11 +70,15 @@ def _figures(bag_dir: Path, stage: str, period_s: float) -> dict[str, Any]:
     fields = ('header.stamp.sec', 'header.stamp.nanosec', 'sample_index')
     sensors = topic_to_arrays(bag, '/positioner/sensors', fields)
     currents = topic_to_arrays(bag, '/positioner/coil_currents', fields)
-    sample_ns = dict(zip(sensors['sample_index'].tolist(), _stamp_ns(sensors).tolist()))
+    sample_ns = dict(
+        zip(sensors['sample_index'].tolist(), _stamp_ns(sensors).tolist(), strict=True)
+    )
     latency = np.array(
         [
             (stamp - sample_ns[index]) * 1e-9
-            for index, stamp in zip(currents['sample_index'].tolist(), _stamp_ns(currents))
+            for index, stamp in zip(
+                currents['sample_index'].tolist(), _stamp_ns(currents).tolist(), strict=True
+            )
             if index in sample_ns
         ]
     )
@@ -205,7 +209,11 @@ def run() -> list[dict[str, Any]]:
     """Every case of :data:`CASES` with the recorder and a 500 Hz outside setpoint node."""
     rows: list[dict[str, Any]] = []
     for label, topology, stage, hog in CASES:
-        rows += _rows(label, measure(topology, stage, hog))
+        try:
+            rows += _rows(label, measure(topology, stage, hog))
+        except Exception as error:  # noqa: BLE001 - one case failing leaves the others
+            note = f'{type(error).__name__}: {error}'[:200]
+            rows.append({'name': label, 'value': 'FAILED', 'unit': '', 'target': '', 'note': note})
     return rows
 
 

@@ -76,9 +76,10 @@ def test_spiral_contour_rms_error_is_at_most_the_papers() -> None:
 
 
 @pytest.mark.parametrize('topology', ['composed'])
-def test_composed_topology_runs_the_z_ramp_to_the_same_floors(topology: str) -> None:
+def test_the_loop_host_runs_the_lockstep_z_ramp_to_the_same_floors(topology: str) -> None:
     folder = _run('z_ramp', '--topology', topology)
     _assert_run_folder(folder)
+    assert (folder / 'logs' / 'loop.log').is_file()  # the stage, estimator, controller: one loop
     assert metric(folder, 'xy_steady_state_error_max') <= 8e-6
     power = metric(folder, 'hover_coil_power')
     assert abs(power - PAPER_HOVER_POWER_W) <= 0.10 * PAPER_HOVER_POWER_W

@@ -27,6 +27,7 @@ from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
 from positioner_description.topics import SETPOINT, SIM_TRUE_STATE
 from positioner_msgs.msg import PlatenState, Setpoint
+from positioner_runtime.affinity import format_cpu_list
 from positioner_runtime.executor_node import make_executor, spin_until
 from positioner_runtime.qos_node import qos_from_spec
 from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
@@ -173,3 +174,37 @@ def test_positioner_run_z_ramp_in_real_time_runs_on_the_loop_host() -> None:
     assert logs == ['loop.log', 'recorder.log', 'trajectory.log'], logs
     assert 'loop done: sim' in (folder / 'logs' / 'loop.log').read_text('utf8')
     assert metric(folder, 'xy_steady_state_error_max', 'truth') <= 8e-6  # the paper's +-8 um
+
+
+CPUS = sorted(os.sched_getaffinity(0))
+
+
+@pytest.mark.parametrize(
+    ('extra', 'lines'),
+    [
+        (
+            {
+                'sim': {'clock_mode': 'realtime', 'cpu_affinity': str(CPUS[0])},
+                'controller': {'cpu_affinity': str(CPUS[-1])},
+            },
+            [f'process pinned to CPU {format_cpu_list({CPUS[0], CPUS[-1]})}'],
+        ),
+        (
+            {
+                'sim': {'clock_mode': 'realtime', 'realtime_priority': 3},
+                'controller': {'realtime_priority': 7},
+            },
+            ['loop thread: realtime_priority 7', 'loop thread: SCHED_FIFO real-time priority 7'],
+        ),
+    ],
+)
+def test_the_host_applies_the_scheduling_its_components_ask_for(
+    start_node: Callable[..., NodeProcess], tmp_path: Path, extra: dict[str, Any], lines: list[str]
+) -> None:
+    """Pinned to every CPU any component names; the loop thread at the highest priority (or the
+    one-line refusal where SCHED_FIFO is not permitted)."""
+    host = _start_host(start_node, tmp_path, 'sim', extra)
+    deadline = time.monotonic() + 30.0
+    while not any(line in host.log_text() for line in lines) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert any(line in host.log_text() for line in lines), host.log_tail(20)

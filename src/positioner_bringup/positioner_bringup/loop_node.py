@@ -179,6 +179,8 @@ class LoopHost(Node):
     # -- the loops -------------------------------------------------------------------------
     def run(self, executor: Any) -> None:
         """The loop of the stage, until its duration (sim) or shutdown (driver)."""
+        if self.stage_kind == 'driver':
+            self.configure_driver()  # its publishers exist from configure on
         self.wait_for_subscribers(executor)
         self._started = time.monotonic()
         if self.stage_kind == 'driver':
@@ -236,8 +238,8 @@ class LoopHost(Node):
                 sim_node.stats['setpoint_timeouts'] += 1
             self.drain(executor)  # the controller's setpoint callback too
 
-    def run_driver(self, executor: Any) -> None:
-        """Driver stage: its sample-clock thread hands each sample to this (executor) thread."""
+    def configure_driver(self) -> None:
+        """Driver stage, ``autostart``: configure (DAQ open, publishers, sample-clock thread)."""
         driver_node = self.stage
         self._guard = self.create_guard_condition(self._on_driver_sample)
         driver_node.on_sample = self._hand_over
@@ -245,8 +247,13 @@ class LoopHost(Node):
             driver_node.trigger_configure()
             if driver_node.driver is None:
                 self.get_logger().error('autostart: configure failed; staying unconfigured')
-            else:
-                driver_node.trigger_activate()
+
+    def run_driver(self, executor: Any) -> None:
+        """Driver stage: its sample-clock thread hands each sample to this (executor) thread;
+        ``autostart`` activates (arms) once the recorder is matched."""
+        driver_node = self.stage
+        if driver_node.get_parameter('autostart').value and driver_node.driver is not None:
+            driver_node.trigger_activate()
         self.get_logger().info('driver ready')
         # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main
         spin_while_ok(executor, until=lambda: bool(getattr(driver_node, 'finished', False)))
