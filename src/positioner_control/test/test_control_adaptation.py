@@ -159,3 +159,22 @@ def test_loading_a_malformed_estimates_file_is_rejected(
     path.write_text(content, encoding='utf-8')
     with pytest.raises(ConfigError):
         make_controller('asmc', stage).load(path)
+
+
+@pytest.mark.parametrize('kind', ['asmc', 'smc', 'pid'])
+def test_commands_not_applied_output_the_bias_and_wind_nothing_up(stage: Stage, kind: str) -> None:
+    waiting, fresh = make_controller(kind, stage), make_controller(kind, stage)
+    rest = np.array(stage.operating_pose)
+    rest[:3] += (3e-4, -2e-4, -1.9e-3)  # on the end stops, off the setpoint
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
+    for _ in range(2000):  # 2 s at 1 kHz waiting for the driver to arm
+        out = waiting.step(rest, np.zeros(6), setpoint, applied=False)
+        assert out.adaptation_frozen
+        assert np.array_equal(out.currents, nominal_model(stage).bias_currents)
+        assert np.allclose(out.tracking_error, rest - stage.operating_pose)
+    assert np.array_equal(waiting.estimates.wc0, np.zeros(6))
+    assert np.array_equal(waiting._integral, np.zeros(6))
+    first, reference = (
+        c.step(rest, np.zeros(6), setpoint, applied=True) for c in (waiting, fresh)
+    )
+    assert np.array_equal(first.currents, reference.currents)

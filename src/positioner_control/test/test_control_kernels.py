@@ -49,11 +49,12 @@ class Sample:
     setpoint: SetpointSample
     valid: bool
     frozen: bool
+    applied: bool = True
 
 
 def samples(stage: Stage, steps: int, seed: int) -> list[Sample]:
     """States around the operating pose whose spread cycles from quiet to far beyond the limits;
-    every 9th step invalid or NaN, adaptation frozen in blocks."""
+    every 9th step invalid or NaN, adaptation frozen in blocks, every 7th step not applied."""
     rng = np.random.default_rng(seed)
     spreads = (2e-6, 3e-5, 3e-4, 3e-3)
     out = []
@@ -66,7 +67,8 @@ def samples(stage: Stage, steps: int, seed: int) -> list[Sample]:
             pose[k % 6] = np.nan  # valid=True but not finite: must count as invalid
         target = stage.operating_pose + rng.normal(0.0, spread, 6)
         setpoint = SetpointSample(target, rng.normal(0.0, spread, 6), rng.normal(0.0, 0.1, 6))
-        out.append(Sample(pose, velocity, setpoint, valid, frozen=(k // 40) % 3 == 2))
+        frozen = (k // 40) % 3 == 2
+        out.append(Sample(pose, velocity, setpoint, valid, frozen, applied=k % 7 != 3))
     return out
 
 
@@ -102,7 +104,7 @@ def _reference_step(reference: Controller, sample: Sample) -> ControlOutput:
     valid = sample.valid and finite
     pose = sample.pose if valid else np.zeros(6)
     velocity = sample.velocity if valid else np.zeros(6)
-    return reference.step(pose, velocity, sample.setpoint, valid)
+    return reference.step(pose, velocity, sample.setpoint, valid, sample.applied)
 
 
 def _low_power(stage: Stage) -> Stage:
@@ -123,7 +125,9 @@ def test_the_compiled_step_matches_the_numpy_reference_in_every_regime(
     fast = make_controller(kind, plant, HARD)
     reference = ControllerOracle(kind, plant, HARD, 1e-3)
     seen = dict.fromkeys(
-        ('met', 'limited', 'power', 'coil', 'frozen', 'invalid', 'clamp', 'low', 'high'), 0
+        ('met', 'limited', 'power', 'coil', 'frozen', 'invalid', 'unapplied', 'clamp', 'low')
+        + ('high',),
+        0,
     )
     low, high = reference.adaptation.bu_gains[3:]  # the B_u0 projection's bounds
     worst = 0.0
@@ -131,7 +135,7 @@ def test_the_compiled_step_matches_the_numpy_reference_in_every_regime(
         fast.freeze(sample.frozen)
         reference.freeze(sample.frozen)
         out, ref = (
-            fast.step(sample.pose, sample.velocity, sample.setpoint, sample.valid),
+            fast.step(sample.pose, sample.velocity, sample.setpoint, sample.valid, sample.applied),
             (_reference_step(reference, sample)),
         )
         worst = max(worst, compare(out, ref), _state_difference(fast, reference))
@@ -141,11 +145,12 @@ def test_the_compiled_step_matches_the_numpy_reference_in_every_regime(
         seen['coil'] += bool(np.any(ref.coil_saturated))
         seen['frozen'] += sample.frozen and ref.adaptation_frozen
         seen['invalid'] += not (sample.valid and np.all(np.isfinite(sample.pose)))
+        seen['unapplied'] += not sample.applied and ref.adaptation_frozen
         seen['clamp'] += bool(np.any(np.abs(reference._integral) == HARD.pid_integral_limit[0]))
         seen['low'] += bool(np.any(reference.estimates.bu0 == low))
         seen['high'] += bool(np.any(reference.estimates.bu0 == high))
     assert worst <= RTOL
-    needed = ['met', 'limited', 'power', 'frozen', 'invalid']
+    needed = ['met', 'limited', 'power', 'frozen', 'invalid', 'unapplied']
     if power_limit == 'stage':  # the low limit leaves few unlimited steps to adapt or integrate
         needed += ['coil', *{'asmc': ['low', 'high'], 'smc': [], 'pid': ['clamp']}[kind]]
     assert all(seen[name] > 0 for name in needed), seen

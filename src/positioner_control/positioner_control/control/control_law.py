@@ -160,6 +160,7 @@ def control_law_step(
     kind: int,
     valid: bool,
     frozen: bool,
+    applied: bool,
     state: FloatArray,
     setpoint_pose: FloatArray,
     setpoint_velocity: FloatArray,
@@ -175,6 +176,8 @@ def control_law_step(
     SMC the same law on the frozen estimates; PID ``U = B_u0^-1 (ddX_d - Kp E - Ki int E -
     Kd dE)``. Then ``u = P U`` (eq. 9), the common-factor limiting around the bias (eq. 13),
     eq. 24 (ASMC, not limited, not ``frozen``) and the PID integrator (not limited; clamped).
+    While the commands are not ``applied`` the output is the bias currents (eq. 12) and
+    neither eq. 24 nor the integrator runs: nothing winds up before take-off (bumpless).
 
     Parameters
     ----------
@@ -186,6 +189,10 @@ def control_law_step(
         adaptation and integrator hold).
     frozen
         Adaptation frozen by the user (the ``freeze`` service): eq. 24 holds.
+    applied
+        False while the stage does not apply the commands (the driver not armed): E and S are
+        formed as usual, the output is the bias currents (eq. 12), and the estimates and the
+        PID integrator hold.
     state
         (2, 6) = (pose X [m, rad], velocity dX [m/s, rad/s]); zeroed in place when invalid.
     setpoint_pose, setpoint_velocity, setpoint_acceleration
@@ -245,7 +252,7 @@ def control_law_step(
         regressor[axes + k] = gap
     regressor[inputs - 1] = 1.0
     control = np.zeros(axes)
-    if valid and kind == KIND_PID:
+    if valid and applied and kind == KIND_PID:
         for i in range(axes):
             demand = (
                 setpoint_acceleration[i]
@@ -254,7 +261,7 @@ def control_law_step(
                 - gains[G_KD, i] * rate[i]
             )
             control[i] = demand / gains[G_BU_NOMINAL, i]
-    elif valid:
+    elif valid and applied:
         for i in range(axes):
             model = 0.0
             for j in range(inputs):
@@ -282,15 +289,15 @@ def control_law_step(
     code, scale = _limit(bias, control_currents, scalars, currents, coil_saturated)
     if code != OK:
         return code, 0.0, False, 0.0, (0.0, 0.0, 0.0, 0.0)
-    applied = np.empty(axes)
+    limited_control = np.empty(axes)
     for i in range(axes):
-        applied[i] = scale * control[i]
-        out[O_VIRTUAL + i] = gains[G_BIAS_CONTROL, i] + applied[i]
+        limited_control[i] = scale * control[i]
+        out[O_VIRTUAL + i] = gains[G_BIAS_CONTROL, i] + limited_control[i]
     limited = scale < 1.0
-    adapted = valid and kind == KIND_ASMC and not limited and not frozen
+    adapted = valid and applied and kind == KIND_ASMC and not limited and not frozen
     if adapted:
-        _adapt(surface, regressor, applied, gains, theta_gains, theta, bu0)
-    if valid and kind == KIND_PID and not limited:
+        _adapt(surface, regressor, limited_control, gains, theta_gains, theta, bu0)
+    if valid and applied and kind == KIND_PID and not limited:
         for i in range(axes):
             value = integral[i] + scalars[S_DT] * error[i]
             limit = gains[G_INTEGRAL_LIMIT, i]

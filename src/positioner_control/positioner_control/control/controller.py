@@ -188,12 +188,17 @@ class Controller:
         velocity: npt.ArrayLike,
         setpoint: SetpointSample,
         valid: bool = True,
+        applied: bool = True,
     ) -> ControlOutput:
         """One control period: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
         With ``valid`` False, or a non-finite pose or velocity, the pose is unknown: it is taken
         as zero, the output is the bias currents alone (eq. 12) and adaptation and the PID
-        integrator hold. One call of the compiled :func:`~.control_law.control_law_step`.
+        integrator hold. With ``applied`` False the stage does not apply the commands (e.g. the
+        driver not yet armed): E and S are formed from the pose, the output is the bias
+        currents (eq. 12) and the estimates and integrator hold, so that control starts from
+        the bias with nothing wound up once they are applied (a bumpless take-off). One call of
+        the compiled :func:`~.control_law.control_law_step`.
         """
         state = self._state
         state[0] = pose
@@ -204,6 +209,7 @@ class Controller:
             self._kind_code,
             bool(valid),
             self._user_frozen,
+            bool(applied),
             state,
             setpoint.pose,
             setpoint.velocity,

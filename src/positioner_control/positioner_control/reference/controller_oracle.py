@@ -42,34 +42,36 @@ class ControllerOracle(Controller):
         velocity: npt.ArrayLike,
         setpoint: SetpointSample,
         valid: bool = True,
+        applied: bool = True,
     ) -> ControlOutput:
         """The numpy step: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
-        With ``valid`` False the pose is unknown: the output is the bias currents alone
-        (eq. 12) and adaptation and the PID integrator hold.
+        With ``valid`` False the pose is unknown, with ``applied`` False the commands are not
+        applied: either way the output is the bias currents alone (eq. 12) and adaptation and
+        the PID integrator hold (E and S still from the given pose).
         """
         x = np.asarray(pose, dtype=np.float64)
         dx = np.asarray(velocity, dtype=np.float64)
-        if valid and self.kind == 'asmc':
+        if valid and applied and self.kind == 'asmc':
             return self._asmc_step(x, dx, setpoint)
         error = tracking_error(x, setpoint.pose)
         error_rate = dx - setpoint.velocity
         surface = sliding_surface(error, error_rate, self._gains['lambda_gain'])
         gap = self.model.gap_deviation(x)
-        if not valid:
+        if not (valid and applied):
             control = np.zeros(6)
         elif self.kind == 'pid':
             control = self._pid_control(error, error_rate, setpoint)
         else:
             control = self._sliding_mode_control(gap, dx, setpoint, error_rate, surface)
         result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
-        applied = result.scale * control
-        adapt = valid and not result.saturated and not self.frozen
+        limited_control = result.scale * control
+        adapt = valid and applied and not result.saturated and not self.frozen
         if adapt:
-            self.adaptation.update(surface, dx, gap, applied)
-        if valid and self.kind == 'pid' and not result.saturated:
+            self.adaptation.update(surface, dx, gap, limited_control)
+        if valid and applied and self.kind == 'pid' and not result.saturated:
             self._integrate(error)
-        return self._output(result, applied, error, surface, frozen=not adapt)
+        return self._output(result, limited_control, error, surface, frozen=not adapt)
 
     def _asmc_step(self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample) -> ControlOutput:
         """The ASMC period with the packed estimates (same law as the generic path, fewer ops).
