@@ -10,8 +10,9 @@ graph changes (a peer matched) wake no executor, so a wait for one must poll (``
 * :func:`spin_while_ok`: spin until rclpy shuts down (or a predicate holds).
 * :func:`spin_until_shutdown`: what every node's ``main()`` does after building its node(s):
   pin the process and raise the threads (:func:`apply_scheduling`), run the node's own loop
-  (``work``, default :func:`spin_while_ok`), then clean up whatever happened (Ctrl-C and an
-  external shutdown end it quietly with ``interrupted_status``).
+  (``work``, default :func:`spin_while_ok`), then clean up whatever happened (Ctrl-C, once or
+  twice, SIGTERM and an external shutdown end it quietly with ``interrupted_status``; an error
+  in a callback as one log line and :data:`ERROR_STATUS`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+import traceback
 from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 from rclpy.executors import ExternalShutdownException
@@ -31,6 +34,7 @@ from positioner_runtime.affinity import (
     apply_affinity_and_report,
     cpus_from_value,
 )
+from positioner_runtime.interrupts import StopOnce
 from positioner_runtime.scheduling import (
     DDS_PRIORITY_PARAMETER,
     PRIORITY_PARAMETER,
@@ -39,12 +43,14 @@ from positioner_runtime.scheduling import (
 )
 
 __all__ = [
+    'ERROR_STATUS',
     'SPIN_THREAD',
     'Spinner',
     'affinity_of_nodes',
     'apply_highest_priority',
     'apply_scheduling',
     'highest',
+    'log_error',
     'make_executor',
     'spin_for',
     'spin_until',
@@ -202,46 +208,82 @@ def spin_until_shutdown(
         The spinning thread's name in the log; None applies no scheduling here (a node that
         applies its own, like the driver). Otherwise :func:`apply_scheduling` runs first.
     interrupted_status
-        The exit status after KeyboardInterrupt or an external shutdown (both end quietly, as
+        The exit status after Ctrl-C, SIGTERM or an external shutdown (all end quietly, as
         does any error raised once rclpy is shut down: a publish racing the shutdown).
 
     Returns
     -------
     int
-        ``work``'s status, or ``interrupted_status``.
+        ``work``'s status, ``interrupted_status``, or :data:`ERROR_STATUS` after an error.
 
     Notes
     -----
-    The clean-up: ``on_shutdown``, the executor's shutdown, every node's ``destroy_node``,
-    ``rclpy.try_shutdown``. Any other exception (raised while rclpy is still up) propagates
-    after it.
+    The first SIGINT or SIGTERM shuts rclpy down (``try_shutdown``), which ends the loop
+    (never a KeyboardInterrupt inside a callback); any stop signal after it (a terminal's
+    Ctrl-C followed by ``ros2 launch``'s SIGINT) and any during the clean-up is ignored
+    (:class:`~positioner_runtime.interrupts.StopOnce`). An
+    exception raised in a callback or in ``work`` while rclpy is up ends the loop too: it is
+    logged as one error line (type, message, where), the clean-up runs, and the status is
+    :data:`ERROR_STATUS`; no traceback. The clean-up: ``on_shutdown`` (an error there is
+    logged the same way), the executor's shutdown, every node's ``destroy_node``,
+    ``rclpy.try_shutdown``.
     """
     spun = [nodes] if isinstance(nodes, Node) else list(nodes)
     executor = make_executor() if executor is None else executor
     for node in spun:
         executor.add_node(node)
     status = interrupted_status
-    try:
-        if thread_name is not None:
-            apply_scheduling(spun, thread_name)
-        result = (work if work is not None else spin_while_ok)(executor)
-        status = 0 if result is None else int(result)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        status = interrupted_status
-    except Exception:
-        if ok():
-            raise
-        # rclpy was shut down (SIGTERM) under a call in flight, e.g. a publish on the closed
-        # context: the end of the loop, not an error of the node
-        status = interrupted_status
-    finally:
+    with StopOnce(try_shutdown) as stop_signals:
         try:
-            if on_shutdown is not None:
-                on_shutdown()
-        finally:
-            with contextlib.suppress(Exception):  # shutting down anyway
-                executor.shutdown()
-            for node in spun:
-                node.destroy_node()  # type: ignore[no-untyped-call]
-            try_shutdown()
+            if thread_name is not None:
+                apply_scheduling(spun, thread_name)
+            result = (work if work is not None else spin_while_ok)(executor)
+            status = 0 if result is None else int(result)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            status = interrupted_status
+        except Exception as error:  # noqa: BLE001 - one line and a safe stop, never a traceback
+            if ok():
+                log_error(spun[0], 'stopping after an error', error)
+                status = ERROR_STATUS
+            # else: rclpy was shut down (SIGTERM) under a call in flight, e.g. a publish on the
+            # closed context: the end of the loop, not an error of the node
+        stop_signals.clean_up()
+        if not _clean_up(spun, executor, on_shutdown):
+            status = ERROR_STATUS
     return status
+
+
+ERROR_STATUS = 1
+"""Exit status of a node stopped by an error in a callback, its loop or its clean-up."""
+
+
+def log_error(node: Node, what: str, error: BaseException) -> None:
+    """One error line: ``<what>: <Type>: <message> (at <file>:<line> in <function>)``."""
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f' (at {Path(frames[-1].filename).name}:{frames[-1].lineno} in {frames[-1].name})'
+    message = ' '.join(str(error).split())
+    text = f'{what}: {type(error).__name__}' + (f': {message}' if message else '')
+    with contextlib.suppress(Exception):  # a logger of a destroyed node: nothing left to say
+        node.get_logger().error(text + (where if frames else ''))  # type: ignore[no-untyped-call]
+
+
+def _clean_up(
+    nodes: Sequence[Node], executor: Any, on_shutdown: Callable[[], object] | None
+) -> bool:
+    """``on_shutdown``, the executor's shutdown, ``destroy_node``, ``try_shutdown``; False if
+    ``on_shutdown`` raised (logged as one line)."""
+    clean = True
+    try:
+        if on_shutdown is not None:
+            on_shutdown()
+    except Exception as error:  # noqa: BLE001 - the rest of the clean-up must run
+        log_error(nodes[0], 'clean-up failed', error)
+        clean = False
+    finally:
+        with contextlib.suppress(Exception):  # shutting down anyway
+            executor.shutdown()
+        for node in nodes:
+            with contextlib.suppress(Exception):
+                node.destroy_node()  # type: ignore[no-untyped-call]
+        try_shutdown()
+    return clean

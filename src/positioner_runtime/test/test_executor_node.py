@@ -7,6 +7,8 @@ rclpy shut down) runs whatever ended it. The timed waits return when done or at 
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -16,6 +18,7 @@ import rclpy
 from rclpy.node import Node
 
 from positioner_runtime.executor_node import (
+    ERROR_STATUS,
     make_executor,
     spin_for,
     spin_until,
@@ -109,16 +112,75 @@ def test_ctrl_c_in_the_work_ends_quietly_with_the_interrupted_status(node: Node)
     assert _destroyed(node) and not rclpy.ok()
 
 
-def test_any_other_error_propagates_after_the_clean_up(node: Node) -> None:
+def test_an_error_in_the_work_is_one_log_line_the_clean_up_and_the_error_status(
+    node: Node, capfd: pytest.CaptureFixture[str]
+) -> None:
     closed: list[bool] = []
 
     def work(executor: Any) -> None:
         raise RuntimeError('node failed')
 
-    with pytest.raises(RuntimeError, match='node failed'):
-        spin_until_shutdown(node, work=work, on_shutdown=lambda: closed.append(True))
+    status = spin_until_shutdown(node, work=work, on_shutdown=lambda: closed.append(True))
+    assert status == ERROR_STATUS
     assert closed == [True]
     assert _destroyed(node) and not rclpy.ok()
+    err = capfd.readouterr().err
+    assert 'stopping after an error: RuntimeError: node failed (at test_executor_node.py:' in err
+    assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('kind', ['events', 'single'])
+def test_an_error_in_a_callback_stops_the_loop_like_an_error_in_the_work(
+    node: Node, kind: str, capfd: pytest.CaptureFixture[str]
+) -> None:
+    def fail() -> None:
+        raise ValueError('bad sample')
+
+    node.create_timer(0.01, fail)
+    closed: list[bool] = []
+    status = spin_until_shutdown(
+        node, executor=make_executor(kind), on_shutdown=lambda: closed.append(True)
+    )
+    assert (status, closed) == (ERROR_STATUS, [True])
+    err = capfd.readouterr().err
+    assert 'stopping after an error: ValueError: bad sample (at test_executor_node.py:' in err
+    assert 'Traceback' not in err
+
+
+def test_an_error_in_the_clean_up_is_one_log_line_and_the_rest_of_it_still_runs(
+    node: Node, capfd: pytest.CaptureFixture[str]
+) -> None:
+    def close() -> None:
+        raise OSError('disk gone')
+
+    assert spin_until_shutdown(node, work=lambda _: 0, on_shutdown=close) == ERROR_STATUS
+    assert _destroyed(node) and not rclpy.ok()
+    assert 'clean-up failed: OSError: disk gone' in capfd.readouterr().err
+
+
+@pytest.mark.parametrize('first', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('extra', [1, 3])
+def test_sigints_after_the_first_stop_signal_do_not_interrupt_the_clean_up(
+    node: Node, extra: int, first: signal.Signals
+) -> None:
+    closed: list[str] = []
+
+    def work(executor: Any) -> None:
+        os.kill(os.getpid(), first)
+        spin_for(executor, 5.0, poll_s=0.01)  # the first stop signal ends this
+        closed.append('not interrupted')
+
+    def close() -> None:
+        for _ in range(extra):  # ros2 launch's SIGINT after the terminal's
+            os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # signal handlers run here
+        closed.append('closed')
+
+    previous = [signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)]
+    status = spin_until_shutdown(node, work=work, on_shutdown=close, interrupted_status=130)
+    assert (status, closed) == (130, ['closed'])
+    assert _destroyed(node) and not rclpy.ok()
+    assert [signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)] == previous
 
 
 def test_an_error_raised_once_rclpy_is_shut_down_ends_quietly(node: Node) -> None:
