@@ -358,9 +358,11 @@ def plan_graph(
             'rate_hz': float(rate),
             'watchdog_periods': max(1, math.ceil(DRIVER_WATCHDOG_S * rate)),
             'arm_when_steady_s': DRIVER_ARM_WHEN_STEADY_S,
+            'autostart': True,  # driver.yaml's default is false (a real backend)
         }
         params['pose_estimator']['dt_s'] = 1.0 / rate
         params['controller']['dt_s'] = 1.0 / rate
+        params['controller']['wait_for_driver_armed'] = True  # bumpless take-off
         params['trajectory'].setdefault('rate_hz', float(rate))
         params['trajectory']['wait_for_driver'] = True
     for key in ('controller', 'pose_estimator', 'trajectory'):

@@ -38,6 +38,7 @@ from positioner_driver.calibration import load_calibration
 from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.driver import CycleResult, Driver
 from positioner_driver.errors import DriverError
+from positioner_driver.lifecycle_follow import ACTIVATE, lifecycle_transition
 from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_from_parameters
 from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
@@ -51,6 +52,13 @@ FIRST_SAMPLE_S = 30.0
 """Most wall time activate waits for the first good sensor sample [s]. The first cycle of the
 sim backend compiles the plant's numba kernels when their cache is cold (a fresh checkout, or
 changed code), which takes seconds. Returns as soon as the sample is in."""
+
+LIFECYCLE_FOLLOW_PERIOD_S = 0.05
+"""How often the lifecycle state is brought in line with the safety state [s]
+(:mod:`positioner_driver.lifecycle_follow`)."""
+
+OUTPUTS_ZEROED = 'driver stopped'
+"""Logged once the outputs are zeroed and the DAQ closed (cleanup, shutdown, exit)."""
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
@@ -77,6 +85,9 @@ class DriverNode(LifecycleNode):
         self._last_error_logged = ''
         self._last_status: DriverStatus | None = None
         self._logged_state = DriverState.UNCONFIGURED
+        self.finished = False
+        """True once the lifecycle shutdown ran: ``main()`` then ends (status 0)."""
+        self.create_timer(LIFECYCLE_FOLLOW_PERIOD_S, self._follow_safety)
         for name, handler in (
             ('~/arm', self._on_arm),
             ('~/disarm', self._on_disarm),
@@ -139,6 +150,9 @@ class DriverNode(LifecycleNode):
             return FAILURE
         self._first_sample.wait(timeout=FIRST_SAMPLE_S)
         assert self.settings is not None
+        if self.driver.state == DriverState.ARMED:  # armed by ~/arm: the lifecycle follows
+            self.get_logger().info('activated: already armed')
+            return super().on_activate(state)
         steady_s = self.settings.arm_when_steady_s
         try:
             if steady_s > 0.0:
@@ -176,8 +190,9 @@ class DriverNode(LifecycleNode):
         return SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Same as cleanup, from any state."""
+        """Same as cleanup, from any state; then the process ends (:attr:`finished`)."""
         self._stop()
+        self.finished = True
         return SUCCESS
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -193,12 +208,28 @@ class DriverNode(LifecycleNode):
         if self.driver is not None:
             self.driver.close()
             self.driver = None
+            self.get_logger().info(f'{OUTPUTS_ZEROED}: outputs at 0 A, DAQ closed')
         if self._sub is not None:
             self.destroy_subscription(self._sub)
             self._sub = None
         for pub in self._pubs.values():
             self.destroy_publisher(pub)
         self._pubs = {}
+
+    def _follow_safety(self) -> None:
+        """Deactivate when the outputs stop being live, activate when ``~/arm`` armed."""
+        driver = self.driver
+        if driver is None:
+            return
+        label = self._state_machine.current_state[1]
+        transition = lifecycle_transition(label, driver.state, driver.safety.arm_pending)
+        if transition is None:
+            return
+        self.get_logger().info(f'lifecycle {transition}: driver {driver.state.name}')
+        if transition == ACTIVATE:
+            self.trigger_activate()
+        else:
+            self.trigger_deactivate()
 
     # -- commands and services ---------------------------------------------------------------
     def _on_command(self, msg: CoilCurrents) -> None:
@@ -272,6 +303,7 @@ class DriverNode(LifecycleNode):
         self._last_power = driver.safety.config.power_w(result.currents_a)
         if result.state != self._logged_state:
             self._log_state_change(driver, result.state)
+            status = True  # at once: the controller waits for ARMED to apply its commands
         if status:
             self._publish_status(driver)
         if diagnostics:
@@ -397,7 +429,7 @@ def main(args: list[str] | None = None) -> int:
             else:
                 node.trigger_activate()
         node.get_logger().info('driver ready')
-        spin_while_ok(executor)
+        spin_while_ok(executor, lambda: node.finished)
 
     # the scheduling parameters are the driver's own: configure pins, the loop thread raises
     return spin_until_shutdown(

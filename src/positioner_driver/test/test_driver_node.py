@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from pd_loop import PdLoop
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -23,6 +25,7 @@ from std_srvs.srv import Trigger
 
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
+from positioner_driver.driver_node import OUTPUTS_ZEROED
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 from positioner_runtime.affinity import thread_affinities
 from positioner_runtime.scheduling import fifo_threads
@@ -205,3 +208,77 @@ def test_realtime_priority_puts_the_sample_loop_thread_alone_under_sched_fifo(
     else:  # refused by the OS: a warning saying how to allow it, normal scheduling
         assert 'realtime_priority 30 not applied' in log and 'ulimit -r' in log, log
         assert threads == {}
+
+
+def lifecycle_state(rig: Loop) -> str:
+    """The driver's lifecycle state label, from its GetState service."""
+    client = rig.node.create_client(GetState, '/driver/get_state')
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(GetState.Request())
+    rig.spin(5.0, until=future.done)
+    result = future.result()
+    assert result is not None
+    return str(result.current_state.label)
+
+
+def change_state(rig: Loop, transition: int) -> bool:
+    client = rig.node.create_client(ChangeState, '/driver/change_state')
+    assert client.wait_for_service(timeout_sec=5.0)
+    request = ChangeState.Request()
+    request.transition.id = transition
+    future = client.call_async(request)
+    rig.spin(10.0, until=future.done)
+    result = future.result()
+    return bool(result is not None and result.success)
+
+
+def wait_for_lifecycle(rig: Loop, label: str, timeout_s: float = 3.0) -> str:
+    deadline = time.monotonic() + timeout_s
+    state = lifecycle_state(rig)
+    while state != label and time.monotonic() < deadline:
+        rig.spin(0.1)
+        state = lifecycle_state(rig)
+    return state
+
+
+def test_a_watchdog_landing_deactivates_the_driver_and_activating_re_arms_it(
+    loop: tuple[Loop, NodeProcess],
+) -> None:
+    rig, driver = loop
+    rig.spin(10.0, until=lambda: bool(rig.status) and rig.status[-1].state == DriverStatus.ARMED)
+    rig.spin(1.0)
+    assert lifecycle_state(rig) == 'active', driver.log_tail()
+    rig.enabled = False  # the controller stops: the watchdog lands the platen
+    rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.DISARMED)
+    assert rig.status[-1].state == DriverStatus.DISARMED, driver.log_tail()
+    assert wait_for_lifecycle(rig, 'inactive') == 'inactive', driver.log_tail()
+    rig.enabled = True
+    assert change_state(rig, Transition.TRANSITION_ACTIVATE), driver.log_tail()
+    rig.spin(3.0, until=lambda: rig.status[-1].state == DriverStatus.ARMED)
+    assert rig.status[-1].state == DriverStatus.ARMED, driver.log_tail()
+    assert lifecycle_state(rig) == 'active'
+
+
+@pytest.mark.parametrize('service', ['/driver/disarm', '/driver/land'])
+def test_disarming_or_landing_by_service_deactivates_and_arm_activates_the_driver(
+    loop: tuple[Loop, NodeProcess], service: str
+) -> None:
+    rig, driver = loop
+    rig.enabled = False
+    assert wait_for_lifecycle(rig, 'active') == 'active', driver.log_tail()
+    assert call(rig, service).success
+    assert wait_for_lifecycle(rig, 'inactive') == 'inactive', driver.log_tail()
+    assert call(rig, '/driver/arm').success
+    assert wait_for_lifecycle(rig, 'active') == 'active', driver.log_tail()
+
+
+def test_a_lifecycle_shutdown_zeroes_the_outputs_and_ends_the_process_with_status_0(
+    loop: tuple[Loop, NodeProcess],
+) -> None:
+    rig, driver = loop
+    rig.spin(10.0, until=lambda: bool(rig.status) and rig.status[-1].state == DriverStatus.ARMED)
+    assert change_state(rig, Transition.TRANSITION_ACTIVE_SHUTDOWN), driver.log_tail()
+    assert driver.wait(timeout_s=10.0) == 0, driver.log_tail()
+    log = driver.log_text()
+    assert OUTPUTS_ZEROED in log
+    assert 'Traceback' not in log and 'Fatal Python error' not in log, log
