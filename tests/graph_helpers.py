@@ -52,6 +52,23 @@ def metric(folder: Path, name: str, source: str = 'sensors') -> float:
     )
 
 
+def bag_completeness(folder: Path) -> dict[str, dict[str, int]]:
+    """``metrics.json``'s ``bag_completeness`` by topic: messages, gaps, head, tail, missing."""
+    data: dict[str, Any] = json.loads((folder / 'metrics.json').read_text('utf8'))
+    assert 'bag_completeness' in data, f'no bag_completeness in {folder}/metrics.json'
+    return {row['topic']: row for row in data['bag_completeness']}
+
+
+def assert_bag_holds_every_sample(folder: Path, *, ends: bool = True) -> None:
+    """0 missing sample_index on every recorded loop topic (``ends=False``: between each
+    topic's first and last index only, for stages whose loop starts after the sampling)."""
+    rows = bag_completeness(folder)
+    assert '/positioner/sensors' in rows and '/positioner/state' in rows, rows
+    key = 'missing' if ends else 'gaps'
+    lost = {topic: row for topic, row in rows.items() if row[key]}
+    assert not lost, f'samples missing in {folder}/bag: {lost}'
+
+
 def processes_mentioning(text: str) -> list[int]:
     """Pids of live processes whose command line contains ``text``."""
     found = []

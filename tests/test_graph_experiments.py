@@ -13,7 +13,13 @@ from __future__ import annotations
 import pytest
 
 from positioner_bag.reader import open_bag
-from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
+from tests.graph_helpers import (
+    artifact_dir,
+    assert_bag_holds_every_sample,
+    metric,
+    positioner,
+    run_folder,
+)
 
 PAPER_HOVER_POWER_W = 0.0477
 
@@ -53,6 +59,8 @@ def _assert_run_folder(folder: object) -> None:
         '/positioner/sim/true_state',
     ):
         assert bag.topics[topic].message_count > 0, topic
+    # every sample from the first to the last is in the bag, on every loop topic
+    assert_bag_holds_every_sample(folder)
 
 
 def test_z_ramp_holds_x_and_y_within_8_um_at_the_paper_hover_power() -> None:

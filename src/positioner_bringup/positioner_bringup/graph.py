@@ -23,6 +23,7 @@ from positioner_bringup.processes import (
     ParamValue,
     find_package_prefix,
 )
+from positioner_description.topics import SAMPLE_INDEXED
 from positioner_runtime.affinity import AFFINITY_PARAMETER, parse_cpu_list
 
 TOPOLOGIES = ('processes', 'composed')
@@ -349,6 +350,9 @@ def plan_graph(
             'duration_s': duration_s + TAIL_S,
             'wait_for_peers_s': 120.0,
         }
+        if record and topology == 'processes':
+            # the first sample waits for the recorder's subscriptions: the bag holds them all
+            params['sim']['wait_for_recorder'] = [spec.name for spec in SAMPLE_INDEXED]
     else:
         rate = DRIVER_RATE_HZ if rate_hz is None else rate_hz
         if not (math.isfinite(rate) and 1.0 <= rate <= 20000.0):

@@ -15,9 +15,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from positioner_analysis.completeness import bag_completeness
 from positioner_bag import open_bag
 from positioner_bag.writer import BagWriter
-from positioner_description.topics import matched_log_line
+from positioner_description.topics import SENSORS, matched_log_line
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 N = 200
@@ -64,6 +65,34 @@ for i in range(int(sys.argv[2])):
     pub.publish(String(data=f'msg {i}'))
 print('published', flush=True)
 time.sleep(60)
+"""
+
+LOOP_PUBLISHER = """
+import os, sys, time, rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from positioner_description.topics import SENSORS
+from positioner_msgs.msg import SensorReadings
+from positioner_runtime.qos_node import qos_from_spec
+rclpy.init()
+node = rclpy.create_node('test_loop_publisher')
+qos = (
+    qos_from_spec(SENSORS, 'publisher')
+    if sys.argv[3] == 'spec'
+    else QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+)
+pub = node.create_publisher(SensorReadings, SENSORS.name, qos)
+while pub.get_subscription_count() < 1:
+    time.sleep(0.05)
+print('matched', flush=True)
+while not os.path.exists(sys.argv[1]):
+    time.sleep(0.01)
+msg, t0 = SensorReadings(), time.monotonic()
+for k in range(int(sys.argv[2])):  # 1 kHz on an absolute schedule
+    msg.sample_index = k
+    pub.publish(msg)
+    time.sleep(max(0.0, t0 + (k + 1) * 1e-3 - time.monotonic()))
+print('published', flush=True)
+time.sleep(60)  # alive: its history answers the recorder's requests for what it missed
 """
 
 SUBSCRIBER = """
@@ -207,6 +236,65 @@ def test_messages_queued_when_the_recorder_is_stopped_are_still_written(
         stop(recorder)
     assert [m.data.data for m in open_bag(out).messages()] == [f'msg {i}' for i in range(burst)]
     assert 'written after the stop signal' in (tmp_path / 'recorder.log').read_text()
+
+
+def _wait_for_messages(bag: Path, count: int, timeout_s: float) -> int:
+    """Messages in the bag being written, polled until ``count`` or ``timeout_s``."""
+    end, found = time.monotonic() + timeout_s, 0
+    while time.monotonic() < end and found < count:
+        time.sleep(0.25)
+        found = open_bag(bag).message_count
+    return found
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize(('publisher_qos', 'lossless'), [('depth1', False), ('spec', True)])
+def test_a_recorder_stalled_for_1_5_s_at_1_khz_loses_nothing_with_the_loop_publisher_qos(
+    tmp_path: Path, ros_env: dict[str, str], publisher_qos: str, lossless: bool
+) -> None:
+    """The recorder is frozen (SIGSTOP) for 1.5 s while sensor samples stream at 1 kHz, longer
+    than the transport buffers on the way: with a depth-1 publisher the reliable writer has
+    dropped what the reader was behind on; with the loop topics' publisher QoS (topics.py) the
+    recorder catches up and the bag holds every sample."""
+    out, go, count = tmp_path / 'recorded', tmp_path / 'go', 3000
+    recorder = start(
+        [
+            '-m',
+            'positioner_bringup.recorder_node',
+            '--ros-args',
+            '-p',
+            f'topics:=[{SENSORS.name}]',
+            '-p',
+            f'output:={out}',
+        ],
+        ros_env,
+        tmp_path / 'recorder.log',
+    )
+    publisher = start(
+        ['-c', LOOP_PUBLISHER, str(go), str(count), publisher_qos], ros_env, tmp_path / 'pub.log'
+    )
+    try:
+        wait_for(tmp_path / 'pub.log', 'matched', 60)
+        wait_for(tmp_path / 'recorder.log', matched_log_line(SENSORS.name, 'publisher', 1))
+        go.touch()
+        time.sleep(0.2)
+        os.kill(recorder.pid, signal.SIGSTOP)
+        time.sleep(1.5)
+        os.kill(recorder.pid, signal.SIGCONT)
+        wait_for(tmp_path / 'pub.log', 'published', 60)
+        # the samples lost while frozen come again on the writer's next heartbeat: wait for
+        # them in the bag being written (flushed every flush_period_s), the publisher alive
+        recorded = _wait_for_messages(out, count, timeout_s=10.0 if lossless else 5.0)
+        assert recorded == count or not lossless, f'{recorded} of {count} recorded'
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+        assert stop(recorder) == 0, (tmp_path / 'recorder.log').read_text()
+        stop(publisher, signal.SIGKILL)
+    (row,) = bag_completeness(open_bag(out))
+    if lossless:
+        assert (row.messages, row.first, row.last, row.gaps) == (count, 0, count - 1, 0)
+    else:
+        assert row.gaps > 100, row  # most of the 1500 samples published while it was frozen
 
 
 @pytest.mark.timeout(90)

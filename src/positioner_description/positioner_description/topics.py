@@ -11,8 +11,9 @@ QoS choices (see docs/topics.md):
   loop reader that falls behind skips to the newest instead of queueing latency. Their
   publishers keep a deep history (``publisher_depth``, :data:`RECORDING_CATCH_UP_S` at the
   rate): a reliable writer re-sends only what is still in its history, so a depth-1 writer
-  loses every sample a stalled reader (the recorder, starved of CPU for a moment) was behind
-  on; with the deep history the recorder catches up and the bag holds every sample. Reliable
+  loses every sample a stalled reader (the recorder, starved of CPU for a moment, its
+  transport buffer overrun) was behind on; with the deep history the recorder gets them
+  re-sent and the bag holds every sample. Reliable
   rather than best effort so that the lockstep simulation (one sample in flight) never loses a
   sample to the transport and stalls.
 * The setpoint is published RELIABLE + TRANSIENT_LOCAL depth 1 (:data:`SETPOINT`: a late
@@ -38,9 +39,11 @@ RELIABILITIES: Final = ('reliable', 'best_effort')
 DURABILITIES: Final = ('volatile', 'transient_local')
 ROLES: Final = ('subscriber', 'publisher', 'recorder')
 """Who an endpoint's QoS is for: a loop subscriber, a publisher, the recorder."""
-RECORDING_CATCH_UP_S: Final = 2.0
-"""Longest stall [s] of a reliable recorder at 1 kHz that the loop publishers' history covers."""
-LOOP_PUBLISHER_DEPTH: Final = 2000
+RECORDING_CATCH_UP_S: Final = 5.0
+"""How long [s] at 1 kHz the loop publishers' history lasts for a reliable reader to get back
+what it missed: a reader whose transport buffer overran while it stalled asks for the lost
+samples on the writer's next heartbeat (Fast DDS: every 3 s), so 3 s plus a 2 s stall."""
+LOOP_PUBLISHER_DEPTH: Final = 5000
 """History [messages] of the 1 kHz publishers: :data:`RECORDING_CATCH_UP_S` at 1 kHz."""
 RECORDER_DEPTH: Final = 10000
 """The recorder's reader queue [messages] per topic: 10 s at 1 kHz of a slow write."""

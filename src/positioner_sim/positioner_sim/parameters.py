@@ -63,10 +63,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'wait_for_peers_s',
         10.0,
-        'wait this long for a sensors subscriber and a commands publisher before the first '
-        'sample; 0 = start at once [s]',
+        'wait this long for a sensors subscriber and a commands publisher (and the recorder, '
+        'wait_for_recorder) before the first sample; 0 = start at once [s]',
         0.0,
         600.0,
+    ),
+    ParameterSpec(
+        'wait_for_recorder',
+        ('',),
+        'topics the recorder_node must subscribe to before the first sample (up to '
+        "wait_for_peers_s), so that its bag holds every sample; [''] = no wait",
+    ),
+    ParameterSpec(
+        'recorder_node', 'recorder', 'node name of the recorder wait_for_recorder means'
     ),
     ParameterSpec(
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')

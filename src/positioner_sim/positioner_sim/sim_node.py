@@ -99,6 +99,8 @@ class SimNode(Node):
         self.wait_for_setpoint = bool(values['lockstep_wait_for_setpoint'])
         self.duration_s = float(values['duration_s'])
         self.wait_for_peers_s = float(values['wait_for_peers_s'])
+        self.wait_for_recorder = [str(t) for t in values['wait_for_recorder'] if t]
+        self.recorder_node = str(values['recorder_node'])
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
         self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
@@ -279,16 +281,45 @@ class SimNode(Node):
         )
 
 
+def recorder_ready(node: SimNode) -> bool:
+    """Every ``wait_for_recorder`` topic has a subscription of ``recorder_node`` on the graph,
+    and on the sim's own topics its publisher has matched every subscription there.
+
+    The bag then starts with the first sample: a volatile publisher sends nothing to a reader
+    it has not matched yet, so a recorder that subscribes after the loop started misses the
+    head (the other publishers' side of the match is left to the settle after the wait).
+    """
+    own = {SENSORS.name: node._sensors_pub, SIM_TRUE_STATE.name: node._truth_pub}
+    for topic in node.wait_for_recorder:
+        infos = node.get_subscriptions_info_by_topic(topic)
+        if not any(i.node_name == node.recorder_node for i in infos):
+            return False
+        publisher = own.get(topic)
+        if publisher is not None and publisher.get_subscription_count() < len(infos):
+            return False
+    return True
+
+
 def wait_for_peers(node: SimNode, executor: Any) -> None:
-    """Wait up to ``wait_for_peers_s`` for a sensors subscriber and a commands publisher."""
+    """Wait up to ``wait_for_peers_s`` for a sensors subscriber and a commands publisher, and
+    for the recorder's subscriptions (``wait_for_recorder``)."""
     if node.wait_for_peers_s <= 0.0:
         return
     # graph changes do not wake the executor: poll
     if not spin_until_deadline(
-        executor, time.monotonic() + node.wait_for_peers_s, node.peers_ready, poll_s=0.05
+        executor,
+        time.monotonic() + node.wait_for_peers_s,
+        lambda: node.peers_ready() and recorder_ready(node),
+        poll_s=0.05,
     ):
         node.get_logger().warning(
-            'no sensors subscriber / commands publisher matched; starting anyway'
+            'no sensors subscriber / commands publisher matched'
+            + (
+                f' or {node.recorder_node} not subscribed to all of {node.wait_for_recorder}'
+                if node.wait_for_recorder
+                else ''
+            )
+            + '; starting anyway'
         )
     spin_for(executor, 0.2)  # let the reverse matches settle
     node.check_graph()
