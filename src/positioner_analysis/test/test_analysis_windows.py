@@ -13,6 +13,8 @@ from positioner_analysis import AnalysisError, RunData, Window, compute_metrics
 from positioner_analysis.experiments import START, START_S
 from positioner_analysis.outputs import write_run_outputs
 from positioner_analysis.plots import metric_windows
+from positioner_analysis.report import windows_table
+from positioner_analysis.types import MetricsResult
 
 DT = 1e-3
 PEAK_Z_M = 130e-6
@@ -191,3 +193,24 @@ def test_tracking_error_plot_marks_the_start_and_main_windows(
         'start': ('start (take-off and settling), first 3 s', 0.0, 3.0),
         'main': main,
     }
+
+
+def test_an_older_metrics_json_without_window_spans_still_reads_and_reports() -> None:
+    old = {
+        'experiment': 'z_ramp',
+        'controller': 'asmc',
+        'metrics': [
+            {'name': 'z_steady_state_error_max', 'unit': 'm', 'value': 4e-6, 'window': 'old'}
+        ],
+    }
+    result = MetricsResult.from_dict(old)
+    assert result.windows() == [
+        {
+            'window': 'old',
+            'start_s': None,
+            'end_s': None,
+            'sources': ['sensors'],
+            'metrics': ['z_steady_state_error_max'],
+        }
+    ]
+    assert windows_table(result).rows[1] == ('old', '-', '-', '-', 'sensors', '1')
