@@ -122,6 +122,12 @@ class ExperimentRequest:
     seed: int = 0
     cpus: str = ''
     """``cpu_affinity`` of the stage, pose_estimator and controller ('' = unpinned)."""
+    backend: str = 'sim'
+    """Driver stage: the DAQ backend (``sim``, ``nidaqmx``, ...)."""
+    calibration_file: str = ''
+    """Driver stage: calibration YAML ('' = the sim backend's shipped one)."""
+    record: bool = True
+    """Run the recorder (its bag in ``bag/``)."""
     overrides: Mapping[str, Mapping[str, ParamValue]] = field(default_factory=dict)
     runs_dir: Path = Path('runs')
     run_dir: Path | None = None
@@ -156,50 +162,89 @@ def _git_commit() -> str:
         return 'unknown'
 
 
-def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Path]:
-    """Check the request, create the run folder, plan the graph."""
-    from positioner_analysis.outputs import make_run_dir
+@dataclass(frozen=True)
+class _Resolved:
+    """A request's trajectory, the rest of its overrides and its duration, checked."""
 
+    choice: TrajectoryChoice
+    trajectory: Mapping[str, ParamValue]
+    overrides: Mapping[str, Mapping[str, ParamValue]]
+    duration_s: float
+
+
+def _resolve(request: ExperimentRequest) -> _Resolved:
     overrides = {k: dict(v) for k, v in request.overrides.items()}
     choice, rest = resolve_trajectory(request.name, overrides.pop('trajectory', {}))
     duration = request.duration_s if request.duration_s is not None else choice.duration_s
     if not math.isfinite(duration) or duration <= 0:
         raise ExperimentError(f'{request.name} lasts {choice.duration_s} s; give --duration S')
+    return _Resolved(choice, {**choice.node_parameters, **rest}, overrides, duration)
 
-    def plan_in(run_dir: Path, custom: dict[str, str]) -> GraphPlan:
-        return plan_graph(
-            trajectory={**choice.node_parameters, **rest},
-            duration_s=duration,
-            bag_dir=run_dir / 'bag',
-            log_dir=run_dir / 'logs',
-            controller=request.controller,
-            topology=request.topology,
-            clock=request.clock,
-            stage=request.stage,
-            seed=request.seed,
-            description=f'{choice.description}; controller {request.controller}',
-            custom_data=custom,
-            overrides=overrides,
-            rate_hz=request.rate_hz,
-            cpus=request.cpus,
-        )
 
-    plan_in(Path('unused'), {})  # every check before the run folder exists
-    run_dir = request.run_dir or _new_run_dir(make_run_dir, request)
-    custom = {
+def _plan(
+    request: ExperimentRequest,
+    resolved: _Resolved,
+    bag_dir: Path,
+    log_dir: Path,
+    custom: dict[str, str],
+) -> GraphPlan:
+    return plan_graph(
+        trajectory=resolved.trajectory,
+        duration_s=resolved.duration_s,
+        bag_dir=bag_dir,
+        log_dir=log_dir,
+        controller=request.controller,
+        topology=request.topology,
+        clock=request.clock,
+        stage=request.stage,
+        seed=request.seed,
+        description=f'{resolved.choice.description}; controller {request.controller}',
+        custom_data=custom,
+        overrides=resolved.overrides,
+        record=request.record,
+        rate_hz=request.rate_hz,
+        cpus=request.cpus,
+        backend=request.backend,
+        calibration_file=request.calibration_file,
+    )
+
+
+def _custom_data(request: ExperimentRequest, resolved: _Resolved) -> dict[str, str]:
+    """What the bag's metadata says about the run (``positioner analyze`` reads it)."""
+    return {
         'experiment': request.name,
         'controller': request.controller,
         'topology': request.topology,
         'clock': request.clock,
         'stage': request.stage,
         'seed': str(request.seed),
-        'duration_s': f'{duration:g}',
-        'trajectory_duration_s': f'{choice.duration_s:g}',
-        'trajectory': json.dumps(dict(choice.node_parameters)),
+        'duration_s': f'{resolved.duration_s:g}',
+        'trajectory_duration_s': f'{resolved.choice.duration_s:g}',
+        'trajectory': json.dumps(dict(resolved.choice.node_parameters)),
         'overrides': json.dumps(request.overrides),
         'git_commit': _git_commit(),
     }
-    return plan_in(run_dir, custom), choice, run_dir
+
+
+def plan_run(request: ExperimentRequest, bag_dir: Path, log_dir: Path) -> GraphPlan:
+    """The request's graph plan, recording into ``bag_dir``: what :func:`prepare` plans for a
+    run folder, for a bag anywhere (the launch files, :mod:`positioner_bringup.launch_plan`)."""
+    resolved = _resolve(request)
+    return _plan(request, resolved, bag_dir, log_dir, _custom_data(request, resolved))
+
+
+def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Path]:
+    """Check the request, create the run folder, plan the graph."""
+    from positioner_analysis.outputs import make_run_dir
+
+    resolved = _resolve(request)
+    # every check before the run folder exists
+    _plan(request, resolved, Path('unused'), Path('unused'), {})
+    run_dir = request.run_dir or _new_run_dir(make_run_dir, request)
+    plan = _plan(
+        request, resolved, run_dir / 'bag', run_dir / 'logs', _custom_data(request, resolved)
+    )
+    return plan, resolved.choice, run_dir
 
 
 def _new_run_dir(make: Callable[..., Path], request: ExperimentRequest) -> Path:

@@ -305,6 +305,8 @@ def plan_graph(
     record: bool = True,
     rate_hz: float | None = None,
     cpus: str = '',
+    backend: str = 'sim',
+    calibration_file: str = '',
 ) -> GraphPlan:
     """The closed-loop graph of a run: stage + pose_estimator + controller + trajectory + recorder.
 
@@ -319,7 +321,9 @@ def plan_graph(
     have been steady for :data:`DRIVER_ARM_WHEN_STEADY_S`, and the trajectory waits for the
     closed loop
     (``wait_for_driver``): :meth:`ProcessGraph.start` returns once the driver applies the
-    controller's commands.
+    controller's commands. ``backend`` and ``calibration_file`` are the driver's; it
+    configures and activates itself (``autostart``) on the ``sim`` backend only: a real stage
+    is armed by the operator (docs/driver.md).
     """
     _check_choice('topology', topology, TOPOLOGIES)
     _check_choice('clock', clock, CLOCKS)
@@ -329,6 +333,10 @@ def plan_graph(
         raise GraphError(f'duration must be a positive number of seconds, got {duration_s}')
     if stage == 'driver' and clock == 'lockstep':
         raise GraphError('the driver stage runs on its own sample clock: use --clock realtime')
+    if stage != 'driver' and (backend != 'sim' or calibration_file):
+        raise GraphError('backend and calibration_file apply to the driver stage only')
+    if stage == 'driver' and backend != 'sim' and not calibration_file:
+        raise GraphError(f'backend {backend!r} needs a calibration_file')
     if stage != 'driver' and rate_hz is not None:
         raise GraphError('--rate sets the driver stage loop; the sim stage has sim.rate_hz')
     sim_time = clock == 'lockstep'
@@ -362,7 +370,10 @@ def plan_graph(
             'rate_hz': float(rate),
             'watchdog_periods': max(1, math.ceil(DRIVER_WATCHDOG_S * rate)),
             'arm_when_steady_s': DRIVER_ARM_WHEN_STEADY_S,
-            'autostart': True,  # driver.yaml's default is false (a real backend)
+            'backend': backend,
+            'calibration_file': calibration_file,
+            # the sim backend arms itself; a real stage waits for the operator's activate
+            'autostart': backend == 'sim',
         }
         params['pose_estimator']['dt_s'] = 1.0 / rate
         params['controller']['dt_s'] = 1.0 / rate

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from positioner_bringup.graph import GraphError, plan_graph
+from positioner_driver.calibration import default_calibration_path
 
 
 def _plan(tmp_path: Path, **kwargs: object) -> dict[str, dict[str, object]]:
@@ -38,3 +39,36 @@ def test_without_cpus_no_node_is_pinned(tmp_path: Path) -> None:
 def test_a_malformed_cpu_list_is_refused_before_the_run(tmp_path: Path) -> None:
     with pytest.raises(GraphError, match="--cpus: cpu_affinity '0,,1'"):
         _plan(tmp_path, cpus='0,,1')
+
+
+@pytest.mark.parametrize(
+    ('kwargs', 'message'),
+    [
+        ({'backend': 'nidaqmx'}, 'backend and calibration_file apply to the driver stage only'),
+        ({'calibration_file': 'lab.yaml'}, 'apply to the driver stage only'),
+        (
+            {'stage': 'driver', 'clock': 'realtime', 'backend': 'nidaqmx'},
+            "backend 'nidaqmx' needs a calibration_file",
+        ),
+    ],
+)
+def test_a_driver_backend_is_refused_where_it_cannot_run(
+    tmp_path: Path, kwargs: dict[str, object], message: str
+) -> None:
+    with pytest.raises(GraphError, match=message):
+        _plan(tmp_path, **kwargs)
+
+
+@pytest.mark.parametrize(('backend', 'autostart'), [('sim', True), ('nidaqmx', False)])
+def test_the_driver_arms_by_itself_on_the_sim_backend_only(
+    tmp_path: Path, backend: str, autostart: bool
+) -> None:
+    calibration = (
+        '' if backend == 'sim' else str(default_calibration_path('calibration_lab_example.yaml'))
+    )
+    params = _plan(
+        tmp_path, stage='driver', clock='realtime', backend=backend, calibration_file=calibration
+    )
+    assert params['driver']['autostart'] is autostart
+    assert params['driver']['backend'] == backend
+    assert params['driver']['calibration_file'] == calibration
