@@ -187,7 +187,7 @@ def _rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
                 'value': r['hold_xy_um'],
                 'unit': 'um',
                 'target': '<= 2',
-                'note': 'max |xy - setpoint| of sim/true_state, second half of the run',
+                'note': 'max abs(xy - setpoint) of sim/true_state, second half of the run',
             }
         )
     return rows
