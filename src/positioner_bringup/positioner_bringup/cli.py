@@ -7,6 +7,7 @@ yours there. ``run`` returns the process exit code.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -136,10 +137,29 @@ def one_line(error: BaseException) -> str:
     return ' '.join(str(error).split()) or type(error).__name__
 
 
+BROKEN_PIPE_STATUS = 141
+"""Exit status when stdout is closed early (``positioner bag info BAG | head``): the shell's
+128 + SIGPIPE, as a command killed by the signal would give."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        return _run(argv)
+    except BrokenPipeError:
+        # the reader is gone (``| head``): nothing more to say, and no flush error at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return BROKEN_PIPE_STATUS
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit:
+        sys.stdout.flush()  # --help: a closed pipe shows here, not at exit
+        raise
     try:
         code: int = args.run(args)
+        sys.stdout.flush()
     except USER_ERRORS as exc:
         print(f'positioner {args.command}: error: {one_line(exc)}', file=sys.stderr)
         return 2

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -233,6 +233,26 @@ def plan_run(request: ExperimentRequest, bag_dir: Path, log_dir: Path) -> GraphP
     return _plan(request, resolved, bag_dir, log_dir, _custom_data(request, resolved))
 
 
+def check(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice]:
+    """Every check of :func:`prepare`, nothing created: the plan in a placeholder folder."""
+    folder = request.run_dir or request.runs_dir / f'<UTC time>-{request.name}'
+    plan, choice, _ = prepare(replace(request, run_dir=folder))  # given a folder, makes none
+    return plan, choice
+
+
+def describe_plan(plan: GraphPlan, choice: TrajectoryChoice) -> str:
+    """What ``positioner run --check`` prints: the run, its nodes, their parameters."""
+    import yaml
+
+    head = (
+        f'{choice.name} ({choice.description}): {plan.duration_s:g} s, {plan.clock}, '
+        f'{plan.topology}; nodes {", ".join(plan.nodes)}; parameters (on top of config/):'
+    )
+    params = {k: dict(v) for k, v in plan.parameters.items()}
+    body = yaml.safe_dump(params, sort_keys=False, default_flow_style=None, width=99)
+    return head + '\n' + body.rstrip()
+
+
 def prepare(request: ExperimentRequest) -> tuple[GraphPlan, TrajectoryChoice, Path]:
     """Check the request, create the run folder, plan the graph."""
     from positioner_analysis.outputs import make_run_dir
@@ -289,16 +309,47 @@ def run_experiment(
     t0 = time.monotonic()
     plan, choice, run_dir = prepare(request)
     graph = ProcessGraph(plan)
+    started, failure = False, None
     try:
         graph.start()
+        started = True
         running = graph.run(progress)
+    except BringupError as error:
+        failure = error
     finally:
-        _stop_ignoring_interrupts(graph)
+        _stop_ignoring_interrupts(graph)  # the bag is closed after this
+    if failure is not None:
+        raise ExperimentError(_failed_run(run_dir, failure, started)) from failure
     rate = loop_rate_from_bag(run_dir / 'bag') or graph.loop_rate_hz()
     report, metrics = analyse(run_dir / 'bag', run_dir, request.name, request.controller)
     return ExperimentResult(
         run_dir, report, metrics, time.monotonic() - t0, running, graph.sim_time_s, rate, request
     )
+
+
+def _failed_run(run_dir: Path, error: BringupError, started: bool) -> str:
+    """Tidy the folder of a run that failed; the one-line message naming what is left.
+
+    A bag without messages (the graph never ran) is removed; the logs stay. The message ends
+    with the run folder unless it says where the logs are already.
+    """
+    import shutil
+
+    from positioner_bag.errors import BagError
+    from positioner_bag.reader import open_bag
+
+    bag = run_dir / 'bag'
+    try:
+        empty = open_bag(bag).message_count == 0
+    except BagError:
+        empty = True  # nothing readable
+    if bag.exists() and empty:
+        shutil.rmtree(bag, ignore_errors=True)
+    text = ' '.join(str(error).split())
+    phase = 'run' if started else 'start'
+    where = '' if str(run_dir) in text else f' (logs in {run_dir / "logs"})'
+    left = '' if empty or not bag.exists() else f'; the partial bag is in {bag}'
+    return f'{phase} failed: {text}{where}{left}'
 
 
 def _stop_ignoring_interrupts(graph: ProcessGraph) -> None:

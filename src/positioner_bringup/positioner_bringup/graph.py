@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -194,10 +195,18 @@ def parse_overrides(items: Sequence[str]) -> dict[str, dict[str, ParamValue]]:
             value = yaml.safe_load(text) if text.strip() else ''
         except yaml.YAMLError as exc:
             raise GraphError(f'--param {item!r}: value is not YAML: {exc}') from exc
-        if isinstance(value, dict) or value is None:
-            value = text  # mappings (e.g. trajectory.params) stay text
+        if isinstance(value, dict) or value is None or _is_text_row(node, name, value):
+            value = text  # mappings (e.g. trajectory.params) and text rows stay text
         out.setdefault(node, {})[name] = value
     return out
+
+
+def _is_text_row(node: str, name: str, value: object) -> bool:
+    """A text parameter given something YAML reads as a number or flag (``description=3``)."""
+    from positioner_bringup.param_check import node_tables
+
+    spec = node_tables().get(node, {}).get(name)
+    return spec is not None and isinstance(spec.default, str) and not isinstance(value, str)
 
 
 @dataclass(frozen=True)
@@ -383,10 +392,7 @@ def plan_graph(
     for key in ('controller', 'pose_estimator', 'trajectory'):
         params[key]['use_sim_time'] = sim_time
     if cpus:
-        try:
-            parse_cpu_list(cpus)
-        except ValueError as error:
-            raise GraphError(f'--cpus: {error}') from error
+        _check_cpus(cpus)
         for key in (stage, 'pose_estimator', 'controller'):
             params[key][AFFINITY_PARAMETER] = cpus
     # wall-clock timers (topic discovery, flush) even in lockstep; the analysis uses the
@@ -404,6 +410,7 @@ def plan_graph(
                 f'--param for {key!r}, which is not in this graph ({", ".join(params)})'
             )
         params[key].update(values)
+    _check_parameters(params)
     # the recorder first and the stage second, so the stage's topics are recorded from their
     # first sample; the lockstep sim waits for its peers, the controller (last, the commands
     # publisher) completes them
@@ -440,3 +447,38 @@ docs/driver.md); armed at once, such a stall tripped the 0.2 s watchdog before t
 def _check_choice(what: str, value: str, choices: Sequence[str]) -> None:
     if value not in choices:
         raise GraphError(f'{what} must be one of {", ".join(choices)}, got {value!r}')
+
+
+def _check_cpus(cpus: str) -> None:
+    """``--cpus``: a CPU list of CPUs this process may use (``os.sched_getaffinity``)."""
+    try:
+        wanted = parse_cpu_list(cpus)
+    except ValueError as error:
+        raise GraphError(f'--cpus: {error}') from error
+    allowed = os.sched_getaffinity(0)
+    refused = sorted(wanted - allowed)
+    if refused:
+        raise GraphError(
+            f'--cpus {cpus}: CPU {", ".join(map(str, refused))} is not available to this '
+            f'process; available: {", ".join(map(str, sorted(allowed)))}'
+        )
+
+
+def _check_parameters(params: dict[str, dict[str, ParamValue]]) -> None:
+    """Every node's values as declared (ints as floats), and the files they name, or refuse.
+
+    One :class:`GraphError` line naming ``--param``, the node, the parameter and the fix
+    (:mod:`positioner_bringup.param_check`).
+    """
+    from positioner_bringup.param_check import (
+        ParameterCheckError,
+        check_files,
+        check_node_parameters,
+    )
+
+    try:
+        for key in params:
+            params[key] = check_node_parameters(key, params[key])
+        check_files(params)
+    except ParameterCheckError as error:
+        raise GraphError(f'--param {error}') from error

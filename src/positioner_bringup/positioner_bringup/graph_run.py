@@ -24,8 +24,14 @@ from positioner_bringup.graph import (
 )
 from positioner_bringup.processes import (
     NodeProcess,
-    ProcessError,
 )
+from positioner_description.topics import matched_counts
+from positioner_runtime.errors import CONFIGURE_FAILED
+
+
+class StartTimeoutError(GraphError):
+    """A node did not get ready in time (none failed: that is a plain :class:`GraphError`)."""
+
 
 Progress = Callable[[float, float], None]
 """``progress(sim_time_s, duration_s)``, called about twice a second."""
@@ -56,34 +62,62 @@ class ProcessGraph:
         for key in first:
             self._start_node(key)
         for key in first:
-            self.processes[key].wait_for_log('ready', timeout_s=ready_timeout_s)
+            self._wait_for(key, 'ready', ready_timeout_s)
         if 'recorder' in self.processes and not self.plan.hosted:
             # its subscription's side of the match (the subscription alone is not enough)
-            self.processes['recorder'].wait_for_matches(
-                '/positioner/sensors', 'publisher', 1, timeout_s=ready_timeout_s
-            )
+            self._wait_for('recorder', SENSORS_MATCHED, ready_timeout_s)
         self._start_node(last)
-        self.processes[last].wait_for_log(
-            'loop ready' if last == 'loop' else 'ready', timeout_s=ready_timeout_s
-        )
+        self._wait_for(last, 'loop ready' if last == 'loop' else 'ready', ready_timeout_s)
         if self.plan.stage_node == 'driver' and 'trajectory' in self.processes:
             self._wait_for_closed_loop(LOOP_CLOSED_TIMEOUT_S)
         return self
+
+    def _wait_for(self, key: str, what: str, timeout_s: float) -> None:
+        """Wait until node ``key`` logs ``what`` (or, for :data:`SENSORS_MATCHED`, has matched
+        the sensors publisher); fail at once, with its reason, when any started node exits or
+        logs that it cannot configure."""
+        proc = self.processes[key]
+        deadline = time.monotonic() + timeout_s
+        while True:
+            text = proc.log_text()
+            if what == SENSORS_MATCHED:
+                counts = matched_counts(text, '/positioner/sensors', 'publisher')
+                if counts and counts[-1] >= 1:
+                    return
+            elif what in text:
+                return
+            self._check_started()
+            if time.monotonic() > deadline:
+                raise StartTimeoutError(
+                    f'{key}: {what} not seen within {timeout_s:g} s of the start '
+                    f'(last log line: {last_line(text)!r}); logs in {self.plan.log_dir}'
+                )
+            time.sleep(0.05)
+
+    def _check_started(self) -> None:
+        """Raise :class:`GraphError` with the node's reason if a started node exited or logged
+        :data:`CONFIGURE_FAILED`."""
+        for key, proc in self.processes.items():
+            text = proc.log_text()
+            if not proc.is_running():
+                raise GraphError(
+                    f'{key} exited ({proc.returncode}) at start-up: {failure_reason(text)} '
+                    f'(logs in {self.plan.log_dir})'
+                )
+            if CONFIGURE_FAILED in text:
+                raise GraphError(f'{key}: {failure_reason(text)} (logs in {self.plan.log_dir})')
 
     def _wait_for_closed_loop(self, timeout_s: float) -> None:
         """Wait for the trajectory's 'loop closed' (the driver applies commands), or fail."""
         from positioner_control.trajectory_node import LOOP_CLOSED
 
         try:
-            self.processes['trajectory'].wait_for_log(LOOP_CLOSED, timeout_s=timeout_s)
-        except ProcessError as exc:
-            tails = '\n'.join(
-                f'--- {k}:\n{p.log_tail(5)}' for k, p in self.processes.items() if k != 'recorder'
-            )
+            self._wait_for('trajectory', LOOP_CLOSED, timeout_s)
+        except StartTimeoutError as exc:
             raise GraphError(
                 f'the driver applied no controller command within {timeout_s:g} s of the '
                 f'controller start (DDS discovery or a node not keeping up); logs in '
-                f'{self.plan.log_dir}\n{tails}'
+                f'{self.plan.log_dir}'
             ) from exc
 
     def _start_node(self, key: str) -> None:
@@ -205,7 +239,8 @@ class ProcessGraph:
         for key, proc in self.processes.items():
             if not proc.is_running() and key != 'trajectory':
                 raise GraphError(
-                    f'{key} exited ({proc.returncode}) during the run; log:\n{proc.log_tail(15)}'
+                    f'{key} exited ({proc.returncode}) during the run: '
+                    f'{failure_reason(proc.log_text())} (logs in {self.plan.log_dir})'
                 )
 
     # ------------------------------------------------------------------ stop
@@ -250,6 +285,35 @@ LOOP_CLOSED_TIMEOUT_S = 30.0
 commands (DDS discovery and first-call start-up take seconds on a loaded machine,
 docs/driver.md)."""
 PROGRESS_PREFIX = 'PROGRESS t='
+SENSORS_MATCHED = 'a matched /positioner/sensors publisher'
+"""What :meth:`ProcessGraph._wait_for` waits for in the recorder's match log lines."""
+
+_LOG_PREFIX = re.compile(r'^\[(?:ERROR|WARN|INFO|FATAL|DEBUG)\] \[[0-9.]+\] \[[^\]]*\]: ')
+_FAILURE_MARKS = (
+    CONFIGURE_FAILED,
+    '[ERROR]',
+    '[FATAL]',
+    'error:',
+    'Error:',
+    'Exception:',
+    'rejected',
+)
+
+
+def last_line(text: str) -> str:
+    """The log's last non-blank line, without rclpy's ``[LEVEL] [time] [node]:`` prefix."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    return _LOG_PREFIX.sub('', lines[-1]).strip() if lines else ''
+
+
+def failure_reason(text: str) -> str:
+    """Why a node failed, from its log: its last error line (a traceback's last line counts),
+    without the rclpy prefix; else its last line."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if any(mark in line for mark in _FAILURE_MARKS):
+            return _LOG_PREFIX.sub('', line).strip()
+    return last_line(text) or 'nothing logged'
 
 
 def _last_progress(log_path: Path) -> float:

@@ -71,6 +71,7 @@ def replay(
             f'replay takes --param only for pose_estimator, controller; got '
             f'{", ".join(sorted(extra))}'
         )
+    checked = _checked(overrides)  # before the run folder exists
     run_dir = make_run_dir(runs_dir, f'replay-{experiment}')
     logs = run_dir / 'logs'
     logs.mkdir(parents=True)
@@ -86,8 +87,8 @@ def replay(
                 f'overrides={json.dumps(overrides)}',
             ],
         },
-        'controller': {'controller': kind, **overrides.get('controller', {})},
-        'pose_estimator': {**overrides.get('pose_estimator', {})},
+        'controller': {'controller': kind, **checked.get('controller', {})},
+        'pose_estimator': {**checked.get('pose_estimator', {})},
         'player': {
             'bag': str(Path(bag).resolve()),
             'mode': 'lockstep',
@@ -149,3 +150,21 @@ def _wait_player(
         raise GraphError(f'player failed ({player.returncode}):\n{player.log_tail(10)}')
     if progress is not None:
         progress(float(total), float(total))
+
+
+def _checked(
+    overrides: Mapping[str, Mapping[str, ParamValue]],
+) -> dict[str, dict[str, ParamValue]]:
+    """The ``--param`` values as the nodes declare them, or one :class:`GraphError` line."""
+    from positioner_bringup.param_check import (
+        ParameterCheckError,
+        check_files,
+        check_node_parameters,
+    )
+
+    try:
+        checked = {key: check_node_parameters(key, values) for key, values in overrides.items()}
+        check_files(checked)
+    except ParameterCheckError as error:
+        raise GraphError(f'--param {error}') from error
+    return checked

@@ -7,7 +7,10 @@ it as one line and exits 2). The run folder's path is always the last line on st
 from __future__ import annotations
 
 import argparse
+import difflib
+import json
 import os
+import shutil
 import signal
 import sys
 import time
@@ -20,6 +23,8 @@ from positioner_bringup.experiment import (
     ExperimentRequest,
     ExperimentResult,
     analyse,
+    check,
+    describe_plan,
     progress_printer,
     run_experiment,
 )
@@ -117,9 +122,26 @@ def _add_graph_args(parser: argparse.ArgumentParser, topology: str | None = None
         default=Path('runs'),
         help='where run folders are created (default runs/)',
     )
+    parser.add_argument(
+        '--check',
+        action='store_true',
+        help='check everything (names, parameters against the nodes, files, trajectory), '
+        'print the plan and exit: nothing is started or created',
+    )
+
+
+RUN_EXAMPLES: tuple[str, ...] = (
+    'positioner run y_sine --param controller.k_gain=[20,20,20,20,20,20]',
+    'positioner run y_sine --controller pid --param sim.mass_scale=1.2',
+    "positioner run sine --param 'trajectory.params={axis: y, amplitude_m: 0.5e-3}' --duration 8",
+    'positioner run step --param trajectory.param.axis=y --check',
+)
+"""The examples of ``positioner run --help`` (a test runs each with ``--check``)."""
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = 'examples:\n' + '\n'.join(f'  {line}' for line in RUN_EXAMPLES)
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
         'experiment',
         metavar='EXPERIMENT_OR_PROFILE',
@@ -181,6 +203,9 @@ def run_run(args: argparse.Namespace) -> int:
     request = _request(
         args, args.experiment, stage=args.stage, duration_s=args.duration, rate_hz=args.rate
     )
+    if args.check:
+        print(describe_plan(*check(request)))
+        return 0
     try:
         clock = 'sim time' if args.clock == 'lockstep' else 'wall time'
         result = run_experiment(request, progress_printer(args.experiment, clock=clock))
@@ -217,6 +242,10 @@ def run_demo(args: argparse.Namespace) -> int:
     _sigterm_as_interrupt()
     _private_domain()
     t0 = time.monotonic()
+    plans = [check(_request(args, name)) for name in args.experiments]  # before any folder
+    if args.check:
+        print('\n'.join(describe_plan(*plan) for plan in plans))
+        return 0
     folder = demo_dir(args.runs_dir)
     results: list[ExperimentResult] = []
     try:
@@ -263,18 +292,60 @@ def run_analyze(args: argparse.Namespace) -> int:
     bag: Path = args.bag
     if not bag.exists():
         raise BringupError(f'no such bag: {bag}')
+    _check_experiment_name(args.experiment)
     if args.out is not None:
-        out = args.out
+        out, created = args.out, not args.out.exists()
     elif bag.is_dir() and bag.name == 'bag':
-        out = bag.parent
+        out, created = bag.parent, False
     else:
         stem = bag.stem if bag.is_file() else bag.name
         safe = ''.join(c if c.isalnum() or c in '_.-' else '_' for c in stem)
-        out = make_run_dir(Path('runs'), f'analyze-{safe}')
-    report, metrics = analyse(bag, out, args.experiment, args.controller)
+        out, created = make_run_dir(Path('runs'), f'analyze-{safe}'), True
+    try:
+        report, metrics = analyse(bag, out, args.experiment, args.controller)
+    except Exception:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)  # a failed analysis leaves no folder
+        raise
     print(f'{len(metrics.get("metrics", []))} metrics; report {report}')
     print(out)
     return 0
+
+
+def analysis_names() -> tuple[str, ...]:
+    """What ``analyze --experiment`` takes: the paper's experiments (their windows and
+    figures), ``generic``, and the trajectory profiles (analysed as generic runs)."""
+    from positioner_analysis.experiments import EXPERIMENT_METRICS, GENERIC
+    from positioner_control.trajectory import profile_names
+
+    return tuple(dict.fromkeys((*EXPERIMENT_METRICS, GENERIC.name, *profile_names())))
+
+
+def _check_experiment_name(name: str) -> None:
+    known = analysis_names()
+    if name and name not in known:
+        raise BringupError(f'--experiment {name!r} is not known; known: {", ".join(known)}')
+
+
+def _check_metric_names(names: list[str] | None, files: list[Path]) -> None:
+    """``compare --metrics``: every name must be a metric of at least one of the runs."""
+    if not names:
+        return
+    known: dict[str, None] = {}
+    for path in files:
+        try:
+            data = json.loads(path.read_text('utf8'))
+            known.update(dict.fromkeys(str(m['name']) for m in data.get('metrics', [])))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+            raise BringupError(f'{path}: not a readable metrics.json: {error}') from error
+    for name in names:
+        if name not in known:
+            closest = difflib.get_close_matches(name, list(known), n=1, cutoff=0.0)
+            hint = f"the closest is '{closest[0]}'; " if closest else ''
+            raise BringupError(
+                f'--metrics {name!r} is not a metric of these runs; {hint}'
+                f'known: {", ".join(known) or "none"}'
+            )
 
 
 def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
@@ -298,6 +369,7 @@ def run_compare(args: argparse.Namespace) -> int:
         if not path.is_file():
             raise BringupError(f'{folder}: no metrics.json (not a run folder?)')
         files.append(path)
+    _check_metric_names(args.metrics, files)
     labels = [f'{p.parent.name}' for p in files]
     print(compare_runs(files, labels=labels, names=args.metrics))
     return 0

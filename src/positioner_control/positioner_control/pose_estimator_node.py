@@ -24,10 +24,11 @@ from std_srvs.srv import Trigger
 from positioner_control.errors import ControlError
 from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
 from positioner_control.parameters import POSE_ESTIMATOR_PARAMETERS
-from positioner_description import load_stage
+from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import SENSORS, STATE
 from positioner_msgs.msg import PlatenState, SensorReadings
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.ros_node import (
     publisher_match_events,
@@ -140,7 +141,9 @@ class PoseEstimatorNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Console script ``pose_estimator``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = PoseEstimatorNode()
+    node = build_node(PoseEstimatorNode, 'pose_estimator', (ControlError, DescriptionError))
+    if node is None:
+        return START_FAILED_STATUS
     return spin_until_shutdown(node)
 
 

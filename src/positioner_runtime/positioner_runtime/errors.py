@@ -8,3 +8,8 @@ class PositionerRuntimeError(Exception):
 
 class ConfigError(PositionerRuntimeError, ValueError):
     """An invalid parameter row or parameter value (CPU list, SCHED_FIFO priority)."""
+
+
+CONFIGURE_FAILED = 'configure failed'
+"""What a node logs (at error level, one line with the reason) when it cannot start from its
+parameters or files; a supervisor (the ``positioner`` runner) watches its children for it."""

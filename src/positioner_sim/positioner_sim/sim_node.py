@@ -42,7 +42,7 @@ import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from positioner_description import load_stage
+from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import (
     CLOCK,
     COIL_CURRENTS,
@@ -52,6 +52,7 @@ from positioner_description.topics import (
 )
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings, Setpoint
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.executor_node import (
     make_executor,
     spin_for,
@@ -61,7 +62,7 @@ from positioner_runtime.executor_node import (
 from positioner_runtime.parameter_node import descriptor_of
 from positioner_runtime.qos_node import qos_from_spec
 from positioner_runtime.scheduling import DDS_PRIORITY_PARAMETER, PRIORITY_PARAMETER
-from positioner_sim.errors import ConfigError
+from positioner_sim.errors import ConfigError, SimError
 from positioner_sim.parameters import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
@@ -402,7 +403,9 @@ def run_lockstep(node: SimNode, executor: Any) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = SimNode()
+    node = build_node(SimNode, 'sim', (SimError, DescriptionError))
+    if node is None:
+        return START_FAILED_STATUS
     started = {'wall': time.monotonic(), 'cpu': time.thread_time(), 'loop': math.nan}
 
     def run(executor: Any) -> None:
