@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>positioner_msgs</exec_depend>
   <exec_depend>positioner_description</exec_depend>
   <exec_depend>positioner_runtime</exec_depend>

@@ -5,7 +5,9 @@ Thin shell around :mod:`positioner_control.control`: converts messages to arrays
 ControllerStatus (only while the status topic has a subscriber, re-checked every
 ``STATUS_CHECK_PERIOD_S`` of wall time). No timer is in the loop. With no setpoint received it
 holds the pose of the first valid state. Setpoints outside the travel are clamped (logged once
-per setpoint).
+per setpoint), non-finite ones rejected with a reason, and every setpoint is shaped to the
+velocity / acceleration limits by the controller core (``docs/setpoints.md``); a second
+publisher of the sensors or the coil currents (two graphs on one ROS domain) is reported.
 Each state gets the newest setpoint stamped not later than the state (``SetpointBuffer``,
 contract in ``docs/setpoints.md``); unstamped setpoints apply from their arrival.
 Under ``use_sim_time`` (lockstep) the currents carry the state's stamp: sim time stands still
@@ -19,7 +21,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -35,24 +36,27 @@ from positioner_control.control import (
     ControlOutput,
     SetpointBuffer,
     SetpointSample,
+    ShaperLimits,
+    check_setpoint,
     clamp_setpoint,
     make_controller,
 )
 from positioner_control.errors import ControlError
+from positioner_control.graph_watch_node import GraphWatch
 from positioner_control.parameters import (
     CONTROLLER_PARAMETERS,
     GAIN_NAMES,
+    SHAPER_NAMES,
     config_with_changes,
 )
 from positioner_description import load_stage
 from positioner_description.topics import (
     COIL_CURRENTS,
     CONTROLLER_STATUS,
-    DRIVER_STATUS,
-    SETPOINT,
+    SETPOINT_SUBSCRIPTION,
     STATE,
 )
-from positioner_msgs.msg import CoilCurrents, ControllerStatus, DriverStatus, PlatenState, Setpoint
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.parameter_node import declare_parameters
@@ -63,20 +67,11 @@ from positioner_runtime.ros_node import (
     subscription_match_events,
 )
 
-SETPOINT_BUFFER_SIZE = 64
+SETPOINT_BUFFER_SIZE = SETPOINT_SUBSCRIPTION.depth
 """Setpoints buffered by stamp (and the setpoint subscription's queue depth)."""
 
 STATUS_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the status topic's subscriber count [s]."""
-
-DRIVER_STATE_NAMES = {
-    DriverStatus.UNCONFIGURED: 'UNCONFIGURED',
-    DriverStatus.DISARMED: 'DISARMED',
-    DriverStatus.ARMED: 'ARMED',
-    DriverStatus.LANDING: 'LANDING',
-    DriverStatus.FAULT: 'FAULT',
-}
-"""DriverStatus.state values by name (for the log)."""
 
 
 class ControllerNode(Node):
@@ -97,7 +92,12 @@ class ControllerNode(Node):
         self._kind = str(self.get_parameter('controller').value)
         changes = {name: self._param(name) for name in GAIN_NAMES}
         self._config = config_with_changes(ControllerConfig(), changes)
-        self._controller = make_controller(self._kind, self._stage, self._config, self._dt_s)
+        self._shaper_limits = ShaperLimits.from_stage(
+            self._stage, *(self._param(name) for name in SHAPER_NAMES)
+        )
+        self._controller = make_controller(
+            self._kind, self._stage, self._config, self._dt_s, self._shaper_limits
+        )
         # (setpoint, clamped) by stamp; the activation hold until the first one is due
         self._setpoints: SetpointBuffer[tuple[SetpointSample, bool]] = SetpointBuffer(
             SETPOINT_BUFFER_SIZE
@@ -122,7 +122,7 @@ class ControllerNode(Node):
             qos_from_spec(status, 'publisher'),
             event_callbacks=publisher_match_events(self, status.name),
         )
-        setpoint = replace(SETPOINT, depth=SETPOINT_BUFFER_SIZE)
+        setpoint = SETPOINT_SUBSCRIPTION  # volatile: hears volatile and latched publishers
         self.create_subscription(
             Setpoint,
             setpoint.name,
@@ -139,19 +139,12 @@ class ControllerNode(Node):
                 event_callbacks=subscription_match_events(self, STATE.name),
             )
         self._create_services()
-        self._applied = not bool(self.get_parameter('wait_for_driver_armed').value)
-        if not self._applied:  # see set_commands_applied
-            self.create_subscription(
-                DriverStatus,
-                DRIVER_STATUS.name,
-                self._on_driver_status,
-                qos_from_spec(DRIVER_STATUS),
-                event_callbacks=subscription_match_events(self, DRIVER_STATUS.name),
-            )
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
         self._status_checked_at = -math.inf
         self._status_subscribed = True
+        self._setpoint_rejected = False
+        self._graph = GraphWatch(self)
         stamps = 'the states (sim time)' if self._stamp_from_state else 'now'
         self.get_logger().info(
             f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}'
@@ -187,10 +180,13 @@ class ControllerNode(Node):
         try:
             config = config_with_changes(self._config, changes)
             if kind != self._kind:
-                controller = make_controller(kind, self._stage, config, self._dt_s)
+                controller = make_controller(
+                    kind, self._stage, config, self._dt_s, self._shaper_limits
+                )
         except ControlError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if kind != self._kind:
+            controller.shaper = self._controller.shaper  # the shaped setpoint goes on
             self._controller, self._kind = controller, kind
             self.get_logger().info(f'controller switched to {kind}')
         self._config = config
@@ -198,21 +194,22 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_setpoint(self, msg: Setpoint) -> None:
-        try:
-            requested = SetpointSample(
-                np.array(msg.pose), np.array(msg.velocity), np.array(msg.acceleration)
+        checked = check_setpoint(self._shaper_limits, msg.pose, msg.velocity, msg.acceleration)
+        if checked.setpoint is None:
+            self._setpoint_rejected = True
+            self.get_logger().error(
+                f'setpoint {checked.reason}; the previous one stays', throttle_duration_sec=1.0
             )
-        except ControlError as error:
-            self.get_logger().error(f'setpoint ignored: {error}')
+            self._graph.report_setpoint(checked.reason)
             return
-        setpoint, clamped = clamp_setpoint(self._stage, requested)
-        if clamped:
-            self.get_logger().warning(
-                f'setpoint {requested.pose.tolist()} outside the travel, '
-                f'clamped to {setpoint.pose.tolist()}'
-            )
+        if checked.clamped:
+            self.get_logger().warning(f'setpoint {checked.reason}')
+        self._graph.report_setpoint(checked.reason)  # '' once a setpoint passes unchanged
+        self._setpoint_rejected = False
         stamp = msg.header.stamp
-        self._setpoints.add(stamp.sec * 1_000_000_000 + stamp.nanosec, (setpoint, clamped))
+        self._setpoints.add(
+            stamp.sec * 1_000_000_000 + stamp.nanosec, (checked.setpoint, checked.clamped)
+        )
 
     def _on_state(self, msg: PlatenState) -> CoilCurrents:
         """PlatenState -> ``Controller.step`` -> CoilCurrents (published and returned)."""
@@ -224,7 +221,7 @@ class ControllerNode(Node):
         if chosen is None:  # no setpoint due yet
             chosen = self._hold(msg)
         setpoint, self._setpoint_clamped = chosen
-        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
+        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid)
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
@@ -237,22 +234,6 @@ class ControllerNode(Node):
 
     on_state = _on_state
     """The per-sample entry point the loop host calls (the subscription's callback)."""
-
-    def set_commands_applied(self, applied: bool, reason: str = '') -> None:
-        """Whether the stage applies the commands (``Controller.step``'s ``applied``).
-
-        With ``wait_for_driver_armed`` the driver's status sets it (ARMED: applied); until
-        then, and whenever the driver is not ARMED, the output is the bias currents and the
-        estimates and integrator hold, so arming starts control bumplessly. Logged on change.
-        """
-        if bool(applied) != self._applied:
-            self._applied = bool(applied)
-            text = 'applied' if applied else 'not applied: bias currents, adaptation held'
-            self.get_logger().info(f'commands {text}' + (f' ({reason})' if reason else ''))
-
-    def _on_driver_status(self, msg: DriverStatus) -> None:
-        name = DRIVER_STATE_NAMES.get(msg.state, str(msg.state))
-        self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
         """The setpoint before the first one is due: the first valid pose, else the operating
@@ -270,6 +251,7 @@ class ControllerNode(Node):
         if now - self._status_checked_at >= STATUS_CHECK_PERIOD_S:
             self._status_checked_at = now
             self._status_subscribed = self._status_pub.get_subscription_count() > 0
+            self._graph.check()
         return self._status_subscribed
 
     def _publish_status(self, out: ControlOutput, sample_index: int, stamp: Any) -> None:
@@ -289,7 +271,10 @@ class ControllerNode(Node):
         )
         status.adaptation_frozen = out.adaptation_frozen
         status.coil_power = out.coil_power_w
-        status.setpoint_clamped = self._setpoint_clamped
+        # the applied setpoint is not the requested one: clamped, shaped, or the last rejected
+        status.setpoint_clamped = (
+            self._setpoint_clamped or out.setpoint_limited or self._setpoint_rejected
+        )
         self._status_pub.publish(status)
 
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

@@ -72,14 +72,6 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'default file of save_adaptation / load_adaptation (JSON) [path]',
         read_only=LIVE,
     ),
-    ParameterSpec(
-        'wait_for_driver_armed',
-        False,
-        'commands count as applied only while /positioner/driver/status reports ARMED; until '
-        'then the output is the bias currents (eq. 12) and nothing adapts or integrates '
-        '(bumpless take-off) [bool]',
-        read_only=True,
-    ),
     *(
         ParameterSpec(
             name,
@@ -113,6 +105,30 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'sigma-modification leaks towards the nominal model (False: towards zero, as in eq. 24)',
         read_only=LIVE,
     ),
+    ParameterSpec(
+        'setpoint_max_velocity',
+        (0.0,) * 6,
+        "shaped setpoints' |velocity| limit per axis [m/s | rad/s]; 0 = the stage "
+        "description's motion_limits.max_velocity (larger values are refused)",
+        0.0,
+        1e3,
+    ),
+    ParameterSpec(
+        'setpoint_max_acceleration',
+        (0.0,) * 6,
+        "shaped setpoints' |acceleration| limit per axis [m/s^2 | rad/s^2]; 0 = the stage "
+        "description's motion_limits.max_acceleration (larger values are refused)",
+        0.0,
+        1e6,
+    ),
+    ParameterSpec(
+        'setpoint_travel_margin',
+        (0.0,) * 6,
+        "setpoints are clamped into the stage description's travel narrowed by this on both "
+        'sides, per axis [m | rad]',
+        0.0,
+        1.0,
+    ),
     *PROCESS_PARAMETERS,
 )
 
@@ -122,6 +138,13 @@ GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
     'leak_to_nominal',
 )
 """Parameters that map one-to-one onto :class:`ControllerConfig` fields."""
+
+SHAPER_NAMES: tuple[str, ...] = (
+    'setpoint_max_velocity',
+    'setpoint_max_acceleration',
+    'setpoint_travel_margin',
+)
+"""Parameters of the setpoint shaper (read-only): ``ShaperLimits.from_stage`` arguments."""
 
 _BY_NAME = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
 
@@ -284,6 +307,19 @@ TRAJECTORY_PARAMETERS: tuple[ParameterSpec, ...] = (
         MAX_LEAD_TICKS,
     ),
     ParameterSpec('stage_path', '', "stage description YAML [path]; '' = the shipped one"),
+    ParameterSpec(
+        'start_from_state',
+        True,
+        "begin at the platen's measured pose (the first valid /positioner/state) and blend "
+        'into the profile instead of jumping to its first setpoint [bool]',
+    ),
+    ParameterSpec(
+        'start_state_timeout_s',
+        2.0,
+        "wall time to wait for that state before starting at the profile's first setpoint [s]",
+        0.0,
+        600.0,
+    ),
     ParameterSpec(
         'wait_for_driver',
         False,

@@ -22,6 +22,14 @@ driver is closed, and this node's setpoint publisher is matched with the ``contr
 subscription. DDS discovery and first-call start-up take seconds on a loaded machine; a profile
 that ran meanwhile would start the loop far from its setpoint (or reach a late-matched
 controller as one big step).
+
+``start_from_state`` (default): the profile starts from the platen's measured pose. The node
+publishes nothing until the first valid ``/positioner/state`` (at most
+``start_state_timeout_s`` of wall time, then it starts at the profile's first setpoint), then
+publishes :func:`~positioner_control.trajectory.start_blend.start_from` of the profile: the
+measured pose at rest at profile time 0, blended into the profile (no jump). The controller
+holds the pose it measures until then. Under sim time the ticks since the first /clock are
+published as soon as the state is in (the lockstep simulator waits for them).
 """
 
 from __future__ import annotations
@@ -49,10 +57,10 @@ from positioner_control.trajectory import (
     experiment_presets,
     validate_trajectory,
 )
+from positioner_control.trajectory.start_blend import start_from
 from positioner_description import DescriptionError, Stage, load_stage
-from positioner_description.topics import topic_by_name
-from positioner_msgs.msg import DriverStatus, Setpoint
-from positioner_runtime.build_node import START_FAILED_STATUS, build_node
+from positioner_description.topics import STATE, topic_by_name
+from positioner_msgs.msg import DriverStatus, PlatenState, Setpoint
 from positioner_runtime.parameter_node import declare_over_overrides
 from positioner_runtime.ros_node import qos_from_spec, spin_until_shutdown, spin_while_ok
 
@@ -145,6 +153,10 @@ class TrajectoryNode(Node):
         self._lead_ns = 0
         self.published = 0
         self.missed = 0
+        self._start_pending = False
+        self._pending_since = 0.0
+        self._last_clock: Clock | None = None
+        self._state_sub: Any = None
 
     def _value(self, name: str) -> Any:
         return _plain(self.get_parameter(name).value)
@@ -191,7 +203,15 @@ class TrajectoryNode(Node):
                 self._on_clock,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
             )
-        self._publish(self.get_clock().now().nanoseconds, 0.0)  # latched start setpoint
+        self._stage, self._profile = stage, trajectory
+        self._start_timeout_s = float(self._value('start_state_timeout_s'))
+        if bool(self._value('start_from_state')):
+            self._start_pending, self._pending_since = True, time.monotonic()
+            self._state_sub = self.create_subscription(
+                PlatenState, STATE.name, self._on_state, qos_from_spec(STATE)
+            )
+        else:
+            self._publish(self.get_clock().now().nanoseconds, 0.0)  # latched start setpoint
         self.get_logger().info(
             f'ready: {"preset" if preset else "profile"} {name} {json.dumps(params)} '
             f'duration {trajectory.duration_s:.3f} s at {rate:g} Hz, '
@@ -219,7 +239,51 @@ class TrajectoryNode(Node):
             )
             self._exit_requested = self._on_finish == 'exit'
 
+    def _on_state(self, msg: PlatenState) -> None:
+        if self._start_pending and msg.valid and np.all(np.isfinite(msg.pose)):
+            self._begin(np.array(msg.pose, dtype=np.float64))
+
+    def _begin(self, measured_pose: Any) -> None:
+        """Start the profile from ``measured_pose`` (None: at its own first setpoint)."""
+        self._start_pending = False
+        if self._state_sub is not None:
+            self.destroy_subscription(self._state_sub)
+            self._state_sub = None
+        if measured_pose is None:
+            self.get_logger().warning(
+                f'no valid {STATE.name} within {self._start_timeout_s:g} s: starting at the '
+                "profile's first setpoint"
+            )
+        else:
+            try:
+                blended = start_from(
+                    self._stage, self._profile, measured_pose, self._period_ns * 1e-9
+                )
+            except TrajectoryError as error:
+                self.get_logger().warning(
+                    f'cannot blend from the measured pose ({error}): starting at the '
+                    "profile's first setpoint"
+                )
+            else:
+                self._trajectory = blended
+                self.get_logger().info(
+                    f'starting from the measured pose {np.round(blended.sample(0.0).pose, 9)}'
+                    f' (blend {blended.blend_s:.3f} s into {self._name})'
+                )
+        self._publish(self.get_clock().now().nanoseconds, 0.0)  # latched start setpoint
+        if self._last_clock is not None:  # sim time: the ticks held back meanwhile
+            self._on_clock(self._last_clock)
+
+    def _start_overdue(self) -> bool:
+        return time.monotonic() - self._pending_since > self._start_timeout_s
+
     def _on_clock(self, msg: Clock) -> None:
+        if self._start_pending:
+            self._last_clock = msg
+            if not self._start_overdue():
+                return
+            self._begin(None)
+            return
         now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if self._clock_base_ns is None:
             self._clock_base_ns = now_ns
@@ -278,6 +342,10 @@ class TrajectoryNode(Node):
             return
         if bool(self._value('wait_for_driver')):
             self._wait_for_driver(executor)
+        if self._start_pending:
+            spin_while_ok(executor, lambda: not self._start_pending or self._start_overdue(), 0.01)
+            if self._start_pending:
+                self._begin(None)
         start_mono = time.monotonic_ns()
         start_ros = self.get_clock().now().nanoseconds
         self.get_logger().info(
@@ -305,9 +373,7 @@ class TrajectoryNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Console script ``trajectory``; exit status 2 if the profile is rejected."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = build_node(TrajectoryNode, 'trajectory', (ControlError, DescriptionError))
-    if node is None:
-        return START_FAILED_STATUS
+    node = TrajectoryNode()
     try:
         node.prepare()
     except (ControlError, DescriptionError) as error:

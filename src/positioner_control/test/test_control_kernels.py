@@ -24,6 +24,7 @@ from positioner_control.control import (
     ControllerConfig,
     ControlOutput,
     SetpointSample,
+    ShaperLimits,
     make_controller,
 )
 from positioner_control.control.controller import Controller
@@ -107,6 +108,10 @@ def _reference_step(reference: Controller, sample: Sample) -> ControlOutput:
     return reference.step(pose, velocity, sample.setpoint, valid, sample.applied)
 
 
+def _unlimited(stage: Stage) -> ShaperLimits:
+    return ShaperLimits(np.full(6, 1e9), np.full(6, 1e12), stage.travel_lower, stage.travel_upper)
+
+
 def _low_power(stage: Stage) -> Stage:
     return replace(stage, coils=replace(stage.coils, total_power_limit_w=0.4))
 
@@ -122,8 +127,9 @@ def test_the_compiled_step_matches_the_numpy_reference_in_every_regime(
     stage: Stage, kind: str, power_limit: str
 ) -> None:
     plant = stage if power_limit == 'stage' else _low_power(stage)
-    fast = make_controller(kind, plant, HARD)
-    reference = ControllerOracle(kind, plant, HARD, 1e-3)
+    # the law alone: limits no sample reaches, so the shaper passes every setpoint
+    fast = make_controller(kind, plant, HARD, shaper_limits=_unlimited(plant))
+    reference = ControllerOracle(kind, plant, HARD, 1e-3, _unlimited(plant))
     seen = dict.fromkeys(
         ('met', 'limited', 'power', 'coil', 'frozen', 'invalid', 'unapplied', 'clamp', 'low')
         + ('high',),

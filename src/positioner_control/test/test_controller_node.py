@@ -147,16 +147,17 @@ def test_each_state_gets_the_newest_setpoint_stamped_not_later_than_it(
     )
     ms = 1_000_000
     base = 50 * 1_000_000_000
-    # (setpoints published before the state: (y, stamp)), state stamp, the y it must track
+    # (setpoints published before the state: (y, stamp)), state stamp, the y it must track;
+    # micrometre steps, which the setpoint shaper passes unchanged (below v_max dt)
     plan = [
-        ([(1e-4, 0), (2e-4, base + 3 * ms), (3e-4, base + 5 * ms)], base + 1 * ms, 1e-4),
-        ([], base + 2 * ms, 1e-4),  # the stamped ones are still in the future
-        ([], base + 3 * ms, 2e-4),  # exact stamp match
-        ([], base + 4 * ms, 2e-4),  # held between stamps
-        ([], base + 5 * ms, 3e-4),
-        ([(-1e-4, 0)], base + 6 * ms, -1e-4),  # unstamped: applies at once
-        ([(-2e-4, base + 6 * ms)], base + 6 * ms, -2e-4),  # same stamp, newer: it wins
-        ([(5e-4, base + 9 * ms)], base + 8 * ms, -2e-4),
+        ([(1e-6, 0), (2e-6, base + 3 * ms), (3e-6, base + 5 * ms)], base + 1 * ms, 1e-6),
+        ([], base + 2 * ms, 1e-6),  # the stamped ones are still in the future
+        ([], base + 3 * ms, 2e-6),  # exact stamp match
+        ([], base + 4 * ms, 2e-6),  # held between stamps
+        ([], base + 5 * ms, 3e-6),
+        ([(-1e-6, 0)], base + 6 * ms, -1e-6),  # unstamped: applies at once
+        ([(-2e-6, base + 6 * ms)], base + 6 * ms, -2e-6),  # same stamp, newer: it wins
+        ([(5e-6, base + 9 * ms)], base + 8 * ms, -2e-6),
     ]
     node.wait_for_matches('/positioner/state', 'publisher', 1, timeout_s=15.0)
     node.wait_for_matches('/positioner/setpoint', 'publisher', 1, timeout_s=15.0)

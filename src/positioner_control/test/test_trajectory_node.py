@@ -25,6 +25,8 @@ from positioner_msgs.msg import Setpoint
 pytestmark = pytest.mark.ros
 
 SINE = {'axis': 'y', 'amplitude_m': 5e-4, 'frequency_hz': 2.0, 'cycles': 6, 'fade_s': 0.5}
+NO_STATE = {'start_from_state': False}
+"""No estimator here: the profile starts at its own first setpoint at once."""
 
 
 def _stamp_ns(msg: Setpoint) -> int:
@@ -49,7 +51,7 @@ def test_the_node_publishes_a_sine_at_its_rate_on_a_drift_free_schedule(
     node = start_node(
         'positioner_control',
         'trajectory',
-        parameters={'profile': 'sine', 'params': json.dumps(SINE), 'rate_hz': rate_hz},
+        parameters={**NO_STATE, 'profile': 'sine', 'params': json.dumps(SINE), 'rate_hz': rate_hz},
     )
     node.wait_for_log('start: tick 0', timeout_s=20.0)
     start_ns = int(re.search(r'tick 0 at stamp (\d+) ns', node.log_text()).group(1))
@@ -95,6 +97,7 @@ def test_under_sim_time_each_clock_advance_publishes_the_setpoint_for_the_next_t
         'positioner_control',
         'trajectory',
         parameters={
+            **NO_STATE,
             'profile': 'sine',
             'params': json.dumps(SINE),
             'use_sim_time': True,
@@ -140,7 +143,12 @@ def test_under_sim_time_skipped_clock_ticks_are_filled_in(start_node: Any, probe
     node = start_node(
         'positioner_control',
         'trajectory',
-        parameters={'profile': 'sine', 'params': json.dumps(SINE), 'use_sim_time': True},
+        parameters={
+            **NO_STATE,
+            'profile': 'sine',
+            'params': json.dumps(SINE),
+            'use_sim_time': True,
+        },
     )
     node.wait_for_log('ready', timeout_s=20.0)
     assert _spin_until(probe, lambda: clock_pub.get_subscription_count() >= 2, 10.0)
@@ -186,6 +194,7 @@ def test_with_on_finish_exit_the_node_ends_after_the_profile(start_node: Any) ->
         'positioner_control',
         'trajectory',
         parameters={
+            **NO_STATE,
             'profile': 'takeoff',
             'param.duration_s': 0.5,
             'on_finish': 'exit',

@@ -16,6 +16,12 @@ from positioner_control.control.controller import (
 from positioner_control.control.model import NominalModel, damping_matrix, nominal_model
 from positioner_control.control.setpoint import SetpointSample, clamp_setpoint
 from positioner_control.control.setpoint_buffer import SetpointBuffer, select_setpoint
+from positioner_control.control.setpoint_shaper import (
+    SetpointCheck,
+    SetpointShaper,
+    ShaperLimits,
+    check_setpoint,
+)
 
 __all__ = [
     'CONTROLLER_KINDS',
@@ -26,7 +32,11 @@ __all__ = [
     'ControllerConfig',
     'NominalModel',
     'SetpointBuffer',
+    'SetpointCheck',
     'SetpointSample',
+    'SetpointShaper',
+    'ShaperLimits',
+    'check_setpoint',
     'clamp_setpoint',
     'damping_matrix',
     'make_controller',

@@ -26,6 +26,7 @@ from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
 from positioner_control.control.control_law import OUT_SIZE, control_law_step
 from positioner_control.control.model import NominalModel, nominal_model
 from positioner_control.control.setpoint import SetpointSample
+from positioner_control.control.setpoint_shaper import SetpointShaper, ShaperLimits
 from positioner_control.errors import ConfigError
 from positioner_description import Stage, allocation_matrix, current_gains, force_kinematics_matrix
 
@@ -38,7 +39,9 @@ class ControlOutput:
     [A]; ``wrench_command`` the nominal wrench of ``currents`` at the operating point (6,)
     [N, N m]; ``tracking_error`` E (eq. 16); ``sliding_surface`` S (eq. 17); ``saturated``;
     ``coil_saturated`` (8,); ``saturation_scale`` in [0, 1]; ``estimate_norms`` Frobenius norms
-    of (A0, B_d0, B_u0, W_c0) hats; ``adaptation_frozen``; ``coil_power_w`` [W].
+    of (A0, B_d0, B_u0, W_c0) hats; ``adaptation_frozen``; ``coil_power_w`` [W];
+    ``setpoint_limited``: the setpoint shaper changed the setpoint of this step (a jump or
+    rates beyond the limits, approached at the limits).
     """
 
     currents: FloatArray
@@ -52,6 +55,7 @@ class ControlOutput:
     estimate_norms: tuple[float, float, float, float]
     adaptation_frozen: bool
     coil_power_w: float
+    setpoint_limited: bool = False
 
 
 def _control_output(**fields: Any) -> ControlOutput:
@@ -71,13 +75,21 @@ def nominal_estimates(model: NominalModel) -> AdaptiveEstimates:
 class Controller:
     """One control law behind the common interface; build it with :func:`make_controller`."""
 
-    def __init__(self, kind: str, stage: Stage, config: ControllerConfig, dt_s: float) -> None:
+    def __init__(
+        self,
+        kind: str,
+        stage: Stage,
+        config: ControllerConfig,
+        dt_s: float,
+        shaper_limits: ShaperLimits | None = None,
+    ) -> None:
         if kind not in CONTROLLER_KINDS:
             raise ConfigError(f'controller must be one of {CONTROLLER_KINDS}, got {kind!r}')
         self.kind = kind
         self.stage = stage
         self.dt_s = float(dt_s)
         self.model = nominal_model(stage)
+        self.shaper = SetpointShaper(shaper_limits or ShaperLimits.from_stage(stage), self.dt_s)
         self.adaptation = Adaptation(nominal_estimates(self.model), config, self.dt_s)
         self._wrench_of_currents = force_kinematics_matrix(stage, self.model.operating_pose) * (
             current_gains(stage, np.full(len(stage.actuators), stage.air_gap_m))
@@ -199,10 +211,18 @@ class Controller:
         currents (eq. 12) and the estimates and integrator hold, so that control starts from
         the bias with nothing wound up once they are applied (a bumpless take-off). One call of
         the compiled :func:`~.control_law.control_law_step`.
+
+        The law follows ``setpoint`` as :attr:`shaper` shapes it (velocity, acceleration and
+        travel limits; it starts at rest at the first valid pose whose commands are applied, and
+        passes setpoints unchanged before).
         """
         state = self._state
         state[0] = pose
         state[1] = velocity
+        shaper = self.shaper
+        if not shaper.started and valid and applied and np.all(np.isfinite(state)):
+            shaper.start(state[0])
+        limited = shaper.shape(setpoint)
         out = np.empty(OUT_SIZE)
         coil_saturated = np.empty(self._bias.shape[0], dtype=np.bool_)
         code, scale, adapted, power_w, norms = control_law_step(
@@ -211,9 +231,9 @@ class Controller:
             self._user_frozen,
             bool(applied),
             state,
-            setpoint.pose,
-            setpoint.velocity,
-            setpoint.acceleration,
+            shaper.pose,
+            shaper.velocity,
+            shaper.acceleration,
             self._law_constants,
             self._law_estimates,
             out,
@@ -238,15 +258,27 @@ class Controller:
             estimate_norms=norms,
             adaptation_frozen=not adapted,
             coil_power_w=power_w,
+            setpoint_limited=limited,
         )
 
 
 def make_controller(
-    kind: str, stage: Stage, config: ControllerConfig | None = None, dt_s: float = 1e-3
+    kind: str,
+    stage: Stage,
+    config: ControllerConfig | None = None,
+    dt_s: float = 1e-3,
+    shaper_limits: ShaperLimits | None = None,
 ) -> Controller:
     """Build the controller ``kind`` ('asmc' | 'smc' | 'pid') for ``stage`` at period ``dt_s``.
 
     'smc' is the law of eq. 19 with the estimates frozen at nominal; 'pid' a per-axis PID
-    with the same bias, allocation and limits.
+    with the same bias, allocation and limits. Every setpoint is shaped within
+    ``shaper_limits`` (default: the stage description's motion limits and travel).
     """
-    return Controller(kind, stage, config if config is not None else ControllerConfig(), dt_s)
+    return Controller(
+        kind,
+        stage,
+        config if config is not None else ControllerConfig(),
+        dt_s,
+        shaper_limits,
+    )

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from positioner_control.control import control_law
+from positioner_control.control import control_law, setpoint_shaper
 from positioner_control.control.config import CONTROLLER_KINDS
 from positioner_control.control.controller import make_controller
 from positioner_control.control.setpoint import SetpointSample
 from positioner_description import load_stage
 
-KERNELS = (control_law.control_law_step,)
+KERNELS = (control_law.control_law_step, setpoint_shaper.shape_step)
 """Every compiled entry point of the controller core (their callees compile with them)."""
 
 

@@ -52,6 +52,7 @@ class ControllerOracle(Controller):
         """
         x = np.asarray(pose, dtype=np.float64)
         dx = np.asarray(velocity, dtype=np.float64)
+        setpoint = self._shaped(x, dx, setpoint, valid and applied)
         if valid and applied and self.kind == 'asmc':
             return self._asmc_step(x, dx, setpoint)
         error = tracking_error(x, setpoint.pose)
@@ -72,6 +73,16 @@ class ControllerOracle(Controller):
         if valid and applied and self.kind == 'pid' and not result.saturated:
             self._integrate(error)
         return self._output(result, limited_control, error, surface, frozen=not adapt)
+
+    def _shaped(
+        self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample, start: bool
+    ) -> SetpointSample:
+        """The setpoint as the controller's shaper shapes it (the same shaper as the law's)."""
+        shaper = self.shaper
+        if not shaper.started and start and np.all(np.isfinite(x)) and np.all(np.isfinite(dx)):
+            shaper.start(x)
+        shaper.shape(setpoint)
+        return SetpointSample(shaper.pose, shaper.velocity, shaper.acceleration)
 
     def _asmc_step(self, x: FloatArray, dx: FloatArray, setpoint: SetpointSample) -> ControlOutput:
         """The ASMC period with the packed estimates (same law as the generic path, fewer ops).
