@@ -100,20 +100,36 @@ def test_a_stage_file_that_does_not_load_is_refused_before_starting(
     assert not runs.exists()
 
 
-def test_a_node_failing_at_start_fails_the_run_at_once_with_its_reason(tmp_path: Path) -> None:
+@pytest.mark.parametrize(('topology', 'log'), [('processes', 'sim'), ('composed', 'loop')])
+def test_a_node_failing_at_start_fails_the_run_at_once_with_its_reason(
+    tmp_path: Path, topology: str, log: str
+) -> None:
     runs = tmp_path / 'runs'
     t0 = time.monotonic()
     # three numbers where six are needed: only the sim's own configuration checks the length
     result = positioner(
         'run', 'hold', '--duration', '1', '--param', 'sim.initial_pose=[0,0,0]',
-        '--runs-dir', str(runs),
+        '--topology', topology, '--runs-dir', str(runs),
     )  # fmt: skip
     took = time.monotonic() - t0
-    _one_line_error(result, 'sim', 'initial_pose: expected 6 numbers, got 3', 'logs in')
+    _one_line_error(result, log, 'initial_pose: expected 6 numbers, got 3', 'logs in')
     assert took < READY_TIMEOUT_S, f'took {took:.1f} s: the runner waited for a dead node'
     (folder,) = runs.iterdir()
     assert not (folder / 'bag').exists(), 'an empty bag was left behind'
-    assert (folder / 'logs' / 'sim.log').is_file()
+    assert (folder / 'logs' / f'{log}.log').is_file()
+
+
+def test_a_driver_that_cannot_configure_fails_the_run_at_once_with_its_reason(
+    tmp_path: Path,
+) -> None:
+    t0 = time.monotonic()
+    result = positioner(
+        'run', 'hold', '--stage', 'driver', '--clock', 'realtime', '--duration', '1',
+        '--param', 'driver.backend=nosuch', '--runs-dir', str(tmp_path / 'runs'),
+    )  # fmt: skip
+    took = time.monotonic() - t0
+    _one_line_error(result, 'driver: configure failed: ', 'calibration_file', 'logs in')
+    assert took < READY_TIMEOUT_S, f'took {took:.1f} s: the runner waited for a failed node'
 
 
 def test_analyze_of_a_missing_bag_fails_with_one_line() -> None:

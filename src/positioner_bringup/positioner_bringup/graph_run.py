@@ -105,7 +105,9 @@ class ProcessGraph:
                     f'(logs in {self.plan.log_dir})'
                 )
             if CONFIGURE_FAILED in text:
-                raise GraphError(f'{key}: {failure_reason(text)} (logs in {self.plan.log_dir})')
+                reason = failure_reason(text)
+                named = reason if reason.startswith(f'{key}: ') else f'{key}: {reason}'
+                raise GraphError(f'{named} (logs in {self.plan.log_dir})')
 
     def _wait_for_closed_loop(self, timeout_s: float) -> None:
         """Wait for the trajectory's 'loop closed' (the driver applies commands), or fail."""
@@ -288,7 +290,7 @@ PROGRESS_PREFIX = 'PROGRESS t='
 SENSORS_MATCHED = 'a matched /positioner/sensors publisher'
 """What :meth:`ProcessGraph._wait_for` waits for in the recorder's match log lines."""
 
-_LOG_PREFIX = re.compile(r'^\[(?:ERROR|WARN|INFO|FATAL|DEBUG)\] \[[0-9.]+\] \[[^\]]*\]: ')
+_LOG_PREFIX = re.compile(r'^\[(?:ERROR|WARN|INFO|FATAL|DEBUG)\] \[[0-9.]+\] \[([^\]]*)\]: ')
 _FAILURE_MARKS = (
     CONFIGURE_FAILED,
     '[ERROR]',
@@ -300,19 +302,27 @@ _FAILURE_MARKS = (
 )
 
 
+def _plain(line: str) -> str:
+    """A log line as ``<node>: <message>`` (rclpy's ``[LEVEL] [time] [node]:`` prefix)."""
+    return _LOG_PREFIX.sub(lambda m: f'{m.group(1)}: ', line).strip()
+
+
 def last_line(text: str) -> str:
-    """The log's last non-blank line, without rclpy's ``[LEVEL] [time] [node]:`` prefix."""
+    """The log's last non-blank line, as ``<node>: <message>``."""
     lines = [line for line in text.splitlines() if line.strip()]
-    return _LOG_PREFIX.sub('', lines[-1]).strip() if lines else ''
+    return _plain(lines[-1]) if lines else ''
 
 
 def failure_reason(text: str) -> str:
-    """Why a node failed, from its log: its last error line (a traceback's last line counts),
-    without the rclpy prefix; else its last line."""
+    """Why a node failed, from its log: its first ``configure failed: <reason>`` line, else its
+    last error line (a traceback's last line counts), else its last line."""
     lines = [line for line in text.splitlines() if line.strip()]
+    for line in lines:
+        if f'{CONFIGURE_FAILED}: ' in line:
+            return _plain(line)
     for line in reversed(lines):
         if any(mark in line for mark in _FAILURE_MARKS):
-            return _LOG_PREFIX.sub('', line).strip()
+            return _plain(line)
     return last_line(text) or 'nothing logged'
 
 

@@ -47,12 +47,17 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from positioner_bringup.errors import BringupError
 from positioner_bringup.loop import DeadlineSchedule, LoopStats
 from positioner_bringup.parameters import LOOP_PARAMETERS
 from positioner_control.controller_node import ControllerNode
+from positioner_control.errors import ControlError
 from positioner_control.pose_estimator_node import PoseEstimatorNode
+from positioner_description.errors import DescriptionError
 from positioner_description.topics import DIAGNOSTICS
+from positioner_driver.errors import DriverError
 from positioner_msgs.msg import SensorReadings
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.executor_node import (
     make_executor,
     spin_for,
@@ -62,6 +67,7 @@ from positioner_runtime.executor_node import (
 )
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import qos_from_spec
+from positioner_sim.errors import SimError
 
 PROGRESS_PERIOD_S = 0.5
 """Wall time between ``PROGRESS t=`` lines [s]."""
@@ -311,6 +317,16 @@ def _raise_interrupt(*_: object) -> None:
     raise KeyboardInterrupt
 
 
+STARTUP_ERRORS: tuple[type[Exception], ...] = (
+    SimError,
+    DriverError,
+    ControlError,
+    DescriptionError,
+    BringupError,
+)
+"""What a hosted node refusing its configuration raises: one log line and exit 1."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``loop``."""
     from rclpy.signals import SignalHandlerOptions
@@ -321,7 +337,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     signal.signal(signal.SIGINT, _raise_interrupt)
     signal.signal(signal.SIGTERM, _raise_interrupt)
-    host = LoopHost()
+    host = build_node(LoopHost, 'loop', STARTUP_ERRORS)
+    if host is None:
+        return START_FAILED_STATUS
     print(f'{LOOP_READY}: {", ".join(n.get_name() for n in host.nodes)}', flush=True)
 
     def on_shutdown() -> None:
