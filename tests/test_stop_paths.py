@@ -3,7 +3,9 @@
 SIGINT once (Ctrl-C on ``ros2 run``), SIGINT twice in quick succession (a terminal's Ctrl-C
 followed by ``ros2 launch``'s own SIGINT), SIGTERM: each node exits 0 with no traceback, the
 driver zeroes its outputs and closes the DAQ, the recorder closes a readable bag. An error
-raised in a callback stops a node with one error line and status 1 after the same clean-up.
+raised in a callback stops a node with our one error line and status 1 after the same clean-up
+(the EventsExecutor reports the callback's exception itself first). A stop signal that comes
+while a callback runs lets it finish (its publish included) before rclpy shuts down.
 The driver's lifecycle shutdown is tested with its lifecycle (src/positioner_driver/test).
 """
 
@@ -58,7 +60,13 @@ STOPS = {
     'sigterm': (signal.SIGTERM,),
 }
 
-NOT_IN_OUTPUT = ('Traceback', 'Fatal Python error', 'KeyboardInterrupt', 'context is invalid')
+NOT_IN_OUTPUT = (
+    'Traceback',
+    'Fatal Python error',
+    'KeyboardInterrupt',
+    'context is invalid',
+    'Exception in',  # the executor's report of a callback that raised
+)
 
 
 def _start(key: str, log_dir: Path) -> NodeProcess:
@@ -118,6 +126,50 @@ sys.exit(spin_until_shutdown(node, on_shutdown=lambda: print('cleaned up', flush
 """
 
 
+BUSY_NODE = """
+import sys, time
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+from positioner_runtime.executor_node import spin_until_shutdown
+
+rclpy.init()
+node = Node('busy_probe')
+pub = node.create_publisher(String, 'busy_probe', 10)
+
+def busy():
+    print('in callback', flush=True)
+    time.sleep(0.5)  # the stop signal comes now
+    pub.publish(String(data='after the signal'))
+
+node.create_timer(0.05, busy)
+sys.exit(spin_until_shutdown(node))
+"""
+
+
+@pytest.mark.parametrize('stop', list(STOPS))
+def test_a_stop_signal_under_a_callback_lets_it_finish_its_publish(stop: str) -> None:
+    proc = subprocess.Popen(
+        [sys.executable, '-c', BUSY_NODE],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == 'in callback'
+        for sig in STOPS[stop]:
+            proc.send_signal(sig)
+            time.sleep(0.002)
+        out, err = proc.communicate(timeout=30.0)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, out + err
+    for text in NOT_IN_OUTPUT:
+        assert text not in out + err, out + err
+
+
 def test_an_error_in_a_callback_is_one_line_the_clean_up_and_status_1() -> None:
     result = subprocess.run(
         [sys.executable, '-c', FAILING_NODE],
@@ -132,5 +184,7 @@ def test_an_error_in_a_callback_is_one_line_the_clean_up_and_status_1() -> None:
     errors = [line for line in result.stderr.splitlines() if 'ERROR' in line]
     assert len(errors) == 1, output
     assert 'stopping after an error: ValueError: bad sample (at <string>:' in errors[0]
-    for text in NOT_IN_OUTPUT:
+    # the EventsExecutor reports the callback itself first ("Exception in 'timers' callback"
+    # and the callback's frames, as FATAL / WARN lines): no Python traceback though
+    for text in NOT_IN_OUTPUT[:-1]:
         assert text not in output, output

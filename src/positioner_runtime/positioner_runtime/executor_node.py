@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
@@ -64,6 +67,9 @@ SPIN_THREAD = 'spin thread'
 
 SHUTDOWN_POLL_S = 0.1
 """Longest one spin of :func:`spin_while_ok` waits before re-checking rclpy.ok() [s]."""
+
+STOP_POLL_S = 0.02
+"""Period of :func:`spin_until_shutdown`'s check for a stop signal (steady clock) [s]."""
 
 
 class Spinner(Protocol):
@@ -218,8 +224,10 @@ def spin_until_shutdown(
 
     Notes
     -----
-    The first SIGINT or SIGTERM shuts rclpy down (``try_shutdown``), which ends the loop
-    (never a KeyboardInterrupt inside a callback); any stop signal after it (a terminal's
+    The first SIGINT or SIGTERM asks for the stop: a steady-clock timer (every
+    :data:`STOP_POLL_S`) shuts rclpy down (``try_shutdown``) between two callbacks and so ends
+    the loop (never a KeyboardInterrupt or a closed context inside a callback); any stop signal
+    after it (a terminal's
     Ctrl-C followed by ``ros2 launch``'s SIGINT) and any during the clean-up is ignored
     (:class:`~positioner_runtime.interrupts.StopOnce`). An
     exception raised in a callback or in ``work`` while rclpy is up ends the loop too: it is
@@ -233,7 +241,14 @@ def spin_until_shutdown(
     for node in spun:
         executor.add_node(node)
     status = interrupted_status
-    with StopOnce(try_shutdown) as stop_signals:
+    # a stop signal shuts rclpy down from the executor, between two callbacks (never under one)
+    requested = threading.Event()
+    stopper = spun[0].create_timer(
+        STOP_POLL_S,
+        lambda: try_shutdown() if requested.is_set() else None,
+        clock=Clock(clock_type=ClockType.STEADY_TIME),
+    )
+    with StopOnce(requested.set, on_force=try_shutdown) as stop_signals:
         try:
             if thread_name is not None:
                 apply_scheduling(spun, thread_name)
@@ -248,6 +263,8 @@ def spin_until_shutdown(
             # else: rclpy was shut down (SIGTERM) under a call in flight, e.g. a publish on the
             # closed context: the end of the loop, not an error of the node
         stop_signals.clean_up()
+        with contextlib.suppress(Exception):
+            spun[0].destroy_timer(stopper)
         if not _clean_up(spun, executor, on_shutdown):
             status = ERROR_STATUS
     return status
