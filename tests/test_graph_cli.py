@@ -192,6 +192,14 @@ def test_compare_of_a_folder_without_metrics_fails_with_one_line(tmp_path: Path)
             'stage_path:={stage}',
             'platen.mass_kg: expected a number',
         ),
+        (
+            'positioner_control',
+            'controller',
+            'stage_path:={stage}',
+            'platen.mass_kg: expected a number',
+        ),
+        ('positioner_control', 'controller', 'k_gain:=abc', "'k_gain' to 'abc'"),
+        ('positioner_driver', 'driver', 'rate_hz:=abc', "'rate_hz' to 'abc'"),
     ],
 )
 def test_a_node_refusing_its_configuration_logs_one_line_and_exits_1(

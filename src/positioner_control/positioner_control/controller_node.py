@@ -49,7 +49,7 @@ from positioner_control.parameters import (
     SHAPER_NAMES,
     config_with_changes,
 )
-from positioner_description import load_stage
+from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import (
     COIL_CURRENTS,
     CONTROLLER_STATUS,
@@ -59,6 +59,7 @@ from positioner_description.topics import (
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.ros_node import (
     publisher_match_events,
@@ -318,7 +319,9 @@ class ControllerNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Console script ``controller``."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = ControllerNode()
+    node = build_node(ControllerNode, 'controller', (ControlError, DescriptionError))
+    if node is None:
+        return START_FAILED_STATUS
     return spin_until_shutdown(node)
 
 

@@ -26,7 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 
-from positioner_description import load_stage
+from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import (
     COIL_CURRENTS,
     DIAGNOSTICS,
@@ -43,6 +43,7 @@ from positioner_driver.parameters import PARAMETERS, DriverSettings, settings_fr
 from positioner_driver.safety import STATE_LOG, DriverState
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 from positioner_runtime.affinity import apply_affinity_and_report
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.executor_node import spin_until_shutdown, spin_while_ok
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import qos_from_spec
@@ -419,7 +420,9 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of the ``driver`` executable."""
     rclpy.init(args=args if args is not None else sys.argv)
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
-    node = DriverNode()
+    node = build_node(DriverNode, 'driver', (DriverError, DescriptionError))
+    if node is None:
+        return START_FAILED_STATUS
 
     def serve(executor: Any) -> None:
         if node.get_parameter('autostart').value:
