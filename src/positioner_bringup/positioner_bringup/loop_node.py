@@ -19,8 +19,9 @@ recorder wait, and publishes the loop timing on /diagnostics
 Clocks (the stage's parameters):
 
 * sim, ``clock_mode: realtime``: sample ``k`` is taken at ``start + k / rate_hz`` (drift-free
-  monotonic schedule); between samples the executor is drained (setpoints, parameters,
-  services) and the thread sleeps to the deadline (``spin_wait``: polls instead).
+  monotonic schedule) and stamped with that time; between samples the executor is drained
+  (setpoints, parameters, services) and the thread sleeps to the deadline (``spin_wait``:
+  polls instead).
 * sim, ``clock_mode: lockstep``: as fast as the setpoints allow, publishing /clock; with
   ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
 * driver: the driver's own sample-clock thread reads and writes; each sample is handed to the
@@ -200,11 +201,16 @@ class LoopHost(Node):
         """Sim stage, real time: one sample per period on a drift-free deadline schedule."""
         sim_node = self.stage
         sim_node.check_graph()
-        schedule = DeadlineSchedule(time.monotonic(), self.period_s)
+        # each sample is stamped with its due time on the system clock (a hardware-clocked
+        # DAQ's sample time): the estimator's clock is the stamp, so a late wake-up does not
+        # distort its time steps
+        wall0_ns, schedule = time.time_ns(), DeadlineSchedule(time.monotonic(), self.period_s)
+        period_ns = self.period_s * 1e9
         sample, k = sim_node.sim.sample(), 0
         while rclpy.ok() and not sim_node.finished():
             read = time.monotonic()
-            self.answer(sim_node.publish(sample), schedule.due(k), read)
+            sensors = sim_node.publish(sample, wall0_ns + round(k * period_ns))
+            self.answer(sensors, schedule.due(k), read)
             self.tick(sample.time_s)
             k += 1
             deadline = schedule.due(k)

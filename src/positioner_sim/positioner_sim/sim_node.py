@@ -237,10 +237,12 @@ class SimNode(Node):
         return self._commands_published
 
     # -- output ------------------------------------------------------------------------------
-    def publish(self, sample: SensorSample) -> SensorReadings:
+    def publish(self, sample: SensorSample, stamp_ns: int | None = None) -> SensorReadings:
         """Publish ``/clock`` (lockstep), the sensor sample and (if subscribed) the true state.
 
-        Returns the (reused) SensorReadings message, for the loop host's estimator.
+        Realtime: stamped ``stamp_ns`` (the loop host passes the sample's due time on the
+        system clock, as a hardware-clocked DAQ stamps its samples), else the time of the
+        publish. Returns the (reused) SensorReadings message, for the loop host's estimator.
         """
         self._graph_check_due()
         if self._clock_pub is not None:
@@ -251,7 +253,8 @@ class SimNode(Node):
             stamp = self._clock_msg.clock
         elif self._wall_stamp is not None:  # the ROS clock is the system clock: no Time objects
             stamp = self._wall_stamp
-            stamp.sec, stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+            now_ns = time.time_ns() if stamp_ns is None else stamp_ns
+            stamp.sec, stamp.nanosec = divmod(now_ns, 1_000_000_000)
         else:
             stamp = self.get_clock().now().to_msg()
         msg = self._sensors_msg
