@@ -315,8 +315,9 @@ TRAJECTORY_PARAMETERS: tuple[ParameterSpec, ...] = (
     ),
     ParameterSpec(
         'start_state_timeout_s',
-        2.0,
-        "wall time to wait for that state before starting at the profile's first setpoint [s]",
+        10.0,
+        "wall time to wait for that state (from the schedule's start; under sim time from the "
+        "first /clock) before starting at the profile's first setpoint [s]",
         0.0,
         600.0,
     ),

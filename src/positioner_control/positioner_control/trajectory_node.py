@@ -25,7 +25,8 @@ controller as one big step).
 
 ``start_from_state`` (default): the profile starts from the platen's measured pose. The node
 publishes nothing until the first valid ``/positioner/state`` (at most
-``start_state_timeout_s`` of wall time, then it starts at the profile's first setpoint), then
+``start_state_timeout_s`` of wall time from the schedule's start, under sim time from the first
+/clock; then it starts at the profile's first setpoint), then
 publishes :func:`~positioner_control.trajectory.start_blend.start_from` of the profile: the
 measured pose at rest at profile time 0, blended into the profile (no jump). The controller
 holds the pose it measures until then. Under sim time the ticks since the first /clock are
@@ -206,7 +207,7 @@ class TrajectoryNode(Node):
         self._stage, self._profile = stage, trajectory
         self._start_timeout_s = float(self._value('start_state_timeout_s'))
         if bool(self._value('start_from_state')):
-            self._start_pending, self._pending_since = True, time.monotonic()
+            self._start_pending, self._pending_since = True, math.inf  # counted from below
             self._state_sub = self.create_subscription(
                 PlatenState, STATE.name, self._on_state, qos_from_spec(STATE)
             )
@@ -279,6 +280,8 @@ class TrajectoryNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         if self._start_pending:
+            if self._last_clock is None:  # the simulation runs: the wait for a state starts
+                self._pending_since = time.monotonic()
             self._last_clock = msg
             if not self._start_overdue():
                 return
@@ -343,6 +346,7 @@ class TrajectoryNode(Node):
         if bool(self._value('wait_for_driver')):
             self._wait_for_driver(executor)
         if self._start_pending:
+            self._pending_since = time.monotonic()
             spin_while_ok(executor, lambda: not self._start_pending or self._start_overdue(), 0.01)
             if self._start_pending:
                 self._begin(None)
