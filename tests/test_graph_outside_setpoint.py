@@ -1,5 +1,6 @@
-"""A setpoint step from an outside node, closed loop over real DDS: sim (lockstep), estimator and
-controller as processes; this process is the user's node (rclpy's default QoS)."""
+"""Setpoints in closed loop over real DDS: a step from an outside node (sim in lockstep,
+estimator and controller as processes; this process is the user's node, rclpy's default QoS),
+and a ``positioner run`` whose profile starts away from the resting platen."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from positioner_description import load_stage
 from positioner_description.topics import SETPOINT, SIM_TRUE_STATE
 from positioner_msgs.msg import PlatenState, Setpoint
 from positioner_runtime.qos_node import qos_from_spec
+from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
 
 pytestmark = pytest.mark.ros
 
@@ -72,3 +74,26 @@ def test_a_three_and_a_half_millimetre_z_step_from_an_outside_node_is_followed_w
     assert np.max(pose[:, 2]) <= STEP_Z_M + 10e-6  # no overshoot beyond the noise
     assert np.max(np.abs(pose[:, :2])) <= 10e-6  # x and y held throughout
     assert abs(pose[-1, 2] - STEP_Z_M) <= 5e-6  # arrived: the platen was not lost
+
+
+def test_a_lissajous_run_starts_from_the_resting_platen_instead_of_jumping_to_2_mm() -> None:
+    """The lissajous is centred at the operating height, 2 mm above the resting platen."""
+    result = positioner(
+        'run',
+        'lissajous',
+        '--duration',
+        '3',
+        '--topology',
+        'processes',
+        '--clock',
+        'lockstep',
+        '--runs-dir',
+        str(artifact_dir('lissajous_start')),
+    )
+    folder = run_folder(result)
+    log = (folder / 'logs' / 'trajectory.log').read_text('utf8')
+    assert 'starting from the measured pose' in log, log
+    assert metric(folder, 'setpoint_clamped_fraction') == 0.0  # nothing left to shape
+    # against the recorded setpoints; jumping to the profile's start it was the whole 2 mm
+    assert metric(folder, 'z_start_peak_error', 'truth') <= 0.25e-3
+    assert metric(folder, 'x_start_peak_error', 'truth') <= 10e-6
