@@ -15,7 +15,13 @@ import yaml
 from positioner_bringup.graph import DRIVER_RATE_HZ, DRIVER_WATCHDOG_S
 from positioner_control.trajectory.presets import PAPER_METRICS
 from positioner_driver.safety import STATE_LOG
-from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
+from tests.graph_helpers import (
+    artifact_dir,
+    assert_bag_holds_every_sample,
+    metric,
+    positioner,
+    run_folder,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -37,6 +43,9 @@ def test_z_ramp_on_the_driver_stage_levitates_ramps_holds_and_lands() -> None:
     )
     folder = run_folder(result)  # exit 0: the driver stayed ARMED for the whole run
     print(result.stdout)
+    # at the rated rate every sample from a topic's first to its last is in the bag (the loop
+    # starts after the driver samples and stops before its landing: the ends are not losses)
+    assert_bag_holds_every_sample(folder, ends=False)
     assert metric(folder, 'z_steady_state_error_max', 'truth') < Z_HOLD_TOLERANCE_M
     hover = metric(folder, 'hover_coil_power', 'truth')
     paper = PAPER_METRICS['z_ramp']['hover_power_w']

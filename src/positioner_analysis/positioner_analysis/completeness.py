@@ -205,3 +205,29 @@ def completeness_text(rows: Sequence[TopicCompleteness]) -> str:
         for line in table
     ]
     return '\n'.join(lines)
+
+
+def rows_from_dicts(items: Sequence[Mapping[str, Any]]) -> tuple[TopicCompleteness, ...]:
+    """Rows back from their ``metrics.json`` form (:func:`completeness_dicts`)."""
+    try:
+        return tuple(
+            TopicCompleteness(
+                str(d['topic']),
+                *(int(d[k]) for k in ('messages', 'first', 'last', 'gaps', 'head', 'tail')),
+                int(d.get('duplicates', 0)),
+            )
+            for d in items
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise AnalysisError(f'not a bag completeness row: {exc}') from exc
+
+
+def completeness_summary(rows: Sequence[TopicCompleteness]) -> str:
+    """One line: ``bag completeness: ...`` with the missing count of each topic that misses."""
+    missing = [r for r in rows if r.missing]
+    if not missing:
+        return f'bag completeness: every sample recorded ({len(rows)} loop topics, 0 missing)'
+    parts = ', '.join(
+        f'{r.topic} {r.missing} (gaps {r.gaps}, head {r.head}, tail {r.tail})' for r in missing
+    )
+    return f'bag completeness: {total_missing(rows)} sample_index missing: {parts}'

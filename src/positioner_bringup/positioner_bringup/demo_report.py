@@ -94,6 +94,15 @@ def _rows(result: ExperimentResult) -> list[str]:
     return lines
 
 
+def _completeness(result: ExperimentResult) -> list[str]:
+    """The bag completeness line of one experiment (``metrics.json`` ``bag_completeness``)."""
+    from positioner_analysis.completeness import completeness_summary, rows_from_dicts
+
+    rows = rows_from_dicts(result.metrics.get('bag_completeness') or [])
+    line = completeness_summary(rows)
+    return ['', line[0].upper() + line[1:] + '.'] if rows else []
+
+
 def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s: float) -> Path:
     """Write ``folder/report.md``; returns its path."""
     lines = [
@@ -124,6 +133,7 @@ def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s:
             '',
             f'Run folder: [{rel}]({rel}/report.md) (bag, plots, metrics.json, logs).',
         ]
+        lines += _completeness(r)
         for plot in ('pose', 'tracking_error', 'path', 'coil_currents'):
             if (r.run_dir / 'plots' / f'{plot}.png').is_file():
                 lines.append(f'![{r.request.name} {plot}]({rel}/plots/{plot}.png)')

@@ -2,8 +2,11 @@
 
 Parameters: :data:`positioner_bringup.parameters.RECORDER_PARAMETERS` (``topics`` required;
 ``output`` a bag directory that must not exist; docs/parameters.md).
-Subscriptions are generic and serialized (``raw=True``); each topic's type is discovered from
-the graph and re-checked every ``discovery_period_s`` for topics that appear late. A message's
+Subscriptions are generic and serialized (``raw=True``: bytes straight into the bag), each
+with a deep reliable queue (``TopicSpec.qos_depth('recorder')``), served by an EventsExecutor
+(cheaper per message than the single-threaded one; docs/bags.md has the measurement). Each
+topic's type is discovered from the graph and re-checked every ``discovery_period_s`` for
+topics that appear late; its offered QoS is filled in once its publishers appear. A message's
 stamp is its receive time on the node clock (rosbag2's convention; sim time under
 ``use_sim_time``). Each subscription logs every change of its matched publishers
 (``matched <topic>: N publisher(s)``). SIGINT/SIGTERM close the bag cleanly: the messages
@@ -89,6 +92,7 @@ class RecorderNode(Node):
             custom_data=custom,
         ).open()
         self.counts: dict[str, int] = {}
+        self._system_clock = not self.get_parameter('use_sim_time').value
         self.dropped_before_clock = 0
         self.drained = 0
         self._subs: dict[str, Any] = {}
@@ -170,7 +174,8 @@ class RecorderNode(Node):
 
     def on_message(self, topic: str, raw: bytes) -> None:
         """Write one serialized message stamped with its receive time [ns]."""
-        stamp = self.get_clock().now().nanoseconds
+        # off sim time the ROS clock is the system clock: time_ns costs no Time object
+        stamp = time.time_ns() if self._system_clock else self.get_clock().now().nanoseconds
         if stamp == 0:  # use_sim_time before the first /clock: no meaningful stamp yet
             self.dropped_before_clock += 1
             return
@@ -227,7 +232,7 @@ def main(args: list[str] | None = None) -> int:
             node.fill_offered_qos()
 
     return spin_until_shutdown(
-        node, executor=make_executor('single'), work=record, on_shutdown=node.close
+        node, executor=make_executor('events'), work=record, on_shutdown=node.close
     )
 
 

@@ -307,9 +307,24 @@ def run_analyze(args: argparse.Namespace) -> int:
         if created:
             shutil.rmtree(out, ignore_errors=True)  # a failed analysis leaves no folder
         raise
+    _print_completeness(metrics)
     print(f'{len(metrics.get("metrics", []))} metrics; report {report}')
     print(out)
     return 0
+
+
+def _print_completeness(metrics: dict[str, Any]) -> None:
+    """The bag's missing sample_index per loop topic (metrics.json ``bag_completeness``)."""
+    from positioner_analysis.completeness import (
+        completeness_summary,
+        completeness_text,
+        rows_from_dicts,
+    )
+
+    rows = rows_from_dicts(metrics.get('bag_completeness') or [])
+    if rows:
+        print(completeness_summary(rows))
+        print(completeness_text(rows))
 
 
 def analysis_names() -> tuple[str, ...]:

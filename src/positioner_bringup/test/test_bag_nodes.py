@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -93,6 +94,31 @@ for k in range(int(sys.argv[2])):  # 1 kHz on an absolute schedule
     time.sleep(max(0.0, t0 + (k + 1) * 1e-3 - time.monotonic()))
 print('published', flush=True)
 time.sleep(60)  # alive: its history answers the recorder's requests for what it missed
+"""
+
+LATE_PUBLISHER = """
+import os, sys, time, rclpy
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('test_late_publisher')
+# subscribers first: both topics are on the graph before any publisher
+for topic in ('/bagtest/late', '/bagtest/never'):
+    node.create_subscription(String, topic, lambda m: None, 10)
+print('subscribed', flush=True)
+while not os.path.exists(sys.argv[1]):
+    time.sleep(0.01)
+pub = node.create_publisher(
+    String, '/bagtest/late', QoSProfile(depth=7, reliability=ReliabilityPolicy.RELIABLE)
+)
+while pub.get_subscription_count() < 2:
+    time.sleep(0.05)
+time.sleep(0.5)  # the recorder's side of the match
+for i in range(20):
+    pub.publish(String(data=f'late {i}'))
+print('published' if pub.wait_for_all_acked(Duration(seconds=10)) else 'not acked', flush=True)
+time.sleep(60)
 """
 
 SUBSCRIBER = """
@@ -235,7 +261,8 @@ def test_messages_queued_when_the_recorder_is_stopped_are_still_written(
         stop(publisher, signal.SIGKILL)
         stop(recorder)
     assert [m.data.data for m in open_bag(out).messages()] == [f'msg {i}' for i in range(burst)]
-    assert 'written after the stop signal' in (tmp_path / 'recorder.log').read_text()
+    # written by the drain after the stop signal, or by the executor's first pass after SIGCONT
+    assert f"{{'/bagtest/burst': {burst}}}" in (tmp_path / 'recorder.log').read_text()
 
 
 def _wait_for_messages(bag: Path, count: int, timeout_s: float) -> int:
@@ -336,3 +363,50 @@ def test_player_republishes_a_bag_and_another_process_receives_all_in_order(
     assert received.read_text().split('\n') == [f'msg {i}' for i in range(N)]
     if mode == 'realtime':
         assert elapsed > (N - 1) * 0.002
+
+
+@pytest.mark.timeout(90)
+def test_metadata_lists_each_channel_and_the_qos_of_a_publisher_that_appeared_late(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    """Both topics are on the graph through a subscriber only when the recorder subscribes:
+    the one that never gets a publisher is listed with 0 messages and has its MCAP channel;
+    the one whose publisher comes later lists that publisher's QoS."""
+    out, go = tmp_path / 'recorded', tmp_path / 'go'
+    peer = start(['-c', LATE_PUBLISHER, str(go)], ros_env, tmp_path / 'peer.log')
+    recorder = start(
+        [
+            '-m',
+            'positioner_bringup.recorder_node',
+            '--ros-args',
+            '-p',
+            'topics:=[/bagtest/late, /bagtest/never]',
+            '-p',
+            f'output:={out}',
+        ],
+        ros_env,
+        tmp_path / 'recorder.log',
+    )
+    try:
+        wait_for(tmp_path / 'peer.log', 'subscribed', 60)
+        wait_for(tmp_path / 'recorder.log', 'recording /bagtest/never', 60)
+        wait_for(tmp_path / 'recorder.log', 'recording /bagtest/late', 60)
+        go.touch()
+        wait_for(tmp_path / 'peer.log', 'published', 60)
+        wait_for(tmp_path / 'recorder.log', matched_log_line('/bagtest/late', 'publisher', 1))
+        time.sleep(0.5)  # the recorder's next discovery pass (discovery_period_s) sees its QoS
+    finally:
+        assert stop(recorder) == 0, (tmp_path / 'recorder.log').read_text()
+        stop(peer, signal.SIGKILL)
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    listed = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
+    with (out / 'recorded.mcap').open('rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    assert set(listed) == {c.topic for c in summary.channels.values()}
+    assert listed['/bagtest/never']['message_count'] == 0
+    assert listed['/bagtest/late']['message_count'] == 20
+    (offered,) = listed['/bagtest/late']['topic_metadata']['offered_qos_profiles']
+    assert offered['reliability'] == 'reliable'
+    assert '/bagtest/late' in open_bag(out).topics
+    assert 'reliable' in open_bag(out).topics['/bagtest/late'].qos_profiles

@@ -73,3 +73,21 @@ def test_demo_report_rows_say_their_window_and_show_the_start_transient(
 ) -> None:
     report = write_demo_report(tmp_path, [finished(tmp_path / 'run')], 10.0)
     assert row in report.read_text('utf8')
+
+
+@pytest.mark.parametrize(
+    ('gaps', 'line'),
+    [
+        (0, 'Bag completeness: every sample recorded (1 loop topics, 0 missing).'),
+        (3, 'Bag completeness: 3 sample_index missing: /positioner/state 3 (gaps 3, head 0'),
+    ],
+)
+def test_demo_report_says_how_many_samples_each_bag_missed(
+    tmp_path: Path, gaps: int, line: str
+) -> None:
+    run = finished(tmp_path / 'demo' / '20250101T000001Z-z_ramp')
+    row = {'topic': '/positioner/state', 'messages': 100 - gaps, 'first': 0, 'last': 99}
+    row |= {'gaps': gaps, 'head': 0, 'tail': 0, 'duplicates': 0, 'missing': gaps}
+    run.metrics['bag_completeness'] = [row]
+    text = write_demo_report(tmp_path / 'demo', [run], 10.0).read_text('utf8')
+    assert line in text

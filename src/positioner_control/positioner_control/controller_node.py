@@ -136,7 +136,8 @@ class ControllerNode(Node):
                 PlatenState,
                 STATE.name,
                 self._on_state,
-                qos_from_spec(STATE),
+                # lockstep (sim time): reliable; real time: the newest state, best effort
+                qos_from_spec(STATE, 'subscriber' if self._stamp_from_state else 'newest'),
                 event_callbacks=subscription_match_events(self, STATE.name),
             )
         self._create_services()

@@ -46,7 +46,8 @@ class PoseEstimatorNode(Node):
     def __init__(self, *, hosted: bool = False, **kwargs: Any) -> None:
         """``hosted``: no sensors subscription; the loop host calls :meth:`on_sensors`."""
         super().__init__('pose_estimator', **kwargs)
-        if self.get_parameter('use_sim_time').value:
+        self._lockstep = bool(self.get_parameter('use_sim_time').value)  # sim time: lockstep
+        if self._lockstep:
             # the clock is the sample stamp: drop the time source's /clock subscription
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
             self.get_logger().info('use_sim_time not needed (the clock is the sample stamp): off')
@@ -71,7 +72,8 @@ class PoseEstimatorNode(Node):
                 SensorReadings,
                 SENSORS.name,
                 self._on_sensors,
-                qos_from_spec(SENSORS),
+                # lockstep: reliable, one sample in flight; real time: the newest, best effort
+                qos_from_spec(SENSORS, 'subscriber' if self._lockstep else 'newest'),
                 event_callbacks=subscription_match_events(self, SENSORS.name),
             )
         self.create_service(Trigger, '~/reset', self._on_reset)

@@ -13,9 +13,9 @@ QoS choices (see docs/topics.md):
   rate): a reliable writer re-sends only what is still in its history, so a depth-1 writer
   loses every sample a stalled reader (the recorder, starved of CPU for a moment, its
   transport buffer overrun) was behind on; with the deep history the recorder gets them
-  re-sent and the bag holds every sample. Reliable
-  rather than best effort so that the lockstep simulation (one sample in flight) never loses a
-  sample to the transport and stalls.
+  re-sent and the bag holds every sample. Loop readers are reliable in lockstep, so that the
+  simulation (one sample in flight) never loses a sample to the transport and stalls, and best
+  effort in real time (role ``'newest'``), so that they never wait for a re-sent old sample.
 * The setpoint is published RELIABLE + TRANSIENT_LOCAL depth 1 (:data:`SETPOINT`: a late
   joiner that asks for it gets the last setpoint); the controller subscribes RELIABLE +
   VOLATILE (:data:`SETPOINT_SUBSCRIPTION`), which matches every reliable publisher, volatile
@@ -37,8 +37,9 @@ from positioner_description.errors import ConfigError, UnknownTopicError
 
 RELIABILITIES: Final = ('reliable', 'best_effort')
 DURABILITIES: Final = ('volatile', 'transient_local')
-ROLES: Final = ('subscriber', 'publisher', 'recorder')
-"""Who an endpoint's QoS is for: a loop subscriber, a publisher, the recorder."""
+ROLES: Final = ('subscriber', 'newest', 'publisher', 'recorder')
+"""Who an endpoint's QoS is for: a loop subscriber in lockstep, a loop subscriber in real time
+(best effort: the newest sample, never a re-sent old one), a publisher, the recorder."""
 RECORDING_CATCH_UP_S: Final = 5.0
 """How long [s] at 1 kHz the loop publishers' history lasts for a reliable reader to get back
 what it missed: a reader whose transport buffer overran while it stalled asks for the lost
@@ -85,11 +86,11 @@ class TopicSpec:
     def qos_depth(self, role: str = 'subscriber') -> int:
         """KEEP_LAST depth of an endpoint of this topic for ``role`` (one of :data:`ROLES`).
 
-        ``'subscriber'``: :attr:`depth` (the loop's readers act on the newest sample);
-        ``'publisher'``: :attr:`publisher_depth` (default :attr:`depth`); ``'recorder'``:
-        :data:`RECORDER_DEPTH`, at least the publishers' history.
+        ``'subscriber'`` and ``'newest'``: :attr:`depth` (the loop's readers act on the newest
+        sample); ``'publisher'``: :attr:`publisher_depth` (default :attr:`depth`);
+        ``'recorder'``: :data:`RECORDER_DEPTH`, at least the publishers' history.
         """
-        if role == 'subscriber':
+        if role in ('subscriber', 'newest'):
             return self.depth
         published = self.depth if self.publisher_depth is None else self.publisher_depth
         if role == 'publisher':
@@ -97,6 +98,18 @@ class TopicSpec:
         if role == 'recorder':
             return max(RECORDER_DEPTH, published)
         raise ConfigError(f'{self.name}: role must be one of {ROLES}, got {role!r}')
+
+    def qos_reliability(self, role: str = 'subscriber') -> str:
+        """Reliability of an endpoint for ``role``: :attr:`reliability`, best effort for
+        ``'newest'``.
+
+        A reliable reader delivers in order: once its transport buffer overran (the process
+        starved of CPU), it holds every newer sample until the writer re-sends the lost ones
+        from its deep history, on the writer's next heartbeat. A real-time loop reader must
+        not wait for old samples, so it reads best effort (it matches the reliable writers).
+        """
+        self.qos_depth(role)  # checks the role
+        return 'best_effort' if role == 'newest' else self.reliability
 
 
 SENSORS: Final = TopicSpec(

@@ -134,7 +134,10 @@ class DriverNode(LifecycleNode):
             )
         if not self.hosted:
             self._sub = self.create_subscription(
-                CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+                CoilCurrents,
+                COIL_CURRENTS.name,
+                self._on_command,
+                qos_from_spec(COIL_CURRENTS, 'newest'),  # real time: the newest, best effort
             )
         self._first_sample.clear()
         logger = self.get_logger()  # the process first, so the loop thread inherits it

@@ -22,14 +22,15 @@ from positioner_description.topics import TopicSpec, matched_log_line
 def qos_from_spec(spec: TopicSpec, role: str = 'subscriber') -> QoSProfile:
     """The rclpy QoS of a topic spec (positioner_description.topics) for an endpoint's ``role``.
 
-    ``role`` is ``'subscriber'`` (a loop reader: depth 1 on the loop topics, acting on the
-    newest sample), ``'publisher'`` (the deep history a stalled reliable recorder catches up
-    from) or ``'recorder'`` (its deep reader queue); see ``TopicSpec.qos_depth``.
+    ``role`` is ``'subscriber'`` (a loop reader in lockstep: depth 1, reliable), ``'newest'``
+    (a loop reader in real time: depth 1, best effort, never waiting for a re-sent sample),
+    ``'publisher'`` (the deep history a stalled reliable recorder catches up from) or
+    ``'recorder'`` (its deep reader queue); see ``TopicSpec.qos_depth`` / ``qos_reliability``.
     """
     profile: QoSProfile = QoSProfile(
         depth=spec.qos_depth(role),
         history=HistoryPolicy.KEEP_LAST,
-        reliability=ReliabilityPolicy[spec.reliability.upper()],
+        reliability=ReliabilityPolicy[spec.qos_reliability(role).upper()],
         durability=DurabilityPolicy[spec.durability.upper()],
     )
     return profile

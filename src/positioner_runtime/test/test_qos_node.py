@@ -33,3 +33,12 @@ def test_each_role_gets_its_depth_and_the_specified_policies(
 
 def test_the_default_role_is_a_loop_subscriber() -> None:
     assert qos_from_spec(topics.STATE).depth == qos_from_spec(topics.STATE, 'subscriber').depth
+
+
+@pytest.mark.parametrize('spec', topics.SAMPLE_INDEXED, ids=lambda s: s.name)
+def test_a_real_time_loop_reader_takes_the_newest_sample_best_effort(
+    spec: topics.TopicSpec,
+) -> None:
+    qos = qos_from_spec(spec, 'newest')
+    assert (qos.depth, qos.reliability) == (spec.depth, ReliabilityPolicy.BEST_EFFORT)
+    assert qos_from_spec(spec, 'publisher').reliability == ReliabilityPolicy.RELIABLE

@@ -102,6 +102,10 @@ class SimNode(Node):
         self.wait_for_peers_s = float(values['wait_for_peers_s'])
         self.wait_for_recorder = [str(t) for t in values['wait_for_recorder'] if t]
         self.recorder_node = str(values['recorder_node'])
+        # lockstep: reliable, one command in flight; real time: the newest, best effort
+        self._commands_qos = qos_from_spec(
+            COIL_CURRENTS, 'subscriber' if self.clock_mode == 'lockstep' else 'newest'
+        )
         stage = load_stage(str(values['stage_path']) or None)
         self.executor_kind = str(values['executor'])
         self.realtime_priority = int(values[PRIORITY_PARAMETER])  # applied by the loop's thread
@@ -138,7 +142,7 @@ class SimNode(Node):
             None
             if hosted
             else self.create_subscription(
-                CoilCurrents, COIL_CURRENTS.name, self._on_command, qos_from_spec(COIL_CURRENTS)
+                CoilCurrents, COIL_CURRENTS.name, self._on_command, self._commands_qos
             )
         )
         # lockstep: the newest setpoint stamp published, so a sample never overtakes its setpoint
