@@ -212,9 +212,14 @@ def rows_from_dicts(items: Sequence[Mapping[str, Any]]) -> tuple[TopicCompletene
     try:
         return tuple(
             TopicCompleteness(
-                str(d['topic']),
-                *(int(d[k]) for k in ('messages', 'first', 'last', 'gaps', 'head', 'tail')),
-                int(d.get('duplicates', 0)),
+                topic=str(d['topic']),
+                messages=int(d['messages']),
+                first=int(d['first']),
+                last=int(d['last']),
+                gaps=int(d['gaps']),
+                head=int(d['head']),
+                tail=int(d['tail']),
+                duplicates=int(d.get('duplicates', 0)),
             )
             for d in items
         )

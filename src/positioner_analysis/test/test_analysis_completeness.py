@@ -10,7 +10,10 @@ import pytest
 
 from positioner_analysis.completeness import (
     bag_completeness,
+    completeness_dicts,
+    completeness_summary,
     completeness_text,
+    rows_from_dicts,
     sample_completeness,
     topic_completeness,
     total_missing,
@@ -123,3 +126,15 @@ def test_a_written_bag_reports_its_missing_samples_per_loop_topic(tmp_path: Path
         'missing',
     ]
     json.dumps([r.__dict__ for r in rows.values()])  # plain data
+
+
+def test_rows_come_back_from_their_metrics_json_form_and_summarise_in_one_line() -> None:
+    rows = sample_completeness({SENSORS: np.arange(10), STATE: np.array([0, 1, 2, 5, 6, 7])})
+    again = rows_from_dicts(completeness_dicts(rows))
+    assert again == rows
+    assert completeness_summary(rows) == (
+        'bag completeness: 4 sample_index missing: /positioner/state 4 (gaps 2, head 0, tail 2)'
+    )
+    assert 'every sample recorded' in completeness_summary(rows[:1])
+    with pytest.raises(AnalysisError, match='not a bag completeness row'):
+        rows_from_dicts([{'topic': STATE}])

@@ -72,3 +72,25 @@ def test_the_driver_arms_by_itself_on_the_sim_backend_only(
     assert params['driver']['autostart'] is autostart
     assert params['driver']['backend'] == backend
     assert params['driver']['calibration_file'] == calibration
+
+
+@pytest.mark.parametrize(
+    ('kwargs', 'waits'),
+    [
+        ({}, True),  # lockstep, one process per node: the sim waits for the recorder
+        ({'clock': 'realtime'}, True),
+        ({'record': False}, False),  # nothing to wait for
+        ({'topology': 'composed'}, False),  # the loop host waits itself (wait_for_topics)
+    ],
+)
+def test_the_sim_waits_for_the_recorder_to_subscribe_every_loop_topic_when_it_records(
+    tmp_path: Path, kwargs: dict[str, object], waits: bool
+) -> None:
+    from positioner_description.topics import SAMPLE_INDEXED
+
+    params = _plan(tmp_path, **kwargs)
+    wanted = params.get('sim', {}).get('wait_for_recorder')
+    if waits:
+        assert wanted == [spec.name for spec in SAMPLE_INDEXED]
+    else:
+        assert not wanted
