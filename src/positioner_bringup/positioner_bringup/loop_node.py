@@ -207,7 +207,7 @@ class LoopHost(Node):
         wall0_ns, schedule = time.time_ns(), DeadlineSchedule(time.monotonic(), self.period_s)
         period_ns = self.period_s * 1e9
         sample, k = sim_node.sim.sample(), 0
-        while rclpy.ok() and not sim_node.finished():
+        while _running(executor) and not sim_node.finished():
             read = time.monotonic()
             sensors = sim_node.publish(sample, wall0_ns + round(k * period_ns))
             self.answer(sensors, schedule.due(k), read)
@@ -235,7 +235,7 @@ class LoopHost(Node):
         sim_node.check_graph()
         timeout_s = sim_node.timeout_s
         sample = sim_node.sim.sample()
-        while rclpy.ok():
+        while _running(executor):
             now = time.monotonic()
             self.answer(sim_node.publish(sample), now, now)
             self.tick(sample.time_s)
@@ -317,6 +317,13 @@ class LoopHost(Node):
         elif 'stats' in vars(self.stage):
             print(f'sim stats {self.stage.stats}', flush=True)
         print(self.summary(), flush=True)
+
+
+def _running(executor: Any) -> bool:
+    """rclpy is up and no stop signal is pending (``spin_until_shutdown`` hands the loop an
+    executor that flags a SIGINT / SIGTERM as ``stop_requested``; the realtime loop drains the
+    executor and sleeps, so it never reaches the ``spin_once`` that would act on it)."""
+    return rclpy.ok() and not getattr(executor, 'stop_requested', False)
 
 
 def _raise_interrupt(*_: object) -> None:
