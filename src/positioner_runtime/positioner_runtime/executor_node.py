@@ -19,15 +19,12 @@ from __future__ import annotations
 
 import contextlib
 import math
-import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from rclpy.clock import Clock
-from rclpy.clock_type import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
@@ -49,6 +46,7 @@ __all__ = [
     'ERROR_STATUS',
     'SPIN_THREAD',
     'Spinner',
+    'StoppingExecutor',
     'affinity_of_nodes',
     'apply_highest_priority',
     'apply_scheduling',
@@ -68,8 +66,30 @@ SPIN_THREAD = 'spin thread'
 SHUTDOWN_POLL_S = 0.1
 """Longest one spin of :func:`spin_while_ok` waits before re-checking rclpy.ok() [s]."""
 
-STOP_POLL_S = 0.02
-"""Period of :func:`spin_until_shutdown`'s check for a stop signal (steady clock) [s]."""
+
+class StoppingExecutor:
+    """The executor as :func:`spin_until_shutdown` hands it to ``work``: once a stop was
+    requested (a signal), its next :meth:`spin_once` shuts rclpy down and raises
+    ExternalShutdownException instead of spinning (so no callback runs on a closed context);
+    everything else is the wrapped executor's."""
+
+    def __init__(self, executor: Any) -> None:
+        self.executor = executor
+        self.stop_requested = False
+
+    def request_stop(self) -> None:
+        """Stop at the next :meth:`spin_once` (safe from a signal handler)."""
+        self.stop_requested = True
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        """One bounded spin of the wrapped executor, or the stop."""
+        if self.stop_requested:
+            try_shutdown()
+            raise ExternalShutdownException
+        self.executor.spin_once(timeout_sec=timeout_sec)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.executor, name)
 
 
 class Spinner(Protocol):
@@ -224,10 +244,10 @@ def spin_until_shutdown(
 
     Notes
     -----
-    The first SIGINT or SIGTERM asks for the stop: a steady-clock timer (every
-    :data:`STOP_POLL_S`) shuts rclpy down (``try_shutdown``) between two callbacks and so ends
-    the loop (never a KeyboardInterrupt or a closed context inside a callback); any stop signal
-    after it (a terminal's
+    The first SIGINT or SIGTERM asks for the stop: the next ``spin_once`` of the executor ``work``
+    gets (a :class:`StoppingExecutor`) shuts rclpy down (``try_shutdown``) instead of spinning,
+    between two callbacks, and so ends the loop (never a KeyboardInterrupt or a closed context
+    inside a callback; no thread or timer added); any stop signal after it (a terminal's
     Ctrl-C followed by ``ros2 launch``'s SIGINT) and any during the clean-up is ignored
     (:class:`~positioner_runtime.interrupts.StopOnce`). An
     exception raised in a callback or in ``work`` while rclpy is up ends the loop too: it is
@@ -242,17 +262,12 @@ def spin_until_shutdown(
         executor.add_node(node)
     status = interrupted_status
     # a stop signal shuts rclpy down from the executor, between two callbacks (never under one)
-    requested = threading.Event()
-    stopper = spun[0].create_timer(
-        STOP_POLL_S,
-        lambda: try_shutdown() if requested.is_set() else None,
-        clock=Clock(clock_type=ClockType.STEADY_TIME),
-    )
-    with StopOnce(requested.set, on_force=try_shutdown) as stop_signals:
+    stopping = StoppingExecutor(executor)
+    with StopOnce(stopping.request_stop, on_force=try_shutdown) as stop_signals:
         try:
             if thread_name is not None:
                 apply_scheduling(spun, thread_name)
-            result = (work if work is not None else spin_while_ok)(executor)
+            result = (work if work is not None else spin_while_ok)(stopping)
             status = 0 if result is None else int(result)
         except (KeyboardInterrupt, ExternalShutdownException):
             status = interrupted_status
@@ -263,8 +278,6 @@ def spin_until_shutdown(
             # else: rclpy was shut down (SIGTERM) under a call in flight, e.g. a publish on the
             # closed context: the end of the loop, not an error of the node
         stop_signals.clean_up()
-        with contextlib.suppress(Exception):
-            spun[0].destroy_timer(stopper)
         if not _clean_up(spun, executor, on_shutdown):
             status = ERROR_STATUS
     return status

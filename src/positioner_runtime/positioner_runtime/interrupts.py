@@ -10,7 +10,7 @@ traceback. rclpy's own SIGTERM handler shuts the context down at once, under a c
 flight (whose next publish fails: ``publisher's context is invalid``), and leaves its logging
 attached to ``/rosout``, so every line the clean-up logs fails the same way. :class:`StopOnce`
 instead calls ``on_stop`` for the first SIGINT or SIGTERM while the loop runs (the executor
-node: wake the executor, which shuts rclpy down between two callbacks) and ignores the ones
+node: the loop's next spin shuts rclpy down, between two callbacks) and ignores the ones
 after it, and every one once the clean-up has begun (:meth:`clean_up`). A stop signal that
 comes :data:`FORCE_AFTER_S` or more after the first, with the loop still running (it has not
 spun its executor since), calls ``on_force`` (shut down at once).

@@ -94,7 +94,7 @@ def test_the_work_gets_the_executor_and_its_status_is_the_exit_status(node: Node
         return 2
 
     assert spin_until_shutdown(node, executor=executor, work=work) == 2
-    assert seen == [executor]
+    assert [given.executor for given in seen] == [executor]  # in a StoppingExecutor
     assert _destroyed(node) and not rclpy.ok()
 
 
