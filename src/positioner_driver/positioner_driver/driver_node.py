@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
@@ -74,6 +75,7 @@ class DriverNode(LifecycleNode):
         super().__init__('driver')
         self.hosted = hosted
         self.on_sample: Callable[[SensorReadings], None] | None = None
+        self._stamp_epoch_ns: int | None = None
         declare_parameters(self, PARAMETERS)
         self.settings: DriverSettings | None = None
         self.driver: Driver | None = None
@@ -332,8 +334,20 @@ class DriverNode(LifecycleNode):
             self.get_logger().error(f'DAQ failure, outputs zeroed, FAULT latched: {error}')
             self._last_error_logged = error
 
+    def _sample_stamp(self, index: int) -> Time:
+        """Hosted: tick ``index`` of the sample clock on the system clock (the epoch from the
+        first tick), as a DAQ stamps its samples, so the estimator's time steps (its clock is
+        the stamp) stay one period apart whatever the loop thread's wake-up; else ``now()``."""
+        if not self.hosted or self.settings is None:
+            return self.get_clock().now().to_msg()
+        period_ns = 1e9 / self.settings.driver.rate_hz
+        if self._stamp_epoch_ns is None:
+            self._stamp_epoch_ns = time.time_ns() - round(index * period_ns)
+        sec, nanosec = divmod(self._stamp_epoch_ns + round(index * period_ns), 1_000_000_000)
+        return Time(sec=sec, nanosec=nanosec)
+
     def _publish_sample(self, result: CycleResult) -> SensorReadings:
-        stamp = self.get_clock().now().to_msg()
+        stamp = self._sample_stamp(max(0, int(result.tick.index)))
         msg = SensorReadings()
         msg.header.stamp = stamp
         msg.header.frame_id = 'stator'
