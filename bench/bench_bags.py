@@ -84,11 +84,16 @@ def _rows(clock: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     samples = max((r['messages'] for r in rows), default=0)
     return [
         {
-            'name': f'bags: {clock} y_sine {DURATION_S:g} s, processes: sample_index {key}',
+            'name': f'{clock} y_sine {DURATION_S:g} s, processes: sample_index {key}',
             'value': sum(int(r[key]) for r in rows),
             'unit': 'samples',
             'target': '0',
-            'note': f'{samples} sensor samples; per topic: {by_topic}',
+            'note': f'{samples} sensor samples; per topic: {by_topic}'
+            + (
+                ''
+                if clock == 'lockstep'
+                else '; gaps in state / commands, none in sensors: samples the loop did not answer'
+            ),
         }
     ]
 
@@ -144,7 +149,7 @@ def run() -> list[dict[str, Any]]:
             try:
                 rows += _rows(clock, _run(clock, Path(tmp)))
             except Exception as error:  # noqa: BLE001 - one case failing leaves the others
-                name = f'bags: {clock} y_sine {DURATION_S:g} s, processes'
+                name = f'{clock} y_sine {DURATION_S:g} s, processes'
                 note = f'{type(error).__name__}: {error}'[:200]
                 rows.append(
                     {'name': name, 'value': 'FAILED', 'unit': '', 'target': '0', 'note': note}
@@ -152,7 +157,7 @@ def run() -> list[dict[str, Any]]:
     cost = recorder_cost()
     rows.append(
         {
-            'name': 'bags: recorder CPU per message, 5 topics x 1 kHz for 10 s',
+            'name': 'recorder CPU per message, 5 topics x 1 kHz for 10 s',
             'value': round(cost['cpu_per_message_s'] * 1e6, 1),
             'unit': 'us',
             'target': '< 200 (5 kHz in one core)',
