@@ -206,6 +206,9 @@ class TrajectoryNode(Node):
             )
         self._stage, self._profile = stage, trajectory
         self._start_timeout_s = float(self._value('start_state_timeout_s'))
+        # the pose to start from is the one once the loop is closed (the platen may drift
+        # on its stops while the driver waits to arm)
+        self._waiting_for_driver = bool(self._value('wait_for_driver')) and not self._sim_time
         if bool(self._value('start_from_state')):
             self._start_pending, self._pending_since = True, math.inf  # counted from below
             self._state_sub = self.create_subscription(
@@ -241,6 +244,8 @@ class TrajectoryNode(Node):
             self._exit_requested = self._on_finish == 'exit'
 
     def _on_state(self, msg: PlatenState) -> None:
+        if self._waiting_for_driver:
+            return
         if self._start_pending and msg.valid and np.all(np.isfinite(msg.pose)):
             self._begin(np.array(msg.pose, dtype=np.float64))
 
@@ -320,6 +325,7 @@ class TrajectoryNode(Node):
         # graph changes do not wake the executor: poll
         spin_while_ok(executor, lambda: bool(closed) and self._controller_matched(), 0.05)
         self.destroy_subscription(sub)
+        self._waiting_for_driver = False
         if closed:
             self.get_logger().info(
                 f'{LOOP_CLOSED} after {time.monotonic() - t0:.2f} s (driver command age '
