@@ -4,8 +4,9 @@
 bags``). Each run is ``positioner run`` (y_sine, the sim stage, one process per node, a private
 ``ROS_DOMAIN_ID``); its ``metrics.json`` ``bag_completeness`` gives the missing ``sample_index``
 over the loop topics (sensors, state, coil_currents, controller/status, sim/true_state):
-lockstep (every count, ends included) and real time (gaps between each topic's first and last
-index; a real-time loop that skips a sample leaves a gap in the states and commands too). The
+lockstep (every count, ends included) and real time (``lost``: samples a downstream topic
+answered that the bag lacks; a real-time loop that skips to the newest sample leaves gaps,
+reported in the note). The
 recorder row records 5 topics x 1 kHz from one publisher process for 10 s and reads the
 recorder's CPU time from ``/proc``.
 
@@ -79,8 +80,9 @@ def _run(clock: str, runs: Path) -> list[dict[str, Any]]:
 
 
 def _rows(clock: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    key = 'missing' if clock == 'lockstep' else 'gaps'
+    key = 'missing' if clock == 'lockstep' else 'lost'
     by_topic = ', '.join(f'{r["topic"].rsplit("/", 1)[-1]} {r[key]}' for r in rows)
+    gaps = ', '.join(f'{r["topic"].rsplit("/", 1)[-1]} {r["gaps"]}' for r in rows)
     samples = max((r['messages'] for r in rows), default=0)
     return [
         {
@@ -92,7 +94,7 @@ def _rows(clock: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             + (
                 ''
                 if clock == 'lockstep'
-                else '; gaps in state / commands, none in sensors: samples the loop did not answer'
+                else f'; gaps (samples the loop skipped or the stage never sampled): {gaps}'
             ),
         }
     ]

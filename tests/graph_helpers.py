@@ -59,13 +59,14 @@ def bag_completeness(folder: Path) -> dict[str, dict[str, int]]:
     return {row['topic']: row for row in data['bag_completeness']}
 
 
-def assert_bag_holds_every_sample(folder: Path, *, ends: bool = True) -> None:
-    """0 missing sample_index on every recorded loop topic (``ends=False``: between each
-    topic's first and last index only, for stages whose loop starts after the sampling)."""
+def assert_bag_holds_every_sample(folder: Path, *, lockstep: bool = True) -> None:
+    """Lockstep: 0 missing sample_index on every recorded loop topic. Real time: 0 lost in
+    recording (``lost``: a sample a downstream topic answered that the bag lacks); the loop
+    skipping to the newest sample leaves gaps, and it starts after the stage samples."""
     rows = bag_completeness(folder)
     assert '/positioner/sensors' in rows and '/positioner/state' in rows, rows
-    key = 'missing' if ends else 'gaps'
-    lost = {topic: row for topic, row in rows.items() if row[key]}
+    key = 'missing' if lockstep else 'lost'
+    lost = {topic: row for topic, row in rows.items() if row[key] or row.get('lost', 0)}
     assert not lost, f'samples missing in {folder}/bag: {lost}'
 
 

@@ -43,9 +43,9 @@ def test_z_ramp_on_the_driver_stage_levitates_ramps_holds_and_lands() -> None:
     )
     folder = run_folder(result)  # exit 0: the driver stayed ARMED for the whole run
     print(result.stdout)
-    # at the rated rate every sample from a topic's first to its last is in the bag (the loop
-    # starts after the driver samples and stops before its landing: the ends are not losses)
-    assert_bag_holds_every_sample(folder, ends=False)
+    # every sample published reached the bag (the loop starts after the driver samples, stops
+    # before its landing and acts on the newest sample: ends and skipped samples are no losses)
+    assert_bag_holds_every_sample(folder, lockstep=False)
     assert metric(folder, 'z_steady_state_error_max', 'truth') < Z_HOLD_TOLERANCE_M
     hover = metric(folder, 'hover_coil_power', 'truth')
     paper = PAPER_METRICS['z_ramp']['hover_power_w']

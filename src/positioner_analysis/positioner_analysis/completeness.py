@@ -8,17 +8,22 @@ sensor sample to the last. Per topic:
 * ``gaps``: indices missing between the topic's own first and last index (samples lost on the
   way: a publisher's history overrun by a stalled reader, a reader queue overflow);
 * ``head`` / ``tail``: indices of the sensors stream before the topic's first / after its last
-  (a recorder subscribed late, a node started after the stage or stopped before it).
+  (a recorder subscribed late, a node started after the stage or stopped before it);
+* ``lost``: indices between the topic's first and last that a topic computed from it has
+  (:data:`DOWNSTREAM`: a state answers a sensor sample, a command a state) while it has not:
+  samples that were published and did not reach the bag. A real-time loop acting on the
+  newest sample skips samples (gaps in the states and commands of both), but never loses one.
 
 In a lockstep run every count is 0. In a driver run the loop's nodes start after the driver
 samples and stop before its landing, so ``head`` and ``tail`` of the states and commands count
-samples no node computed; ``gaps`` are losses there too.
+samples no node computed, and a loop that skips to the newest sample leaves gaps; ``lost``
+counts what the recording missed.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -35,6 +40,18 @@ INDEX_FIELD = 'sample_index'
 REFERENCE_TOPIC = SENSORS.name
 """The stream the ends are counted against: the stage's sensor samples."""
 LOOP_TOPICS: tuple[str, ...] = tuple(spec.name for spec in SAMPLE_INDEXED)
+DOWNSTREAM: dict[str, tuple[str, ...]] = {
+    SENSORS.name: (
+        '/positioner/state',
+        '/positioner/coil_currents',
+        '/positioner/controller/status',
+    ),
+    '/positioner/state': ('/positioner/coil_currents', '/positioner/controller/status'),
+    '/positioner/coil_currents': ('/positioner/controller/status',),
+    '/positioner/controller/status': ('/positioner/coil_currents',),
+}
+"""Topics whose messages exist only for a sample the topic also had (the controller publishes
+its commands and its status in the same step)."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +73,8 @@ class TopicCompleteness:
         without messages misses the whole reference stream (counted in ``head``).
     duplicates
         Messages repeating an index already seen [1].
+    lost
+        Indices in ``first .. last`` that a :data:`DOWNSTREAM` topic has and this one lacks [1].
     """
 
     topic: str
@@ -66,9 +85,10 @@ class TopicCompleteness:
     head: int
     tail: int
     duplicates: int
+    lost: int = 0
 
     def __post_init__(self) -> None:
-        counts = (self.messages, self.gaps, self.head, self.tail, self.duplicates)
+        counts = (self.messages, self.gaps, self.head, self.tail, self.duplicates, self.lost)
         if min(counts) < 0:
             raise AnalysisError(f'{self.topic}: completeness counts must be >= 0, got {counts}')
 
@@ -138,7 +158,21 @@ def sample_completeness(
         ref = np.asarray(indices[reference_topic])
         if ref.size:
             reference = (int(ref.min()), int(ref.max()))
-    return tuple(topic_completeness(t, v, reference) for t, v in indices.items())
+    rows = [topic_completeness(t, v, reference) for t, v in indices.items()]
+    return tuple(replace(r, lost=_lost(r, indices)) for r in rows)
+
+
+def _lost(row: TopicCompleteness, indices: Mapping[str, npt.ArrayLike]) -> int:
+    """Indices in ``row``'s span that its downstream topics have and it lacks."""
+    if not row.messages:
+        return 0
+    below = [np.asarray(indices[t]) for t in DOWNSTREAM.get(row.topic, ()) if t in indices]
+    if not below:
+        return 0
+    answered = np.unique(np.concatenate([b.astype(np.int64) for b in below]))
+    answered = answered[(answered >= row.first) & (answered <= row.last)]
+    own = np.asarray(indices[row.topic]).astype(np.int64)
+    return int(np.setdiff1d(answered, own).size)
 
 
 def bag_completeness(
@@ -175,7 +209,7 @@ def completeness_dicts(rows: Sequence[TopicCompleteness]) -> list[dict[str, Any]
     return [{**asdict(r), 'missing': r.missing} for r in rows]
 
 
-COLUMNS = ('topic', 'messages', 'first', 'last', 'gaps', 'head', 'tail', 'missing')
+COLUMNS = ('topic', 'messages', 'first', 'last', 'gaps', 'head', 'tail', 'missing', 'lost')
 
 
 def completeness_rows(rows: Sequence[TopicCompleteness]) -> tuple[tuple[str, ...], ...]:
@@ -190,6 +224,7 @@ def completeness_rows(rows: Sequence[TopicCompleteness]) -> tuple[tuple[str, ...
             str(r.head),
             str(r.tail),
             str(r.missing),
+            str(r.lost),
         )
         for r in rows
     ]
@@ -220,6 +255,7 @@ def rows_from_dicts(items: Sequence[Mapping[str, Any]]) -> tuple[TopicCompletene
                 head=int(d['head']),
                 tail=int(d['tail']),
                 duplicates=int(d.get('duplicates', 0)),
+                lost=int(d.get('lost', 0)),
             )
             for d in items
         )
@@ -235,4 +271,8 @@ def completeness_summary(rows: Sequence[TopicCompleteness]) -> str:
     parts = ', '.join(
         f'{r.topic} {r.missing} (gaps {r.gaps}, head {r.head}, tail {r.tail})' for r in missing
     )
-    return f'bag completeness: {total_missing(rows)} sample_index missing: {parts}'
+    lost = sum(r.lost for r in rows)
+    return (
+        f'bag completeness: {total_missing(rows)} sample_index missing: {parts}; '
+        f'{lost} lost in recording'
+    )

@@ -124,6 +124,7 @@ def test_a_written_bag_reports_its_missing_samples_per_loop_topic(tmp_path: Path
         'head',
         'tail',
         'missing',
+        'lost',
     ]
     json.dumps([r.__dict__ for r in rows.values()])  # plain data
 
@@ -133,8 +134,36 @@ def test_rows_come_back_from_their_metrics_json_form_and_summarise_in_one_line()
     again = rows_from_dicts(completeness_dicts(rows))
     assert again == rows
     assert completeness_summary(rows) == (
-        'bag completeness: 4 sample_index missing: /positioner/state 4 (gaps 2, head 0, tail 2)'
+        'bag completeness: 4 sample_index missing: /positioner/state 4 (gaps 2, head 0, tail 2); '
+        '0 lost in recording'
     )
     assert 'every sample recorded' in completeness_summary(rows[:1])
     with pytest.raises(AnalysisError, match='not a bag completeness row'):
         rows_from_dicts([{'topic': STATE}])
+
+
+@pytest.mark.parametrize(
+    ('state', 'currents', 'lost_state', 'lost_currents'),
+    [
+        ([0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5], 0, 0),  # complete
+        ([0, 1, 4, 5], [0, 1, 4, 5], 0, 0),  # the loop skipped 2, 3: gaps, nothing lost
+        ([0, 1, 4, 5], [0, 1, 2, 4, 5], 1, 0),  # command 2 answers a state the bag lacks
+        ([0, 1, 2, 3, 4, 5], [0, 3, 5], 0, 0),  # commands skipped: gaps only
+    ],
+)
+def test_samples_lost_in_recording_are_those_a_downstream_topic_answered(
+    state: list[int], currents: list[int], lost_state: int, lost_currents: int
+) -> None:
+    rows = sample_completeness(
+        {
+            SENSORS: np.arange(6),
+            STATE: np.array(state),
+            '/positioner/coil_currents': np.array(currents),
+            '/positioner/controller/status': np.array(currents),
+        }
+    )
+    by_topic = {r.topic: r for r in rows}
+    assert by_topic[SENSORS].lost == 0
+    assert by_topic[STATE].lost == lost_state
+    assert by_topic['/positioner/coil_currents'].lost == lost_currents
+    assert by_topic[STATE].gaps == 6 - len(state) - by_topic[STATE].head - by_topic[STATE].tail
