@@ -53,10 +53,11 @@ from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import (
     COIL_CURRENTS,
     CONTROLLER_STATUS,
+    DRIVER_STATUS,
     SETPOINT_SUBSCRIPTION,
     STATE,
 )
-from positioner_msgs.msg import CoilCurrents, ControllerStatus, PlatenState, Setpoint
+from positioner_msgs.msg import CoilCurrents, ControllerStatus, DriverStatus, PlatenState, Setpoint
 from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
@@ -73,6 +74,15 @@ SETPOINT_BUFFER_SIZE = SETPOINT_SUBSCRIPTION.depth
 
 STATUS_CHECK_PERIOD_S = 0.5
 """Wall time between re-checks of the status topic's subscriber count [s]."""
+
+DRIVER_STATE_NAMES = {
+    DriverStatus.UNCONFIGURED: 'UNCONFIGURED',
+    DriverStatus.DISARMED: 'DISARMED',
+    DriverStatus.ARMED: 'ARMED',
+    DriverStatus.LANDING: 'LANDING',
+    DriverStatus.FAULT: 'FAULT',
+}
+"""DriverStatus.state values by name (for the log)."""
 
 
 class ControllerNode(Node):
@@ -141,6 +151,15 @@ class ControllerNode(Node):
                 event_callbacks=subscription_match_events(self, STATE.name),
             )
         self._create_services()
+        self._applied = not bool(self.get_parameter('wait_for_driver_armed').value)
+        if not self._applied:  # see set_commands_applied
+            self.create_subscription(
+                DriverStatus,
+                DRIVER_STATUS.name,
+                self._on_driver_status,
+                qos_from_spec(DRIVER_STATUS),
+                event_callbacks=subscription_match_events(self, DRIVER_STATUS.name),
+            )
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
         self._status_checked_at = -math.inf
@@ -223,7 +242,7 @@ class ControllerNode(Node):
         if chosen is None:  # no setpoint due yet
             chosen = self._hold(msg)
         setpoint, self._setpoint_clamped = chosen
-        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid)
+        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
@@ -236,6 +255,22 @@ class ControllerNode(Node):
 
     on_state = _on_state
     """The per-sample entry point the loop host calls (the subscription's callback)."""
+
+    def set_commands_applied(self, applied: bool, reason: str = '') -> None:
+        """Whether the stage applies the commands (``Controller.step``'s ``applied``).
+
+        With ``wait_for_driver_armed`` the driver's status sets it (ARMED: applied); until
+        then, and whenever the driver is not ARMED, the output is the bias currents and the
+        estimates and integrator hold, so arming starts control bumplessly. Logged on change.
+        """
+        if bool(applied) != self._applied:
+            self._applied = bool(applied)
+            text = 'applied' if applied else 'not applied: bias currents, adaptation held'
+            self.get_logger().info(f'commands {text}' + (f' ({reason})' if reason else ''))
+
+    def _on_driver_status(self, msg: DriverStatus) -> None:
+        name = DRIVER_STATE_NAMES.get(msg.state, str(msg.state))
+        self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
         """The setpoint before the first one is due: the first valid pose, else the operating

@@ -72,6 +72,14 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'default file of save_adaptation / load_adaptation (JSON) [path]',
         read_only=LIVE,
     ),
+    ParameterSpec(
+        'wait_for_driver_armed',
+        False,
+        'commands count as applied only while /positioner/driver/status reports ARMED; until '
+        'then the output is the bias currents (eq. 12) and nothing adapts or integrates '
+        '(bumpless take-off) [bool]',
+        read_only=True,
+    ),
     *(
         ParameterSpec(
             name,
