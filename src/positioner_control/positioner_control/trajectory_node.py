@@ -62,6 +62,7 @@ from positioner_control.trajectory.start_blend import start_from
 from positioner_description import DescriptionError, Stage, load_stage
 from positioner_description.topics import STATE, topic_by_name
 from positioner_msgs.msg import DriverStatus, PlatenState, Setpoint
+from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.parameter_node import declare_over_overrides
 from positioner_runtime.ros_node import qos_from_spec, spin_until_shutdown, spin_while_ok
 
@@ -383,7 +384,9 @@ class TrajectoryNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Console script ``trajectory``; exit status 2 if the profile is rejected."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    node = TrajectoryNode()
+    node = build_node(TrajectoryNode, 'trajectory', (ControlError, DescriptionError))
+    if node is None:
+        return START_FAILED_STATUS
     try:
         node.prepare()
     except (ControlError, DescriptionError) as error:
