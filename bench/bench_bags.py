@@ -81,7 +81,10 @@ def _run(clock: str, runs: Path) -> list[dict[str, Any]]:
 
 def _rows(clock: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     key = 'missing' if clock == 'lockstep' else 'lost'
-    by_topic = ', '.join(f'{r["topic"].rsplit("/", 1)[-1]} {r[key]}' for r in rows)
+    by_topic = ', '.join(
+        f'{r["topic"].rsplit("/", 1)[-1]} {r[key]} (head {r["head"]}, tail {r["tail"]})'
+        for r in rows
+    )
     gaps = ', '.join(f'{r["topic"].rsplit("/", 1)[-1]} {r["gaps"]}' for r in rows)
     samples = max((r['messages'] for r in rows), default=0)
     return [
