@@ -35,6 +35,7 @@ from positioner_description.errors import UnknownTopicError
 from positioner_description.topics import RECORDER_DEPTH, topic_by_name
 from positioner_runtime.executor_node import (
     Spinner,
+    StoppingExecutor,
     make_executor,
     spin_until_shutdown,
     spin_while_ok,
@@ -213,7 +214,8 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM, then close the bag."""
-    # our own SIGINT handler: rclpy's would shut the context down before the queue is drained
+    # our own SIGINT handler: rclpy's would shut the context down before the queue is drained;
+    # this one covers the start-up, spin_until_shutdown's StopOnce takes over for the loop
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[bool] = []
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -225,10 +227,13 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 1
 
-    def record(executor: Any) -> None:
-        spin_while_ok(executor, lambda: bool(stop))
+    def record(executor: StoppingExecutor) -> None:
+        # ends at the stop signal, before the spin that would shut rclpy down (the
+        # StoppingExecutor's next spin_once once a stop is requested) ...
+        spin_while_ok(executor, lambda: bool(stop) or executor.stop_requested)
         if rclpy.ok():
-            node.drain(executor)
+            # ... so the queue is drained on the executor it wraps, which spins on
+            node.drain(executor.executor)
             node.fill_offered_qos()
 
     return spin_until_shutdown(
