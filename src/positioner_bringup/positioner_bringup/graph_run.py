@@ -154,6 +154,11 @@ class ProcessGraph:
             now_sim = self._sim_time()
             if now_sim != last_seen:
                 last_seen, last_change = now_sim, wall
+            if self.plan.stage_node == 'driver':
+                # real time from the closed loop on (the trajectory's start), whatever the
+                # topology: the loop host's PROGRESS counts from its loop start, before arming,
+                # and only tells that the loop still runs
+                now_sim = wall - t0
             self.sim_time_s = max(self.sim_time_s, now_sim)
             if progress is not None and wall >= next_report:
                 progress(self.sim_time_s, self.plan.duration_s)
