@@ -410,6 +410,15 @@ def plan_graph(
                 f'--param for {key!r}, which is not in this graph ({", ".join(params)})'
             )
         params[key].update(values)
+    # what the loop waits for: the recorder's readers matched each publisher of these topics
+    # (one each: the stage's process or the loop host), announced on /positioner/recorder/ready
+    waited = params.get('sim', {}).get('wait_for_recorder') or params.get('loop', {}).get(
+        'wait_for_topics'
+    )
+    if 'recorder' in params and isinstance(waited, list) and any(waited):
+        params['recorder'].setdefault(
+            'expect_publishers', [f'{topic}=1' for topic in waited if topic]
+        )
     _check_parameters(params)
     # the recorder first and the stage second, so the stage's topics are recorded from their
     # first sample; the lockstep sim waits for its peers, the controller (last, the commands

@@ -14,8 +14,10 @@ Start order (:func:`launch_entries`), as :class:`~positioner_bringup.graph_run.P
 starts a plan's processes: every process but the last starts at once; the last starts once
 each of the others has logged ``ready``. With one process per node the last is the
 controller, whose commands complete the lockstep sim's peers: it also waits until the
-recorder has matched the stage's sensors, so the bag holds the loop from its first sample.
-The loop host (``composed``) is the last process and waits for the recorder itself. The
+recorder has matched the stage's sensors. The sim itself starts its first sample only once
+the recorder announces (latched ``/positioner/recorder/ready``) that its readers matched every
+publisher of every loop topic, so the bag holds the loop from its first sample. The loop host
+(``composed``) is the last process and waits for that announcement itself. The
 process holding the sim stage ends the launch when it has run the duration.
 """
 

@@ -26,9 +26,7 @@ Clocks (the stage's parameters):
   ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
 * driver: the driver's own sample-clock thread reads and writes; each sample is handed to the
   executor thread (a guard condition), which estimates, controls and submits the command for
-  the next sample clock tick (as the separate driver applies the newest command). A stop
-  signal lands an armed platen while rclpy is still up (the landing is published and logged),
-  then the coils are zeroed.
+  the next sample clock tick (as the separate driver applies the newest command).
 
 Prints ``loop ready`` once built, ``PROGRESS t=<s>`` twice a second and a ``loop done:`` summary
 at the end (also on Ctrl-C).
@@ -49,6 +47,7 @@ import numpy.typing as npt
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from positioner_bringup.errors import BringupError
 from positioner_bringup.loop import DeadlineSchedule, LoopStats
@@ -62,14 +61,14 @@ from positioner_driver.errors import DriverError
 from positioner_msgs.msg import SensorReadings
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.executor_node import (
-    SHUTDOWN_POLL_S,
     make_executor,
     spin_for,
     spin_until_deadline,
     spin_until_shutdown,
+    spin_while_ok,
 )
 from positioner_runtime.parameter_node import declare_parameters
-from positioner_runtime.qos_node import qos_from_spec
+from positioner_runtime.qos_node import RecorderReady, qos_from_spec
 from positioner_sim.errors import SimError
 
 PROGRESS_PERIOD_S = 0.5
@@ -112,6 +111,8 @@ class LoopHost(Node):
         self._pending: tuple[SensorReadings, float] | None = None
         self._pending_lock = threading.Lock()
         self._guard: Any = None
+        self._wait_topics = [str(t) for t in self.get_parameter('wait_for_topics').value if t]
+        self.recorder = RecorderReady(self, String) if self._wait_topics else None
 
     def _build_stage(self) -> Any:
         if self.stage_kind == 'sim':
@@ -171,18 +172,24 @@ class LoopHost(Node):
         executor.spin_until_future_complete(task, timeout_sec=DRAIN_TIMEOUT_S)
 
     def wait_for_subscribers(self, executor: Any) -> None:
-        """Until each ``wait_for_topics`` topic has a subscriber (a recorder), or the timeout."""
-        topics = [str(t) for t in self.get_parameter('wait_for_topics').value if str(t)]
+        """Until each ``wait_for_topics`` topic has a subscriber and the recorder lists it as
+        ready (its reader matched the host's writer: /positioner/recorder/ready), or the
+        timeout: a reader gets nothing a writer sent before the reader's side matched."""
+        topics = self._wait_topics
         timeout_s = float(self.get_parameter('wait_for_subscribers_s').value)
-        if not topics or timeout_s <= 0.0:
+        if not topics or timeout_s <= 0.0 or self.recorder is None:
             return
+        recorder = self.recorder
 
         def matched() -> bool:
-            return all(self.count_subscribers(topic) > 0 for topic in topics)
+            subscribed = all(self.count_subscribers(topic) > 0 for topic in topics)
+            return subscribed and recorder.lists(topics)
 
         if not spin_until_deadline(executor, time.monotonic() + timeout_s, matched, poll_s=0.05):
-            missing = [t for t in topics if self.count_subscribers(t) == 0]
-            self.get_logger().warning(f'no subscriber on {", ".join(missing)}; starting anyway')
+            missing = [t for t in topics if t not in recorder.topics]
+            self.get_logger().warning(
+                f'the recorder is not ready on {", ".join(missing)}; starting anyway'
+            )
         spin_for(executor, 0.2)  # let the reverse matches settle
 
     # -- the loops -------------------------------------------------------------------------
@@ -269,15 +276,8 @@ class LoopHost(Node):
         if driver_node.get_parameter('autostart').value and driver_node.driver is not None:
             driver_node.trigger_activate()
         self.get_logger().info('driver ready')
-        # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main, or
-        # a stop signal: the host then lands while rclpy is still up (the driver's loop thread
-        # publishes and logs the landing) and only then lets the stopping executor shut rclpy
-        # down (landing in the clean-up, on a closed context, ends in a FAULT, unlogged)
-        inner = getattr(executor, 'executor', executor)
-        while _running(executor) and not getattr(driver_node, 'finished', False):
-            inner.spin_once(timeout_sec=SHUTDOWN_POLL_S)
-        if rclpy.ok():
-            self.land()
+        # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main
+        spin_while_ok(executor, until=lambda: bool(getattr(driver_node, 'finished', False)))
 
     def _hand_over(self, sensors: SensorReadings) -> None:
         """Driver loop thread: keep the newest sample, wake the executor."""

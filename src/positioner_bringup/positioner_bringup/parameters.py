@@ -38,6 +38,13 @@ RECORDER_PARAMETERS: tuple[ParameterSpec, ...] = (
         3600.0,
     ),
     ParameterSpec('flush_period_s', 0.25, 'bag flush period [s] (wall clock)', 0.001, 3600.0),
+    ParameterSpec(
+        'expect_publishers',
+        ('',),
+        'topic=count entries: once its subscription on topic has matched count publishers, the '
+        'topic is listed on the latched /positioner/recorder/ready (a lockstep loop starts '
+        "after it); '' entries skipped",
+    ),
 )
 """The recorder's parameters (read-only)."""
 
@@ -104,12 +111,13 @@ LOOP_PARAMETERS: tuple[ParameterSpec, ...] = (
         'wait_for_topics',
         ('',),
         'before the first sample, wait (up to wait_for_subscribers_s) until each of these '
-        "topics published by the host has a subscriber (a recorder); [''] = no wait",
+        'topics published by the host has a subscriber and the recorder lists it on its '
+        "latched /positioner/recorder/ready (its reader matched the host); [''] = no wait",
     ),
     ParameterSpec(
         'wait_for_subscribers_s',
         60.0,
-        'longest wait for the wait_for_topics subscribers [s] (wall clock)',
+        'longest wait for the wait_for_topics subscribers and recorder [s] (wall clock)',
         0.0,
         3600.0,
     ),

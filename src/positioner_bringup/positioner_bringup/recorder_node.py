@@ -9,9 +9,14 @@ topic's type is discovered from the graph and re-checked every ``discovery_perio
 topics that appear late; its offered QoS is filled in once its publishers appear. A message's
 stamp is its receive time on the node clock (rosbag2's convention; sim time under
 ``use_sim_time``). Each subscription logs every change of its matched publishers
-(``matched <topic>: N publisher(s)``). SIGINT/SIGTERM close the bag cleanly: the messages
-already received by then are written first (drained for up to ``DRAIN_LIMIT_S``), so a
-recorder stopped right after its publishers loses nothing that reached it.
+(``matched <topic>: N publisher(s)``); once a subscription has matched the publishers
+``expect_publishers`` asks for (``topic=count``), the topic is listed on the latched
+``/positioner/recorder/ready`` (positioner_description.topics.RECORDER_READY): a reader gets
+only what a writer sends after the READER matched it, so a lockstep loop that starts once
+its topics are listed there has its bag from sample 0. SIGINT/SIGTERM close the bag cleanly:
+the messages already received by then are written first (drained for up to
+``DRAIN_LIMIT_S``), so a recorder stopped right after its publishers loses nothing that
+reached it.
 """
 
 from __future__ import annotations
@@ -26,13 +31,14 @@ from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
 from positioner_bag.errors import BagError
 from positioner_bag.ros_types import message_class, qos_yaml
 from positioner_bag.writer import BagWriter
 from positioner_bringup.parameters import RECORDER_PARAMETERS
 from positioner_description.errors import UnknownTopicError
-from positioner_description.topics import RECORDER_DEPTH, topic_by_name
+from positioner_description.topics import RECORDER_DEPTH, RECORDER_READY, topic_by_name
 from positioner_runtime.executor_node import (
     Spinner,
     StoppingExecutor,
@@ -41,7 +47,7 @@ from positioner_runtime.executor_node import (
     spin_while_ok,
 )
 from positioner_runtime.parameter_node import declare_parameters
-from positioner_runtime.qos_node import subscription_match_events
+from positioner_runtime.qos_node import qos_from_spec, subscription_match_events
 
 DRAIN_LIMIT_S = 2.0  # longest the recorder keeps writing queued messages after a stop signal
 DRAIN_QUIET_S = 0.1  # ... and it stops sooner once no message has come for this long
@@ -76,6 +82,19 @@ def _qos_dict(qos: QoSProfile) -> dict[str, Any]:
     }
 
 
+def expected_publishers(entries: list[str]) -> dict[str, int]:
+    """``['/a=2', '']`` -> ``{'/a': 2}``: the ``expect_publishers`` parameter."""
+    expected: dict[str, int] = {}
+    for entry in (e for e in entries if e):
+        topic, sep, count = entry.rpartition('=')
+        if not sep or not topic or not count.strip().isdigit():
+            raise ParameterException(
+                f'expect_publishers: {entry!r} is not topic=count', ['expect_publishers']
+            )
+        expected[topic] = int(count)
+    return expected
+
+
 class RecorderNode(Node):
     """Generic serialized recorder writing through :class:`BagWriter`."""
 
@@ -98,6 +117,13 @@ class RecorderNode(Node):
         self.drained = 0
         self._subs: dict[str, Any] = {}
         self._offered_known: dict[str, bool] = {}  # publishers' QoS in the metadata yet
+        self.expected = expected_publishers(list(self.get_parameter('expect_publishers').value))
+        self.matched: dict[str, int] = {}
+        self._ready: list[str] | None = None  # the topics announced last
+        self._ready_pub = self.create_publisher(
+            String, RECORDER_READY.name, qos_from_spec(RECORDER_READY, 'publisher')
+        )
+        self.announce_ready()
         self.create_timer(self.get_parameter('discovery_period_s').value, self.discover)
         self.create_timer(self.get_parameter('flush_period_s').value, self.bag.flush)
         self.discover()
@@ -155,9 +181,27 @@ class RecorderNode(Node):
             lambda raw, t=topic: self.on_message(t, raw),
             qos,
             raw=True,
-            event_callbacks=subscription_match_events(self, topic),
+            event_callbacks=subscription_match_events(
+                self, topic, lambda count, t=topic: self.on_matched(t, count)
+            ),
         )
         self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def on_matched(self, topic: str, count: int) -> None:
+        """The subscription on ``topic`` (its reader) matches ``count`` publishers now."""
+        self.matched[topic] = count
+        self.announce_ready()
+
+    def announce_ready(self) -> None:
+        """Publish (latched) the expected topics whose subscription has matched its
+        publishers, whenever that list changes."""
+        ready = sorted(t for t, n in self.expected.items() if self.matched.get(t, 0) >= n)
+        if ready == self._ready:
+            return
+        self._ready = ready
+        self._ready_pub.publish(String(data=','.join(ready)))
+        if self.expected and len(ready) == len(self.expected):
+            self.get_logger().info(f'every expected publisher matched: {self.expected}')
 
     def fill_offered_qos(self) -> None:
         """Put the publishers' QoS of topics that had none when subscribed into the metadata.

@@ -92,5 +92,18 @@ def test_the_sim_waits_for_the_recorder_to_subscribe_every_loop_topic_when_it_re
     wanted = params.get('sim', {}).get('wait_for_recorder')
     if waits:
         assert wanted == [spec.name for spec in SAMPLE_INDEXED]
+        # the recorder announces each once its reader matched the topic's one publisher
+        assert params['recorder']['expect_publishers'] == [f'{t}=1' for t in wanted]
     else:
         assert not wanted
+
+
+def test_the_loop_host_waits_for_the_recorder_readers_of_every_loop_topic(
+    tmp_path: Path,
+) -> None:
+    from positioner_bringup.graph import LOOP_TOPICS
+
+    params = _plan(tmp_path, topology='composed')
+    assert params['loop']['wait_for_topics'] == list(LOOP_TOPICS['sim'])
+    expected = [f'{t}=1' for t in LOOP_TOPICS['sim']]
+    assert params['recorder']['expect_publishers'] == expected

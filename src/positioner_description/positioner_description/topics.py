@@ -24,6 +24,8 @@ QoS choices (see docs/topics.md):
 * Status / truth topics meant for recording are RELIABLE with a deeper queue (50), their
   publishers with the loop topics' deep history.
 * The recorder subscribes every topic with :data:`RECORDER_DEPTH` (``qos_depth('recorder')``).
+* The recorder's readiness (:data:`RECORDER_READY`) is RELIABLE + TRANSIENT_LOCAL depth 1: a
+  loop that subscribes after the recorder announced it still gets the announcement.
 * ``/clock`` is published RELIABLE depth 1, which matches rclpy's best-effort clock subscriber.
 """
 
@@ -181,6 +183,15 @@ DIAGNOSTICS: Final = TopicSpec(
     rate_hz=1.0,
     description='standard ROS diagnostics',
 )
+RECORDER_READY: Final = TopicSpec(
+    '/positioner/recorder/ready',
+    'std_msgs/msg/String',
+    depth=1,
+    durability='transient_local',
+    description="the recorder's readiness (latched): the comma-separated topics whose "
+    'subscription has matched every publisher it expects (expect_publishers); a lockstep '
+    'loop starts its first sample once every recorded loop topic is listed',
+)
 CLOCK: Final = TopicSpec(
     '/clock',
     'rosgraph_msgs/msg/Clock',
@@ -197,6 +208,7 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     SIM_TRUE_STATE,
     DRIVER_STATUS,
     DIAGNOSTICS,
+    RECORDER_READY,
     CLOCK,
 )
 
@@ -239,3 +251,8 @@ def matched_counts(log: str, topic: str, kind: str) -> list[int]:
     before, after = matched_log_line(topic, kind, 0).split(' 0 ')
     pattern = re.escape(before) + r' (\d+) ' + re.escape(after)
     return [int(m) for m in re.findall(pattern, log)]
+
+
+def ready_topics(data: str) -> set[str]:
+    """The topics a :data:`RECORDER_READY` message (its ``data``) lists."""
+    return {topic for topic in data.split(',') if topic}

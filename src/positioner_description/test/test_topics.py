@@ -14,7 +14,15 @@ def test_every_topic_of_the_graph_is_listed_once() -> None:
         '/positioner/sensors', '/positioner/state', '/positioner/setpoint',
         '/positioner/coil_currents', '/positioner/controller/status',
         '/positioner/sim/true_state', '/positioner/driver/status', '/diagnostics', '/clock',
+        '/positioner/recorder/ready',
     }  # fmt: skip
+
+
+def test_the_recorder_readiness_is_latched_and_lists_topics() -> None:
+    assert topics.RECORDER_READY.durability == 'transient_local'
+    assert topics.RECORDER_READY.reliability == 'reliable'
+    assert topics.ready_topics('/a,/b') == {'/a', '/b'}
+    assert topics.ready_topics('') == set()
 
 
 def test_control_loop_topics_keep_only_the_newest_sample_reliably() -> None:

@@ -10,13 +10,19 @@ and the spin loops are :mod:`positioner_runtime.executor_node`'s.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from positioner_description.topics import TopicSpec, matched_log_line
+from positioner_description.topics import (
+    RECORDER_READY,
+    TopicSpec,
+    matched_log_line,
+    ready_topics,
+)
 
 
 def qos_from_spec(spec: TopicSpec, role: str = 'subscriber') -> QoSProfile:
@@ -36,6 +42,29 @@ def qos_from_spec(spec: TopicSpec, role: str = 'subscriber') -> QoSProfile:
     return profile
 
 
+class RecorderReady:
+    """A node's subscription to the recorder's latched readiness (:data:`RECORDER_READY`).
+
+    ``msg_class`` is ``std_msgs.msg.String`` (the caller's import: this package has no
+    message dependency). :meth:`lists` says whether the recorder's readers have matched
+    every publisher it expects on each of the topics: a loop that starts after that has every
+    sample of those topics in the bag.
+    """
+
+    def __init__(self, node: Node, msg_class: Any) -> None:
+        self.topics: set[str] = set()
+        self.subscription = node.create_subscription(
+            msg_class, RECORDER_READY.name, self._on_ready, qos_from_spec(RECORDER_READY)
+        )
+
+    def _on_ready(self, msg: Any) -> None:
+        self.topics = ready_topics(str(msg.data))
+
+    def lists(self, topics: Iterable[str]) -> bool:
+        """Whether the newest readiness message lists every one of ``topics``."""
+        return set(topics) <= self.topics
+
+
 def publisher_match_events(node: Node, topic: str) -> PublisherEventCallbacks:
     """Event callbacks for a publisher on ``topic``: log each change of matched subscribers.
 
@@ -45,15 +74,26 @@ def publisher_match_events(node: Node, topic: str) -> PublisherEventCallbacks:
     return PublisherEventCallbacks(matched=_match_logger(node, topic, 'subscriber'))
 
 
-def subscription_match_events(node: Node, topic: str) -> SubscriptionEventCallbacks:
-    """Event callbacks for a subscription on ``topic``: log each change of matched publishers."""
-    return SubscriptionEventCallbacks(matched=_match_logger(node, topic, 'publisher'))
+def subscription_match_events(
+    node: Node, topic: str, on_count: Callable[[int], None] | None = None
+) -> SubscriptionEventCallbacks:
+    """Event callbacks for a subscription on ``topic``: log each change of matched publishers
+    and hand the new count to ``on_count``.
+
+    This is the reader's side of each match: a volatile reliable reader gets what a writer
+    sends from the moment the reader has matched that writer, nothing sent before.
+    """
+    return SubscriptionEventCallbacks(matched=_match_logger(node, topic, 'publisher', on_count))
 
 
-def _match_logger(node: Node, topic: str, kind: str) -> Any:
+def _match_logger(
+    node: Node, topic: str, kind: str, on_count: Callable[[int], None] | None = None
+) -> Any:
     logger = node.get_logger()  # type: ignore[no-untyped-call]
 
     def on_matched(status: Any) -> None:
         logger.info(matched_log_line(topic, kind, int(status.current_count)))
+        if on_count is not None:
+            on_count(int(status.current_count))
 
     return on_matched

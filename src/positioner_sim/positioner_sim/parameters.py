@@ -71,11 +71,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'wait_for_recorder',
         ('',),
-        'topics the recorder_node must subscribe to before the first sample (up to '
+        'topics the recorder must list on its latched /positioner/recorder/ready (its '
+        'subscription matched every publisher there) before the first sample (up to '
         "wait_for_peers_s), so that its bag holds every sample; [''] = no wait",
-    ),
-    ParameterSpec(
-        'recorder_node', 'recorder', 'node name of the recorder wait_for_recorder means'
     ),
     ParameterSpec(
         'executor', 'events', 'rclpy executor of the loop', choices=('events', 'single')

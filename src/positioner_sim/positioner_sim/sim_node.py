@@ -41,6 +41,7 @@ import numpy.typing as npt
 import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from positioner_description import DescriptionError, load_stage
 from positioner_description.topics import (
@@ -60,7 +61,7 @@ from positioner_runtime.executor_node import (
     spin_until_shutdown,
 )
 from positioner_runtime.parameter_node import descriptor_of
-from positioner_runtime.qos_node import qos_from_spec
+from positioner_runtime.qos_node import RecorderReady, qos_from_spec
 from positioner_runtime.scheduling import DDS_PRIORITY_PARAMETER, PRIORITY_PARAMETER
 from positioner_sim.errors import ConfigError, SimError
 from positioner_sim.parameters import PARAMETERS, config_from_parameters
@@ -101,7 +102,7 @@ class SimNode(Node):
         self.duration_s = float(values['duration_s'])
         self.wait_for_peers_s = float(values['wait_for_peers_s'])
         self.wait_for_recorder = [str(t) for t in values['wait_for_recorder'] if t]
-        self.recorder_node = str(values['recorder_node'])
+        self.recorder = RecorderReady(self, String) if self.wait_for_recorder else None
         # lockstep: reliable, one command in flight; real time: the newest, best effort
         self._commands_qos = qos_from_spec(
             COIL_CURRENTS, 'subscriber' if self.clock_mode == 'lockstep' else 'newest'
@@ -290,20 +291,24 @@ class SimNode(Node):
 
 
 def recorder_ready(node: SimNode) -> bool:
-    """Every ``wait_for_recorder`` topic has a subscription of ``recorder_node`` on the graph,
-    and on the sim's own topics its publisher has matched every subscription there.
+    """The recorder lists every ``wait_for_recorder`` topic as ready (its subscription there
+    matched every publisher it expects: /positioner/recorder/ready), and on the sim's own
+    topics its publisher has matched every subscription there.
 
-    The bag then starts with the first sample: a volatile publisher sends nothing to a reader
-    it has not matched yet, so a recorder that subscribes after the loop started misses the
-    head (the other publishers' side of the match is left to the settle after the wait).
+    The bag then starts with the first sample: a volatile reliable reader gets nothing a
+    writer sent before the READER matched that writer, and the sim cannot see the recorder's
+    side of the matches with the estimator's and controller's writers; the recorder can.
     """
+    if node.recorder is None:
+        return True
+    if not node.recorder.lists(node.wait_for_recorder):
+        return False
     own = {SENSORS.name: node._sensors_pub, SIM_TRUE_STATE.name: node._truth_pub}
     for topic in node.wait_for_recorder:
-        infos = node.get_subscriptions_info_by_topic(topic)
-        if not any(i.node_name == node.recorder_node for i in infos):
-            return False
         publisher = own.get(topic)
-        if publisher is not None and publisher.get_subscription_count() < len(infos):
+        if publisher is not None and publisher.get_subscription_count() < node.count_subscribers(
+            topic
+        ):
             return False
     return True
 
@@ -323,7 +328,7 @@ def wait_for_peers(node: SimNode, executor: Any) -> None:
         node.get_logger().warning(
             'no sensors subscriber / commands publisher matched'
             + (
-                f' or {node.recorder_node} not subscribed to all of {node.wait_for_recorder}'
+                f' or the recorder not ready on all of {node.wait_for_recorder}'
                 if node.wait_for_recorder
                 else ''
             )
