@@ -26,7 +26,9 @@ Clocks (the stage's parameters):
   ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
 * driver: the driver's own sample-clock thread reads and writes; each sample is handed to the
   executor thread (a guard condition), which estimates, controls and submits the command for
-  the next sample clock tick (as the separate driver applies the newest command).
+  the next sample clock tick (as the separate driver applies the newest command). A stop
+  signal lands an armed platen while rclpy is still up (the landing is published and logged),
+  then the coils are zeroed.
 
 Prints ``loop ready`` once built, ``PROGRESS t=<s>`` twice a second and a ``loop done:`` summary
 at the end (also on Ctrl-C).
@@ -61,11 +63,11 @@ from positioner_driver.errors import DriverError
 from positioner_msgs.msg import SensorReadings
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.executor_node import (
+    SHUTDOWN_POLL_S,
     make_executor,
     spin_for,
     spin_until_deadline,
     spin_until_shutdown,
-    spin_while_ok,
 )
 from positioner_runtime.parameter_node import declare_parameters
 from positioner_runtime.qos_node import RecorderReady, qos_from_spec
@@ -276,8 +278,15 @@ class LoopHost(Node):
         if driver_node.get_parameter('autostart').value and driver_node.driver is not None:
             driver_node.trigger_activate()
         self.get_logger().info('driver ready')
-        # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main
-        spin_while_ok(executor, until=lambda: bool(getattr(driver_node, 'finished', False)))
+        # until the driver's lifecycle shutdown (its ``finished``), as the driver's own main, or
+        # a stop signal: the host then lands while rclpy is still up (the driver's loop thread
+        # publishes and logs the landing) and only then lets the stopping executor shut rclpy
+        # down (landing in the clean-up, on a closed context, ends in a FAULT, unlogged)
+        inner = getattr(executor, 'executor', executor)
+        while _running(executor) and not getattr(driver_node, 'finished', False):
+            inner.spin_once(timeout_sec=SHUTDOWN_POLL_S)
+        if rclpy.ok():
+            self.land()
 
     def _hand_over(self, sensors: SensorReadings) -> None:
         """Driver loop thread: keep the newest sample, wake the executor."""
