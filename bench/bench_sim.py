@@ -27,6 +27,7 @@ from positioner_sim import SensorFault, SimConfig, Simulator, equilibrium_curren
 
 BATCH_SECONDS = 60.0
 LOCKSTEP_SECONDS = 5.0
+REALTIME_SECONDS = 3.0
 STEPS = 5000
 ROUNDS = 3
 BASELINE = 'ffcd50c0056e5bc97007b6f8a7d5d6ea1e7181bb'
@@ -222,7 +223,11 @@ def _batch_rows() -> list[dict[str, Any]]:
     ]
 
 
-def _lockstep_rows() -> list[dict[str, Any]]:
+def _answered_sim_log(clock_mode: str, duration_s: float) -> tuple[str, int]:
+    """Run the sim node (``clock_mode``) with one process answering every sample at hover.
+
+    Returns the sim's log and the number of samples answered.
+    """
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -235,7 +240,7 @@ def _lockstep_rows() -> list[dict[str, Any]]:
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + (os.getpid() + 50) % 101))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     hover = [round(float(c), 12) for c in equilibrium_currents(load_stage())]
-    log_dir = Path(os.environ.get('TMPDIR', '/tmp')) / f'bench_sim_{os.getpid()}'
+    log_dir = Path(os.environ.get('TMPDIR', '/tmp')) / f'bench_sim_{os.getpid()}_{clock_mode}'
     rclpy.init()
     node = Node('bench_sim_answerer')
     pub = node.create_publisher(
@@ -254,8 +259,9 @@ def _lockstep_rows() -> list[dict[str, Any]]:
     executor = EventsExecutor()
     executor.add_node(node)
     params = {
-        'clock_mode': 'lockstep',
-        'duration_s': LOCKSTEP_SECONDS,
+        'clock_mode': clock_mode,
+        'duration_s': duration_s,
+        'rate_hz': 1000.0,
         'initial_pose': [0.0, 0.0, 2e-3, 0.0, 0.0, 0.0],
         'initial_currents': hover,
     }
@@ -269,13 +275,24 @@ def _lockstep_rows() -> list[dict[str, Any]]:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    return log, received[0]
+
+
+def _summary(log: str) -> tuple[int, float, str, float]:
+    """Samples, loop wall time [s], timeouts and loop thread CPU [s] of a sim log."""
     head = re.search(
         r'sim done: (\d+) samples, ([\d.]+) s simulated in [\d.]+ s wall, loop ([\d.]+) s', log
     )
     stats = re.search(r"'timeouts': (\d+)", log)
-    if not head or not stats:
+    cpu = re.search(r'loop thread CPU ([\d.]+) s', log)
+    if not head or not stats or not cpu:
         raise RuntimeError(f'no summary in the sim log:\n{log[-2000:]}')
-    samples, wall = int(head.group(1)), float(head.group(3))
+    return int(head.group(1)), float(head.group(3)), stats.group(1), float(cpu.group(1))
+
+
+def _lockstep_rows() -> list[dict[str, Any]]:
+    log, received = _answered_sim_log('lockstep', LOCKSTEP_SECONDS)
+    samples, wall, timeouts, _ = _summary(log)
     return [
         {
             'name': 'lockstep over DDS: samples per wall s',
@@ -283,21 +300,35 @@ def _lockstep_rows() -> list[dict[str, Any]]:
             'unit': 'Hz',
             'target': '> 1000',
             'note': f'{samples} samples, one answering '
-            f'process, timeouts {stats.group(1)}; loop time, after peer matching',
+            f'process, timeouts {timeouts}; loop time, after peer matching',
         },
         {
             'name': 'lockstep: simulated s per wall s',
             'value': LOCKSTEP_SECONDS / wall,
             'unit': 'x realtime',
             'target': '> 1',
-            'note': f'answered {received[0]} samples',
+            'note': f'answered {received} samples',
+        },
+    ]
+
+
+def _realtime_rows() -> list[dict[str, Any]]:
+    log, received = _answered_sim_log('realtime', REALTIME_SECONDS)
+    samples, wall, _, cpu = _summary(log)
+    return [
+        {
+            'name': 'realtime 1 kHz: loop thread CPU per wall s',
+            'value': cpu / wall,
+            'unit': 'fraction of a core',
+            'target': '< 0.5 (sleeps between samples)',
+            'note': f'{samples} samples in {wall:.3f} s, {received} answered by one process',
         },
     ]
 
 
 def run() -> list[dict[str, Any]]:
     """Benchmark rows of the simulator."""
-    return _batch_rows() + _step_rows() + _compile_rows() + _lockstep_rows()
+    return _batch_rows() + _step_rows() + _compile_rows() + _lockstep_rows() + _realtime_rows()
 
 
 if __name__ == '__main__':

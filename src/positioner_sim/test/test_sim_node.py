@@ -177,8 +177,8 @@ def test_realtime_samples_at_the_rate_on_a_drift_free_schedule(
     offsets = np.array(answerer.stamps) - indices * 1e-3
     drift = np.min(offsets[-500:]) - np.min(offsets[:500])
     assert abs(drift) < 0.02, drift
-    # between samples the loop thread sleeps (~20 % of a core at 1 kHz, measured)
-    assert summary['loop_cpu_s'] < 0.5 * summary['loop_s'], summary
+    # the loop thread's CPU per wall second (it sleeps between samples) is a benchmark row:
+    # python -m bench sim, 'realtime 1 kHz: loop thread CPU per wall s'
     print(f'realtime: {len(indices)} of 3000 samples answered, overruns {summary["overruns"]}')
 
 
