@@ -68,12 +68,12 @@ from positioner_sim.parameters import PARAMETERS, config_from_parameters
 from positioner_sim.simulator import SensorSample, Simulator, warm_up
 
 GRAPH_CHECK_PERIOD_S = 0.5
+"""Wall time between re-checks of the truth subscribers / commands publishers [s]."""
 PEER_SETTLE_S = 1.0
 """Wait after the sim's own matches before the first sample [s]: the sim sees only its side of
 its own matches, not the reverse ones nor the estimator's match of the controller's state
 reader (the controller starts last), which can come a few hundred ms after the sim's on a busy
 machine; a link matched late loses the first samples."""
-"""Wall time between re-checks of the truth subscribers / commands publishers [s]."""
 SERVE_PERIOD_S = 0.005
 """Wall time between the loops' drains of the executor (``serve``): timers, services and
 messages from outside the process, when the loop itself never waits in the executor
