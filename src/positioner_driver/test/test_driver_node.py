@@ -25,9 +25,11 @@ from std_srvs.srv import Trigger
 
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
+from positioner_description.topics import SENSORS
 from positioner_driver.driver_node import OUTPUTS_ZEROED
 from positioner_msgs.msg import CoilCurrents, DriverStatus, PlatenState, SensorReadings
 from positioner_runtime.affinity import thread_affinities
+from positioner_runtime.qos_node import qos_from_spec
 from positioner_runtime.scheduling import fifo_threads
 
 QOS1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -48,7 +50,12 @@ class Loop:
         self.status: list[DriverStatus] = []
         self.samples = 0
         self.pub = node.create_publisher(CoilCurrents, '/positioner/coil_currents', QOS1)
-        node.create_subscription(SensorReadings, '/positioner/sensors', self.on_sensors, QOS1)
+        # a real-time loop reader, as the nodes' (best effort, the newest sample): a reliable
+        # reader of the driver's deep-history writer waits for re-sent old samples after the
+        # pytest process stalls, and the PD loop then starves
+        node.create_subscription(
+            SensorReadings, SENSORS.name, self.on_sensors, qos_from_spec(SENSORS, 'newest')
+        )
         node.create_subscription(PlatenState, '/positioner/sim/true_state', self.on_truth, QOS50)
         node.create_subscription(
             DriverStatus, '/positioner/driver/status', self.status.append, QOSProfile_10()
