@@ -50,7 +50,7 @@ def test_z_ramp_on_the_driver_stage_levitates_ramps_holds_and_lands() -> None:
     hover = metric(folder, 'hover_coil_power', 'truth')
     paper = PAPER_METRICS['z_ramp']['hover_power_w']
     assert abs(hover - paper) < 0.1 * paper, f'hover power {hover} W vs paper {paper} W'
-    log = (folder / 'logs' / 'loop.log').read_text()  # the loop host runs the driver
+    log = (folder / 'logs' / 'driver.log').read_text()
     changes = [
         line.split(STATE_LOG, 1)[1].strip() for line in log.splitlines() if STATE_LOG in line
     ]
@@ -58,10 +58,9 @@ def test_z_ramp_on_the_driver_stage_levitates_ramps_holds_and_lands() -> None:
     driver = params['driver']['ros__parameters']
     assert driver['rate_hz'] == DRIVER_RATE_HZ
     assert driver['watchdog_periods'] == round(DRIVER_WATCHDOG_S * DRIVER_RATE_HZ)
-    # armed once, then only the controlled landing at the end (the loop host lands when it is
-    # stopped): ramp, zero
+    # armed once, then only the controlled landing at the end: watchdog, ramp, zero
     assert changes[-3:] == [
         'DISARMED -> ARMED',
-        'ARMED -> LANDING: land requested',
+        f'ARMED -> LANDING: watchdog: no command for {driver["watchdog_periods"]} periods',
         'LANDING -> DISARMED',
     ], changes

@@ -35,10 +35,12 @@ HOSTED = ('sim', 'driver', 'pose_estimator', 'controller')
 """The nodes the loop host (node ``loop``) builds in its process when they are in the graph."""
 
 
-def default_topology(clock: str) -> str:
-    """The topology of a run that names none: the loop host (``composed``) in real time, one
-    process per node in lockstep."""
-    return 'composed' if clock == 'realtime' else 'processes'
+def default_topology(clock: str, stage: str = 'sim') -> str:
+    """The topology of a run that names none: the loop host (``composed``) for the simulated
+    stage in real time; one process per node in lockstep and for the driver stage (the loop
+    host's driver stage, ``--topology composed``, hands each sample from the driver's clock
+    thread to its executor and still misses ticks under load)."""
+    return 'composed' if clock == 'realtime' and stage == 'sim' else 'processes'
 
 
 CLOCKS = ('lockstep', 'realtime')

@@ -230,7 +230,7 @@ def request_from_arguments(stage: str, values: Mapping[str, str]) -> ExperimentR
     return ExperimentRequest(
         name=args['preset'],
         controller=args['controller'],
-        topology=args['topology'] or default_topology(clock),
+        topology=args['topology'] or default_topology(clock, stage),
         clock=clock,
         stage=stage,
         duration_s=_optional_float('duration_s', args['duration_s']),

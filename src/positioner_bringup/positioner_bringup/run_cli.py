@@ -176,7 +176,7 @@ def _request(args: argparse.Namespace, name: str, **extra: Any) -> ExperimentReq
     return ExperimentRequest(
         name=name,
         controller=args.controller,
-        topology=args.topology or default_topology(args.clock),
+        topology=args.topology or default_topology(args.clock, args.stage),
         clock=args.clock,
         seed=args.seed,
         cpus=args.cpus,
