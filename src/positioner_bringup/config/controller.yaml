@@ -4,5 +4,5 @@
 # Shared by the runner and the launch files. The runner sets `controller` from --controller.
 controller:
   ros__parameters:
-    controller: asmc          # asmc | smc | pid
+    controller: asmc          # asmc | smc | pid | pid_aw | lqg
     dt_s: 0.001               # control period of the adaptive laws / PID [s]

@@ -11,7 +11,11 @@ from __future__ import annotations
 
 import math
 
-from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig
+from positioner_control.control.config import (
+    CONTROLLER_KINDS,
+    MAX_LQG_DELAY_SAMPLES,
+    ControllerConfig,
+)
 from positioner_control.errors import ConfigError
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.trajectory import experiment_presets, profile_names
@@ -45,6 +49,19 @@ _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
     ('pid_ki', 'PID integral gain per unit inertia [1/s^3]', 0.0, 1e9),
     ('pid_kd', 'PID derivative gain (on velocity) per unit inertia [1/s]', 0.0, 1e4),
     ('pid_integral_limit', 'PID integrator clamp [m s | rad s]', 1e-12, 1.0),
+    (
+        'pid_bandwidth',
+        "'pid_aw': triple closed-loop pole of each axis (pole placement) [rad/s]",
+        1e-3,
+        1e4,
+    ),
+    ('lqg_bandwidth', "'lqg': LQR Butterworth corner of each axis [rad/s]", 1e-3, 1e4),
+    (
+        'lqg_observer_bandwidth',
+        "'lqg': Kalman filter Butterworth corner of each axis [rad/s]",
+        1e-3,
+        1e4,
+    ),
 )
 
 CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -108,6 +125,14 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         read_only=LIVE,
     ),
     ParameterSpec(
+        'lqg_delay_samples',
+        _DEFAULTS.lqg_delay_samples,
+        "'lqg': actuation delay its model carries (sample to applied command) [samples]",
+        0,
+        MAX_LQG_DELAY_SAMPLES,
+        read_only=LIVE,
+    ),
+    ParameterSpec(
         'leak_to_nominal',
         _DEFAULTS.leak_to_nominal,
         'sigma-modification leaks towards the nominal model (False: towards zero, as in eq. 24)',
@@ -144,6 +169,7 @@ GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
     'bu_lower_fraction',
     'bu_upper_fraction',
     'leak_to_nominal',
+    'lqg_delay_samples',
 )
 """Parameters that map one-to-one onto :class:`ControllerConfig` fields."""
 

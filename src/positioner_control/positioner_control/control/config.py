@@ -14,8 +14,12 @@ from positioner_control.errors import ConfigError
 FloatArray = npt.NDArray[np.float64]
 Vector6 = tuple[float, float, float, float, float, float]
 
-CONTROLLER_KINDS = ('asmc', 'smc', 'pid')
-"""Control laws :func:`make_controller` builds."""
+CONTROLLER_KINDS = ('asmc', 'smc', 'pid', 'pid_aw', 'lqg')
+"""Control laws :func:`make_controller` builds ('pid_aw' and 'lqg': the baselines of
+:mod:`positioner_control.control.pid` and :mod:`positioner_control.control.lqg`)."""
+
+MAX_LQG_DELAY_SAMPLES = 3
+"""Most sample periods of actuation delay the LQG's model may carry."""
 
 
 def _six(values: float, rotational: float) -> Vector6:
@@ -32,6 +36,10 @@ class ControllerConfig:
     Sigma_1..4 (sigma-modification). ``bu_lower_fraction``/``bu_upper_fraction`` bound the
     diagonal of B_u0_hat relative to nominal (projection). PID (baseline): ``pid_kp`` [1/s^2],
     ``pid_ki`` [1/s^3], ``pid_kd`` [1/s], ``pid_integral_limit`` [m s or rad s].
+    PID with anti-windup ('pid_aw'): ``pid_bandwidth`` [rad/s], the triple closed-loop pole of
+    each axis. LQG ('lqg'): ``lqg_bandwidth`` [rad/s], the LQR's Butterworth corner per axis;
+    ``lqg_observer_bandwidth`` [rad/s], the Kalman filter's per axis; ``lqg_delay_samples``
+    the actuation delay [samples] its model carries.
     """
 
     lambda_gain: Vector6 = _six(20.0, 20.0)
@@ -53,6 +61,10 @@ class ControllerConfig:
     pid_ki: Vector6 = _six(2000.0, 2000.0)
     pid_kd: Vector6 = _six(40.0, 40.0)
     pid_integral_limit: Vector6 = _six(1.0e-4, 1.0e-3)
+    pid_bandwidth: Vector6 = _six(20.0, 20.0)
+    lqg_bandwidth: Vector6 = _six(30.0, 30.0)
+    lqg_observer_bandwidth: Vector6 = _six(60.0, 60.0)
+    lqg_delay_samples: int = 0
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -61,7 +73,27 @@ class ControllerConfig:
                 continue
             if isinstance(value, tuple):
                 object.__setattr__(self, item.name, _validated_six(item.name, value))
-        _require_positive_six(self, ('lambda_gain', 'k_gain', 'epsilon', 'pid_integral_limit'))
+        _require_positive_six(
+            self,
+            (
+                'lambda_gain',
+                'k_gain',
+                'epsilon',
+                'pid_integral_limit',
+                'pid_bandwidth',
+                'lqg_bandwidth',
+                'lqg_observer_bandwidth',
+            ),
+        )
+        delay = self.lqg_delay_samples
+        if not (
+            isinstance(delay, int)
+            and not isinstance(delay, bool)
+            and 0 <= delay <= MAX_LQG_DELAY_SAMPLES
+        ):
+            raise ConfigError(
+                f'lqg_delay_samples: must be an int in 0..{MAX_LQG_DELAY_SAMPLES}, got {delay!r}'
+            )
         _require_non_negative_six(
             self,
             (

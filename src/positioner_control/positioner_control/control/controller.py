@@ -269,13 +269,19 @@ def make_controller(
     dt_s: float = 1e-3,
     shaper_limits: ShaperLimits | None = None,
 ) -> Controller:
-    """Build the controller ``kind`` ('asmc' | 'smc' | 'pid') for ``stage`` at period ``dt_s``.
+    """Build the controller ``kind`` (one of ``CONTROLLER_KINDS``) for ``stage`` at ``dt_s``.
 
-    'smc' is the law of eq. 19 with the estimates frozen at nominal; 'pid' a per-axis PID
-    with the same bias, allocation and limits. Every setpoint is shaped within
-    ``shaper_limits`` (default: the stage description's motion limits and travel).
+    'smc' is the law of eq. 19 with the estimates frozen at nominal; 'pid' a per-axis PID with
+    a clamped integrator; 'pid_aw' the pole-placement PID with back-calculation anti-windup
+    (:mod:`.pid`) and 'lqg' the Kalman filter with disturbance states + LQR (:mod:`.lqg`), both
+    :class:`~.baselines.BaselineController`; all with the same bias, allocation and limits.
+    Every setpoint is shaped within ``shaper_limits`` (default: the stage description's
+    motion limits and travel).
     """
-    return Controller(
+    from positioner_control.control.baselines import BASELINE_KINDS, BaselineController
+
+    factory = BaselineController if kind in BASELINE_KINDS else Controller
+    return factory(
         kind,
         stage,
         config if config is not None else ControllerConfig(),
