@@ -6,6 +6,7 @@ from positioner_description.errors import (
     UnknownTopicError,
     config_message,
 )
+from positioner_description.fluid import damping_matrix, drag_points_body
 from positioner_description.kinematics import (
     air_gaps,
     allocation_matrix,
@@ -37,7 +38,9 @@ __all__ = [
     'coil_power',
     'config_message',
     'current_gains',
+    'damping_matrix',
     'default_stage_path',
+    'drag_points_body',
     'force_kinematics_matrix',
     'gain_gap_slopes',
     'input_matrix',

@@ -13,7 +13,7 @@ from positioner_control.control.controller import (
     make_controller,
     nominal_estimates,
 )
-from positioner_control.control.model import NominalModel, damping_matrix, nominal_model
+from positioner_control.control.model import NominalModel, nominal_model
 from positioner_control.control.setpoint import SetpointSample, clamp_setpoint
 from positioner_control.control.setpoint_buffer import SetpointBuffer, select_setpoint
 from positioner_control.control.setpoint_shaper import (
@@ -22,6 +22,7 @@ from positioner_control.control.setpoint_shaper import (
     ShaperLimits,
     check_setpoint,
 )
+from positioner_description import damping_matrix
 
 __all__ = [
     'CONTROLLER_KINDS',

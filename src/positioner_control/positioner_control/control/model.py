@@ -1,5 +1,9 @@
 """Nominal plant model of the control law at the operating point (paper eq. 5-13).
 
+Every matrix comes from the stage description (``positioner_description``), the same source
+the simulator's plant is built from; ``test_control_model_matches_plant`` holds A, B_d and B_u
+to the plant's numerical linearization.
+
 ``M ddX = A dX + B_d dD + B_u U - G`` (eq. 10) with ``dD = D - g0`` the air gaps' deviation
 from the operating gap: the paper's ``B_d D`` term linearised about the operating point, whose
 constant part is already carried by the bias currents (eq. 12-13). The control law works on the
@@ -19,6 +23,7 @@ from positioner_description import (
     air_gaps,
     allocation_matrix,
     current_gains,
+    damping_matrix,
     force_kinematics_matrix,
     gain_gap_slopes,
     input_matrix,
@@ -37,8 +42,9 @@ class NominalModel:
     mass_matrix
         M-bar, (6, 6) [kg, kg m^2].
     damping_matrix
-        A, (6, 6) [N s/m, N m s/rad]; ``-4 b`` per translation, ``-b`` per rotation and the
-        ``4 b d_couple`` coupling of eq. 7.
+        A, (6, 6) [N s/m, N m s/rad]: ``positioner_description.damping_matrix`` (eq. 3, 7 from
+        the drag points' lever arms; the psi row's coupling is the physical ``-4 b_y d``, the
+        paper prints ``+``), the same matrix the simulator's plant linearizes to.
     gap_matrix
         B_d, (6, 8) [N/m, N m/m]: ``T diag(dk_u/dg * i_bias)`` (eq. 5's k_d through eq. 6).
     input_matrix
@@ -83,17 +89,6 @@ class NominalModel:
         """Linearised ``D - g0`` at ``pose`` (eq. 10's air gaps about the operating point)."""
         result: FloatArray = self.gap_jacobian @ (pose - self.operating_pose)
         return result
-
-
-def damping_matrix(stage: Stage) -> FloatArray:
-    """A of eq. 10 from the linear damping of eq. 7 (including the d_couple coupling)."""
-    b_lin = stage.damping.linear_per_cylinder_n_s_m
-    count = float(len(stage.buoyancy.cylinder_positions_m))
-    a = np.diag(np.concatenate([-count * b_lin, -stage.damping.rotational_n_m_s_rad]))
-    depth = stage.damping.couple_depth_m
-    a[3, 1] = count * float(b_lin[1]) * depth
-    a[4, 0] = count * float(b_lin[0]) * depth
-    return a
 
 
 def gap_jacobian(stage: Stage, pose: FloatArray) -> FloatArray:
