@@ -24,7 +24,12 @@ ROOT = Path(__file__).resolve().parent.parent
 PLUMBING: set[str] = set()
 
 # Packages with no rclpy anywhere (no *_node.py either).
-ROS_FREE_PACKAGES = ('positioner_description', 'positioner_bag', 'positioner_analysis')
+ROS_FREE_PACKAGES = (
+    'positioner_description',
+    'positioner_bag',
+    'positioner_analysis',
+    'positioner_campaign',
+)
 
 BLOCKER = """
 import importlib, importlib.abc, json, sys

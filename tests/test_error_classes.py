@@ -24,6 +24,7 @@ BASES = {
     'positioner_bag': 'BagError',
     'positioner_analysis': 'AnalysisError',
     'positioner_bringup': 'BringupError',
+    'positioner_campaign': 'CampaignError',
 }
 """The base error of each package."""
 
@@ -34,6 +35,7 @@ VALUE_ERRORS = {
     'positioner_control': ('ConfigError', 'EstimationError', 'TrajectoryError'),
     'positioner_driver': ('ConfigError', 'CalibrationError'),
     'positioner_bringup': ('ConfigError',),
+    'positioner_campaign': ('SpecError',),
 }
 """The errors of bad configuration or input, which are ValueErrors as well."""
 

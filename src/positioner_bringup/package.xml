@@ -18,6 +18,7 @@
   <exec_depend>positioner_sim</exec_depend>
   <exec_depend>positioner_control</exec_depend>
   <exec_depend>positioner_driver</exec_depend>
+  <exec_depend>positioner_campaign</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 

@@ -16,9 +16,10 @@ from pathlib import Path
 from positioner_analysis.errors import AnalysisError
 from positioner_bag.cli import add_bag_arguments, run_bag
 from positioner_bag.errors import BagError
-from positioner_bringup import run_cli
+from positioner_bringup import campaign_cli, run_cli
 from positioner_bringup.errors import BringupError
 from positioner_bringup.processes import NodeProcess
+from positioner_campaign.errors import CampaignError
 from positioner_control.errors import ControlError
 from positioner_description.errors import DescriptionError
 from positioner_runtime.errors import PositionerRuntimeError
@@ -103,6 +104,16 @@ COMMANDS: dict[str, Command] = {
         run_cli.add_replay_arguments,
         run_cli.run_replay,
     ),
+    'campaign': (
+        'Monte-Carlo study of the batch closed loop on Dask: results table and robustness report',
+        campaign_cli.add_campaign_arguments,
+        campaign_cli.run_campaign_command,
+    ),
+    'tune': (
+        "search the controller gains minimising an objective over a campaign's envelope",
+        campaign_cli.add_tune_arguments,
+        campaign_cli.run_tune_command,
+    ),
     'smoke': ('run a 3-process smoke graph over Fast DDS', _add_smoke_args, run_smoke),
     'bag': ('inspect (info) or reindex a rosbag2 MCAP bag', add_bag_arguments, run_bag),
 }
@@ -127,6 +138,7 @@ USER_ERRORS: tuple[type[Exception], ...] = (
     DescriptionError,
     ControlError,
     PositionerRuntimeError,
+    CampaignError,
 )
 """The base errors of the packages the CLI runs in its own process: each is one line on stderr
 and exit code 2, never a traceback. (The sim and driver run in node processes of their own.)"""
