@@ -39,7 +39,8 @@ class ControllerConfig:
     PID with anti-windup ('pid_aw'): ``pid_bandwidth`` [rad/s], the triple closed-loop pole of
     each axis. LQG ('lqg'): ``lqg_bandwidth`` [rad/s], the LQR's Butterworth corner per axis;
     ``lqg_observer_bandwidth`` [rad/s], the Kalman filter's per axis; ``lqg_delay_samples``
-    the actuation delay [samples] its model carries.
+    the actuation delay [samples] its model carries. The baselines' defaults give the ASMC's
+    default hold noise in the batch loop (``python -m bench baselines``, docs/control.md).
     """
 
     lambda_gain: Vector6 = _six(20.0, 20.0)
@@ -61,9 +62,9 @@ class ControllerConfig:
     pid_ki: Vector6 = _six(2000.0, 2000.0)
     pid_kd: Vector6 = _six(40.0, 40.0)
     pid_integral_limit: Vector6 = _six(1.0e-4, 1.0e-3)
-    pid_bandwidth: Vector6 = _six(20.0, 20.0)
-    lqg_bandwidth: Vector6 = _six(30.0, 30.0)
-    lqg_observer_bandwidth: Vector6 = _six(60.0, 60.0)
+    pid_bandwidth: Vector6 = _six(16.0, 16.0)
+    lqg_bandwidth: Vector6 = _six(17.5, 17.5)
+    lqg_observer_bandwidth: Vector6 = _six(70.0, 70.0)
     lqg_delay_samples: int = 0
 
     def __post_init__(self) -> None:

@@ -13,7 +13,11 @@ x0, dX, d, w_{k-1} .. w_{k-n}]``; the pose (from the pose estimator) is measured
 Design rules, per axis i (``bandwidth`` omega_c, ``observer_bandwidth`` omega_o):
 
 * LQR on ``[X - x0, dX, w history]`` with cost ``sum dt (omega_c^4 e_i^2 + w_i^2)``: for the
-  double integrator its closed-loop poles are the 2nd-order Butterworth pair at omega_c.
+  double integrator its closed-loop poles are the 2nd-order Butterworth pair at omega_c. It is
+  designed on each axis' own terms (the diagonals of A0 and K0): on the coupled model the
+  gain uses the translations to steer the rotations through the drag coupling of eq. 7 and
+  feeds the rotations' larger sensor noise into x and y (hold noise about doubled in the
+  batch loop, docs/control.md). Its eigenvalues on the coupled model are checked by tests.
 * Kalman filter with measurement noise ``r_i`` (the single-sample pose noise of the stage's
   sensors) and disturbance random-walk variance ``r_i omega_o^6 dt^2`` per period: for the
   triple integrator from d to the pose its poles are the 3rd-order Butterworth set at omega_o.
@@ -40,12 +44,18 @@ from positioner_control.errors import ConfigError
 AXES = 6
 
 
-def continuous_model(model: NominalModel) -> tuple[FloatArray, FloatArray]:
-    """``(F, G)`` of ``d/dt [X - x0; dX] = F [X - x0; dX] + G w`` (eq. 10), (12, 12), (12, 6)."""
+def continuous_model(model: NominalModel, coupled: bool = True) -> tuple[FloatArray, FloatArray]:
+    """``(F, G)`` of ``d/dt [X - x0; dX] = F [X - x0; dX] + G w`` (eq. 10), (12, 12), (12, 6).
+
+    ``coupled`` False keeps only each axis' own terms (the diagonals of A0 and K0).
+    """
     a0, _, _ = model.normalised()
+    stiffness = model_stiffness(model)
+    if not coupled:
+        a0, stiffness = np.diag(np.diag(a0)), np.diag(np.diag(stiffness))
     f = np.zeros((2 * AXES, 2 * AXES))
     f[:AXES, AXES:] = np.eye(AXES)
-    f[AXES:, :AXES] = model_stiffness(model)
+    f[AXES:, :AXES] = stiffness
     f[AXES:, AXES:] = a0
     g = np.zeros((2 * AXES, AXES))
     g[AXES:] = np.eye(AXES)
@@ -110,10 +120,10 @@ def _controlled(delay: int) -> FloatArray:
 
 
 def filter_model(
-    model: NominalModel, dt_s: float, delay_samples: int
+    model: NominalModel, dt_s: float, delay_samples: int, coupled: bool = True
 ) -> tuple[FloatArray, FloatArray]:
     """``(Phi, Gamma)`` of the filter state ``[X - x0, dX, d, w_{k-1} .. w_{k-n}]``."""
-    f, g = continuous_model(model)
+    f, g = continuous_model(model, coupled)
     phi_p, gamma_p = zero_order_hold(f, g, dt_s)
     n = (3 + delay_samples) * AXES
     phi = np.zeros((n, n))
@@ -159,7 +169,8 @@ def lqg_design(
     keep = _controlled(delay_samples)
     q_lqr = np.zeros((keep.size, keep.size))
     q_lqr[:AXES, :AXES] = np.diag(dt_s * wc**4)
-    lqr = lqr_gain(phi[np.ix_(keep, keep)], gamma[keep], q_lqr, dt_s * np.eye(AXES))
+    phi_axes, gamma_axes = filter_model(model, dt_s, delay_samples, coupled=False)
+    lqr = lqr_gain(phi_axes[np.ix_(keep, keep)], gamma_axes[keep], q_lqr, dt_s * np.eye(AXES))
     r = np.diag(noise**2)
     q_kf = np.zeros((n, n))
     q_kf[2 * AXES : 3 * AXES, 2 * AXES : 3 * AXES] = np.diag(noise**2 * wo**6 * dt_s**2)
