@@ -1,16 +1,28 @@
 """Simulator of the 6-DOF fluid-floated, magnetically actuated positioner (plant and sensors)."""
 
-from positioner_sim.config import CoilFault, Mismatch, SensorFault, SimConfig, WrenchDisturbance
+from positioner_sim.config import (
+    PLANT_PROFILES,
+    PROFILES,
+    CoilFault,
+    Mismatch,
+    PlantProfile,
+    SensorFault,
+    SimConfig,
+    WrenchDisturbance,
+)
 from positioner_sim.errors import ConfigError, SimError
 from positioner_sim.plant import Linearization, equilibrium_currents, linearize
 from positioner_sim.simulator import BatchResult, SensorSample, Simulator, warm_up
 
 __all__ = [
+    'PLANT_PROFILES',
+    'PROFILES',
     'BatchResult',
     'CoilFault',
     'ConfigError',
     'Linearization',
     'Mismatch',
+    'PlantProfile',
     'SensorFault',
     'SensorSample',
     'SimConfig',

@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from positioner_sim.errors import ConfigError
 
 SENSOR_KINDS = ('dropout', 'stuck', 'spikes')
+PLANT_PROFILES = ('lab', 'ideal')
+DEFAULT_PLANT_PROFILE = 'ideal'
+"""The plant profile a SimConfig takes when none is given (docs/stage.md, lab plant)."""
 COIL_COUNT = 8
 SENSOR_COUNT = 6
 DEFAULT_STOP_STIFFNESS_N_M = 2.0e4
@@ -137,6 +140,94 @@ class Mismatch:
 
 
 @dataclass(frozen=True)
+class PlantProfile:
+    """The lab effects of a plant profile (docs/stage.md, "The lab plant", gives each reason).
+
+    Parameters
+    ----------
+    actuation_delay_periods
+        Sample -> actuation delay in sample periods: the command computed from sample k takes
+        effect this long after ``t_k`` (the DAQ's read-compute-write); any non-negative real.
+    floor_velocity_rms_m_s
+        Floor vibration: RMS velocity in every one-third-octave band of ``floor_band_hz``
+        (a VC criterion curve), each of x, y, z, entering as base acceleration [m/s].
+    floor_band_hz
+        Centre frequencies of the first and last one-third-octave band of the criterion [Hz].
+    current_noise_rms_a
+        White noise of each coil's amplifier, per sample period, on its current [A RMS].
+    force_ripple_fraction
+        Random force ripple of each coil, per sample period, as a fraction (RMS) of its force.
+    k_u_drift_fraction, damping_drift_fraction
+        Thermal drift: every coil's current gain k_u and the fluid's viscous damping (linear
+        and rotational) change by this fraction, first order from t = 0 [1].
+    drift_time_constant_s
+        Time constant of the thermal drift [s].
+    """
+
+    actuation_delay_periods: float = 0.0
+    floor_velocity_rms_m_s: float = 0.0
+    floor_band_hz: tuple[float, float] = (1.0, 80.0)
+    current_noise_rms_a: float = 0.0
+    force_ripple_fraction: float = 0.0
+    k_u_drift_fraction: float = 0.0
+    damping_drift_fraction: float = 0.0
+    drift_time_constant_s: float = 600.0
+
+    def __post_init__(self) -> None:
+        _finite(self.actuation_delay_periods, 'actuation_delay_periods', 0.0, 100.0)
+        _finite(self.floor_velocity_rms_m_s, 'floor_velocity_rms_m_s', 0.0, 1e-3)
+        low, high = _vector(self.floor_band_hz, 2, 'floor_band_hz')
+        if not 0.1 <= low <= high <= 1000.0:
+            raise ConfigError(
+                f'floor_band_hz: need 0.1 <= first <= last <= 1000 Hz, got {(low, high)}'
+            )
+        object.__setattr__(self, 'floor_band_hz', (low, high))
+        _finite(self.current_noise_rms_a, 'current_noise_rms_a', 0.0, 0.1)
+        _finite(self.force_ripple_fraction, 'force_ripple_fraction', 0.0, 0.2)
+        _finite(self.k_u_drift_fraction, 'k_u_drift_fraction', -0.9, 1.0)
+        _finite(self.damping_drift_fraction, 'damping_drift_fraction', -0.9, 10.0)
+        _finite(self.drift_time_constant_s, 'drift_time_constant_s', 1e-3, 1e7)
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when no lab effect is on (the plant of the ``ideal`` profile)."""
+        return (
+            self.actuation_delay_periods == 0.0
+            and self.floor_velocity_rms_m_s == 0.0
+            and self.current_noise_rms_a == 0.0
+            and self.force_ripple_fraction == 0.0
+            and self.k_u_drift_fraction == 0.0
+            and self.damping_drift_fraction == 0.0
+        )
+
+
+PROFILES: dict[str, PlantProfile] = {
+    'ideal': PlantProfile(),
+    'lab': PlantProfile(
+        actuation_delay_periods=1.0,
+        floor_velocity_rms_m_s=12.5e-6,
+        floor_band_hz=(1.0, 80.0),
+        current_noise_rms_a=0.2e-3,
+        force_ripple_fraction=0.005,
+        k_u_drift_fraction=-0.002,
+        damping_drift_fraction=-0.04,
+        drift_time_constant_s=600.0,
+    ),
+}
+"""The named plant profiles; the values and their reasons: docs/stage.md, "The lab plant"."""
+PROFILE_OVERRIDES = (
+    'actuation_delay_s',
+    'floor_velocity_rms_m_s',
+    'current_noise_rms_a',
+    'force_ripple_fraction',
+    'k_u_drift_fraction',
+    'damping_drift_fraction',
+    'drift_time_constant_s',
+)
+"""SimConfig fields that override one value of the profile (None: the profile's)."""
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """Configuration of :class:`positioner_sim.Simulator`.
 
@@ -174,6 +265,13 @@ class SimConfig:
         Plant parameter mismatch.
     stop_stiffness_n_m, stop_damping_n_s_m
         Per-pad contact stiffness [N/m] and damping [N s/m] of the end stops.
+    plant_profile
+        ``'lab'`` (delay, floor vibration, actuator noise, thermal drift) or ``'ideal'`` (none
+        of them); see :data:`PROFILES` and :attr:`lab`.
+    actuation_delay_s, floor_velocity_rms_m_s, current_noise_rms_a, force_ripple_fraction,
+    k_u_drift_fraction, damping_drift_fraction, drift_time_constant_s
+        Overrides of single profile values (:class:`PlantProfile`; the delay in seconds);
+        ``None`` keeps the profile's.
     """
 
     rate_hz: float = 1000.0
@@ -193,6 +291,14 @@ class SimConfig:
     mismatch: Mismatch = field(default_factory=Mismatch)
     stop_stiffness_n_m: float = DEFAULT_STOP_STIFFNESS_N_M
     stop_damping_n_s_m: float = DEFAULT_STOP_DAMPING_N_S_M
+    plant_profile: str = DEFAULT_PLANT_PROFILE
+    actuation_delay_s: float | None = None
+    floor_velocity_rms_m_s: float | None = None
+    current_noise_rms_a: float | None = None
+    force_ripple_fraction: float | None = None
+    k_u_drift_fraction: float | None = None
+    damping_drift_fraction: float | None = None
+    drift_time_constant_s: float | None = None
 
     def __post_init__(self) -> None:
         _finite(self.rate_hz, 'rate_hz', 1.0, 100_000.0)
@@ -239,6 +345,30 @@ class SimConfig:
             raise ConfigError('mismatch: must be a Mismatch')
         _finite(self.stop_stiffness_n_m, 'stop_stiffness_n_m', 1.0, 1e9)
         _finite(self.stop_damping_n_s_m, 'stop_damping_n_s_m', 0.0, 1e6)
+        if self.plant_profile not in PROFILES:
+            raise ConfigError(
+                f'plant_profile: must be one of {PLANT_PROFILES}, got {self.plant_profile!r}'
+            )
+        if self.actuation_delay_s is not None:
+            _finite(self.actuation_delay_s, 'actuation_delay_s', 0.0, 100.0 / self.rate_hz)
+        _ = self.lab  # validates the other overrides
+
+    @property
+    def lab(self) -> PlantProfile:
+        """The profile's lab effects with this config's overrides applied (validated)."""
+        base = PROFILES[self.plant_profile]
+        values: dict[str, Any] = {}
+        for name in PROFILE_OVERRIDES:
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if not isinstance(value, int | float):
+                raise ConfigError(f'{name}: must be a number or None, got {value!r}')
+            if name == 'actuation_delay_s':
+                values['actuation_delay_periods'] = round(float(value) * self.rate_hz, 9)
+            else:
+                values[name] = float(value)
+        return replace(base, **values) if values else base
 
     @property
     def period_s(self) -> float:

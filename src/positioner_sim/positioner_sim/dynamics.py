@@ -30,6 +30,11 @@ rather than copied from the linear model):
   a stiff, damped, unilateral contact that never pulls (see :func:`_stops`).
 * external wrench disturbances: rows ``(t_start, f_hz, phase, w0..w5)``; a row adds
   ``w sin(2 pi f (t - t_start) + phase)`` (or ``w`` when ``f == 0``) for ``t >= t_start``.
+* the lab plant (:mod:`positioner_sim.lab`): floor vibration as the base acceleration of the
+  stator frame, ``-M a_b(t)`` at the centre of mass (interpolated from a table of samples); a
+  per-coil gain factor on the currents (force ripple, thermal drift of k_u); the viscous
+  damping scaled by ``par[P_DAMP_SCALE]`` (thermal drift of the fluid). The ideal plant has an
+  empty table and factors of exactly 1.
 
 Coil currents follow a first-order lag (the closed-loop current amplifier) that is solved
 exactly; within each RK4 sub-step the exact mean current over the sub-step is used, so the
@@ -51,14 +56,21 @@ FloatArray = npt.NDArray[np.float64]
 P_MASS, P_IXX, P_IYY, P_IZZ, P_GRAVITY, P_GAP0 = 0, 1, 2, 3, 4, 5
 P_CYL_TOP_Z, P_CYL_LENGTH, P_CYL_RADIUS, P_RHO_G, P_FLUID_Z = 6, 7, 8, 9, 10
 P_B_LIN, P_B_ROT, P_B_QUAD, P_D_COUPLE = 11, 14, 17, 20
-P_K_PAD, P_C_PAD, P_PAD_REST_Z, P_PAD_RAMP = 21, 22, 23, 24
-PAR_SIZE = 25
+P_K_PAD, P_C_PAD, P_PAD_REST_Z, P_PAD_RAMP, P_DAMP_SCALE = 21, 22, 23, 24, 25
+PAR_SIZE = 26
 # Columns of the actuator table ``act`` (one row per coil).
 A_MAGNET, A_DIR, A_NORMAL, A_POINT, A_K_U0, A_DECAY = 0, 3, 6, 9, 12, 13
 ACT_COLS = 14
 # Columns of the disturbance table ``dist``.
 D_START, D_FREQ, D_PHASE, D_WRENCH = 0, 1, 2, 3
 DIST_COLS = 9
+# Layout of the lab settings vector ``env`` (positioner_sim.lab.LabModel fills it).
+E_DELAY_PERIODS, E_DELAY_FRACTION, E_CURRENT_NOISE, E_RIPPLE = 0, 1, 2, 3
+E_KU_DRIFT, E_DAMP_DRIFT, E_DRIFT_TAU, E_VIB_RATE, E_VIB_FIRST = 4, 5, 6, 7, 8
+ENV_SIZE = 9
+NO_VIBRATION = np.zeros((0, 3))
+"""The vibration table of the ideal plant (and of the linearization): no rows, no force."""
+NO_ENV = np.zeros(ENV_SIZE)
 
 
 @njit
@@ -183,14 +195,15 @@ def _damping(
         fx = fy = fz = 0.0
         for j in range(3):  # velocity and drag in the cylinder's (body) axes
             vb = rot[0, j] * vx + rot[1, j] * vy + rot[2, j] * vz
-            fb = -par[P_B_LIN + j] * vb - par[P_B_QUAD + j] * abs(vb) * vb
+            fb = -par[P_B_LIN + j] * par[P_DAMP_SCALE] * vb - par[P_B_QUAD + j] * abs(vb) * vb
             fx += rot[0, j] * fb
             fy += rot[1, j] * fb
             fz += rot[2, j] * fb
         _apply(arm, fx, fy, fz, wrench)
-    tb0 = -par[P_B_ROT] * s[9]  # rotational damping, body axes
-    tb1 = -par[P_B_ROT + 1] * s[10]
-    tb2 = -par[P_B_ROT + 2] * s[11]
+    viscous = par[P_DAMP_SCALE]
+    tb0 = -par[P_B_ROT] * viscous * s[9]  # rotational damping, body axes
+    tb1 = -par[P_B_ROT + 1] * viscous * s[10]
+    tb2 = -par[P_B_ROT + 2] * viscous * s[11]
     for r in range(3):
         wrench[3 + r] += rot[r, 0] * tb0 + rot[r, 1] * tb1 + rot[r, 2] * tb2
 
@@ -239,6 +252,25 @@ def _disturbance(t: float, dist: FloatArray, wrench: FloatArray) -> None:
 
 
 @njit
+def vibration_into(
+    t: float, vib: FloatArray, env: FloatArray, mass: float, wrench: FloatArray
+) -> None:
+    """Add ``-mass a_b(t)``: the floor's base acceleration, seen in the stator frame.
+
+    ``vib`` (rows, 3) holds ``a_b`` at the grid times ``g / env[E_VIB_RATE]`` for the grid
+    indices ``g = env[E_VIB_FIRST] + row``; linear interpolation between them. The grid
+    position comes from ``t`` alone, so every buffer of the same samples gives the same bits.
+    """
+    position = t * env[E_VIB_RATE]
+    grid = math.floor(position)
+    frac = position - grid
+    row = int(grid - env[E_VIB_FIRST])
+    for i in range(3):
+        low = vib[row, i]
+        wrench[i] -= mass * (low + frac * (vib[row + 1, i] - low))
+
+
+@njit
 def _derivative(
     t: float,
     s: FloatArray,
@@ -248,6 +280,8 @@ def _derivative(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
+    vib: FloatArray,
+    env: FloatArray,
     ds: FloatArray,
     rot: FloatArray,
     wrench: FloatArray,
@@ -255,6 +289,7 @@ def _derivative(
 ) -> None:
     """:func:`derivative`; leaves the net wrench (:func:`net_wrench`) in ``wrench`` (6,).
 
+    ``vib``, ``env``: floor vibration table and the lab settings (:mod:`positioner_sim.lab`).
     Scratch: ``rot`` (3, 3), ``arm`` (3,). The force terms are called from here directly
     (one call level less per RK4 stage; see the Speed section of the package README).
     """
@@ -268,6 +303,8 @@ def _derivative(
     _damping(s, rot, cyl, par, wrench, arm)
     _stops(s, rot, pads, par, wrench, arm)
     _disturbance(t, dist, wrench)
+    if vib.shape[0]:
+        vibration_into(t, vib, env, par[P_MASS], wrench)
     p, q, r = s[9], s[10], s[11]
     # Euler-angle rates from the body angular velocity (ZYX convention).
     sx, cx = math.sin(psi), math.cos(psi)
@@ -303,7 +340,9 @@ def net_wrench(
 ) -> None:
     """Total force and torque about the centre of mass, stator frame, into ``wrench`` (6,)."""
     ds, rot = np.empty(s.shape[0]), np.empty((3, 3))
-    _derivative(t, s, cur, act, cyl, pads, par, dist, ds, rot, wrench, np.empty(3))
+    _derivative(
+        t, s, cur, act, cyl, pads, par, dist, NO_VIBRATION, NO_ENV, ds, rot, wrench, np.empty(3)
+    )
 
 
 @njit
@@ -320,7 +359,22 @@ def derivative(
 ) -> None:
     """``ds = d s / d t``: Newton, Euler's equations and the Euler-angle kinematics."""
     rot = np.empty((3, 3))
-    _derivative(t, s, cur, act, cyl, pads, par, dist, ds, rot, np.empty(6), np.empty(3))
+    _derivative(
+        t,
+        s,
+        cur,
+        act,
+        cyl,
+        pads,
+        par,
+        dist,
+        NO_VIBRATION,
+        NO_ENV,
+        ds,
+        rot,
+        np.empty(6),
+        np.empty(3),
+    )
 
 
 WORK_ROWS = 6
@@ -341,6 +395,9 @@ def step(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
+    vib: FloatArray,
+    env: FloatArray,
+    gain: FloatArray,
     work: FloatArray,
     rot: FloatArray,
     mean: FloatArray,
@@ -350,8 +407,9 @@ def step(
     The commanded currents ``cmd`` are held (ZOH). Each coil's current obeys
     ``di/dt = (cmd - i) / tau``, solved exactly: ``i(t) = cmd + (i0 - cmd) exp(-t / tau)``.
     The period is split into ``substeps`` classical RK4 steps; each uses the exact mean of
-    ``i(t)`` over its sub-interval. Scratch: ``work`` (WORK_ROWS, 12), ``rot`` (3, 3),
-    ``mean`` (coils,).
+    ``i(t)`` over its sub-interval, times the coil's force factor ``gain`` (coils,) (force
+    ripple, k_u drift; 1 on the ideal plant). Scratch: ``work`` (WORK_ROWS, 12), ``rot``
+    (3, 3), ``mean`` (coils,).
     """
     n = s.shape[0]
     h = dt / substeps
@@ -362,18 +420,22 @@ def step(
         t = t0 + j * h
         for c in range(cur.shape[0]):
             gap = cur[c] - cmd[c]
-            mean[c] = cmd[c] + gap * tau * (1.0 - decay_h) / h
+            mean[c] = (cmd[c] + gap * tau * (1.0 - decay_h) / h) * gain[c]
             cur[c] = cmd[c] + gap * decay_h
-        _derivative(t, s, mean, act, cyl, pads, par, dist, k1, rot, wrench, arm)
+        _derivative(t, s, mean, act, cyl, pads, par, dist, vib, env, k1, rot, wrench, arm)
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k1[i]
-        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k2, rot, wrench, arm)
+        _derivative(
+            t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, vib, env, k2, rot, wrench, arm
+        )
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k2[i]
-        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k3, rot, wrench, arm)
+        _derivative(
+            t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, vib, env, k3, rot, wrench, arm
+        )
         for i in range(n):
             tmp[i] = s[i] + h * k3[i]
-        _derivative(t + h, tmp, mean, act, cyl, pads, par, dist, k4, rot, wrench, arm)
+        _derivative(t + h, tmp, mean, act, cyl, pads, par, dist, vib, env, k4, rot, wrench, arm)
         for i in range(n):
             s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -430,12 +492,18 @@ def period(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
+    vib: FloatArray,
+    env: FloatArray,
+    gain: FloatArray,
     work: FloatArray,
     rot: FloatArray,
     cmd: FloatArray,
     mean: FloatArray,
 ) -> None:
     """Integrate one period from ``t0`` with the commands ``held`` (coils,), in place.
+
+    ``vib``, ``env``, ``gain``: the lab plant's vibration table, settings and per-coil force
+    factors (:func:`step`).
 
     A coil whose ``open_after`` time has been reached at ``t0`` carries no current (open
     circuit) from then on. A period in which a stop pad may make or break contact uses
@@ -450,4 +518,4 @@ def period(
         else:
             cmd[c] = held[c]
     n = contact_substeps if near_contact(s, pads, par, dt, rot, work[5, 6:9]) else substeps
-    step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist, work, rot, mean)
+    step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist, vib, env, gain, work, rot, mean)

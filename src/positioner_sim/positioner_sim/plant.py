@@ -106,6 +106,7 @@ def build_params(
     par[dyn.P_C_PAD] = stop_damping_n_s_m
     par[dyn.P_PAD_REST_Z] = float(stage.travel_lower[2]) + stage.cylinder_top_body_z_m
     par[dyn.P_PAD_RAMP] = STOP_DAMPING_RAMP_M
+    par[dyn.P_DAMP_SCALE] = 1.0  # the fluid's viscous damping now (thermal drift: the kernel)
     return PlantParams(
         act=act,
         cyl=np.array(buoy.cylinder_positions_m, dtype=np.float64),

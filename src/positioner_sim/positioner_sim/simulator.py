@@ -21,9 +21,10 @@ import numpy.typing as npt
 from positioner_description import Stage
 from positioner_runtime.jit import njit
 from positioner_sim import dynamics as dyn
-from positioner_sim import sensing
+from positioner_sim import lab, sensing
 from positioner_sim.config import SimConfig
 from positioner_sim.errors import SimError
+from positioner_sim.lab import LabModel
 from positioner_sim.plant import PlantParams, build_params, disturbance_table, state_vector
 from positioner_sim.sensing import IntArray, SensorModel, sample_into
 
@@ -31,6 +32,8 @@ FloatArray = npt.NDArray[np.float64]
 StatusArray = npt.NDArray[np.uint8]
 PlantArgs = tuple[float | FloatArray, ...]
 """``limit .. dist`` of :func:`advance`."""
+LabArgs = tuple[FloatArray, ...]
+"""``env .. vib`` of :func:`advance` (:attr:`positioner_sim.lab.LabModel.kernel_args`)."""
 BLOCK_ROWS = 256
 """Samples of ``step`` whose readings share one (read-only) block of memory."""
 
@@ -106,6 +109,12 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         pads: FloatArray,
         par: FloatArray,
         dist: FloatArray,
+        lab_row: int,
+        env: FloatArray,
+        queue: FloatArray,
+        queue_head: IntArray,
+        draws: FloatArray,
+        vib: FloatArray,
         optics: FloatArray,
         settings: FloatArray,
         faults: FloatArray,
@@ -121,7 +130,8 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         Commands saturate at ``+-limit``; returns how many did, or -1 (nothing done) if one is not
         finite. Row ``j`` of ``poses``, ``rates`` (pose derivative), ``currents`` is the state
         after period ``j``; its readings go to row ``out_row + j`` of ``distance`` and ``status``,
-        drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`).
+        drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`) and row
+        ``lab_row + j`` of the lab plant's (:func:`positioner_sim.lab.actuate`).
         """
         if sources == 0:  # never; references the digest, see above
             return -1
@@ -132,6 +142,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                     return -1
         work, rot = np.empty((dyn.WORK_ROWS, s.shape[0])), np.empty((3, 3))
         held_cmd, cmd, mean = np.empty(coils), np.empty(coils), np.empty(coils)
+        applied, gain = np.empty(coils), np.empty(coils)
         exact = np.empty(distance.shape[1])
         clipped = 0
         for j in range(n):
@@ -140,15 +151,21 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                     clipped += 1
                 held_cmd[c] = min(max(raw[j, c], -limit), limit)
             t0 = (first_index + j) * dt
-            dyn.period(
-                s,
-                cur,
+            lab.actuate(
                 held_cmd,
                 t0,
                 dt,
+                lab_row + j,
+                env,
+                queue,
+                queue_head,
+                draws,
+                vib,
                 tau,
                 substeps,
                 contact_substeps,
+                s,
+                cur,
                 open_after,
                 act,
                 cyl,
@@ -157,6 +174,8 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                 dist,
                 work,
                 rot,
+                applied,
+                gain,
                 cmd,
                 mean,
             )
@@ -186,7 +205,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
     return advance
 
 
-_ADVANCE = _advance_kernel(source_digest(dyn, sensing))
+_ADVANCE = _advance_kernel(source_digest(dyn, sensing, lab))
 
 
 def _commands(currents: npt.ArrayLike) -> FloatArray:
@@ -249,6 +268,7 @@ class Simulator:
         self._currents = i
         self._index = 0
         self._sensors = SensorModel(self.stage, self.config, p)
+        self._lab = LabModel(self.config, i)
         distance, status = self._sensors.measure(p[None, :], 0)
         distance.setflags(write=False)
         status.setflags(write=False)
@@ -313,6 +333,7 @@ class Simulator:
         out = self._block_row
         sensors = self._sensors
         row = sensors.reserve(1)
+        lab_row = self._lab.reserve(self._index, 1)
         clipped = _ADVANCE(
             cmds.reshape(1, 8),
             self._index,
@@ -320,6 +341,8 @@ class Simulator:
             *self._scratch,
             out,
             *self._plant,
+            lab_row,
+            *self._lab.kernel_args,
             *sensors.kernel_args,
         )
         if clipped < 0:
@@ -345,6 +368,7 @@ class Simulator:
         distance, status = np.empty((n, 6)), np.empty((n, 6), dtype=np.uint8)
         sensors = self._sensors
         row = sensors.reserve(n)
+        lab_row = self._lab.reserve(self._index, n)
         clipped = _ADVANCE(
             cmds,
             self._index,
@@ -356,6 +380,8 @@ class Simulator:
             status,
             0,
             *self._plant,
+            lab_row,
+            *self._lab.kernel_args,
             *sensors.kernel_args,
         )
         if clipped < 0:
@@ -392,8 +418,9 @@ def warm_up(stage: Stage | None = None) -> None:
     """Compile (or load from numba's on-disk cache) every kernel of the simulator.
 
     Steps, runs and samples a simulator with sensor faults, a disturbance and a coil fault,
-    and computes an equilibrium and a linearization (the plant's kernels): afterwards the
-    first ``step`` of any simulator runs at full speed.
+    and one of the lab plant (with a delay of half a period), and computes an equilibrium and
+    a linearization (the plant's kernels): afterwards the first ``step`` of any simulator runs
+    at full speed.
     """
     from positioner_description import load_stage
     from positioner_sim.config import CoilFault, SensorFault, WrenchDisturbance
@@ -408,7 +435,8 @@ def warm_up(stage: Stage | None = None) -> None:
         sensor_faults=(SensorFault('dropout', 0), SensorFault('stuck', 1)),
         coil_faults=(CoilFault(0),),
     )
-    sim = Simulator(stage, config)
-    sim.step(hover)
-    sim.run(np.tile(hover, (2, 1)))
-    _ = sim.true_velocity
+    for plant in (config, SimConfig(plant_profile='lab', actuation_delay_s=0.5e-3)):
+        sim = Simulator(stage, plant)
+        sim.step(hover)
+        sim.run(np.tile(hover, (2, 1)))
+        _ = sim.true_velocity

@@ -2,9 +2,10 @@
 
 The digests were recorded from the simulator before its per-step path was compiled into one
 kernel (commit 18cc97e: numpy sensor chain, Python command checks); the faster step must give
-the very same numbers -- trajectories, currents, readings, statuses, times, indices. A change of
-the model (or of the random draws) makes these fail on purpose: re-record them then, and say so
-in the commit. Also here: what the compiled step must keep -- a rejected command consumes no
+the very same numbers -- trajectories, currents, readings, statuses, times, indices -- and so
+must the ``ideal`` plant profile, the plant of that recording (no lab effects). A change of the
+model (or of the random draws) makes these fail on purpose: re-record them then, and say so in
+the commit. Also here: what the compiled step must keep -- a rejected command consumes no
 random draws, handed-out readings stay as they were, the kernel's cache key follows its
 sources, and ``warm_up`` leaves nothing to compile.
 """
@@ -27,6 +28,7 @@ from positioner_sim import (
     Simulator,
     WrenchDisturbance,
     dynamics,
+    lab,
     sensing,
     simulator,
 )
@@ -35,6 +37,7 @@ FloatArray = npt.NDArray[np.float64]
 STEPS = 2000
 
 EVERYTHING = dict(
+    plant_profile='ideal',  # the plant of the recording: no lab effects
     seed=7,
     latency_samples=3,
     sensor_drift_m_s=(2e-6, 0.0, 0.0, 0.0, 0.0, 4e-3),  # sensor 5 drifts out of range
@@ -54,7 +57,7 @@ EVERYTHING = dict(
     ),
     mismatch=Mismatch(mass_scale=1.1, damping_scale=0.9, k_u_scale=1.05),
 )
-QUIET = dict(seed=3, noise_rms_m=0.0, quantization_m=0.0)
+QUIET = dict(plant_profile='ideal', seed=3, noise_rms_m=0.0, quantization_m=0.0)
 
 RECORDED = {
     'everything': {
@@ -197,7 +200,7 @@ def test_step_readings_are_read_only_and_stay_as_returned(
 def test_the_kernel_cache_key_follows_the_plant_and_sensor_sources() -> None:
     kernel = simulator._ADVANCE.py_func  # type: ignore[attr-defined]
     keys = [cell.cell_contents for cell in kernel.__closure__ or ()]
-    assert simulator.source_digest(dynamics, sensing) in keys
+    assert simulator.source_digest(dynamics, sensing, lab) in keys
     assert simulator.source_digest(dynamics) != simulator.source_digest(dynamics, sensing)
 
 

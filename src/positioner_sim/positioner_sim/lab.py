@@ -1,0 +1,293 @@
+"""The lab plant: actuation delay, floor vibration, actuator noise and thermal drift.
+
+What each effect is, its value in the ``lab`` profile and why: docs/stage.md, "The lab plant".
+
+* **Actuation delay** ``d = m T + f T`` (``T`` the period, ``m`` whole periods, ``0 <= f < 1``):
+  the command computed from sample ``k`` acts from ``t_k + d`` on. Over ``[t_k, t_k+1)`` the
+  amplifiers therefore hold the command of sample ``k - m - 1`` until ``t_k + f T`` and that of
+  sample ``k - m`` after it; before the first command they hold the start currents (a DAQ
+  output keeps its last value). The period is integrated as those two pieces
+  (:func:`actuate`).
+* **Floor vibration**: the stator stands on a floor whose velocity has, in every
+  one-third-octave band of the criterion, the same RMS (a VC curve). The plant's state is
+  relative to the stator, which accelerates with ``a_b``: the platen feels ``-M a_b`` at its
+  centre of mass (:func:`positioner_sim.dynamics.vibration_into`). ``a_b`` is synthesised
+  (:class:`FloorVibration`) block by block from the seed by inverse FFT of the target spectrum
+  with random Gaussian coefficients, the blocks overlapped by half with a sine window (the
+  squares of the two windows add up to one, so the sum is stationary with the target PSD).
+  Every sample depends on its grid index and the seed only: a batch and single steps see the
+  same bits.
+* **Actuator noise**: per period and coil, white current noise on the amplifier's input
+  (``current_noise_rms_a``), so it shows in the applied currents after the amplifier's lag;
+  force ripple as a random factor ``1 + r`` on the coil's force (``force_ripple_fraction``
+  RMS), which the current does not show.
+* **Thermal drift**: every coil's k_u and the fluid's viscous damping (linear and rotational;
+  the quadratic drag is inertial and stays) scaled by ``1 + A (1 - exp(-t / tau))``, taken at
+  the middle of each period.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_runtime.jit import njit
+from positioner_sim import dynamics as dyn
+from positioner_sim.config import SimConfig
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+VIBRATION_SAMPLES_PER_PERIOD = 2
+"""Floor acceleration samples per sample period (2 kHz at 1 kHz: content <= 90 Hz)."""
+VIBRATION_BLOCK = 2**16
+"""Grid samples of one synthesis block (33 s at 2 kHz; 0.03 Hz between spectral lines)."""
+ACTUATOR_STREAM, VIBRATION_STREAM = 3, 4
+"""Spawn keys of the lab's random streams (0..2 are the sensors')."""
+DRAW_ROWS = 256
+"""Periods of actuator draws and vibration samples prepared at a time."""
+THIRD_OCTAVE_WIDTH = 2.0 ** (1.0 / 6.0) - 2.0 ** (-1.0 / 6.0)
+"""Bandwidth of a one-third-octave band over its centre frequency (0.2316)."""
+
+
+def third_octave_centres(first_hz: float, last_hz: float) -> FloatArray:
+    """Centres ``first * 2^(k/3)`` of the one-third-octave bands from ``first`` to ``last``."""
+    count = int(round(3.0 * math.log2(last_hz / first_hz))) + 1
+    return np.asarray(first_hz * 2.0 ** (np.arange(count) / 3.0), dtype=np.float64)
+
+
+def floor_acceleration_psd(
+    frequency_hz: npt.ArrayLike, velocity_rms_m_s: float, band_hz: tuple[float, float]
+) -> FloatArray:
+    """One-sided PSD of the floor acceleration [(m/s^2)^2/Hz] of a VC-type criterion.
+
+    Velocity RMS ``v`` in every one-third-octave band between the centres ``band_hz``: the
+    velocity PSD is ``v^2 / (0.2316 f)`` from the lower edge of the first band to the upper
+    edge of the last (zero outside), the acceleration PSD ``(2 pi f)^2`` times that.
+    """
+    f = np.asarray(frequency_hz, dtype=np.float64)
+    centres = third_octave_centres(*band_hz)
+    low, high = centres[0] * 2.0 ** (-1.0 / 6.0), centres[-1] * 2.0 ** (1.0 / 6.0)
+    inside = (f >= low) & (f <= high) & (f > 0.0)
+    safe = np.where(inside, f, 1.0)
+    psd = (2.0 * np.pi * safe) ** 2 * velocity_rms_m_s**2 / (THIRD_OCTAVE_WIDTH * safe)
+    return np.asarray(np.where(inside, psd, 0.0), dtype=np.float64)
+
+
+class FloorVibration:
+    """The floor's base acceleration ``a_b`` (x, y, z) [m/s^2] at grid times ``g / rate``."""
+
+    def __init__(
+        self, seed: int, velocity_rms_m_s: float, band_hz: tuple[float, float], rate_hz: float
+    ) -> None:
+        self.seed = seed
+        self.rate_hz = rate_hz
+        length = VIBRATION_BLOCK
+        frequencies = np.fft.rfftfreq(length, 1.0 / rate_hz)
+        psd = floor_acceleration_psd(frequencies, velocity_rms_m_s, band_hz)
+        # a line of irfft variance (2 / L^2) E|X|^2 = S df, E|X|^2 = 2 A^2 for X = A (a + i b)
+        self._amplitude = np.sqrt(psd * rate_hz * length / 4.0)
+        self._window = np.sin(np.pi * (np.arange(length) + 0.5) / length)
+        self._blocks: dict[int, FloatArray] = {}
+
+    def _block(self, index: int) -> FloatArray:
+        """Windowed block ``index`` (>= 0), shape (L, 3); the last three are kept."""
+        block = self._blocks.get(index)
+        if block is None:
+            sequence = np.random.SeedSequence(self.seed, spawn_key=(VIBRATION_STREAM, index))
+            draws = np.random.default_rng(sequence).standard_normal((3, len(self._amplitude), 2))
+            spectrum = self._amplitude * (draws[..., 0] + 1j * draws[..., 1])
+            block = np.fft.irfft(spectrum, n=VIBRATION_BLOCK, axis=-1).T * self._window[:, None]
+            if len(self._blocks) >= 3:
+                del self._blocks[min(self._blocks)]
+            self._blocks[index] = block
+        return block
+
+    def samples(self, first: int, end: int) -> FloatArray:
+        """``a_b`` at the grid indices ``first .. end - 1`` (``first >= -L / 2``), (n, 3)."""
+        hop = VIBRATION_BLOCK // 2
+        out = np.zeros((end - first, 3))
+        shifted = np.arange(first, end) + hop  # block b covers shifted [b hop, b hop + L)
+        for index in range(int(shifted[0]) // hop - 1, int(shifted[-1]) // hop + 1):
+            if index < 0:
+                continue
+            offset = shifted - index * hop
+            mine = (offset >= 0) & (offset < VIBRATION_BLOCK)
+            if np.any(mine):
+                out[mine] += self._block(index)[offset[mine]]
+        return out
+
+
+class LabModel:
+    """The lab plant's state over one run from sample 0: settings, delay queue, draws.
+
+    ``kernel_args`` are what :func:`actuate` takes after ``row``; :meth:`reserve` hands out
+    the row of a period's draws and prepares the vibration samples its periods need.
+    """
+
+    def __init__(self, config: SimConfig, start_currents: FloatArray) -> None:
+        lab = config.lab
+        self.profile = lab
+        self.period_s = config.period_s
+        whole = math.floor(lab.actuation_delay_periods)
+        env = np.zeros(dyn.ENV_SIZE)
+        env[dyn.E_DELAY_PERIODS] = whole
+        env[dyn.E_DELAY_FRACTION] = lab.actuation_delay_periods - whole
+        env[dyn.E_CURRENT_NOISE] = lab.current_noise_rms_a
+        env[dyn.E_RIPPLE] = lab.force_ripple_fraction
+        env[dyn.E_KU_DRIFT] = lab.k_u_drift_fraction
+        env[dyn.E_DAMP_DRIFT] = lab.damping_drift_fraction
+        env[dyn.E_DRIFT_TAU] = lab.drift_time_constant_s
+        env[dyn.E_VIB_RATE] = VIBRATION_SAMPLES_PER_PERIOD * config.rate_hz
+        self.env = env
+        rows = whole + 2 if lab.actuation_delay_periods > 0.0 else 0
+        self.queue = np.ascontiguousarray(np.repeat(start_currents[None, :], rows, axis=0))
+        self.queue_head = np.zeros(1, dtype=np.int64)
+        self.vibration = (
+            FloorVibration(
+                config.seed, lab.floor_velocity_rms_m_s, lab.floor_band_hz, env[dyn.E_VIB_RATE]
+            )
+            if lab.floor_velocity_rms_m_s > 0.0
+            else None
+        )
+        noisy = lab.current_noise_rms_a > 0.0 or lab.force_ripple_fraction > 0.0
+        self._stream = (
+            np.random.default_rng(
+                np.random.SeedSequence(config.seed, spawn_key=(ACTUATOR_STREAM,))
+            )
+            if noisy
+            else None
+        )
+        self._first = self._end = 0  # periods covered by the draws and samples
+        self.draws = np.zeros((0, 16))
+        self.vib = dyn.NO_VIBRATION
+        self.kernel_args = self._kernel_args()
+
+    def _kernel_args(self) -> tuple[FloatArray, FloatArray, IntArray, FloatArray, FloatArray]:
+        return self.env, self.queue, self.queue_head, self.draws, self.vib
+
+    def reserve(self, first_index: int, n: int) -> int:
+        """Row of period ``first_index``'s draws, prepared for periods ``.. first + n - 1``.
+
+        Periods come in order; a refill may replace the buffers: take ``kernel_args`` after.
+        """
+        if first_index + n > self._end:
+            self._refill(first_index, n)
+        return first_index - self._first
+
+    def _refill(self, first: int, n: int) -> None:
+        end = first + max(n, DRAW_ROWS)
+        if self._stream is not None:
+            new = np.empty((end - first, 16))
+            kept = self.draws[first - self._first :]
+            new[: len(kept)] = kept
+            self._stream.standard_normal(out=new[len(kept) :])
+            self.draws = new
+        if self.vibration is not None:
+            grid_first = first * VIBRATION_SAMPLES_PER_PERIOD - 1
+            self.vib = self.vibration.samples(grid_first, end * VIBRATION_SAMPLES_PER_PERIOD + 2)
+            self.env[dyn.E_VIB_FIRST] = grid_first
+        self._first, self._end = first, end
+        self.kernel_args = self._kernel_args()
+
+
+@njit
+def _drift(amplitude: float, t: float, tau: float) -> float:
+    return 1.0 + amplitude * (1.0 - math.exp(-t / tau))
+
+
+@njit
+def actuate(
+    command: FloatArray,
+    t0: float,
+    dt: float,
+    row: int,
+    env: FloatArray,
+    queue: FloatArray,
+    queue_head: IntArray,
+    draws: FloatArray,
+    vib: FloatArray,
+    tau: float,
+    substeps: int,
+    contact_substeps: int,
+    s: FloatArray,
+    cur: FloatArray,
+    open_after: FloatArray,
+    act: FloatArray,
+    cyl: FloatArray,
+    pads: FloatArray,
+    par: FloatArray,
+    dist: FloatArray,
+    work: FloatArray,
+    rot: FloatArray,
+    held: FloatArray,
+    gain: FloatArray,
+    cmd: FloatArray,
+    mean: FloatArray,
+) -> None:
+    """One period from ``t0`` for the (limited) ``command`` of this sample, in place.
+
+    Delays the command (module docstring), adds the current noise and sets the force factors
+    and the damping drift from ``row`` of the draws, then integrates
+    (:func:`positioner_sim.dynamics.period`), in two pieces when the delay has a fraction of a
+    period. The ideal plant (no queue, no draws, no drift) integrates ``command`` as it is.
+    Scratch: ``held``, ``gain``, ``cmd``, ``mean`` (coils,).
+    """
+    coils = command.shape[0]
+    late, early = command, command
+    if queue.shape[0]:
+        rows, head = queue.shape[0], queue_head[0]
+        queue[head, :] = command
+        late = queue[(head - int(env[dyn.E_DELAY_PERIODS]) + rows) % rows]
+        early = queue[(head - int(env[dyn.E_DELAY_PERIODS]) - 1 + 2 * rows) % rows]
+        queue_head[0] = (head + 1) % rows
+    for c in range(coils):
+        gain[c] = 1.0
+    if env[dyn.E_KU_DRIFT] != 0.0:
+        factor = _drift(env[dyn.E_KU_DRIFT], t0 + 0.5 * dt, env[dyn.E_DRIFT_TAU])
+        for c in range(coils):
+            gain[c] = factor
+    if env[dyn.E_DAMP_DRIFT] != 0.0:
+        par[dyn.P_DAMP_SCALE] = _drift(env[dyn.E_DAMP_DRIFT], t0 + 0.5 * dt, env[dyn.E_DRIFT_TAU])
+    noisy = draws.shape[0] > 0
+    if noisy:
+        for c in range(coils):
+            gain[c] *= 1.0 + env[dyn.E_RIPPLE] * draws[row, coils + c]
+    fraction = env[dyn.E_DELAY_FRACTION]
+    pieces = 2 if fraction > 0.0 else 1
+    for piece in range(pieces):
+        source = late if piece == pieces - 1 else early
+        for c in range(coils):
+            held[c] = source[c] + env[dyn.E_CURRENT_NOISE] * draws[row, c] if noisy else source[c]
+        start, length, n, n_contact = t0, dt, substeps, contact_substeps
+        if pieces == 2:
+            share = fraction if piece == 0 else 1.0 - fraction
+            start = t0 if piece == 0 else t0 + fraction * dt
+            length = fraction * dt if piece == 0 else dt - fraction * dt
+            n = max(1, int(round(substeps * share)))
+            n_contact = max(n, int(round(contact_substeps * share)))
+        dyn.period(
+            s,
+            cur,
+            held,
+            start,
+            length,
+            tau,
+            n,
+            n_contact,
+            open_after,
+            act,
+            cyl,
+            pads,
+            par,
+            dist,
+            vib,
+            env,
+            gain,
+            work,
+            rot,
+            cmd,
+            mean,
+        )
