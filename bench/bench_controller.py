@@ -25,7 +25,9 @@ import numpy as np
 from positioner_control.control import SetpointSample, make_controller
 from positioner_description import Stage, load_stage
 
-KINDS = ('asmc', 'pid', 'smc')
+KINDS = ('asmc', 'pid', 'smc', 'pid_aw', 'lqg')
+UNCOMPILED = ('pid_aw', 'lqg')
+"""Laws that run as numpy (control/baselines.py): no compiled kernel, no numpy oracle."""
 RAMP_S = 1.0
 RUN_S = 3.0
 
@@ -35,14 +37,19 @@ def _step_times(kind: str, steps: int = 5000) -> dict[str, float]:
 
     Thread CPU time (``time.thread_time_ns``, what the step costs this thread) and wall time
     per step [us]: ``{cpu,wall}_{median,p99}`` of the compiled step and ``ref_*`` of the
-    reference, on the same states (two controllers, each its own state).
+    reference, on the same states (two controllers, each its own state). The numpy laws of
+    ``UNCOMPILED`` have no reference: ``ref_*`` time a second instance of the same law.
     """
     from positioner_control.control import ControllerConfig
     from positioner_control.reference import ControllerOracle
 
     stage = load_stage()
     fast = make_controller(kind, stage)
-    reference = ControllerOracle(kind, stage, ControllerConfig(), 1e-3)
+    reference: Any = (
+        make_controller(kind, stage)
+        if kind in UNCOMPILED
+        else ControllerOracle(kind, stage, ControllerConfig(), 1e-3)
+    )
     rng = np.random.default_rng(0)
     poses = stage.operating_pose + rng.normal(0.0, 2e-6, (steps, 6))
     rates = rng.normal(0.0, 1e-4, (steps, 6))
@@ -298,15 +305,20 @@ def run() -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for kind in KINDS:
         t = _step_times(kind)
+        note = (
+            f'numpy law (control/baselines.py), thread CPU; wall {t["wall_median"]:.1f} us'
+            if kind in UNCOMPILED
+            else f'compiled kernel, thread CPU; wall {t["wall_median"]:.1f} us; numpy '
+            f'reference in the same run {t["ref_cpu_median"]:.1f} us CPU '
+            f'({t["ref_cpu_median"] / t["cpu_median"]:.1f}x)'
+        )
         rows.append(
             {
                 'name': f'controller step {kind} median',
                 'value': round(t['cpu_median'], 1),
                 'unit': 'us CPU',
                 'target': '<= 12' if kind == 'asmc' else '< 50',
-                'note': f'compiled kernel, thread CPU; wall {t["wall_median"]:.1f} us; numpy '
-                f'reference in the same run {t["ref_cpu_median"]:.1f} us CPU '
-                f'({t["ref_cpu_median"] / t["cpu_median"]:.1f}x)',
+                'note': note,
             }
         )
         rows.append(
@@ -315,8 +327,9 @@ def run() -> list[dict[str, Any]]:
                 'value': round(t['cpu_p99'], 1),
                 'unit': 'us CPU',
                 'target': '',
-                'note': f'wall p99 {t["wall_p99"]:.1f} us; reference {t["ref_cpu_p99"]:.1f} us '
-                'CPU; shared 2-core machine',
+                'note': f'wall p99 {t["wall_p99"]:.1f} us; '
+                + ('' if kind in UNCOMPILED else f'reference {t["ref_cpu_p99"]:.1f} us CPU; ')
+                + 'shared 2-core machine',
             }
         )
     node = node_overhead()
