@@ -19,6 +19,8 @@ from positioner_runtime.scheduling import (
     PRIORITY_SPEC,
 )
 from positioner_sim.config import (
+    DEFAULT_PLANT_PROFILE,
+    PLANT_PROFILES,
     CoilFault,
     Mismatch,
     SensorFault,
@@ -28,6 +30,70 @@ from positioner_sim.config import (
 from positioner_sim.errors import ConfigError
 
 CLOCK_MODES = ('realtime', 'lockstep')
+PROFILE_DEFAULT = -1.0
+"""Value of a plant-profile override parameter that keeps the profile's value."""
+PROFILE_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        'plant_profile',
+        DEFAULT_PLANT_PROFILE,
+        'lab: actuation delay, floor vibration, coil current noise and force ripple, thermal '
+        'drift (docs/stage.md); ideal: none of them; the overrides below change single values',
+        choices=PLANT_PROFILES,
+    ),
+    ParameterSpec(
+        'actuation_delay_s',
+        PROFILE_DEFAULT,
+        'delay from a sample to the action of the command computed from it [s]; -1 = the '
+        "profile's (lab: one period)",
+        -1.0,
+        0.1,
+    ),
+    ParameterSpec(
+        'floor_velocity_rms_m_s',
+        PROFILE_DEFAULT,
+        'floor vibration: RMS velocity per one-third-octave band, 1-80 Hz, x y z [m/s]; -1 = '
+        "the profile's",
+        -1.0,
+        1e-3,
+    ),
+    ParameterSpec(
+        'current_noise_rms_a',
+        PROFILE_DEFAULT,
+        "coil current noise per sample period [A RMS]; -1 = the profile's",
+        -1.0,
+        0.1,
+    ),
+    ParameterSpec(
+        'force_ripple_fraction',
+        PROFILE_DEFAULT,
+        "coil force ripple per sample period, RMS fraction of the force [1]; -1 = the profile's",
+        -1.0,
+        0.2,
+    ),
+    ParameterSpec(
+        'k_u_drift_fraction',
+        PROFILE_DEFAULT,
+        'thermal drift of every coil gain k_u, first order, as a fraction (> -0.9) [1]; -1 = '
+        "the profile's",
+        -1.0,
+        1.0,
+    ),
+    ParameterSpec(
+        'damping_drift_fraction',
+        PROFILE_DEFAULT,
+        "thermal drift of the fluid's viscous damping, first order, as a fraction (> -0.9) [1]; "
+        "-1 = the profile's",
+        -1.0,
+        10.0,
+    ),
+    ParameterSpec(
+        'drift_time_constant_s',
+        PROFILE_DEFAULT,
+        "time constant of the thermal drift [s]; -1 = the profile's",
+        -1.0,
+        1e7,
+    ),
+)
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -151,6 +217,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         'coil_fault_index', -1, 'open-circuit coil 0..7 (coil order); -1 = none [1]', -1, 7
     ),
     ParameterSpec('coil_fault_start_s', 0.0, 'open-circuit onset [s]', 0.0, 1e7),
+    *PROFILE_PARAMETERS,
 )
 
 
@@ -198,7 +265,14 @@ def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
     coil = int(v['coil_fault_index'])
     coil_faults = (CoilFault(coil, float(v['coil_fault_start_s'])),) if coil >= 0 else ()
     noise, quant = float(v['noise_rms_m']), float(v['quantization_m'])
+    overrides = {
+        spec.name: float(v[spec.name])
+        for spec in PROFILE_PARAMETERS[1:]
+        if float(v[spec.name]) != PROFILE_DEFAULT
+    }
     return SimConfig(
+        plant_profile=str(v['plant_profile']),
+        **overrides,  # type: ignore[arg-type]
         rate_hz=float(v['rate_hz']),
         seed=int(v['seed']),
         noise_rms_m=None if noise < 0.0 else noise,

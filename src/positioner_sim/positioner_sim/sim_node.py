@@ -180,8 +180,9 @@ class SimNode(Node):
         self._truth_subscribed = True
         self._commands_published = True
         self.get_logger().info(
-            f'ready: sim {self.clock_mode} at {self.sim.config.rate_hz} Hz, seed '
-            f'{self.sim.config.seed}, duration {self.duration_s or math.inf} s'
+            f'ready: sim {self.clock_mode} at {self.sim.config.rate_hz} Hz, plant '
+            f'{self.sim.config.plant_profile}, seed {self.sim.config.seed}, duration '
+            f'{self.duration_s or math.inf} s'
         )
 
     # -- commands ----------------------------------------------------------------------------

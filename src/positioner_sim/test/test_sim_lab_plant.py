@@ -18,6 +18,7 @@ from scipy.signal import welch
 from positioner_description import Stage
 from positioner_sim import PROFILES, ConfigError, SimConfig, Simulator
 from positioner_sim.lab import FloorVibration, floor_acceleration_psd, third_octave_centres
+from positioner_sim.parameters import config_from_parameters
 from positioner_sim.plant import actuator_wrench_matrix
 
 FloatArray = npt.NDArray[np.float64]
@@ -52,6 +53,32 @@ def test_the_lab_profile_is_the_default_set_of_effects_documented() -> None:
     assert lab == PROFILES['lab'] and not lab.is_ideal
     assert lab.actuation_delay_periods == 1.0
     assert SimConfig(plant_profile='ideal').lab.is_ideal
+
+
+@pytest.mark.parametrize(
+    ('values', 'delay_periods', 'noise_a'),
+    [
+        ({}, None, None),
+        ({'plant_profile': 'lab'}, 1.0, PROFILES['lab'].current_noise_rms_a),
+        ({'plant_profile': 'lab', 'actuation_delay_s': 2.5e-3}, 2.5, None),
+        ({'plant_profile': 'ideal', 'current_noise_rms_a': 1e-3, 'rate_hz': 500.0}, 0.0, 1e-3),
+    ],
+)
+def test_the_node_parameters_select_the_profile_and_override_single_values(
+    values: dict[str, object], delay_periods: float | None, noise_a: float | None
+) -> None:
+    config = config_from_parameters(values)
+    default = SimConfig()
+    assert config.plant_profile == values.get('plant_profile', default.plant_profile)
+    lab = config.lab
+    expected = PROFILES[config.plant_profile]
+    assert lab.actuation_delay_periods == (
+        expected.actuation_delay_periods if delay_periods is None else delay_periods
+    )
+    assert lab.current_noise_rms_a == (
+        expected.current_noise_rms_a if noise_a is None else noise_a
+    )
+    assert lab.floor_velocity_rms_m_s == expected.floor_velocity_rms_m_s
 
 
 @pytest.mark.parametrize(
