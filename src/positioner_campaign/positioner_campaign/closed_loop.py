@@ -8,6 +8,7 @@ errors are the simulator's true pose minus the setpoint at each sample time, per
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -51,6 +52,7 @@ PRIMARY_METRIC = {'hold': 'xy_max_err_m', 'y_sine': 'y_rms_err_m'}
 """The error a report ranks each experiment by."""
 
 _STAGE: list[Stage] = []
+_ESTIMATOR: list[PoseEstimator] = []
 
 
 def stage() -> Stage:
@@ -58,6 +60,14 @@ def stage() -> Stage:
     if not _STAGE:
         _STAGE.append(load_stage())
     return _STAGE[0]
+
+
+def fresh_estimator(plant: Stage) -> PoseEstimator:
+    """A new pose estimator of ``plant``: a deep copy of one built once per process (its
+    steady-state filter gains take seconds to solve), in the state of a freshly built one."""
+    if not _ESTIMATOR or _ESTIMATOR[0].stage is not plant:
+        _ESTIMATOR[:] = [PoseEstimator(plant)]
+    return copy.deepcopy(_ESTIMATOR[0])
 
 
 def controller_config(run: RunSpec) -> ControllerConfig:
@@ -137,7 +147,7 @@ def closed_loop(run: RunSpec) -> dict[str, float]:
     """Run ``run`` and return its :data:`METRICS`; raises the cores' errors."""
     plant = stage()
     sim = Simulator(plant, sim_config(run, plant))
-    estimator = PoseEstimator(plant)
+    estimator = fresh_estimator(plant)
     controller = make_controller(run.controller, plant, controller_config(run), 1.0 / RATE_HZ)
     targets = setpoints(run, plant)
     steps = len(targets) - 1
