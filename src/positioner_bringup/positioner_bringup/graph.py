@@ -26,6 +26,7 @@ from positioner_bringup.processes import (
 )
 from positioner_description.topics import SAMPLE_INDEXED
 from positioner_runtime.affinity import AFFINITY_PARAMETER, parse_cpu_list
+from positioner_runtime.scheduling import DDS_PRIORITY_PARAMETER, PRIORITY_PARAMETER
 
 TOPOLOGIES = ('processes', 'composed')
 """``processes``: one process per node over DDS (splits across processes or hosts; slower).
@@ -36,11 +37,10 @@ HOSTED = ('sim', 'driver', 'pose_estimator', 'controller')
 
 
 def default_topology(clock: str, stage: str = 'sim') -> str:
-    """The topology of a run that names none: the loop host (``composed``) for the simulated
-    stage in real time; one process per node in lockstep and for the driver stage (the loop
-    host's driver stage, ``--topology composed``, hands each sample from the driver's clock
-    thread to its executor and still misses ticks under load)."""
-    return 'composed' if clock == 'realtime' and stage == 'sim' else 'processes'
+    """The topology of a run that names none: the loop host (``composed``) in real time, on
+    either stage (one loop thread reads, estimates, controls and writes each sample); one
+    process per node in lockstep (each sample waits for its setpoint over DDS)."""
+    return 'composed' if clock == 'realtime' else 'processes'
 
 
 CLOCKS = ('lockstep', 'realtime')
@@ -393,6 +393,10 @@ def plan_graph(
         params['trajectory']['wait_for_driver'] = True
     for key in ('controller', 'pose_estimator', 'trajectory'):
         params[key]['use_sim_time'] = sim_time
+    if clock == 'realtime':
+        for key in (stage, 'pose_estimator', 'controller'):
+            params[key][PRIORITY_PARAMETER] = LOOP_PRIORITY
+            params[key][DDS_PRIORITY_PARAMETER] = LOOP_PRIORITY
     if cpus:
         _check_cpus(cpus)
         for key in (stage, 'pose_estimator', 'controller'):
@@ -412,6 +416,11 @@ def plan_graph(
                 f'--param for {key!r}, which is not in this graph ({", ".join(params)})'
             )
         params[key].update(values)
+    sim_params = params.get('sim', {})
+    if sim_params.get('spin_wait') is True and PRIORITY_PARAMETER not in (overrides or {}).get(
+        'sim', {}
+    ):
+        sim_params.pop(PRIORITY_PARAMETER, None)  # a spinning loop keeps normal scheduling
     # what the loop waits for: the recorder's readers matched each publisher of these topics
     # (one each: the stage's process or the loop host), announced on /positioner/recorder/ready
     waited = params.get('sim', {}).get('wait_for_recorder') or params.get('loop', {}).get(
@@ -447,6 +456,15 @@ DRIVER_WATCHDOG_S = 0.2
 chain of Python processes leaves gaps between commands longer than the driver's 20-period
 default (docs/driver.md), which would land the platen mid-run. A dead controller still lands it
 0.2 s after its last command."""
+
+LOOP_PRIORITY = 50
+"""Real time: SCHED_FIFO priority of the loop threads and Fast DDS threads of the stage,
+pose_estimator and controller (``realtime_priority``, ``dds_priority``), as ros2_control's
+controller manager runs its loop (priority 50). At normal priority on a busy machine the loop
+stalled for longer than the driver's watchdog (every runnable process shares the CPUs); at 50
+each sample preempts them. Refused by the OS (no rtprio limit) = a warning per node and normal
+scheduling; ``--param driver.realtime_priority=0`` (etc.) turns it off. Lockstep runs keep
+normal scheduling."""
 
 DRIVER_ARM_WHEN_STEADY_S = 1.0
 """Driver stage: the driver arms only once the commands have been steady this long [s]

@@ -24,11 +24,14 @@ Clocks (the stage's parameters):
   polls instead).
 * sim, ``clock_mode: lockstep``: as fast as the setpoints allow, publishing /clock; with
   ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
-* driver: the driver's own sample-clock thread reads and writes; each sample is handed to the
-  executor thread (a guard condition), which estimates, controls and submits the command for
-  the next sample clock tick (as the separate driver applies the newest command). A stop
-  signal lands an armed platen while rclpy is still up (the landing is published and logged),
-  then the coils are zeroed.
+* driver: the driver's own sample-clock thread reads, estimates, controls, submits the command
+  (applied at the next tick, as the DAQ's read-compute-write) and writes, all in that thread
+  (its ``realtime_priority``). The executor thread serves setpoints, parameters and services;
+  each of those callbacks runs holding the host's core lock, which the loop thread takes for
+  each sample, so the two never touch the cores at once (a sample that cannot take the lock
+  within half a period is left unanswered and counted, and the driver holds its last
+  command). A stop signal lands an armed platen while rclpy is still up (the landing is
+  published and logged), then the coils are zeroed.
 
 Prints ``loop ready`` once built, ``PROGRESS t=<s>`` twice a second and a ``loop done:`` summary
 at the end (also on Ctrl-C).
@@ -66,6 +69,7 @@ from positioner_runtime.executor_node import (
     SHUTDOWN_POLL_S,
     make_executor,
     spin_for,
+    spin_once_locked,
     spin_until_deadline,
     spin_until_shutdown,
 )
@@ -110,9 +114,8 @@ class LoopHost(Node):
         self._diag_at = time.monotonic()
         self._progress_at = -math.inf
         self._started = time.monotonic()
-        self._pending: tuple[SensorReadings, float] | None = None
-        self._pending_lock = threading.Lock()
-        self._guard: Any = None
+        self._core_lock = threading.Lock()
+        self.skipped = 0
         self._wait_topics = [str(t) for t in self.get_parameter('wait_for_topics').value if t]
         self.recorder = RecorderReady(self, String) if self._wait_topics else None
 
@@ -161,6 +164,8 @@ class LoopHost(Node):
         status.level = DiagnosticStatus.WARN if late else DiagnosticStatus.OK
         status.message = f'{self.stats.late} late samples' if late else 'every sample in time'
         values = {'period_s': f'{self.period_s:.6g}', **self.stats.values()}
+        if self.stage_kind == 'driver':
+            values['loop_skipped_samples'] = str(self.skipped)
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -264,8 +269,7 @@ class LoopHost(Node):
     def configure_driver(self) -> None:
         """Driver stage, ``autostart``: configure (DAQ open, publishers, sample-clock thread)."""
         driver_node = self.stage
-        self._guard = self.create_guard_condition(self._on_driver_sample)
-        driver_node.on_sample = self._hand_over
+        driver_node.on_sample = self._answer_in_loop_thread
         if driver_node.get_parameter('autostart').value:
             driver_node.trigger_configure()
             if driver_node.driver is None:
@@ -284,26 +288,25 @@ class LoopHost(Node):
         # down (landing in the clean-up, on a closed context, ends in a FAULT, unlogged)
         inner = getattr(executor, 'executor', executor)
         while _running(executor) and not getattr(driver_node, 'finished', False):
-            inner.spin_once(timeout_sec=SHUTDOWN_POLL_S)
+            spin_once_locked(inner, self._core_lock, SHUTDOWN_POLL_S)
         if rclpy.ok():
             self.land()
 
-    def _hand_over(self, sensors: SensorReadings) -> None:
-        """Driver loop thread: keep the newest sample, wake the executor."""
-        with self._pending_lock:
-            self._pending = (sensors, time.monotonic())
-        self._guard.trigger()
-
-    def _on_driver_sample(self) -> None:
-        with self._pending_lock:
-            pending, self._pending = self._pending, None
+    def _answer_in_loop_thread(self, sensors: SensorReadings) -> None:
+        """Driver loop thread, each published sample: estimate, control, submit."""
         driver = self.stage.driver
-        if pending is None or driver is None:
+        read = time.monotonic()
+        if driver is None:
             return
-        sensors, read = pending
-        self.answer(sensors, read, read)
-        driver.submit_command(self.command, int(sensors.sample_index), time.monotonic() - read)
-        self.tick(time.monotonic() - self._started)
+        if not self._core_lock.acquire(timeout=0.5 * self.period_s):
+            self.skipped += 1  # a setpoint / parameter / service callback holds the cores
+            return
+        try:
+            self.answer(sensors, read, read)
+            driver.submit_command(self.command, int(sensors.sample_index), 0.0)
+        finally:
+            self._core_lock.release()
+        self.tick(read - self._started)
 
     # -- end -------------------------------------------------------------------------------
     def land(self) -> None:
@@ -324,7 +327,12 @@ class LoopHost(Node):
         """The ``loop done:`` line (samples/s over the loop's wall time, as the sim reports)."""
         wall = time.monotonic() - self._started
         rate = self.stats.samples / wall if wall > 0 else 0.0
-        return f'loop done: {self.stage_kind}, {self.stats.summary()} ({rate:.1f} samples/s)'
+        skipped = (
+            f', {self.skipped} skipped (core lock busy)' if self.stage_kind == 'driver' else ''
+        )
+        return (
+            f'loop done: {self.stage_kind}, {self.stats.summary()}{skipped} ({rate:.1f} samples/s)'
+        )
 
     def shut_down(self) -> None:
         """Zero the driver's outputs (driver stage) and log the summary."""
@@ -380,8 +388,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     return spin_until_shutdown(
         host.nodes,
-        # the driver's samples wake the executor through a guard condition, which the
-        # EventsExecutor does not support
+        # the driver stage runs each callback under the core lock (spin_once_locked), which
+        # needs the rclpy executor's wait_for_ready_callbacks (the EventsExecutor has none)
         executor=make_executor('single' if host.stage_kind == 'driver' else 'events'),
         work=host.run,
         on_shutdown=on_shutdown,

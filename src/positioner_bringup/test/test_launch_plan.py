@@ -64,11 +64,11 @@ CASES = {
         'hold',
         {'duration_s': 1.0, 'param': ['sim.seed=4'], 'record': False},
     ),
-    'driver sim backend (default: one process per node)': (
+    'driver sim backend (default: the loop host)': (
         'driver',
         {},
         'z_ramp',
-        {'stage': 'driver', 'clock': 'realtime', 'topology': 'processes'},
+        {'stage': 'driver', 'clock': 'realtime', 'topology': 'composed'},
     ),
     'driver processes, 1 kHz, pinned, overrides': (
         'driver',
@@ -82,14 +82,14 @@ CASES = {
             'param': OVERRIDES.split(';'),
         },
     ),
-    'driver nidaqmx (default: one process per node)': (
+    'driver nidaqmx (default: the loop host)': (
         'driver',
         {'preset': 'spiral', 'backend': 'nidaqmx', 'calibration_file': LAB_CALIBRATION},
         'spiral',
         {
             'stage': 'driver',
             'clock': 'realtime',
-            'topology': 'processes',
+            'topology': 'composed',
             'backend': 'nidaqmx',
             'calibration_file': LAB_CALIBRATION,
         },

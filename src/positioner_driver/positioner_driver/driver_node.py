@@ -36,7 +36,7 @@ from positioner_description.topics import (
     SIM_TRUE_STATE,
 )
 from positioner_driver.calibration import load_calibration
-from positioner_driver.daq import DaqConfig, create_backend
+from positioner_driver.daq import DaqConfig, SampleTick, create_backend
 from positioner_driver.driver import CycleResult, Driver
 from positioner_driver.errors import DriverError
 from positioner_driver.lifecycle_follow import ACTIVATE, lifecycle_transition
@@ -76,6 +76,7 @@ class DriverNode(LifecycleNode):
         self.hosted = hosted
         self.on_sample: Callable[[SensorReadings], None] | None = None
         self._stamp_epoch_ns: int | None = None
+        self._clock_ticks: int | None = None
         declare_parameters(self, PARAMETERS)
         self.settings: DriverSettings | None = None
         self.driver: Driver | None = None
@@ -142,6 +143,7 @@ class DriverNode(LifecycleNode):
                 qos_from_spec(COIL_CURRENTS, 'newest'),  # real time: the newest, best effort
             )
         self._first_sample.clear()
+        self._stamp_epoch_ns = self._clock_ticks = None  # a new DAQ clock
         logger = self.get_logger()  # the process first, so the loop thread inherits it
         apply_affinity_and_report(self.settings.cpu_affinity, logger.info, logger.warning)
         apply_dds_priority(self.settings.dds_priority, logger.info, logger.warning)
@@ -334,20 +336,37 @@ class DriverNode(LifecycleNode):
             self.get_logger().error(f'DAQ failure, outputs zeroed, FAULT latched: {error}')
             self._last_error_logged = error
 
-    def _sample_stamp(self, index: int) -> Time:
-        """Hosted: tick ``index`` of the sample clock on the system clock (the epoch from the
+    def _sample_stamp(self, tick: SampleTick) -> Time:
+        """Hosted: the tick's time on the sample clock, on the system clock (the epoch from the
         first tick), as a DAQ stamps its samples, so the estimator's time steps (its clock is
-        the stamp) stay one period apart whatever the loop thread's wake-up; else ``now()``."""
+        the stamp) stay whole periods whatever the loop thread's wake-up; else ``now()``.
+
+        The clock's tick count is the larger of the sample index and the ticks elapsed (one
+        per wait plus the ticks it reports missed): the simulated DAQ catches its plant up by
+        at most ``max_catch_up_ticks`` after a stall, so its sample index falls behind the
+        clock, and setpoints, stamped on the system clock, must still be selected for the
+        right time. A stamp is never later than the system clock: the epoch moves back when it
+        would be (the first tick returned late, e.g. while the plant's kernels compiled).
+        """
         if not self.hosted or self.settings is None:
             return self.get_clock().now().to_msg()
         period_ns = 1e9 / self.settings.driver.rate_hz
-        if self._stamp_epoch_ns is None:
+        index = max(0, int(tick.index))
+        if self._stamp_epoch_ns is None or self._clock_ticks is None:
+            self._clock_ticks = index
             self._stamp_epoch_ns = time.time_ns() - round(index * period_ns)
-        sec, nanosec = divmod(self._stamp_epoch_ns + round(index * period_ns), 1_000_000_000)
+        else:
+            self._clock_ticks = max(index, self._clock_ticks + 1 + max(0, int(tick.missed)))
+        stamp_ns = self._stamp_epoch_ns + round(self._clock_ticks * period_ns)
+        now_ns = time.time_ns()
+        if stamp_ns > now_ns:  # never ahead of the system clock (a late first tick)
+            self._stamp_epoch_ns -= stamp_ns - now_ns
+            stamp_ns = now_ns
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
         return Time(sec=sec, nanosec=nanosec)
 
     def _publish_sample(self, result: CycleResult) -> SensorReadings:
-        stamp = self._sample_stamp(max(0, int(result.tick.index)))
+        stamp = self._sample_stamp(result.tick)
         msg = SensorReadings()
         msg.header.stamp = stamp
         msg.header.frame_id = 'stator'

@@ -19,13 +19,19 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import (
+    ConditionReachedException,
+    ExternalShutdownException,
+    ShutdownException,
+    TimeoutException,
+)
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
@@ -143,6 +149,28 @@ def spin_until(
     """Spin until ``done()`` or ``timeout_s`` [s] from now; True if done (see
     :func:`spin_until_deadline`)."""
     return spin_until_deadline(executor, time.monotonic() + timeout_s, done, poll_s)
+
+
+def spin_once_locked(executor: Any, lock: threading.Lock, timeout_s: float) -> None:
+    """One ``spin_once`` of a rclpy executor whose callback runs holding ``lock``.
+
+    Waits for a ready callback (up to ``timeout_s``) WITHOUT the lock, then runs it with the
+    lock: a thread outside the executor that takes the same lock (a loop thread calling the
+    nodes' cores) never runs at the same time as a callback of those nodes.
+    """
+    try:
+        handler, _, _ = executor.wait_for_ready_callbacks(timeout_s)
+    except (
+        ConditionReachedException,
+        ExternalShutdownException,
+        ShutdownException,
+        TimeoutException,
+    ):
+        return
+    with lock:
+        handler()
+    if handler.exception() is not None:
+        raise handler.exception()
 
 
 def spin_for(executor: Spinner, seconds: float, poll_s: float = math.inf) -> None:
