@@ -6,7 +6,8 @@ loop_host``). Each measurement is a real graph on Fast DDS with a private ``ROS_
 the stage (sim, or the driver with its sim backend), pose_estimator and controller, either in
 the loop host (``composed``) or as three processes, the recorder, and an outside setpoint node
 publishing the operating pose at 500 Hz (default QoS, unstamped); optionally a CPU hog (one
-busy Python process per CPU, normal priority). Nothing needs root.
+busy Python process per CPU, normal priority). The runner's real-time default puts the loop
+under SCHED_FIFO 50 (an rtprio limit or root); the cases marked normal scheduling need nothing.
 
 All figures come from the recorded bag, the same way for both topologies: a sample is
 *answered* when a command with its ``sample_index`` is stamped less than one period after the
@@ -104,8 +105,20 @@ def _figures(bag_dir: Path, stage: str, period_s: float) -> dict[str, Any]:
     return out
 
 
-def measure(topology: str, stage: str, hog: bool) -> dict[str, Any]:
-    """One graph for :data:`LOOP_S` wall seconds; the figures of :func:`_figures`."""
+def _normal_scheduling(stage: str) -> dict[str, dict[str, Any]]:
+    """Overrides that turn the real-time runs' SCHED_FIFO default off (normal scheduling)."""
+    from positioner_runtime.scheduling import DDS_PRIORITY_PARAMETER, PRIORITY_PARAMETER
+
+    off = {PRIORITY_PARAMETER: 0, DDS_PRIORITY_PARAMETER: 0}
+    return {key: dict(off) for key in (stage, 'pose_estimator', 'controller')}
+
+
+def measure(topology: str, stage: str, hog: bool, fifo: bool = True) -> dict[str, Any]:
+    """One graph for :data:`LOOP_S` wall seconds; the figures of :func:`_figures`.
+
+    ``fifo``: the runner's real-time default (SCHED_FIFO 50 on the loop and Fast DDS threads,
+    ``graph.LOOP_PRIORITY``); False = normal scheduling, nothing that needs root.
+    """
     from positioner_bringup.graph import plan_graph
     from positioner_bringup.graph_run import ProcessGraph
 
@@ -124,6 +137,7 @@ def measure(topology: str, stage: str, hog: bool) -> dict[str, Any]:
             clock='realtime',
             stage=stage,
             rate_hz=RATE_HZ if stage == 'driver' else None,
+            overrides=None if fifo else _normal_scheduling(stage),
         )
         plan = dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
         setpoints = subprocess.Popen(
@@ -194,23 +208,40 @@ def _rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 CASES = (
-    ('loop host, sim, 1 kHz real time', 'composed', 'sim', False),
-    ('3 processes, sim, 1 kHz real time', 'processes', 'sim', False),
-    ('loop host, driver (sim backend), 1 kHz', 'composed', 'driver', False),
-    ('3 processes, driver (sim backend), 1 kHz', 'processes', 'driver', False),
-    ('loop host, sim, 1 kHz, CPU hog', 'composed', 'sim', True),
-    ('3 processes, sim, 1 kHz, CPU hog', 'processes', 'sim', True),
-    ('loop host, driver (sim backend), 1 kHz, CPU hog', 'composed', 'driver', True),
+    ('loop host, sim, 1 kHz real time', 'composed', 'sim', False, True),
+    ('loop host, sim, 1 kHz real time, normal scheduling', 'composed', 'sim', False, False),
+    ('3 processes, sim, 1 kHz real time', 'processes', 'sim', False, True),
+    ('loop host, driver (sim backend), 1 kHz', 'composed', 'driver', False, True),
+    (
+        'loop host, driver (sim backend), 1 kHz, normal scheduling',
+        'composed',
+        'driver',
+        False,
+        False,
+    ),
+    ('3 processes, driver (sim backend), 1 kHz', 'processes', 'driver', False, True),
+    ('loop host, sim, 1 kHz, CPU hog', 'composed', 'sim', True, True),
+    ('loop host, sim, 1 kHz, CPU hog, normal scheduling', 'composed', 'sim', True, False),
+    ('loop host, driver (sim backend), 1 kHz, CPU hog', 'composed', 'driver', True, True),
+    (
+        'loop host, driver (sim backend), 1 kHz, CPU hog, normal scheduling',
+        'composed',
+        'driver',
+        True,
+        False,
+    ),
 )
-"""(row label, topology, stage, hog) of every measurement, in the order of the table."""
+"""(row label, topology, stage, hog, SCHED_FIFO) of every measurement, in table order: the
+runner's real-time default (SCHED_FIFO 50, ``graph.LOOP_PRIORITY``; the machine must allow it)
+unless the label says normal scheduling."""
 
 
 def run() -> list[dict[str, Any]]:
     """Every case of :data:`CASES` with the recorder and a 500 Hz outside setpoint node."""
     rows: list[dict[str, Any]] = []
-    for label, topology, stage, hog in CASES:
+    for label, topology, stage, hog, fifo in CASES:
         try:
-            rows += _rows(label, measure(topology, stage, hog))
+            rows += _rows(label, measure(topology, stage, hog, fifo))
         except Exception as error:  # noqa: BLE001 - one case failing leaves the others
             note = f'{type(error).__name__}: {error}'[:200]
             rows.append({'name': label, 'value': 'FAILED', 'unit': '', 'target': '', 'note': note})
@@ -219,6 +250,6 @@ def run() -> list[dict[str, Any]]:
 
 if __name__ == '__main__':
     only = sys.argv[1:]
-    for label, topology, stage, hog in CASES:
+    for label, topology, stage, hog, fifo in CASES:
         if not only or topology in only:
-            print(label, measure(topology, stage, hog), flush=True)
+            print(label, measure(topology, stage, hog, fifo), flush=True)
