@@ -48,6 +48,14 @@ METRICS: tuple[str, ...] = (
 """Metric columns of a run (SI): RMS and max |true pose - setpoint| per axis, the XY max error,
 the mean coil power and the largest commanded |current|."""
 
+LAB_OVERRIDES = (
+    'actuation_delay_s',
+    'floor_velocity_rms_m_s',
+    'current_noise_rms_a',
+    'force_ripple_fraction',
+)
+"""Run parameters passed to SimConfig as overrides of the plant profile's values."""
+
 PRIMARY_METRIC = {'hold': 'xy_max_err_m', 'y_sine': 'y_rms_err_m'}
 """The error a report ranks each experiment by."""
 
@@ -88,7 +96,7 @@ def controller_config(run: RunSpec) -> ControllerConfig:
 
 def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
     """The simulator of the run: levitated at the operating pose with the plant's equilibrium
-    currents, its mismatch, noise, latency and disturbance."""
+    currents, its mismatch, noise, latency, disturbance, plant profile and overrides."""
     mismatch = Mismatch(
         mass_scale=float(run.param('mass_scale', 1.0)),
         damping_scale=float(run.param('damping_scale', 1.0)),
@@ -98,6 +106,9 @@ def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
     disturbances = (WrenchDisturbance('constant', (*force, 0.0, 0.0, 0.0)),) if any(force) else ()
     noise = run.param('noise_rms_m', math.nan)
     pose = np.array(plant.operating_pose)
+    lab = {
+        name: float(dict(run.params)[name]) for name in LAB_OVERRIDES if name in dict(run.params)
+    }
     return SimConfig(
         rate_hz=RATE_HZ,
         seed=run.sim_seed,
@@ -107,6 +118,8 @@ def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
         initial_currents=tuple(equilibrium_currents(plant, pose, mismatch)),
         disturbances=disturbances,
         mismatch=mismatch,
+        plant_profile=run.plant_profile,
+        **lab,  # type: ignore[arg-type]
     )
 
 

@@ -23,7 +23,9 @@ import yaml
 from positioner_campaign.errors import SpecError
 from positioner_control.control import ControllerConfig
 from positioner_control.control.config import CONTROLLER_KINDS
+from positioner_control.errors import ControlError
 from positioner_control.trajectory import AXES
+from positioner_sim.config import DEFAULT_PLANT_PROFILE, PLANT_PROFILES
 
 ParamValue = float | int
 Params = tuple[tuple[str, ParamValue], ...]
@@ -37,6 +39,10 @@ PARAMETERS: Mapping[str, tuple[str, float, float]] = {
     'disturbance_fx_n': ('constant external force along x [N]', -100.0, 100.0),
     'disturbance_fy_n': ('constant external force along y [N]', -100.0, 100.0),
     'disturbance_fz_n': ('constant external force along z [N]', -100.0, 100.0),
+    'actuation_delay_s': ('sample -> actuation delay of the plant profile [s]', 0.0, 0.1),
+    'floor_velocity_rms_m_s': ('floor vibration per third-octave band [m/s RMS]', 0.0, 1e-3),
+    'current_noise_rms_a': ('coil amplifier current noise [A RMS]', 0.0, 0.1),
+    'force_ripple_fraction': ('coil force ripple [1 RMS]', 0.0, 0.2),
     'seed': ('sensor noise seed (default: drawn from the campaign seed) [1]', 0.0, 2.0**31),
 }
 """Run parameters other than gains: name -> (meaning [unit], lowest, highest)."""
@@ -58,6 +64,7 @@ DISTRIBUTIONS: Mapping[str, tuple[str, ...]] = {
 TOP_KEYS = (
     'name',
     'seed',
+    'plant_profile',
     'runs',
     'experiments',
     'controllers',
@@ -127,6 +134,7 @@ class RunSpec:
     sample: int
     sim_seed: int
     params: Params
+    plant_profile: str = DEFAULT_PLANT_PROFILE
 
     def param(self, name: str, default: ParamValue) -> ParamValue:
         """The run's value of parameter ``name`` (``default`` when not given)."""
@@ -139,6 +147,7 @@ class CampaignSpec:
 
     name: str
     seed: int
+    plant_profile: str
     runs: int
     experiments: tuple[Experiment, ...]
     controllers: tuple[str, ...]
@@ -174,7 +183,9 @@ class CampaignSpec:
             sim_seed, drawn = draws[r]
             params = tuple(zip(names, point, strict=True)) + drawn + self.fixed
             seed = int(dict(params).get('seed', sim_seed))
-            result.append(RunSpec(run_id, experiment, controller, r, seed, params))
+            result.append(
+                RunSpec(run_id, experiment, controller, r, seed, params, self.plant_profile)
+            )
         return result
 
     def _draw(self, sample: int) -> tuple[int, Params]:
@@ -193,6 +204,7 @@ class CampaignSpec:
         return CampaignSpec(
             self.name,
             self.seed,
+            self.plant_profile,
             self.runs,
             self.experiments,
             self.controllers,
@@ -235,8 +247,23 @@ def check_value(name: str, value: object, where: str) -> None:
             raise SpecError(f'{where}: {value!r} is outside [{low}, {high}]')
         if name == 'seed' and not isinstance(value, int):
             raise SpecError(f'{where}: seed must be an integer, got {value!r}')
-    elif name.startswith('gain.') and value < 0.0:
+    elif value < 0.0:
         raise SpecError(f'{where}: a gain must be >= 0, got {value!r}')
+    else:
+        _check_gain(name, float(value), where)
+
+
+def _check_gain(name: str, value: float, where: str) -> None:
+    """Raise SpecError when the controller's config refuses ``value`` for gain ``name``."""
+    parts = name.split('.')
+    config = ControllerConfig()
+    vector = [value] * 6 if len(parts) == 2 else list(getattr(config, parts[1]))
+    if len(parts) == 3:
+        vector[AXES.index(parts[2])] = value
+    try:
+        config.replaced(**{parts[1]: tuple(vector)})
+    except ControlError as error:
+        raise SpecError(f'{where}: {error}') from error
 
 
 def _mapping(raw: object, where: str) -> Mapping[str, Any]:
@@ -375,9 +402,13 @@ def parse_spec(raw: object, default_name: str = 'campaign') -> CampaignSpec:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise SpecError(f'{twice[0]}: set in more than one of grid, random, fixed')
+    profile = doc.get('plant_profile', DEFAULT_PLANT_PROFILE)
+    if profile not in PLANT_PROFILES:
+        raise SpecError(f'plant_profile: expected one of {PLANT_PROFILES}, got {profile!r}')
     return CampaignSpec(
         name=name,
         seed=_int(doc.get('seed', 0), 'seed', 0),
+        plant_profile=str(profile),
         runs=_int(doc.get('runs', 1), 'runs', 1),
         experiments=_experiments(doc['experiments']),
         controllers=_controllers(doc['controllers']),

@@ -91,6 +91,18 @@ def test_mismatch_and_disturbance_reach_the_simulator() -> None:
     assert config.disturbances[0].wrench[1] == 0.5
 
 
+@pytest.mark.parametrize(
+    ('profile', 'delay_s', 'periods'), [('lab', 0.002, 2.0), ('ideal', 0.0, 0.0)]
+)
+def test_the_plant_profile_and_its_overrides_reach_the_simulator(
+    profile: str, delay_s: float, periods: float
+) -> None:
+    item = RunSpec(0, HOLD, 'asmc', 0, 5, (('actuation_delay_s', delay_s),), profile)
+    config = sim_config(item, stage())
+    assert config.plant_profile == profile
+    assert config.lab.actuation_delay_periods == pytest.approx(periods)
+
+
 def test_a_gain_the_controller_refuses_fails_only_its_run() -> None:
     row = run_row(run(**{'gain.lambda_gain': 0.0}))
     assert row['status'] == 'failed' and 'lambda_gain' in row['error']

@@ -60,6 +60,8 @@ def spec_with(path: tuple[str, ...], value: object) -> dict[str, Any]:
         (('grid', 'stiffness'), [1.0], "grid.stiffness: unknown parameter 'stiffness'"),
         (('fixed', 'gain.k_gain.w'), 1.0, 'fixed.gain.k_gain.w: unknown parameter'),
         (('fixed', 'gain.k_gain.y'), 'high', 'fixed.gain.k_gain.y: expected a number'),
+        (('fixed', 'gain.lambda_gain'), 0.0, 'fixed.gain.lambda_gain: lambda_gain: every entry'),
+        (('plant_profile',), 'noisy', "plant_profile: expected one of ('lab', 'ideal')"),
         (('fixed', 'mass_scale'), 1.1, 'mass_scale: set in more than one of grid, random'),
         (
             ('random', 'k_u_scale', 'distribution'),
