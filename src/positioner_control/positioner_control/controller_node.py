@@ -273,14 +273,21 @@ class ControllerNode(Node):
         self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
-        """The setpoint before the first one is due: the first valid pose, else the operating
-        pose."""
-        if self._activation_hold is None and msg.valid:
+        """The setpoint before the first one is due: the valid pose at activation, else the
+        operating pose.
+
+        While the commands are not applied (the driver not ARMED yet) the held pose follows the
+        measured one: an unpowered platen drifts on its stops, and arming must start from where
+        it is, not from where it was when the controller started (a sideways pull at take-off).
+        """
+        if msg.valid and (self._activation_hold is None or not self._applied):
             pose = np.array(msg.pose, dtype=np.float64)
             if np.all(np.isfinite(pose)) and np.all(np.isfinite(msg.velocity)):
+                first = self._activation_hold is None
                 held, _ = clamp_setpoint(self._stage, SetpointSample.at_rest(pose))
                 self._activation_hold = (held, False)
-                self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
+                if first:
+                    self.get_logger().info(f'holding the activation pose {held.pose.tolist()}')
         return self._activation_hold or self._no_state_hold
 
     def _status_wanted(self) -> bool:
