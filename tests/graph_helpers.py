@@ -42,7 +42,7 @@ def run_folder(result: subprocess.CompletedProcess[str]) -> Path:
     return folder
 
 
-def metric(folder: Path, name: str, source: str = 'sensors') -> float:
+def metric(folder: Path, name: str, source: str = 'estimate') -> float:
     data: dict[str, Any] = json.loads((folder / 'metrics.json').read_text('utf8'))
     for item in data['metrics']:
         if item['name'] == name and item['source'] == source:

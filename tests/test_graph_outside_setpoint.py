@@ -93,7 +93,7 @@ def test_a_lissajous_run_starts_from_the_resting_platen_instead_of_jumping_to_2_
     folder = run_folder(result)
     log = (folder / 'logs' / 'trajectory.log').read_text('utf8')
     assert 'starting from the measured pose' in log, log
-    assert metric(folder, 'setpoint_clamped_fraction') == 0.0  # nothing left to shape
+    assert metric(folder, 'setpoint_clamped_fraction', 'recorded') == 0.0  # nothing left to shape
     # against the recorded setpoints; jumping to the profile's start it was the whole 2 mm
     assert metric(folder, 'z_start_peak_error', 'truth') <= 0.25e-3
     assert metric(folder, 'x_start_peak_error', 'truth') <= 10e-6

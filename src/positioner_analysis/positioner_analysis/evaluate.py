@@ -4,11 +4,11 @@
 
     {"experiment": "z_ramp", "controller": "asmc",
      "metrics": [{"name": "xy_steady_state_error_max", "unit": "m", "value": 3.1e-06,
-                  "paper": 8e-06, "source": "sensors", "window": "steady state (final hold),
+                  "paper": 8e-06, "source": "estimate", "window": "steady state (final hold),
                   last 2 s: t = 3.000 .. 5.000 s", "compare": "at_most", "rel_tol": 0.25,
                   "window_start_s": 3.0, "window_end_s": 5.0}, ...],
      "windows": [{"window": "steady state (final hold), last 2 s: t = 3.000 .. 5.000 s",
-                  "start_s": 3.0, "end_s": 5.0, "sources": ["sensors"],
+                  "start_s": 3.0, "end_s": 5.0, "sources": ["raw", "estimate"],
                   "metrics": ["xy_steady_state_error_max", ...]},
                  ...],
      "not_computed": [{"name": ..., "source": ..., "reason": ...}],
@@ -21,10 +21,13 @@ peaks ``<axis>_start_peak_error`` (largest ``|pose - setpoint|`` in the first 3 
 :data:`positioner_analysis.experiments.START`) report the take-off transient that the
 steady-state and motion windows leave out.
 
-Pose metrics come once from the estimate (``source: 'sensors'``) and, if the run has ground
-truth, once from the truth (``'truth'``). Power, saturation, timing and adaptive norms come from
-the recorded commands and status (``'sensors'``); the paper's power figure is also given with
-``'truth'`` (same commands: the simulator applies the commanded currents).
+Pose metrics (every axis, rotations included) come from up to three sources, as the paper
+measured: ``'raw'``, the pose solved from each raw sensor sample alone (no filter; what the
+paper's sensors measured), ``'estimate'``, the pose estimator's filtered output, and, if the run
+has ground truth, ``'truth'``. A run without solved raw samples (no ``/positioner/sensors`` in
+the bag, or no solver given to ``load_run``) lists ``raw`` under ``not_computed``. Power,
+saturation, timing and adaptive norms come from the recorded commands, status and stamps
+(``'recorded'``); the paper's power figure is given with each pose source (same commands).
 """
 
 from __future__ import annotations
@@ -45,7 +48,11 @@ from .rundata import AXES, AXIS_UNITS, RunData
 from .runlevel import run_level_metrics
 from .types import Metric, MetricsResult, NotComputed, Source
 
-__all__ = ['compute_metrics', 'read_metrics_json', 'write_metrics_json']
+__all__ = ['RAW_MISSING', 'compute_metrics', 'read_metrics_json', 'write_metrics_json']
+RAW_MISSING = (
+    'no pose solved from raw sensor samples in this run (the bag has no /positioner/sensors '
+    'readings, e.g. one recorded without them, or they were not solved)'
+)
 Outcome = tuple[list[Metric], list[NotComputed]]
 
 
@@ -156,13 +163,17 @@ def _start_metrics(run: RunData, window: Window, source: Source) -> Outcome:
 
 
 def _estimation_metrics(run: RunData, win: ResolvedWindow) -> list[Metric]:
-    diff = run.actual('sensors')[win.mask] - run.actual('truth')[win.mask]
+    """RMS of estimate - truth and, with raw samples, raw - truth per axis over ``win``."""
     out = []
-    for a, axis in enumerate(AXES):
-        value = m.rms(diff[:, a])
-        if math.isfinite(value):
-            name = f'{axis}_estimation_error_rms'
-            out.append(_windowed(name, AXIS_UNITS[a], value, 'truth', win))
+    for source, prefix in (('estimate', 'estimation'), ('raw', 'raw_sensor')):
+        if source == 'raw' and not run.has_raw:
+            continue
+        diff = run.actual(source)[win.mask] - run.actual('truth')[win.mask]
+        for a, axis in enumerate(AXES):
+            value = m.rms(diff[:, a])
+            if math.isfinite(value):
+                name = f'{axis}_{prefix}_error_rms'
+                out.append(_windowed(name, AXIS_UNITS[a], value, 'truth', win))
     return out
 
 
@@ -185,11 +196,11 @@ def _pose_metrics(run: RunData, experiment: str, source: Source, stage: Stage) -
     metrics += _axis_metrics(run, main, source, {s.name for s in spec.metrics})
     if source == 'truth':
         metrics += _estimation_metrics(run, main)
-    elif run.has_currents:
+    elif source == 'estimate' and run.has_currents:
         power = m.coil_powers(stage, run.currents[main.mask])
         if np.isfinite(power).any():
             metrics.append(
-                _windowed('mean_coil_power', 'W', float(np.nanmean(power)), 'sensors', main)
+                _windowed('mean_coil_power', 'W', float(np.nanmean(power)), 'recorded', main)
             )
     return metrics, missing
 
@@ -218,11 +229,14 @@ def compute_metrics(
     name = experiment if experiment is not None else (run.experiment or 'unnamed')
     metrics: list[Metric] = []
     missing: list[NotComputed] = []
-    sources: tuple[Source, ...] = ('sensors', 'truth') if run.has_truth else ('sensors',)
+    sources: list[Source] = ['raw'] if run.has_raw else []
+    sources += ['estimate', 'truth'] if run.has_truth else ['estimate']
     for source in sources:
         got, lost = _pose_metrics(run, name, source, stage)
         metrics += got
         missing += lost
+    if not run.has_raw:
+        missing.append(NotComputed('*', 'raw', RAW_MISSING))
     if not run.has_truth:
         missing.append(NotComputed('*', 'truth', 'no ground truth in this run'))
     got, lost = run_level_metrics(run, stage)

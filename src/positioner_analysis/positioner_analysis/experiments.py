@@ -323,7 +323,7 @@ def _segment(
     return int(rows[steps[0]]), int(rows[steps[-1] + 1])
 
 
-def resolve_window(run: RunData, window: Window, source: str = 'sensors') -> ResolvedWindow:
+def resolve_window(run: RunData, window: Window, source: str = 'estimate') -> ResolvedWindow:
     """Apply a window to a run.
 
     Raises

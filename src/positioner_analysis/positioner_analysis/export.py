@@ -31,7 +31,7 @@ def timeseries_columns(
         'valid': run.valid.astype(np.float64),
         'sample_index': run.sample_index.astype(np.float64),
     }
-    error = run.error('sensors')
+    error = run.error('estimate')
     for a, axis in enumerate(AXES):
         cols[axis] = run.pose[:, a]
         cols[f'sp_{axis}'] = run.setpoint_pose[:, a]

@@ -8,6 +8,7 @@ Out-of-order stamps are sorted (and noted). Only a path that is not a bag at all
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -59,12 +60,18 @@ CONSEQUENCE: dict[str, str] = {
     TRUTH_TOPIC: 'no ground truth, so no metric against the truth can be computed',
     SETPOINT_TOPIC: 'no setpoint, so no tracking or contour error can be computed',
     CURRENTS_TOPIC: 'no coil currents, so no power, current plot or command latency',
-    SENSORS_TOPIC: 'no sensor stamps; loop timing uses the state stamps instead',
+    SENSORS_TOPIC: 'no raw sensor samples, so no metric from the raw sensors (pose solved per '
+    'sample); loop timing uses the state stamps instead',
     STATUS_TOPIC: 'no controller status, so no adaptive-estimate norms (saturation is taken '
     'from the currents)',
 }
 
 Arrays = dict[str, npt.NDArray[Any]]
+RawPoseSolver = Callable[[npt.NDArray[np.float64], npt.NDArray[np.uint8]], npt.NDArray[np.float64]]
+"""``poses (m, 6) = solver(distance (m, 6) [m], status (m, 6))``: the pose of each raw sensor
+sample solved alone (NaN rows where it cannot be), e.g. ``positioner_control.estimation``'s
+``raw_poses`` bound to a stage."""
+RAW_FIELDS = (*_HEADER, 'sample_index', 'distance', 'status')
 
 
 def _read_topic(bag: Bag, topic: str, notes: list[str]) -> Arrays | None:
@@ -163,8 +170,46 @@ def _status(
     return out, names.most_common(1)[0][0] if names else ''
 
 
-def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -> RunData:
-    """Load a run from a bag: states, setpoints, currents, truth, status, stamps.
+def _raw_pose(
+    bag: Bag,
+    state: Arrays,
+    t_s: npt.NDArray[np.float64],
+    t0_ns: int,
+    solver: RawPoseSolver,
+    notes: list[str],
+) -> npt.NDArray[np.float64] | None:
+    """The pose solved from each state's raw sensor sample, aligned to the states, or None."""
+    topic = SENSORS_TOPIC
+    if topic not in bag.topics:
+        return None  # _read_topic has noted the missing topic
+    try:
+        data = topic_to_arrays(bag, topic, RAW_FIELDS)
+    except BagError as exc:
+        notes.append(f'{topic}: its distances cannot be read ({exc}): no raw sensor metrics.')
+        return None
+    if data[STAMP_KEY].size == 0 or t_s.size == 0:
+        return None
+    stamp = data[_HEADER[0]].astype(np.int64) * 1_000_000_000 + data[_HEADER[1]]
+    if not np.any(stamp):
+        stamp = data[STAMP_KEY].astype(np.int64)
+    order, _ = time_order(stamp)
+    sensors = {'sample_index': data['sample_index'][order], 'stamp': stamp[order]}
+    poses = solver(
+        np.asarray(data['distance'][order], dtype=np.float64),
+        np.asarray(data['status'][order], dtype=np.uint8),
+    )
+    found = _align(topic + ' (raw)', state, t_s, sensors, t0_ns, poses, notes, 'hold').values
+    result: npt.NDArray[np.float64] = np.asarray(found, dtype=np.float64)
+    return result
+
+
+def load_run(
+    bag_path: Path | str,
+    experiment: str = '',
+    controller: str = '',
+    raw_solver: RawPoseSolver | None = None,
+) -> RunData:
+    """Load a run from a bag: states, setpoints, currents, truth, status, stamps, raw poses.
 
     Parameters
     ----------
@@ -172,6 +217,9 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
         A rosbag2 directory, its ``metadata.yaml`` or one ``.mcap`` file.
     experiment, controller
         Override the names found in the bag (``custom_data`` / controller status).
+    raw_solver
+        Solves the raw sensor samples (``/positioner/sensors``) for the pose, one by one
+        (:data:`RawPoseSolver`); None: no raw-sensor pose (``RunData.raw_pose`` is None).
 
     Returns
     -------
@@ -213,6 +261,9 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
     if (true := read[TRUTH_TOPIC]) is not None:
         truth = _align(TRUTH_TOPIC, state, t_s, true, t0_ns, true['pose'], notes, 'interp').values
     status, status_controller = _status(state, t_s, read[STATUS_TOPIC], t0_ns, notes)
+    raw = None
+    if raw_solver is not None:
+        raw = _raw_pose(bag, state, t_s, t0_ns, raw_solver, notes)
     custom = bag.custom_data
     return RunData(
         t_s=t_s,
@@ -227,6 +278,7 @@ def load_run(bag_path: Path | str, experiment: str = '', controller: str = '') -
         setpoint_path=sp_path,
         currents=currents,
         truth_pose=truth,
+        raw_pose=raw,
         status=MappingProxyType(status),
         sensors_timing=_timing(read[SENSORS_TOPIC] or read[STATE_TOPIC], t0_ns),
         commands_timing=_timing(cur, t0_ns),

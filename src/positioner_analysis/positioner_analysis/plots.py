@@ -59,7 +59,7 @@ def plot_pose(run: RunData, path: Path) -> Path:
     for a, ax in enumerate(axes):
         k, unit = _axis_scale(a, small=False)
         ax.plot(run.t_s[s], run.setpoint_pose[s, a] * k, 'k--', lw=1, label='setpoint')
-        ax.plot(run.t_s[s], run.actual('sensors')[s, a] * k, lw=1, label='estimate')
+        ax.plot(run.t_s[s], run.actual('estimate')[s, a] * k, lw=1, label='estimate')
         if run.has_truth and run.truth_pose is not None:
             ax.plot(run.t_s[s], run.truth_pose[s, a] * k, lw=0.8, alpha=0.7, label='truth')
         ax.set_ylabel(f'{AXES[a]} [{unit}]')
@@ -106,7 +106,7 @@ def plot_tracking_error(run: RunData, path: Path) -> Path:
     for a, ax in enumerate(axes):
         _mark_windows(ax, windows)
         k, unit = _axis_scale(a, small=True)
-        ax.plot(run.t_s[s], run.error('sensors')[s, a] * k, lw=0.8, label='estimate')
+        ax.plot(run.t_s[s], run.error('estimate')[s, a] * k, lw=0.8, label='estimate')
         if run.has_truth:
             ax.plot(run.t_s[s], run.error('truth')[s, a] * k, lw=0.8, alpha=0.7, label='truth')
         ax.set_ylabel(f'e_{AXES[a]} [{unit}]')
@@ -123,7 +123,7 @@ def plot_path(run: RunData, path: Path) -> Path:
     ax2 = fig.add_subplot(1, 2, 1)
     ax3 = fig.add_subplot(1, 2, 2, projection='3d')
     desired = run.setpoint_path[:, :3] * 1e3
-    actual = run.actual('sensors')[s, :3] * 1e3
+    actual = run.actual('estimate')[s, :3] * 1e3
     ax2.plot(desired[:, 0], desired[:, 1], 'k--', lw=1, label='setpoint')
     ax2.plot(actual[:, 0], actual[:, 1], lw=0.8, label='estimate')
     ax3.plot(desired[:, 0], desired[:, 1], desired[:, 2], 'k--', lw=1)

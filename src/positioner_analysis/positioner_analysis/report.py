@@ -17,7 +17,7 @@ from typing import Any
 from .errors import AnalysisError
 from .experiments import experiment_spec
 from .rundata import AXES
-from .types import SOURCES, Metric, MetricsResult
+from .types import SOURCES, Metric, MetricsResult, Source
 
 _PREFIXES = {
     'm': ((1e-3, 1e6, 'um'), (1.0, 1e3, 'mm')),
@@ -45,6 +45,12 @@ def format_value(value: float | None, unit: str) -> str:
         if abs(value) < limit:
             return f'{value * scale:.4g} {shown}'
     return f'{value:.4g} {unit}' if unit != '1' else f'{value:.4g}'
+
+
+SOURCES_TEXT = (
+    'raw: the pose solved from each raw sensor sample alone (no filter), as the paper measured; '
+    "estimate: the pose estimator's filtered output; truth: the simulator's ground truth."
+)
 
 
 @dataclass(frozen=True)
@@ -79,45 +85,54 @@ def _paper_rows(result: MetricsResult) -> dict[str, tuple[str, float | None]]:
     return rows
 
 
+def _found(result: MetricsResult, name: str) -> dict[Source, Metric | None]:
+    """The metric ``name`` from each pose source (:data:`SOURCES`), None where absent."""
+    return {s: result.get(name, s) for s in SOURCES}
+
+
+def _first(found: Mapping[Source, Metric | None]) -> Metric | None:
+    return next((x for x in found.values() if x is not None), None)
+
+
 def paper_table(result: MetricsResult) -> Block:
-    """Table of the metrics with a paper figure: ours (sensors, truth), paper, ratio, pass."""
+    """Table of the metrics with a paper figure: ours (raw, estimate, truth), paper, pass.
+
+    ``raw`` is the pose solved from each raw sensor sample, as the paper measured; the ratio
+    to the paper is taken from it (``-`` when the run has no raw samples).
+    """
     rows: list[tuple[str, ...]] = [
         (
             'metric',
-            'ours (sensors)',
-            'ours (truth)',
+            *(f'ours ({s})' for s in SOURCES),
             'paper',
-            'ratio (sensors)',
-            'pass (sensors)',
-            'pass (truth)',
+            'ratio (raw)',
+            *(f'pass ({s})' for s in SOURCES),
             'window',
         )
     ]
     for name, (unit, paper) in _paper_rows(result).items():
-        ours, truth = result.get(name, 'sensors'), result.get(name, 'truth')
-        ratio = ours.ratio if ours is not None else None
-        ref = ours or truth
+        found = _found(result, name)
+        raw, ref = found['raw'], _first(found)
+        ratio = raw.ratio if raw is not None else None
         rows.append(
             (
                 name,
-                format_value(_value_of(ours), unit),
-                format_value(_value_of(truth), unit),
+                *(format_value(_value_of(x), unit) for x in found.values()),
                 format_value(paper, unit),
                 '-' if ratio is None else f'{ratio:.3g}',
-                _pass_text(ours),
-                _pass_text(truth),
+                *(_pass_text(x) for x in found.values()),
                 ref.window if ref is not None else '-',
             )
         )
     return Block('table', rows=tuple(rows))
 
 
-def start_table(result: MetricsResult) -> Block | None:
-    """Per-axis peak error at the start (take-off transient), sensors and truth, or None."""
-    rows: list[tuple[str, ...]] = [('axis', 'peak (sensors)', 'peak (truth)', 'window')]
+def _axis_table(result: MetricsResult, suffix: str, what: str) -> Block | None:
+    """Per axis (translations in um, rotations in urad), the metric ``<axis>_<suffix>``."""
+    rows: list[tuple[str, ...]] = [('axis', *(f'{what} ({s})' for s in SOURCES), 'window')]
     for axis in AXES:
-        found = {s: result.get(f'{axis}_start_peak_error', s) for s in SOURCES}
-        ref = found['sensors'] or found['truth']
+        found = _found(result, f'{axis}_{suffix}')
+        ref = _first(found)
         if ref is not None:
             rows.append(
                 (
@@ -127,6 +142,16 @@ def start_table(result: MetricsResult) -> Block | None:
                 )
             )
     return Block('table', rows=tuple(rows)) if len(rows) > 1 else None
+
+
+def start_table(result: MetricsResult) -> Block | None:
+    """Per-axis peak error at the start (take-off transient), from each source, or None."""
+    return _axis_table(result, 'start_peak_error', 'peak')
+
+
+def axis_rms_table(result: MetricsResult) -> Block | None:
+    """Per-axis RMS tracking error (x, y, z and the rotations psi, phi, theta), each source."""
+    return _axis_table(result, 'rms_tracking_error', 'RMS')
 
 
 def windows_table(result: MetricsResult) -> Block:
@@ -151,11 +176,12 @@ def windows_table(result: MetricsResult) -> Block:
 
 
 def metrics_table(result: MetricsResult) -> Block:
-    """Table of every metric: name, unit, sensors, truth, window."""
-    rows: list[tuple[str, ...]] = [('metric', 'unit', 'sensors', 'truth', 'window')]
+    """Table of every metric: name, unit, raw, estimate, truth, recorded, window."""
+    sources: tuple[Source, ...] = (*SOURCES, 'recorded')
+    rows: list[tuple[str, ...]] = [('metric', 'unit', *sources, 'window')]
     for name in dict.fromkeys(x.name for x in result.metrics):
-        found = {s: result.get(name, s) for s in SOURCES}
-        ref = found['sensors'] or found['truth']
+        found = {s: result.get(name, s) for s in sources}
+        ref = _first(found)
         if ref is None:
             continue
         rows.append(
@@ -179,6 +205,13 @@ def report_blocks(
     ]
     if _paper_rows(result):
         blocks += [Block('heading', 'Against the paper'), paper_table(result)]
+    axes = axis_rms_table(result)
+    if axes is not None:
+        blocks += [
+            Block('heading', 'Tracking error per axis'),
+            Block('text', SOURCES_TEXT),
+            axes,
+        ]
     start = start_table(result)
     if start is not None:
         blocks += [

@@ -89,6 +89,9 @@ class RunData:
         Commanded coil currents [A] answering each state's sample, ``(n, 8)``.
     truth_pose
         Simulator ground truth at each state's sample, ``(n, 6)``, or None.
+    raw_pose
+        The pose solved from each state's raw sensor sample alone (no filter; NaN where a
+        sensor was not OK), ``(n, 6)``, or None (no sensor readings, or not solved).
     status
         ControllerStatus fields aligned to the states (floats; bools as 0/1), each
         ``(n,)`` or ``(n, k)``; empty if not recorded.
@@ -119,6 +122,7 @@ class RunData:
     setpoint_path: FloatArray
     currents: FloatArray
     truth_pose: FloatArray | None = None
+    raw_pose: FloatArray | None = None
     status: Mapping[str, FloatArray] = field(default_factory=lambda: MappingProxyType({}))
     sensors_timing: StreamTiming | None = None
     commands_timing: StreamTiming | None = None
@@ -147,6 +151,8 @@ class RunData:
         ]
         if self.truth_pose is not None:
             checks.append(('truth_pose', self.truth_pose, six))
+        if self.raw_pose is not None:
+            checks.append(('raw_pose', self.raw_pose, six))
         for name, value, shape in checks:
             if value.shape != shape:
                 raise AnalysisError(f'RunData.{name} must have shape {shape}, got {value.shape}')
@@ -169,29 +175,39 @@ class RunData:
         return self.truth_pose is not None and bool(np.isfinite(self.truth_pose).any())
 
     @property
+    def has_raw(self) -> bool:
+        """True if a pose was solved from at least one raw sensor sample."""
+        return self.raw_pose is not None and bool(np.isfinite(self.raw_pose).any())
+
+    @property
     def has_currents(self) -> bool:
         """True if at least one state has matched coil currents."""
         return bool(np.isfinite(self.currents).all(axis=1).any())
 
-    def error(self, source: str = 'sensors') -> FloatArray:
-        """Tracking error pose - setpoint ``(n, 6)`` from the estimate or the truth.
+    def error(self, source: str = 'estimate') -> FloatArray:
+        """Tracking error pose - setpoint ``(n, 6)`` from the raw sensors, estimate or truth.
 
         Raises
         ------
         MissingDataError
-            ``source='truth'`` on a run without ground truth.
+            ``source='truth'`` without ground truth, ``'raw'`` without solved raw samples.
         """
         return self.actual(source) - self.setpoint_pose
 
-    def actual(self, source: str = 'sensors') -> FloatArray:
-        """The pose the metrics use: estimate (``'sensors'``) or ground truth (``'truth'``)."""
-        if source == 'sensors':
+    def actual(self, source: str = 'estimate') -> FloatArray:
+        """The pose the metrics use: ``'raw'`` (solved per raw sensor sample), ``'estimate'``
+        (the filtered estimate, NaN where invalid) or ``'truth'`` (the simulator's)."""
+        if source == 'estimate':
             return np.where(self.valid[:, None], self.pose, np.nan)
+        if source == 'raw':
+            if self.raw_pose is None:
+                raise MissingDataError('no pose solved from raw sensor samples in this run')
+            return self.raw_pose
         if source == 'truth':
             if self.truth_pose is None:
                 raise MissingDataError('no ground truth (/positioner/sim/true_state) in this run')
             return self.truth_pose
-        raise AnalysisError(f"unknown source {source!r}; use 'sensors' or 'truth'")
+        raise AnalysisError(f"unknown source {source!r}; use 'raw', 'estimate' or 'truth'")
 
     @classmethod
     def from_arrays(
@@ -207,6 +223,7 @@ class RunData:
         setpoint_acceleration: npt.ArrayLike | None = None,
         currents: npt.ArrayLike | None = None,
         truth_pose: npt.ArrayLike | None = None,
+        raw_pose: npt.ArrayLike | None = None,
         status: Mapping[str, npt.ArrayLike] | None = None,
         controller: str = '',
         experiment: str = '',
@@ -241,6 +258,7 @@ class RunData:
             setpoint_path=sp.copy(),
             currents=_float(currents, (n, len(COILS)), 'currents'),
             truth_pose=None if truth_pose is None else _float(truth_pose, (n, 6), 'truth_pose'),
+            raw_pose=None if raw_pose is None else _float(raw_pose, (n, 6), 'raw_pose'),
             status=MappingProxyType(
                 {k: np.array(v, dtype=np.float64) for k, v in (status or {}).items()}
             ),

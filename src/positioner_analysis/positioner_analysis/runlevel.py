@@ -1,6 +1,6 @@
 """Run-level metrics: peak power, saturation, adaptive-estimate norms, loop timing, latency.
 
-All have ``source: 'sensors'`` (they come from the recorded commands, status and stamps).
+All have ``source: 'recorded'`` (they come from the recorded commands, status and stamps).
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ def _add(
     out: Outcome, name: str, unit: str, value: float, reason: str, window: str = 'run'
 ) -> None:
     if math.isfinite(value):
-        out[0].append(Metric(name, unit, value, None, 'sensors', window))
+        out[0].append(Metric(name, unit, value, None, 'recorded', window))
     else:
-        out[1].append(NotComputed(name, 'sensors', reason))
+        out[1].append(NotComputed(name, 'recorded', reason))
 
 
 def _power_and_saturation(run: RunData, stage: Stage, out: Outcome) -> None:
@@ -63,7 +63,7 @@ def _power_and_saturation(run: RunData, stage: Stage, out: Outcome) -> None:
         out[1].append(
             NotComputed(
                 'saturation_time_fraction',
-                'sensors',
+                'recorded',
                 'neither controller status nor coil currents recorded',
             )
         )
@@ -80,7 +80,7 @@ def _power_and_saturation(run: RunData, stage: Stage, out: Outcome) -> None:
 
 def _adaptive(run: RunData, out: Outcome) -> None:
     if not any(name in run.status for name in NORMS):
-        out[1].append(NotComputed('norm_*_hat_*', 'sensors', 'no controller status recorded'))
+        out[1].append(NotComputed('norm_*_hat_*', 'recorded', 'no controller status recorded'))
         return
     for name in (n for n in NORMS if n in run.status):
         evo = m.evolution(run.status.get(name, np.zeros(0)))
@@ -113,7 +113,7 @@ def _latency(prefix: str, lat: np.ndarray, out: Outcome, reason: str) -> None:
 
 def _timing(sensors: StreamTiming | None, commands: StreamTiming | None, out: Outcome) -> None:
     if sensors is None:
-        out[1].append(NotComputed('sensor_period_*', 'sensors', 'no sensor or state stamps'))
+        out[1].append(NotComputed('sensor_period_*', 'recorded', 'no sensor or state stamps'))
     else:
         _periods('sensor', sensors.stamp_s, out, 'fewer than 2 sensor samples')
         if np.any(sensors.sample_index > 0):
@@ -125,14 +125,14 @@ def _timing(sensors: StreamTiming | None, commands: StreamTiming | None, out: Ou
                 'no sample_index',
             )
     if commands is None:
-        out[1].append(NotComputed('command_*', 'sensors', 'no coil current commands recorded'))
+        out[1].append(NotComputed('command_*', 'recorded', 'no coil current commands recorded'))
         return
     received = commands.receive_s if np.isfinite(commands.receive_s).all() else commands.stamp_s
     _periods('command', received, out, 'fewer than 2 commands')
     if sensors is None or not np.any(sensors.sample_index > 0):
         out[1].append(
             NotComputed(
-                'control_latency_*', 'sensors', 'no sensor sample_index to match commands to'
+                'control_latency_*', 'recorded', 'no sensor sample_index to match commands to'
             )
         )
         return
@@ -154,7 +154,7 @@ def _timing(sensors: StreamTiming | None, commands: StreamTiming | None, out: Ou
         out[1].append(
             NotComputed(
                 'receive_latency_*',
-                'sensors',
+                'recorded',
                 f'median {median:.3g} s: header stamps and bag receive times use different clocks',
             )
         )

@@ -5,8 +5,14 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-Source = Literal['sensors', 'truth']
-SOURCES: tuple[Source, ...] = ('sensors', 'truth')
+Source = Literal['raw', 'estimate', 'truth', 'recorded']
+SOURCES: tuple[Source, ...] = ('raw', 'estimate', 'truth')
+"""The pose sources, as the paper measured: ``'raw'`` the pose solved from each raw sensor
+sample alone (no filter), ``'estimate'`` the pose estimator's (filtered) output, ``'truth'`` the
+simulator's ground truth. ``'recorded'`` marks metrics of the recorded commands, controller
+status and stamps (power, saturation, timing), which have no pose source."""
+LEGACY_SOURCES: dict[str, Source] = {'sensors': 'estimate'}
+"""Source names of older metrics.json files: their ``'sensors'`` was the filtered estimate."""
 
 
 @dataclass(frozen=True)
@@ -20,7 +26,8 @@ class Metric:
     paper
         The paper's figure (same unit), or None.
     source
-        ``'sensors'``: from the estimate / recorded commands; ``'truth'``: against ground truth.
+        One of :data:`SOURCES` (``'raw'``, ``'estimate'``, ``'truth'``) for pose metrics,
+        ``'recorded'`` for those of the recorded commands, status and stamps.
     window
         The time window used in words, with its span, e.g. ``steady state (final hold), last
         2 s: t = 3.000 .. 5.000 s`` or ``whole run: t = 0.000 .. 5.000 s``.
@@ -34,7 +41,7 @@ class Metric:
     unit: str
     value: float
     paper: float | None = None
-    source: Source = 'sensors'
+    source: Source = 'estimate'
     window: str = ''
     compare: str | None = None
     rel_tol: float = 0.25
@@ -82,11 +89,11 @@ class MetricsResult:
     notes: tuple[str, ...] = ()
     run: str = ''
 
-    def get(self, name: str, source: Source = 'sensors') -> Metric | None:
+    def get(self, name: str, source: Source = 'estimate') -> Metric | None:
         """The metric of that name and source, or None."""
         return next((x for x in self.metrics if x.name == name and x.source == source), None)
 
-    def value(self, name: str, source: Source = 'sensors') -> float | None:
+    def value(self, name: str, source: Source = 'estimate') -> float | None:
         """The value of that metric, or None."""
         found = self.get(name, source)
         return None if found is None else found.value
@@ -127,7 +134,7 @@ class MetricsResult:
         """Inverse of :meth:`to_dict`; unknown keys are ignored, optional ones may be absent."""
         known = set(Metric.__dataclass_fields__)
         metrics = tuple(
-            Metric(**{k: v for k, v in item.items() if k in known})
+            Metric(**{k: _source(k, v) for k, v in item.items() if k in known})
             for item in data['metrics']
             if item.get('value') is not None
         )
@@ -136,9 +143,14 @@ class MetricsResult:
             str(data['controller']),
             metrics,
             tuple(
-                NotComputed(str(x['name']), str(x['source']), str(x['reason']))
+                NotComputed(str(x['name']), _source('source', x['source']), str(x['reason']))
                 for x in data.get('not_computed', [])
             ),
             tuple(str(x) for x in data.get('notes', [])),
             str(data.get('run', '')),
         )
+
+
+def _source(key: str, value: Any) -> Any:
+    """``value``, with a legacy source name (:data:`LEGACY_SOURCES`) renamed."""
+    return LEGACY_SOURCES.get(value, value) if key == 'source' else value

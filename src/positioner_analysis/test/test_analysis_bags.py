@@ -14,14 +14,20 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from positioner_analysis import MissingDataError, compute_metrics, load_run
+from positioner_analysis import MetricsResult, MissingDataError, compute_metrics, load_run
+from positioner_analysis.evaluate import RAW_MISSING
 from positioner_analysis.outputs import write_run_outputs
+from positioner_control.estimation import raw_poses
+from positioner_description import load_stage, sensor_readings
 
 MSG_DIR = Path(__file__).resolve().parents[2] / 'positioner_msgs' / 'msg'
 RATE_HZ = 200.0
 DURATION_S = 12.0
 OFFSET_M = 5e-6
 TRUTH_OFFSET_M = 3e-6
+RAW_OFFSET = np.array([0.0, 4e-6, 0.0, 7e-6, 0.0, 0.0])
+"""The pose the raw sensor readings of each sample give, less the setpoint [m, rad]."""
+STAGE = load_stage()
 LATENCY_S = 0.5e-3
 T0_NS = 1_700_000_000_000_000_000
 ALL = ('state', 'truth', 'setpoint', 'currents', 'sensors', 'status')
@@ -72,7 +78,7 @@ def messages(k: int) -> Iterator[tuple[str, Any, int]]:
         'sensors',
         types[TYPES['sensors'][1]](
             header=header(ns),
-            distance=np.full(6, 5e-3),
+            distance=sensor_readings(STAGE, sp + RAW_OFFSET),
             status=np.zeros(6, dtype=np.uint8),
             sample_index=k + 1,
         ),
@@ -177,11 +183,13 @@ def test_complete_bag_gives_the_offsets_latency_and_adaptive_norms(complete_bag:
     assert result.controller == 'asmc'
     assert result.value('y_rms_tracking_error') == pytest.approx(OFFSET_M, rel=1e-6)
     assert result.value('y_rms_tracking_error', 'truth') == pytest.approx(TRUTH_OFFSET_M, rel=1e-6)
-    assert result.value('control_latency_mean') == pytest.approx(LATENCY_S, abs=1e-9)
-    assert result.value('sensor_period_mean') == pytest.approx(1 / RATE_HZ, rel=1e-6)
-    assert result.value('saturation_time_fraction') == pytest.approx(0.25, abs=1e-3)
-    assert result.value('norm_a_hat_max') == pytest.approx((DURATION_S * RATE_HZ - 1) * 1e-3)
-    assert result.value('lost_sensor_samples') == 0
+    assert result.value('control_latency_mean', 'recorded') == pytest.approx(LATENCY_S, abs=1e-9)
+    assert result.value('sensor_period_mean', 'recorded') == pytest.approx(1 / RATE_HZ, rel=1e-6)
+    assert result.value('saturation_time_fraction', 'recorded') == pytest.approx(0.25, abs=1e-3)
+    assert result.value('norm_a_hat_max', 'recorded') == pytest.approx(
+        (DURATION_S * RATE_HZ - 1) * 1e-3
+    )
+    assert result.value('lost_sensor_samples', 'recorded') == 0
 
 
 @pytest.mark.parametrize(
@@ -240,10 +248,10 @@ def test_run_outputs_of_a_bag_have_every_file_and_valid_metrics_json(
     assert (data['experiment'], data['controller']) == ('y_sine', 'asmc')
     for item in data['metrics']:
         assert {'name', 'unit', 'value', 'paper', 'source'} <= set(item)
-        assert item['source'] in ('sensors', 'truth')
+        assert item['source'] in ('raw', 'estimate', 'truth', 'recorded')
         assert isinstance(item['value'], float | int)
     named = {(x['name'], x['source']) for x in data['metrics']}
-    assert {('y_rms_tracking_error', 'sensors'), ('y_rms_tracking_error', 'truth')} <= named
+    assert {('y_rms_tracking_error', 'estimate'), ('y_rms_tracking_error', 'truth')} <= named
     for name in ('pose', 'tracking_error', 'coil_currents', 'adaptive_norms', 'timing'):
         png = folder / 'plots' / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
@@ -251,3 +259,62 @@ def test_run_outputs_of_a_bag_have_every_file_and_valid_metrics_json(
         assert f'plots/{name}.png' in (folder / 'report.html').read_text('utf8')
     header = (folder / 'timeseries.csv').read_text('utf8').splitlines()[0].split(',')
     assert header[:2] == ['t_s', 'valid'] and 'truth_y' in header and 'i_z4_a' in header
+
+
+def raw_solver(distance: Any, status: Any) -> Any:
+    return raw_poses(STAGE, distance, status)
+
+
+@pytest.fixture(scope='module')
+def raw_result(complete_bag: Path) -> MetricsResult:
+    return compute_metrics(load_run(complete_bag, raw_solver=raw_solver), 'y_sine')
+
+
+@pytest.mark.parametrize(
+    ('name', 'source', 'expected'),
+    [
+        ('y_rms_tracking_error', 'raw', RAW_OFFSET[1]),
+        ('psi_rms_tracking_error', 'raw', RAW_OFFSET[3]),
+        ('phi_rms_tracking_error', 'raw', 0.0),
+        ('y_rms_tracking_error', 'estimate', OFFSET_M),
+        ('y_rms_tracking_error', 'truth', TRUTH_OFFSET_M),
+        ('y_raw_sensor_error_rms', 'truth', RAW_OFFSET[1] - TRUTH_OFFSET_M),
+    ],
+)
+def test_raw_sensor_samples_solved_one_by_one_are_a_source_beside_estimate_and_truth(
+    raw_result: MetricsResult, name: str, source: Any, expected: float
+) -> None:
+    assert raw_result.value(name, source) == pytest.approx(expected, rel=1e-6, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ('kinds', 'solver'),
+    [(('state', 'truth', 'setpoint', 'currents', 'status'), raw_solver), (ALL, None)],
+)
+def test_a_run_without_raw_sensor_samples_reports_so_and_the_other_sources(
+    tmp_path: Path, kinds: tuple[str, ...], solver: Any
+) -> None:
+    run = load_run(make_bag(tmp_path / 'bag', kinds), raw_solver=solver)
+    result = compute_metrics(run, 'y_sine')
+    assert not [x for x in result.metrics if x.source == 'raw']
+    assert any(x.name == '*' and x.source == 'raw' for x in result.not_computed)
+    assert result.value('y_rms_tracking_error', 'estimate') == pytest.approx(OFFSET_M, rel=1e-6)
+    text = write_run_outputs(tmp_path / 'run', run, 'y_sine', 'asmc').read_text('utf8')
+    assert RAW_MISSING in text
+
+
+@pytest.fixture(scope='module')
+def raw_report(tmp_path_factory: pytest.TempPathFactory, complete_bag: Path) -> str:
+    run = load_run(complete_bag, raw_solver=raw_solver)
+    folder = tmp_path_factory.mktemp('raw_report')
+    return write_run_outputs(folder, run, 'y_sine', 'asmc').read_text('utf8')
+
+
+@pytest.mark.parametrize(
+    'row', ['| y | 4 um | 5 um | 3 um |', '| psi | 7 urad | 0 urad | 0 urad |']
+)
+def test_report_tables_each_axis_rms_error_rotations_included_from_each_source(
+    raw_report: str, row: str
+) -> None:
+    table = raw_report.split('## Tracking error per axis')[1].split('##')[0]
+    assert row in table

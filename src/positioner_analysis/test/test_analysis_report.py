@@ -79,7 +79,7 @@ def test_metrics_json_round_trips_and_has_the_contract_keys(tmp_path: Path) -> N
     assert data['experiment'] == 'spiral' and data['controller'] == 'asmc'
     assert all(set(x) >= {'name', 'unit', 'value', 'paper', 'source'} for x in data['metrics'])
     contour = [x for x in data['metrics'] if x['name'] == 'contour_rms_error']
-    assert {x['source'] for x in contour} == {'sensors', 'truth'}
+    assert {x['source'] for x in contour} == {'estimate', 'truth'}
     assert all(x['paper'] == pytest.approx(24e-6) for x in contour)
     assert read_metrics_json(path).metrics == result.metrics
 
@@ -97,7 +97,7 @@ def test_compare_runs_puts_controllers_side_by_side(tmp_path: Path) -> None:
     table = compare_runs([asmc, path])
     lines = table.splitlines()
     assert lines[0].startswith('| metric | source | spiral/asmc | spiral/pid | paper |')
-    row = next(x for x in lines if x.startswith('| contour_rms_error | sensors |'))
+    row = next(x for x in lines if x.startswith('| contour_rms_error | estimate |'))
     assert row.split('|')[3:6] == [' 10 um ', ' 40 um ', ' 24 um ']
 
 

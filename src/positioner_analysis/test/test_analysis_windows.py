@@ -61,7 +61,7 @@ START_TEXT = 'start (take-off and settling), first 3 s: t = 0.000 .. 3.000 s'
     ('axis', 'peak_m'),
     [('x', STEADY['x']), ('y', PEAK_Y_M), ('z', PEAK_Z_M), ('psi', 0.0)],
 )
-@pytest.mark.parametrize(('source', 'scale'), [('sensors', 1.0), ('truth', TRUTH_SCALE)])
+@pytest.mark.parametrize(('source', 'scale'), [('estimate', 1.0), ('truth', TRUTH_SCALE)])
 def test_start_peak_error_is_the_take_off_peak_of_each_axis_and_source(
     axis: str, peak_m: float, source: str, scale: float
 ) -> None:
@@ -121,7 +121,7 @@ def test_generic_run_metrics_say_they_cover_the_whole_run_take_off_included() ->
 
 def test_run_level_metrics_say_whole_run_with_the_span() -> None:
     result = compute_metrics(take_off_run())
-    power = result.get('max_coil_power')
+    power = result.get('max_coil_power', 'recorded')
     assert power is not None
     assert power.window == 'whole run: t = 0.000 .. 10.000 s'
     assert (power.window_start_s, power.window_end_s) == (0.0, 10.0)
@@ -140,7 +140,7 @@ def test_metrics_json_lists_each_window_with_its_span_and_metrics(tmp_path: Path
     windows = {w['window']: w for w in data['windows']}
     start = windows[START_TEXT]
     assert (start['start_s'], start['end_s']) == (0.0, 3.0)
-    assert start['sources'] == ['sensors', 'truth']
+    assert start['sources'] == ['estimate', 'truth']
     assert 'z_start_peak_error' in start['metrics']
     steady = windows['steady state (final hold), last 2 s: t = 8.000 .. 10.000 s']
     assert (steady['start_s'], steady['end_s']) == (8.0, 10.0)
@@ -153,11 +153,11 @@ def test_metrics_json_lists_each_window_with_its_span_and_metrics(tmp_path: Path
 @pytest.mark.parametrize(
     'row',
     [
-        f'| z | 130 um | 65 um | {START_TEXT} |',
-        f'| y | 20 um | 10 um | {START_TEXT} |',
-        f'| {START_TEXT} | 0.000 | 3.000 | 3.000 | sensors, truth | 6 |',
+        f'| z | - | 130 um | 65 um | {START_TEXT} |',
+        f'| y | - | 20 um | 10 um | {START_TEXT} |',
+        f'| {START_TEXT} | 0.000 | 3.000 | 3.000 | estimate, truth | 6 |',
         '| steady state (final hold), last 2 s: t = 8.000 .. 10.000 s | 8.000 | 10.000 | 2.000 |',
-        '| whole run: t = 0.000 .. 10.000 s | 0.000 | 10.000 | 10.000 | sensors |',
+        '| whole run: t = 0.000 .. 10.000 s | 0.000 | 10.000 | 10.000 | recorded |',
     ],
 )
 def test_report_shows_the_start_transient_and_the_windows(tmp_path: Path, row: str) -> None:
@@ -209,8 +209,8 @@ def test_an_older_metrics_json_without_window_spans_still_reads_and_reports() ->
             'window': 'old',
             'start_s': None,
             'end_s': None,
-            'sources': ['sensors'],
+            'sources': ['estimate'],
             'metrics': ['z_steady_state_error_max'],
         }
     ]
-    assert windows_table(result).rows[1] == ('old', '-', '-', '-', 'sensors', '1')
+    assert windows_table(result).rows[1] == ('old', '-', '-', '-', 'estimate', '1')

@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from positioner_analysis.outputs import make_run_dir
-from positioner_analysis.report import relative_link
+from positioner_analysis.report import SOURCES_TEXT, relative_link
+from positioner_analysis.types import LEGACY_SOURCES, SOURCES
 from positioner_bringup.experiment import ExperimentResult
 
 FIGURES = {
@@ -29,7 +30,9 @@ EXTRA = {
 }
 START_PEAKS = ('x_start_peak_error', 'y_start_peak_error', 'z_start_peak_error')
 """The take-off transient, shown for every experiment."""
-SCALE = {'m': (1e6, 'um'), 'W': (1e3, 'mW'), 's': (1.0, 's'), 'rad': (1e3, 'mrad')}
+ROTATIONS = ('psi_rms_tracking_error', 'phi_rms_tracking_error', 'theta_rms_tracking_error')
+"""The rotations' RMS tracking error over the experiment's main window, for every experiment."""
+SCALE = {'m': (1e6, 'um'), 'W': (1e3, 'mW'), 's': (1.0, 's'), 'rad': (1e6, 'urad')}
 
 
 def demo_dir(runs_dir: Path) -> Path:
@@ -49,7 +52,7 @@ def _metric(result: ExperimentResult, name: str, source: str) -> dict[str, Any] 
         (
             m
             for m in result.metrics.get('metrics', [])
-            if m['name'] == name and m['source'] == source
+            if m['name'] == name and LEGACY_SOURCES.get(m['source'], m['source']) == source
         ),
         None,
     )
@@ -68,30 +71,46 @@ def _verdict(metric: dict[str, Any] | None) -> str:
 
 
 def _rows(result: ExperimentResult) -> list[str]:
-    names = [
-        m['name']
-        for m in result.metrics.get('metrics', [])
-        if m.get('paper') is not None and m['source'] == 'sensors'
-    ]
-    names += [n for n in (*EXTRA.get(result.request.name, ()), *START_PEAKS) if n not in names]
+    """The experiment's table: each metric from the raw sensors, the estimate and the truth.
+
+    The verdict against the paper is taken from the raw sensors (as the paper measured), or
+    from the estimate (marked so) when the run has no raw samples.
+    """
+    names: list[str] = []
+    for m in result.metrics.get('metrics', []):
+        if m.get('paper') is not None and m['name'] not in names:
+            names.append(m['name'])
+    extra = (*EXTRA.get(result.request.name, ()), *ROTATIONS, *START_PEAKS)
+    names += [n for n in extra if n not in names]
     lines = [
-        '| metric | ours (estimate) | ours (true pose) | paper | vs paper | window |',
-        '| --- | --- | --- | --- | --- | --- |',
+        '| metric | ours (raw sensors) | ours (estimate) | ours (truth) | paper | vs paper '
+        '| window |',
+        '| --- | --- | --- | --- | --- | --- | --- |',
     ]
     for name in names:
-        ours, truth = _metric(result, name, 'sensors'), _metric(result, name, 'truth')
-        ref = ours or truth
+        found = [_metric(result, name, source) for source in SOURCES]
+        ref = next((m for m in found if m is not None), None)
         if ref is None:
             continue
         unit = ref['unit']
-        ours_v = None if ours is None else float(ours['value'])
-        truth_v = None if truth is None else float(truth['value'])
+        raw, estimate = found[0], found[1]
+        verdict = _verdict(raw) if raw is not None else _verdict(estimate)
+        if raw is None and verdict != '-':
+            verdict += ' (estimate)'
+        values = ' | '.join(_fmt(None if m is None else float(m['value']), unit) for m in found)
         lines.append(
-            f'| {name} | {_fmt(ours_v, unit)} | '
-            f'{_fmt(truth_v, unit)} | {_fmt(ref.get("paper"), unit)} '
-            f'| {_verdict(ours)} | {ref.get("window") or "-"} |'
+            f'| {name} | {values} | {_fmt(ref.get("paper"), unit)} | {verdict} '
+            f'| {ref.get("window") or "-"} |'
         )
     return lines
+
+
+def _raw_missing(result: ExperimentResult) -> list[str]:
+    """A sentence when the run has no raw sensor metrics (its reason from metrics.json)."""
+    for item in result.metrics.get('not_computed', []):
+        if item.get('name') == '*' and item.get('source') == 'raw':
+            return ['', f'No raw-sensor column: {item.get("reason", "")}.']
+    return []
 
 
 def _completeness(result: ExperimentResult) -> list[str]:
@@ -108,9 +127,8 @@ def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s:
     lines = [
         "# positioner demo: the paper's experiments on the simulated stage",
         '',
-        f'Total wall time {wall_s:.1f} s. Each experiment ran closed loop over DDS in '
-        'lockstep sim time; "estimate" metrics use the pose estimator\'s output (what the '
-        'paper\'s sensors saw), "true pose" the simulator\'s ground truth.',
+        f'Total wall time {wall_s:.1f} s. Each experiment ran closed loop in lockstep sim '
+        f'time. Metrics from three sources: {SOURCES_TEXT}',
         '',
         '| experiment | controller | topology | sim time | wall time | loop rate |',
         '| --- | --- | --- | --- | --- | --- |',
@@ -130,6 +148,7 @@ def write_demo_report(folder: Path, results: Sequence[ExperimentResult], wall_s:
             f'Paper: {FIGURES.get(r.request.name, "")}.',
             '',
             *_rows(r),
+            *_raw_missing(r),
             '',
             f'Run folder: [{rel}]({rel}/report.md) (bag, plots, metrics.json, logs).',
         ]

@@ -368,11 +368,20 @@ def _stop_ignoring_interrupts(graph: ProcessGraph) -> None:
 def analyse(
     bag: Path, out_dir: Path, experiment: str = '', controller: str = ''
 ) -> tuple[Path, dict[str, Any]]:
-    """``load_run`` + ``write_run_outputs`` into ``out_dir``; returns (report.md, metrics)."""
+    """``load_run`` + ``write_run_outputs`` into ``out_dir``; returns (report.md, metrics).
+
+    The raw sensor samples are solved for the pose one by one (``raw_poses``, the estimator's
+    solver without its filter): the report's ``raw`` source, as the paper measured.
+    """
+    from functools import partial
+
     from positioner_analysis import load_run
     from positioner_analysis.outputs import METRICS_FILE, write_run_outputs
+    from positioner_control.estimation import raw_poses
+    from positioner_description import load_stage
 
-    run = load_run(bag, experiment=experiment, controller=controller)
+    solver = partial(raw_poses, load_stage())
+    run = load_run(bag, experiment=experiment, controller=controller, raw_solver=solver)
     if run.t_s.size == 0:
         raise ExperimentError(
             f'{bag}: no readable /positioner/state messages to analyse'

@@ -16,13 +16,20 @@ START = 'start (take-off and settling), first 3 s: t = 0.000 .. 3.000 s'
 STEADY = 'steady state (final hold), last 2 s: t = 3.000 .. 5.000 s'
 
 
-def metric(name: str, value: float, window: str, paper: float | None = None) -> dict[str, Any]:
+def metric(
+    name: str,
+    value: float,
+    window: str,
+    paper: float | None = None,
+    source: str = 'estimate',
+    unit: str = 'm',
+) -> dict[str, Any]:
     return {
         'name': name,
-        'unit': 'm',
+        'unit': unit,
         'value': value,
         'paper': paper,
-        'source': 'sensors',
+        'source': source,
         'window': window,
         'compare': 'at_most' if paper is not None else None,
     }
@@ -35,8 +42,11 @@ def finished(run_dir: Path) -> ExperimentResult:
         (run_dir / name).write_bytes(b'x')
     metrics = {
         'metrics': [
+            metric('xy_steady_state_error_max', 2.5e-6, STEADY, 8e-6, 'raw'),
             metric('xy_steady_state_error_max', 3e-6, STEADY, 8e-6),
-            metric('z_start_peak_error', 130e-6, START),
+            metric('z_start_peak_error', 130e-6, START, source='sensors'),  # older metrics.json
+            metric('psi_rms_tracking_error', 4e-6, STEADY, source='raw', unit='rad'),
+            metric('psi_rms_tracking_error', 1e-6, STEADY, source='truth', unit='rad'),
         ]
     }
     return ExperimentResult(
@@ -64,8 +74,9 @@ def test_demo_report_links_resolve_from_the_report_wherever_the_shell_is(
 @pytest.mark.parametrize(
     'row',
     [
-        f'| xy_steady_state_error_max | 3 um | - | 8 um | meets | {STEADY} |',
-        f'| z_start_peak_error | 130 um | - | - | - | {START} |',
+        f'| xy_steady_state_error_max | 2.5 um | 3 um | - | 8 um | meets | {STEADY} |',
+        f'| z_start_peak_error | - | 130 um | - | - | - | {START} |',
+        f'| psi_rms_tracking_error | 4 urad | - | 1 urad | - | - | {STEADY} |',
     ],
 )
 def test_demo_report_rows_say_their_window_and_show_the_start_transient(
@@ -91,3 +102,19 @@ def test_demo_report_says_how_many_samples_each_bag_missed(
     run.metrics['bag_completeness'] = [row]
     text = write_demo_report(tmp_path / 'demo', [run], 10.0).read_text('utf8')
     assert line in text
+
+
+@pytest.mark.parametrize(
+    ('not_computed', 'expected'),
+    [
+        ([{'name': '*', 'source': 'raw', 'reason': 'no raw samples'}], True),
+        ([{'name': '*', 'source': 'truth', 'reason': 'no ground truth'}], False),
+    ],
+)
+def test_demo_report_says_when_a_run_has_no_raw_sensor_column(
+    tmp_path: Path, not_computed: list[dict[str, str]], expected: bool
+) -> None:
+    run = finished(tmp_path / 'run')
+    run.metrics['not_computed'] = not_computed
+    text = write_demo_report(tmp_path, [run], 10.0).read_text('utf8')
+    assert ('No raw-sensor column: no raw samples.' in text) is expected

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from positioner_control.errors import EstimationError
-from positioner_control.estimation import PoseSolver, SensorModel, linear_pose, solve_pose
+from positioner_control.estimation import (
+    PoseSolver,
+    SensorModel,
+    linear_pose,
+    raw_poses,
+    solve_pose,
+)
 from positioner_description import (
     load_stage,
     rotation_matrix,
@@ -116,3 +122,21 @@ def test_solver_refreshes_a_stale_jacobian_and_still_converges() -> None:
     fit = solver.solve(sensor_readings(STAGE, pose), np.array(STAGE.travel_lower))
     assert fit.converged
     assert np.max(np.abs(fit.pose - pose)) < 1e-9
+
+
+@pytest.mark.parametrize(('seed', 'bad_row', 'code'), [(3, 5, 1), (4, 0, 3), (5, 19, 0)])
+def test_raw_poses_solve_each_sample_alone_and_blank_the_ones_with_a_bad_sensor(
+    seed: int, bad_row: int, code: int
+) -> None:
+    poses = _random_poses(20, seed)
+    distance = np.array([sensor_readings(STAGE, p) for p in poses])
+    status = np.zeros((20, 6), dtype=np.uint8)
+    status[bad_row, 2] = code
+    if code == 0:
+        distance[bad_row, 4] = np.nan
+    solved = raw_poses(STAGE, distance, status)
+    reversed_order = raw_poses(STAGE, distance[::-1], status[::-1])[::-1]
+    good = np.arange(20) != bad_row
+    assert np.max(np.abs(solved[good] - poses[good])) < 1e-12
+    assert np.all(np.isnan(solved[bad_row]))
+    assert np.array_equal(solved[good], reversed_order[good])  # no history between samples

@@ -13,7 +13,13 @@ from positioner_control.estimation.estimator import (
 )
 from positioner_control.estimation.kalman import PoseFilter, frequency_response, steady_state_gain
 from positioner_control.estimation.sensor_model import SensorModel
-from positioner_control.estimation.solver import PoseFit, PoseSolver, linear_pose, solve_pose
+from positioner_control.estimation.solver import (
+    PoseFit,
+    PoseSolver,
+    linear_pose,
+    raw_poses,
+    solve_pose,
+)
 
 __all__ = [
     'Estimate',
@@ -26,6 +32,7 @@ __all__ = [
     'frequency_response',
     'linear_pose',
     'measurement_noise_per_dof',
+    'raw_poses',
     'solve_pose',
     'steady_state_gain',
     'warm_up',

@@ -209,3 +209,45 @@ def solve_pose(
     solver = PoseSolver(stage, linearization_pose=start)
     fit = solver.solve(readings, start)
     return fit.pose, fit.residual_rms_m, fit.iterations
+
+
+def raw_poses(stage: Stage, distance: npt.ArrayLike, status: npt.ArrayLike) -> FloatArray:
+    """The pose of each raw sensor sample solved alone: no filter, no history (paper goal 2).
+
+    What the paper measured its errors with. Each sample is solved from the operating pose
+    (the exact inverse of the sensor model, as :func:`solve_pose`), so a sample's pose does not
+    depend on the others or on their order.
+
+    Parameters
+    ----------
+    stage
+        Stage description (sensor geometry).
+    distance
+        Readings ``(m, 6)`` [m].
+    status
+        Sensor status codes ``(m, 6)`` (``SensorStatus``); 0 is OK.
+
+    Returns
+    -------
+    FloatArray
+        Poses ``(m, 6)``; NaN rows where a sensor was not OK, a reading is not finite or the
+        solve did not converge.
+    """
+    readings = np.asarray(distance, dtype=np.float64)
+    codes = np.asarray(status)
+    count = len(stage.sensors)
+    if readings.ndim != 2 or readings.shape[1] != count or codes.shape != readings.shape:
+        raise EstimationError(
+            f'distance and status must both have shape (m, {count}), '
+            f'got {readings.shape} and {codes.shape}'
+        )
+    solver = PoseSolver(stage)
+    start = np.array(stage.operating_pose, dtype=np.float64)
+    start_readings = solver.model.readings(start)
+    out = np.full((readings.shape[0], 6), np.nan)
+    usable = np.all(codes == 0, axis=1) & np.all(np.isfinite(readings), axis=1)
+    for k in np.flatnonzero(usable):
+        fit = solver.solve(readings[k], start, start_readings)
+        if fit.converged:
+            out[k] = fit.pose
+    return out
