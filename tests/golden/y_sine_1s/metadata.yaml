@@ -9,7 +9,7 @@ rosbag2_bagfile_information:
       controller asmc
     duration_s: '1'
     experiment: y_sine
-    git_commit: 46f89b1
+    git_commit: ac25aaf
     golden_kept_topics: 
       /positioner/sensors,/positioner/setpoint,/positioner/state,/positioner/coil_currents,/positioner/controller/status
     golden_name: y_sine_1s
@@ -18,12 +18,14 @@ rosbag2_bagfile_information:
     params_controller: '{"controller": {"ros__parameters": {"controller": "asmc",
       "dt_s": 0.001}}}'
     params_driver: '{"driver": {"ros__parameters": {"backend": "sim", "rate_hz": 1000.0,
-      "calibration_file": "", "autostart": true, "watchdog_periods": 20, "true_state_decimation":
-      1}}}'
+      "calibration_file": "", "autostart": false, "arm_when_steady_s": 0.0, "watchdog_periods":
+      20, "true_state_decimation": 1}}}'
+    params_loop: '{"loop": {"ros__parameters": {"stage": "sim", "wait_for_topics":
+      [""], "wait_for_subscribers_s": 60.0, "diagnostics_period_s": 1.0}}}'
     params_player: '{"player": {"ros__parameters": {"mode": "lockstep", "topics":
       ["/positioner/sensors"], "lockstep_topic": "/positioner/sensors", "answer_topic":
       "/positioner/coil_currents", "answer_timeout_s": 1.0, "wait_for_subscribers":
-      1, "wait_timeout_s": 20.0}}}'
+      1, "wait_timeout_s": 20.0, "start_file": ""}}}'
     params_pose_estimator: '{"pose_estimator": {"ros__parameters": {"use_sim_time":
       false}}}'
     params_recorder: '{"recorder": {"ros__parameters": {"topics": ["/positioner/sensors",
@@ -45,20 +47,20 @@ rosbag2_bagfile_information:
     trajectory: '{"preset": "y_sine"}'
     trajectory_duration_s: '24'
   duration:
-    nanoseconds: 4171613669
+    nanoseconds: 5210561442
   files:
   - duration:
-      nanoseconds: 4171613669
+      nanoseconds: 5210561442
     message_count: 6506
     path: y_sine_1s.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797136055971979825
+      nanoseconds_since_epoch: 1797589575023497500
   message_count: 6506
   relative_file_paths:
   - y_sine_1s.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797136055971979825
+    nanoseconds_since_epoch: 1797589575023497500
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1301
