@@ -10,7 +10,6 @@ topologies and by the launch files.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -283,20 +282,6 @@ class GraphPlan:
     def processes(self) -> tuple[str, ...]:
         """The processes to start, in order: every node not hosted, then the loop host."""
         return (*(k for k in self.nodes if k not in self.hosted), *self.hosts)
-
-    def to_json(self) -> str:
-        """The plan as JSON (read by :mod:`positioner_bringup.composed_node`)."""
-        return json.dumps(
-            {
-                'nodes': list(self.nodes),
-                'parameters': {k: dict(v) for k, v in self.parameters.items()},
-                'params_files': {k: [str(p) for p in self.params_files(k)] for k in self.nodes},
-                'duration_s': self.duration_s,
-                'clock': self.clock,
-                'stage_node': self.stage_node,
-            },
-            indent=1,
-        )
 
 
 def plan_graph(
