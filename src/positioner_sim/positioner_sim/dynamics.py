@@ -31,7 +31,8 @@ rather than copied from the linear model):
 * external wrench disturbances: rows ``(t_start, f_hz, phase, w0..w5)``; a row adds
   ``w sin(2 pi f (t - t_start) + phase)`` (or ``w`` when ``f == 0``) for ``t >= t_start``.
 * the lab plant (:mod:`positioner_sim.lab`): floor vibration as the base acceleration of the
-  stator frame, ``-M a_b(t)`` at the centre of mass (interpolated from a table of samples); a
+  stator frame, ``-a_b(t)`` added to the platen's (the force ``-M a_b`` at the centre of mass;
+  interpolated from a table of samples, in :func:`step`); a
   per-coil gain factor on the currents (force ripple, thermal drift of k_u); the viscous
   damping scaled by ``par[P_DAMP_SCALE]`` (thermal drift of the fluid). The ideal plant has an
   empty table and factors of exactly 1.
@@ -64,13 +65,13 @@ ACT_COLS = 14
 # Columns of the disturbance table ``dist``.
 D_START, D_FREQ, D_PHASE, D_WRENCH = 0, 1, 2, 3
 DIST_COLS = 9
-# Layout of the lab settings vector ``env`` (positioner_sim.lab.LabModel fills it).
+# Layout of the head of the lab plant's buffer ``env`` (positioner_sim.lab.LabModel): settings,
+# then counters and the row counts of the command queue, the draws and the vibration table
+# that follow the head in the same buffer.
 E_DELAY_PERIODS, E_DELAY_FRACTION, E_CURRENT_NOISE, E_RIPPLE = 0, 1, 2, 3
 E_KU_DRIFT, E_DAMP_DRIFT, E_DRIFT_TAU, E_VIB_RATE, E_VIB_FIRST = 4, 5, 6, 7, 8
-ENV_SIZE = 9
-NO_VIBRATION = np.zeros((0, 3))
-"""The vibration table of the ideal plant (and of the linearization): no rows, no force."""
-NO_ENV = np.zeros(ENV_SIZE)
+E_FIRST_PERIOD, E_QUEUE_HEAD, E_QUEUE_ROWS, E_DRAW_ROWS, E_VIB_ROWS = 9, 10, 11, 12, 13
+ENV_SIZE = 14
 
 
 @njit
@@ -252,10 +253,10 @@ def _disturbance(t: float, dist: FloatArray, wrench: FloatArray) -> None:
 
 
 @njit
-def vibration_into(
-    t: float, vib: FloatArray, env: FloatArray, mass: float, wrench: FloatArray
-) -> None:
-    """Add ``-mass a_b(t)``: the floor's base acceleration, seen in the stator frame.
+def vibration_into(t: float, vib: FloatArray, env: FloatArray, ds: FloatArray) -> None:
+    """Add ``-a_b(t)`` to the acceleration in ``ds``: the floor's, seen in the stator frame.
+
+    (The force ``-M a_b`` at the centre of mass, over the mass ``M``.)
 
     ``vib`` (rows, 3) holds ``a_b`` at the grid times ``g / env[E_VIB_RATE]`` for the grid
     indices ``g = env[E_VIB_FIRST] + row``; linear interpolation between them. The grid
@@ -267,7 +268,7 @@ def vibration_into(
     row = int(grid - env[E_VIB_FIRST])
     for i in range(3):
         low = vib[row, i]
-        wrench[i] -= mass * (low + frac * (vib[row + 1, i] - low))
+        ds[6 + i] -= low + frac * (vib[row + 1, i] - low)
 
 
 @njit
@@ -280,8 +281,6 @@ def _derivative(
     pads: FloatArray,
     par: FloatArray,
     dist: FloatArray,
-    vib: FloatArray,
-    env: FloatArray,
     ds: FloatArray,
     rot: FloatArray,
     wrench: FloatArray,
@@ -289,7 +288,6 @@ def _derivative(
 ) -> None:
     """:func:`derivative`; leaves the net wrench (:func:`net_wrench`) in ``wrench`` (6,).
 
-    ``vib``, ``env``: floor vibration table and the lab settings (:mod:`positioner_sim.lab`).
     Scratch: ``rot`` (3, 3), ``arm`` (3,). The force terms are called from here directly
     (one call level less per RK4 stage; see the Speed section of the package README).
     """
@@ -303,8 +301,6 @@ def _derivative(
     _damping(s, rot, cyl, par, wrench, arm)
     _stops(s, rot, pads, par, wrench, arm)
     _disturbance(t, dist, wrench)
-    if vib.shape[0]:
-        vibration_into(t, vib, env, par[P_MASS], wrench)
     p, q, r = s[9], s[10], s[11]
     # Euler-angle rates from the body angular velocity (ZYX convention).
     sx, cx = math.sin(psi), math.cos(psi)
@@ -340,9 +336,7 @@ def net_wrench(
 ) -> None:
     """Total force and torque about the centre of mass, stator frame, into ``wrench`` (6,)."""
     ds, rot = np.empty(s.shape[0]), np.empty((3, 3))
-    _derivative(
-        t, s, cur, act, cyl, pads, par, dist, NO_VIBRATION, NO_ENV, ds, rot, wrench, np.empty(3)
-    )
+    _derivative(t, s, cur, act, cyl, pads, par, dist, ds, rot, wrench, np.empty(3))
 
 
 @njit
@@ -359,22 +353,7 @@ def derivative(
 ) -> None:
     """``ds = d s / d t``: Newton, Euler's equations and the Euler-angle kinematics."""
     rot = np.empty((3, 3))
-    _derivative(
-        t,
-        s,
-        cur,
-        act,
-        cyl,
-        pads,
-        par,
-        dist,
-        NO_VIBRATION,
-        NO_ENV,
-        ds,
-        rot,
-        np.empty(6),
-        np.empty(3),
-    )
+    _derivative(t, s, cur, act, cyl, pads, par, dist, ds, rot, np.empty(6), np.empty(3))
 
 
 WORK_ROWS = 6
@@ -422,20 +401,25 @@ def step(
             gap = cur[c] - cmd[c]
             mean[c] = (cmd[c] + gap * tau * (1.0 - decay_h) / h) * gain[c]
             cur[c] = cmd[c] + gap * decay_h
-        _derivative(t, s, mean, act, cyl, pads, par, dist, vib, env, k1, rot, wrench, arm)
+        shaking = vib.shape[0] > 0  # the floor's acceleration, the same at any state
+        _derivative(t, s, mean, act, cyl, pads, par, dist, k1, rot, wrench, arm)
+        if shaking:
+            vibration_into(t, vib, env, k1)
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k1[i]
-        _derivative(
-            t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, vib, env, k2, rot, wrench, arm
-        )
+        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k2, rot, wrench, arm)
+        if shaking:
+            vibration_into(t + 0.5 * h, vib, env, k2)
         for i in range(n):
             tmp[i] = s[i] + 0.5 * h * k2[i]
-        _derivative(
-            t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, vib, env, k3, rot, wrench, arm
-        )
+        _derivative(t + 0.5 * h, tmp, mean, act, cyl, pads, par, dist, k3, rot, wrench, arm)
+        if shaking:
+            vibration_into(t + 0.5 * h, vib, env, k3)
         for i in range(n):
             tmp[i] = s[i] + h * k3[i]
-        _derivative(t + h, tmp, mean, act, cyl, pads, par, dist, vib, env, k4, rot, wrench, arm)
+        _derivative(t + h, tmp, mean, act, cyl, pads, par, dist, k4, rot, wrench, arm)
+        if shaking:
+            vibration_into(t + h, vib, env, k4)
         for i in range(n):
             s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 

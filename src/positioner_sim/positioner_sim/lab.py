@@ -38,7 +38,6 @@ from positioner_sim import dynamics as dyn
 from positioner_sim.config import SimConfig
 
 FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 VIBRATION_SAMPLES_PER_PERIOD = 2
 """Floor acceleration samples per sample period (2 kHz at 1 kHz: content <= 90 Hz)."""
@@ -121,33 +120,34 @@ class FloorVibration:
 
 
 class LabModel:
-    """The lab plant's state over one run from sample 0: settings, delay queue, draws.
+    """The lab plant's state over one run from sample 0, in one buffer for the kernel.
 
-    ``kernel_args`` are what :func:`actuate` takes after ``row``; :meth:`reserve` hands out
-    the row of a period's draws and prepares the vibration samples its periods need.
+    The buffer (:attr:`buffer`, float64) is the settings and counters head (``E_*`` of
+    :mod:`positioner_sim.dynamics`), then the command queue (rows, coils), the actuator draws
+    (rows, 16: current noise, force ripple) and the vibration samples (rows, 3) of the periods
+    :meth:`reserve` prepared: one kernel argument instead of six.
     """
 
     def __init__(self, config: SimConfig, start_currents: FloatArray) -> None:
         lab = config.lab
         self.profile = lab
-        self.period_s = config.period_s
         whole = math.floor(lab.actuation_delay_periods)
-        env = np.zeros(dyn.ENV_SIZE)
-        env[dyn.E_DELAY_PERIODS] = whole
-        env[dyn.E_DELAY_FRACTION] = lab.actuation_delay_periods - whole
-        env[dyn.E_CURRENT_NOISE] = lab.current_noise_rms_a
-        env[dyn.E_RIPPLE] = lab.force_ripple_fraction
-        env[dyn.E_KU_DRIFT] = lab.k_u_drift_fraction
-        env[dyn.E_DAMP_DRIFT] = lab.damping_drift_fraction
-        env[dyn.E_DRIFT_TAU] = lab.drift_time_constant_s
-        env[dyn.E_VIB_RATE] = VIBRATION_SAMPLES_PER_PERIOD * config.rate_hz
-        self.env = env
-        rows = whole + 2 if lab.actuation_delay_periods > 0.0 else 0
-        self.queue = np.ascontiguousarray(np.repeat(start_currents[None, :], rows, axis=0))
-        self.queue_head = np.zeros(1, dtype=np.int64)
+        head = np.zeros(dyn.ENV_SIZE)
+        head[dyn.E_DELAY_PERIODS] = whole
+        head[dyn.E_DELAY_FRACTION] = lab.actuation_delay_periods - whole
+        head[dyn.E_CURRENT_NOISE] = lab.current_noise_rms_a
+        head[dyn.E_RIPPLE] = lab.force_ripple_fraction
+        head[dyn.E_KU_DRIFT] = lab.k_u_drift_fraction
+        head[dyn.E_DAMP_DRIFT] = lab.damping_drift_fraction
+        head[dyn.E_DRIFT_TAU] = lab.drift_time_constant_s
+        head[dyn.E_VIB_RATE] = VIBRATION_SAMPLES_PER_PERIOD * config.rate_hz
+        queue_rows = whole + 2 if lab.actuation_delay_periods > 0.0 else 0
+        head[dyn.E_QUEUE_ROWS] = queue_rows
+        self.coils = len(start_currents)
+        queue = np.repeat(np.asarray(start_currents, dtype=np.float64)[None, :], queue_rows, 0)
         self.vibration = (
             FloorVibration(
-                config.seed, lab.floor_velocity_rms_m_s, lab.floor_band_hz, env[dyn.E_VIB_RATE]
+                config.seed, lab.floor_velocity_rms_m_s, lab.floor_band_hz, head[dyn.E_VIB_RATE]
             )
             if lab.floor_velocity_rms_m_s > 0.0
             else None
@@ -160,37 +160,54 @@ class LabModel:
             if noisy
             else None
         )
-        self._first = self._end = 0  # periods covered by the draws and samples
-        self.draws = np.zeros((0, 16))
-        self.vib = dyn.NO_VIBRATION
-        self.kernel_args = self._kernel_args()
+        self.end = 0
+        """Periods prepared: ``buffer[E_FIRST_PERIOD] .. end - 1``."""
+        self.buffer = self._pack(head, queue, np.zeros((0, 16)), np.zeros((0, 3)))
 
-    def _kernel_args(self) -> tuple[FloatArray, FloatArray, IntArray, FloatArray, FloatArray]:
-        return self.env, self.queue, self.queue_head, self.draws, self.vib
+    @staticmethod
+    def _pack(
+        head: FloatArray, queue: FloatArray, draws: FloatArray, vib: FloatArray
+    ) -> FloatArray:
+        head[dyn.E_DRAW_ROWS], head[dyn.E_VIB_ROWS] = len(draws), len(vib)
+        return np.concatenate([head, queue.ravel(), draws.ravel(), vib.ravel()])
 
-    def reserve(self, first_index: int, n: int) -> int:
-        """Row of period ``first_index``'s draws, prepared for periods ``.. first + n - 1``.
+    def _views(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        return (self.buffer[: dyn.ENV_SIZE], *views(self.buffer, self.coils))
 
-        Periods come in order; a refill may replace the buffers: take ``kernel_args`` after.
-        """
-        if first_index + n > self._end:
+    def reserve(self, first_index: int, n: int) -> None:
+        """Prepare periods ``first_index .. first_index + n - 1`` (they come in order)."""
+        if first_index + n > self.end:
             self._refill(first_index, n)
-        return first_index - self._first
 
     def _refill(self, first: int, n: int) -> None:
         end = first + max(n, DRAW_ROWS)
+        head, queue, draws, vib = (v.copy() for v in self._views())
         if self._stream is not None:
             new = np.empty((end - first, 16))
-            kept = self.draws[first - self._first :]
+            kept = draws[first - int(head[dyn.E_FIRST_PERIOD]) :]
             new[: len(kept)] = kept
             self._stream.standard_normal(out=new[len(kept) :])
-            self.draws = new
+            draws = new
         if self.vibration is not None:
             grid_first = first * VIBRATION_SAMPLES_PER_PERIOD - 1
-            self.vib = self.vibration.samples(grid_first, end * VIBRATION_SAMPLES_PER_PERIOD + 2)
-            self.env[dyn.E_VIB_FIRST] = grid_first
-        self._first, self._end = first, end
-        self.kernel_args = self._kernel_args()
+            vib = self.vibration.samples(grid_first, end * VIBRATION_SAMPLES_PER_PERIOD + 2)
+            head[dyn.E_VIB_FIRST] = grid_first
+        head[dyn.E_FIRST_PERIOD] = first
+        self.end = end
+        self.buffer = self._pack(head, queue, draws, vib)
+
+
+@njit
+def views(env: FloatArray, coils: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The command queue (rows, coils), draws (rows, 16), vibration (rows, 3) in ``env``."""
+    queue_rows = int(env[dyn.E_QUEUE_ROWS])
+    draw_rows, vib_rows = int(env[dyn.E_DRAW_ROWS]), int(env[dyn.E_VIB_ROWS])
+    at = dyn.ENV_SIZE
+    queue = env[at : at + queue_rows * coils].reshape((queue_rows, coils))
+    at += queue_rows * coils
+    draws = env[at : at + draw_rows * 16].reshape((draw_rows, 16))
+    at += draw_rows * 16
+    return queue, draws, env[at : at + vib_rows * 3].reshape((vib_rows, 3))
 
 
 @njit
@@ -201,12 +218,10 @@ def _drift(amplitude: float, t: float, tau: float) -> float:
 @njit
 def actuate(
     command: FloatArray,
-    t0: float,
+    index: int,
     dt: float,
-    row: int,
     env: FloatArray,
     queue: FloatArray,
-    queue_head: IntArray,
     draws: FloatArray,
     vib: FloatArray,
     tau: float,
@@ -227,22 +242,27 @@ def actuate(
     cmd: FloatArray,
     mean: FloatArray,
 ) -> None:
-    """One period from ``t0`` for the (limited) ``command`` of this sample, in place.
+    """Period ``index`` (from ``index dt``) for the (limited) ``command`` of its sample.
 
     Delays the command (module docstring), adds the current noise and sets the force factors
-    and the damping drift from ``row`` of the draws, then integrates
+    and the damping drift from the period's draws, then integrates
     (:func:`positioner_sim.dynamics.period`), in two pieces when the delay has a fraction of a
-    period. The ideal plant (no queue, no draws, no drift) integrates ``command`` as it is.
-    Scratch: ``held``, ``gain``, ``cmd``, ``mean`` (coils,).
+    period. ``env`` is :attr:`LabModel.buffer`, ``queue``, ``draws``, ``vib`` its
+    :func:`views`. The ideal plant (no queue, no draws, no drift)
+    integrates ``command`` as it is. Scratch: ``held``, ``gain``, ``cmd``, ``mean`` (coils,).
     """
     coils = command.shape[0]
+    t0 = index * dt
+    queue_rows, draw_rows = queue.shape[0], draws.shape[0]
+    row = index - int(env[dyn.E_FIRST_PERIOD])
     late, early = command, command
-    if queue.shape[0]:
-        rows, head = queue.shape[0], queue_head[0]
+    if queue_rows:
+        head = int(env[dyn.E_QUEUE_HEAD])
+        whole = int(env[dyn.E_DELAY_PERIODS])
         queue[head, :] = command
-        late = queue[(head - int(env[dyn.E_DELAY_PERIODS]) + rows) % rows]
-        early = queue[(head - int(env[dyn.E_DELAY_PERIODS]) - 1 + 2 * rows) % rows]
-        queue_head[0] = (head + 1) % rows
+        late = queue[(head - whole + queue_rows) % queue_rows]
+        early = queue[(head - whole - 1 + 2 * queue_rows) % queue_rows]
+        env[dyn.E_QUEUE_HEAD] = (head + 1) % queue_rows
     for c in range(coils):
         gain[c] = 1.0
     if env[dyn.E_KU_DRIFT] != 0.0:
@@ -251,7 +271,7 @@ def actuate(
             gain[c] = factor
     if env[dyn.E_DAMP_DRIFT] != 0.0:
         par[dyn.P_DAMP_SCALE] = _drift(env[dyn.E_DAMP_DRIFT], t0 + 0.5 * dt, env[dyn.E_DRIFT_TAU])
-    noisy = draws.shape[0] > 0
+    noisy = draw_rows > 0
     if noisy:
         for c in range(coils):
             gain[c] *= 1.0 + env[dyn.E_RIPPLE] * draws[row, coils + c]

@@ -32,8 +32,6 @@ FloatArray = npt.NDArray[np.float64]
 StatusArray = npt.NDArray[np.uint8]
 PlantArgs = tuple[float | FloatArray, ...]
 """``limit .. dist`` of :func:`advance`."""
-LabArgs = tuple[FloatArray, ...]
-"""``env .. vib`` of :func:`advance` (:attr:`positioner_sim.lab.LabModel.kernel_args`)."""
 BLOCK_ROWS = 256
 """Samples of ``step`` whose readings share one (read-only) block of memory."""
 
@@ -109,12 +107,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         pads: FloatArray,
         par: FloatArray,
         dist: FloatArray,
-        lab_row: int,
         env: FloatArray,
-        queue: FloatArray,
-        queue_head: IntArray,
-        draws: FloatArray,
-        vib: FloatArray,
         optics: FloatArray,
         settings: FloatArray,
         faults: FloatArray,
@@ -130,8 +123,8 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         Commands saturate at ``+-limit``; returns how many did, or -1 (nothing done) if one is not
         finite. Row ``j`` of ``poses``, ``rates`` (pose derivative), ``currents`` is the state
         after period ``j``; its readings go to row ``out_row + j`` of ``distance`` and ``status``,
-        drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`) and row
-        ``lab_row + j`` of the lab plant's (:func:`positioner_sim.lab.actuate`).
+        drawing on row ``row + j`` of the sensors' draws (:func:`sample_into`); ``env`` is the
+        lab plant's buffer (:func:`positioner_sim.lab.actuate`).
         """
         if sources == 0:  # never; references the digest, see above
             return -1
@@ -141,24 +134,23 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                 if not math.isfinite(raw[j, c]):
                     return -1
         work, rot = np.empty((dyn.WORK_ROWS, s.shape[0])), np.empty((3, 3))
-        held_cmd, cmd, mean = np.empty(coils), np.empty(coils), np.empty(coils)
-        applied, gain = np.empty(coils), np.empty(coils)
+        per_coil = np.empty((5, coils))  # one allocation for the per-coil scratch
+        held_cmd, cmd, mean = per_coil[0], per_coil[1], per_coil[2]
+        applied, gain = per_coil[3], per_coil[4]
         exact = np.empty(distance.shape[1])
+        queue, draws, vib = lab.views(env, coils)
         clipped = 0
         for j in range(n):
             for c in range(coils):
                 if abs(raw[j, c]) > limit:
                     clipped += 1
                 held_cmd[c] = min(max(raw[j, c], -limit), limit)
-            t0 = (first_index + j) * dt
             lab.actuate(
                 held_cmd,
-                t0,
+                first_index + j,
                 dt,
-                lab_row + j,
                 env,
                 queue,
-                queue_head,
                 draws,
                 vib,
                 tau,
@@ -333,7 +325,9 @@ class Simulator:
         out = self._block_row
         sensors = self._sensors
         row = sensors.reserve(1)
-        lab_row = self._lab.reserve(self._index, 1)
+        lab = self._lab
+        if self._index >= lab.end:
+            lab.reserve(self._index, 1)
         clipped = _ADVANCE(
             cmds.reshape(1, 8),
             self._index,
@@ -341,8 +335,7 @@ class Simulator:
             *self._scratch,
             out,
             *self._plant,
-            lab_row,
-            *self._lab.kernel_args,
+            lab.buffer,
             *sensors.kernel_args,
         )
         if clipped < 0:
@@ -368,7 +361,7 @@ class Simulator:
         distance, status = np.empty((n, 6)), np.empty((n, 6), dtype=np.uint8)
         sensors = self._sensors
         row = sensors.reserve(n)
-        lab_row = self._lab.reserve(self._index, n)
+        self._lab.reserve(self._index, n)
         clipped = _ADVANCE(
             cmds,
             self._index,
@@ -380,8 +373,7 @@ class Simulator:
             status,
             0,
             *self._plant,
-            lab_row,
-            *self._lab.kernel_args,
+            self._lab.buffer,
             *sensors.kernel_args,
         )
         if clipped < 0:
