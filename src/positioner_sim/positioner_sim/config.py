@@ -153,6 +153,10 @@ class PlantProfile:
         (a VC criterion curve), each of x, y, z, entering as base acceleration [m/s].
     floor_band_hz
         Centre frequencies of the first and last one-third-octave band of the criterion [Hz].
+    floor_coupling
+        Fraction of the floor's acceleration the platen feels relative to the stator [1]: 1 for
+        a platen coupled to the stator only by its actuators; a platen on a fluid that moves
+        with the stator and carries most of its weight follows it closely (docs/stage.md).
     current_noise_rms_a
         White noise of each coil's amplifier, per sample period, on its current [A RMS].
     force_ripple_fraction
@@ -167,6 +171,7 @@ class PlantProfile:
     actuation_delay_periods: float = 0.0
     floor_velocity_rms_m_s: float = 0.0
     floor_band_hz: tuple[float, float] = (1.0, 80.0)
+    floor_coupling: float = 1.0
     current_noise_rms_a: float = 0.0
     force_ripple_fraction: float = 0.0
     k_u_drift_fraction: float = 0.0
@@ -182,6 +187,7 @@ class PlantProfile:
                 f'floor_band_hz: need 0.1 <= first <= last <= 1000 Hz, got {(low, high)}'
             )
         object.__setattr__(self, 'floor_band_hz', (low, high))
+        _finite(self.floor_coupling, 'floor_coupling', 0.0, 2.0)
         _finite(self.current_noise_rms_a, 'current_noise_rms_a', 0.0, 0.1)
         _finite(self.force_ripple_fraction, 'force_ripple_fraction', 0.0, 0.2)
         _finite(self.k_u_drift_fraction, 'k_u_drift_fraction', -0.9, 1.0)
@@ -207,6 +213,7 @@ PROFILES: dict[str, PlantProfile] = {
         actuation_delay_periods=1.0,
         floor_velocity_rms_m_s=12.5e-6,
         floor_band_hz=(1.0, 80.0),
+        floor_coupling=0.05,
         current_noise_rms_a=0.2e-3,
         force_ripple_fraction=0.005,
         k_u_drift_fraction=-0.002,
@@ -218,6 +225,7 @@ PROFILES: dict[str, PlantProfile] = {
 PROFILE_OVERRIDES = (
     'actuation_delay_s',
     'floor_velocity_rms_m_s',
+    'floor_coupling',
     'current_noise_rms_a',
     'force_ripple_fraction',
     'k_u_drift_fraction',
@@ -268,8 +276,8 @@ class SimConfig:
     plant_profile
         ``'lab'`` (delay, floor vibration, actuator noise, thermal drift) or ``'ideal'`` (none
         of them); see :data:`PROFILES` and :attr:`lab`.
-    actuation_delay_s, floor_velocity_rms_m_s, current_noise_rms_a, force_ripple_fraction,
-    k_u_drift_fraction, damping_drift_fraction, drift_time_constant_s
+    actuation_delay_s, floor_velocity_rms_m_s, floor_coupling, current_noise_rms_a,
+    force_ripple_fraction, k_u_drift_fraction, damping_drift_fraction, drift_time_constant_s
         Overrides of single profile values (:class:`PlantProfile`; the delay in seconds);
         ``None`` keeps the profile's.
     """
@@ -294,6 +302,7 @@ class SimConfig:
     plant_profile: str = DEFAULT_PLANT_PROFILE
     actuation_delay_s: float | None = None
     floor_velocity_rms_m_s: float | None = None
+    floor_coupling: float | None = None
     current_noise_rms_a: float | None = None
     force_ripple_fraction: float | None = None
     k_u_drift_fraction: float | None = None

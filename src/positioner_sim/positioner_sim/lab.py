@@ -10,8 +10,10 @@ What each effect is, its value in the ``lab`` profile and why: docs/stage.md, "T
   (:func:`actuate`).
 * **Floor vibration**: the stator stands on a floor whose velocity has, in every
   one-third-octave band of the criterion, the same RMS (a VC curve). The plant's state is
-  relative to the stator, which accelerates with ``a_b``: the platen feels ``-M a_b`` at its
-  centre of mass (:func:`positioner_sim.dynamics.vibration_into`). ``a_b`` is synthesised
+  relative to the stator, which accelerates with ``a_b``: the platen feels ``-c M a_b`` at its
+  centre of mass (:func:`positioner_sim.dynamics.vibration_into`), ``c`` the profile's
+  ``floor_coupling`` (1 without the fluid; the fluid moving with the stator carries the platen
+  along with all but a few percent of ``a_b``, docs/stage.md). ``a_b`` is synthesised
   (:class:`FloorVibration`) block by block from the seed by inverse FFT of the target spectrum
   with random Gaussian coefficients, the blocks overlapped by half with a sine window (the
   squares of the two windows add up to one, so the sum is stationary with the target PSD).
@@ -190,7 +192,8 @@ class LabModel:
             draws = new
         if self.vibration is not None:
             grid_first = first * VIBRATION_SAMPLES_PER_PERIOD - 1
-            vib = self.vibration.samples(grid_first, end * VIBRATION_SAMPLES_PER_PERIOD + 2)
+            grid_end = end * VIBRATION_SAMPLES_PER_PERIOD + 2
+            vib = self.profile.floor_coupling * self.vibration.samples(grid_first, grid_end)
             head[dyn.E_VIB_FIRST] = grid_first
         head[dyn.E_FIRST_PERIOD] = first
         self.end = end

@@ -57,6 +57,14 @@ PROFILE_PARAMETERS: tuple[ParameterSpec, ...] = (
         1e-3,
     ),
     ParameterSpec(
+        'floor_coupling',
+        PROFILE_DEFAULT,
+        "fraction of the floor's acceleration the platen feels relative to the stator (1 = no "
+        "fluid) [1]; -1 = the profile's",
+        -1.0,
+        2.0,
+    ),
+    ParameterSpec(
         'current_noise_rms_a',
         PROFILE_DEFAULT,
         "coil current noise per sample period [A RMS]; -1 = the profile's",

@@ -199,19 +199,22 @@ def test_the_floor_vibration_samples_depend_on_the_grid_index_only() -> None:
     np.testing.assert_array_equal(one, np.vstack(pieces))
 
 
-@pytest.mark.parametrize('seed', [5, 6])
-def test_the_platen_feels_the_floor_acceleration_times_its_mass(
-    stage: Stage, hover_currents: FloatArray, seed: int
+@pytest.mark.parametrize(('seed', 'coupling'), [(5, 1.0), (6, 1.0), (5, 0.05)])
+def test_the_platen_feels_the_coupled_floor_acceleration_times_its_mass(
+    stage: Stage, hover_currents: FloatArray, seed: int, coupling: float
 ) -> None:
     """Over one period the fluid's damping takes < 0.3 % of the velocity the floor gives."""
     start = {'initial_pose': stage.operating_pose, 'initial_currents': hover_currents}
-    shaken = Simulator(stage, _lab(seed=seed, floor_velocity_rms_m_s=50e-6, **start))
+    shaken = Simulator(
+        stage,
+        _lab(seed=seed, floor_velocity_rms_m_s=50e-6, floor_coupling=coupling, **start),
+    )
     still = Simulator(stage, _lab(seed=seed, **start))
     cmds = hover_currents[None, :]
     dv = shaken.run(cmds).true_velocity[-1, :3] - still.run(cmds).true_velocity[-1, :3]
     floor = FloorVibration(seed, 50e-6, (1.0, 80.0), 2000.0).samples(0, 3)
     base_dv = np.trapezoid(floor, dx=0.5e-3, axis=0)  # the floor's velocity change
-    np.testing.assert_allclose(dv, -base_dv, rtol=0.01)
+    np.testing.assert_allclose(dv, -coupling * base_dv, rtol=0.01)
 
 
 @pytest.mark.parametrize('noise_a', [0.2e-3, 2e-3])
