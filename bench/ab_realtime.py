@@ -5,10 +5,12 @@
 this checkout, alternately, and prints one JSON line per run. ``BEFORE`` is either a tree (a
 ``git worktree`` of the older commit, whose node packages are put first on ``PYTHONPATH``) or
 ``env:NAME=VALUE`` (this checkout with that environment variable, e.g.
-``env:POSITIONER_INTRA_PROCESS=0`` for the composed nodes over DDS instead of in-process).
-Same machine, same minute: the ratio is meaningful even while other load comes and goes
-(compare ``load``). ``cpu_us_per_cycle`` is the child process' CPU (every thread, Fast DDS'
-included), ``thread_cpu_us_per_cycle`` the loop thread's alone.
+``env:PYTHONOPTIMIZE=1``). ``composed`` rows run the loop host (its own figures,
+:mod:`bench.realtime_loop_host`), ``processes`` rows the instrumented sim beside the
+estimator and controller processes. Same machine, same minute: the ratio is meaningful even
+while other load comes and goes (compare ``load``). ``cpu_us_per_cycle`` is the sim's or the
+loop host's process CPU (every thread, Fast DDS' included), ``thread_cpu_us_per_cycle`` the
+sim's loop thread alone (none for the loop host).
 """
 
 from __future__ import annotations
@@ -64,13 +66,13 @@ def run_row(before: str | None, row: str, duration_s: float) -> dict[str, Any]:
         'latency_ms_p50': round(r['latency_ms_p50'], 3),
         'latency_ms_p99': round(r['latency_ms_p99'], 3),
         'x_realtime': round(r['sim_s'] / r['loop_s'], 2),
-        'cpu_us_per_cycle': round(r['cpu_us_per_cycle']),
+        'cpu_us_per_cycle': round(r['cpu_us_per_cycle'], 1),
         'thread_cpu_us_per_cycle': round(r['thread_cpu_us_per_cycle'])
         if 'thread_cpu_us_per_cycle' in r
         else None,
-        'overruns': r['stats']['overruns'],
-        'lateness_ms_p99': round(r['lateness_ms_p99'], 3),
-        'intra_process': r.get('intra_process'),
+        'overruns': r['stats'].get('overruns'),
+        'lateness_ms_p99': round(r['lateness_ms_p99'], 3) if 'lateness_ms_p99' in r else None,
+        'loop_host': bool(r.get('loop_host')),
         'load': round(r['loadavg'], 2),
     }
 

@@ -1,15 +1,15 @@
-"""Real-time loop: rate, missed cycles and sample -> command latency, composed and 3 processes.
+"""Real-time loop: rate, missed cycles and sample -> command latency, loop host and 3 processes.
 
 ``run()`` returns rows ``{'name', 'value', 'unit', 'target', 'note'}`` (``python -m bench
-realtime``). Every measurement runs in fresh child processes (``python -m
-bench.bench_realtime --child ...``) on Fast DDS with a private ``ROS_DOMAIN_ID``:
+realtime``). Every measurement runs in fresh child processes on Fast DDS with a private
+``ROS_DOMAIN_ID``:
 
-* composed: ``SimNode`` + ``PoseEstimatorNode`` + ``ControllerNode`` on ONE EventsExecutor in
-  one process, attached to one ``positioner_bringup.intra_process_node.IntraProcess`` as the
-  composed runner does (in-process delivery; ``POSITIONER_INTRA_PROCESS=0`` for all over DDS),
-  the simulator's own loop (realtime absolute schedule, or lockstep) driving it;
-* processes: the instrumented sim in one child, ``pose_estimator`` and ``controller`` as the
-  installed executables.
+* loop host (``topology='composed'``): the ``loop`` executable with the plan's params files
+  (:mod:`bench.realtime_loop_host`; its own figures). Its real-time rows at normal and
+  SCHED_FIFO scheduling are those of ``python -m bench loop_host`` (from the bag, beside the 3
+  processes); this bench keeps the sim ``spin_wait`` and the lockstep rows;
+* processes: the instrumented sim (``python -m bench.bench_realtime --child ...``) in one child,
+  ``pose_estimator`` and ``controller`` as the installed executables.
 
 The sim is instrumented by subclassing (``TimedSim``): the monotonic time just before sample
 ``k`` is published and the time the first command answering ``k`` arrives in the sim, both on
@@ -35,7 +35,15 @@ from typing import Any
 import numpy as np
 
 from bench.machine import measure_vcpu_gaps, steal_ms, steal_since
-from bench.realtime_rows import compute_rows, lockstep_row, realtime_rows, vcpu_gaps_row
+from bench.realtime_loop_host import measure_loop_host
+from bench.realtime_rows import (
+    compute_rows,
+    lockstep_row,
+    loop_host_lockstep_row,
+    loop_host_rows,
+    realtime_rows,
+    vcpu_gaps_row,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 REALTIME_S = float(os.environ.get('BENCH_REALTIME_S', '10'))
@@ -47,7 +55,7 @@ ONE_CPU = str(max(os.sched_getaffinity(0)))
 
 
 # --------------------------------------------------------------------------- child side
-def _sim_overrides(
+def _sim_params(
     mode: str,
     rate_hz: float,
     duration_s: float,
@@ -55,43 +63,31 @@ def _sim_overrides(
     spin_wait: bool = False,
     cpus: str = '',
     dds_priority: int = 0,
-) -> list[Any]:
+) -> dict[str, Any]:
     """The sim's parameters; with ``spin_wait`` its loop thread keeps normal scheduling (a
     spinning SCHED_FIFO thread would starve its CPU; the sim refuses the two together)."""
-    from rclpy.parameter import Parameter
-
     from positioner_description import load_stage
     from positioner_sim import equilibrium_currents
 
     stage = load_stage()
-    hover = [float(c) for c in equilibrium_currents(stage)]
-    return [
-        Parameter('clock_mode', value=mode),
-        Parameter('rate_hz', value=float(rate_hz)),
-        Parameter('duration_s', value=float(duration_s)),
-        Parameter('initial_pose', value=[float(v) for v in stage.operating_pose]),
-        Parameter('initial_currents', value=hover),
-        Parameter('seed', value=1),
-        Parameter('realtime_priority', value=0 if spin_wait else priority),
-        Parameter('spin_wait', value=spin_wait),
-        Parameter('cpu_affinity', value=cpus),
-        Parameter('dds_priority', value=dds_priority),
-    ]
-
-
-def _node_overrides(
-    mode: str, rate_hz: float, priority: int, cpus: str = '', dds_priority: int = 0
-) -> list[Any]:
-    from rclpy.parameter import Parameter
-
-    params = _node_params(mode, rate_hz, priority, cpus, dds_priority)
-    return [Parameter(k, value=v) for k, v in params.items()]
+    return {
+        'clock_mode': mode,
+        'rate_hz': float(rate_hz),
+        'duration_s': float(duration_s),
+        'initial_pose': [float(v) for v in stage.operating_pose],
+        'initial_currents': [float(c) for c in equilibrium_currents(stage)],
+        'seed': 1,
+        'realtime_priority': 0 if spin_wait else priority,
+        'spin_wait': spin_wait,
+        'cpu_affinity': cpus,
+        'dds_priority': dds_priority,
+    }
 
 
 def _node_params(
     mode: str, rate_hz: float, priority: int, cpus: str = '', dds_priority: int = 0
 ) -> dict[str, Any]:
-    """Estimator and controller parameters of a measurement (in-process or processes)."""
+    """Estimator and controller parameters of a measurement (loop host or processes)."""
     return {
         'dt_s': 1.0 / rate_hz,
         'use_sim_time': mode == 'lockstep',
@@ -164,7 +160,6 @@ def child_sim(
     mode: str,
     rate_hz: float,
     duration_s: float,
-    composed: bool,
     out: Path,
     profile: Path | None = None,
     priority: int = 0,
@@ -172,16 +167,16 @@ def child_sim(
     cpus: str = '',
     dds_priority: int = 0,
 ) -> None:
-    """Run the instrumented sim (plus estimator + controller if ``composed``); write JSON.
+    """Run the instrumented sim; write its summary as JSON.
 
-    As the composed runner does, the process is pinned to its nodes' ``cpu_affinity``
-    (``affinity_of_nodes``) and the loop thread takes the highest ``realtime_priority`` of its
-    nodes (``apply_highest_priority``), its Fast DDS threads the highest ``dds_priority``.
+    The process is pinned to the sim's ``cpu_affinity`` (``affinity_of_nodes``), the loop
+    thread takes its ``realtime_priority`` (``apply_highest_priority``), its Fast DDS threads
+    its ``dds_priority``.
     """
     import rclpy
     from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
 
-    from positioner_bringup.intra_process_node import from_env
     from positioner_runtime.affinity import apply_process_affinity
     from positioner_runtime.executor_node import (
         affinity_of_nodes,
@@ -194,27 +189,13 @@ def child_sim(
     rclpy.init(args=[])
     executor = EventsExecutor()
     nodes: list[Any] = []
-    # created before the nodes (it hooks Publisher.publish), attached before anything is published
-    intra = from_env() if composed else None
     try:
         capacity = int(duration_s * rate_hz) + 100
+        params = _sim_params(mode, rate_hz, duration_s, priority, spin_wait, cpus, dds_priority)
         sim = _timed_sim_class()(
-            capacity,
-            parameter_overrides=_sim_overrides(
-                mode, rate_hz, duration_s, priority, spin_wait, cpus, dds_priority
-            ),
+            capacity, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
         )
         nodes.append(sim)
-        if composed:
-            from positioner_control.controller_node import ControllerNode
-            from positioner_control.pose_estimator_node import PoseEstimatorNode
-
-            overrides = _node_overrides(mode, rate_hz, priority, cpus, dds_priority)
-            nodes.append(PoseEstimatorNode(parameter_overrides=overrides))
-            nodes.append(ControllerNode(parameter_overrides=overrides))
-            if intra is not None:  # what positioner_bringup.composed_node does
-                for node in nodes:
-                    intra.add_node(node)
         for node in nodes:
             executor.add_node(node)
         loop = run_lockstep if mode == 'lockstep' else run_realtime
@@ -238,7 +219,6 @@ def child_sim(
             (time.thread_time() - thread0) / summary['samples'] * 1e6
         )
         summary['loadavg'] = os.getloadavg()[0]
-        summary['intra_process'] = intra is not None
         summary['priority'] = priority
         summary['dds_priority'] = dds_priority
         summary['priority_refused'] = refused
@@ -263,6 +243,19 @@ def _env() -> dict[str, str]:
     }
 
 
+def _refused(pid: int, fifo: bool, cpus: str) -> str:
+    """What /proc shows process ``pid`` was not given: SCHED_FIFO threads (``fifo``), every
+    thread on ``cpus`` alone; '' when it has all it asked for."""
+    from positioner_runtime.affinity import parse_cpu_list, thread_affinities
+    from positioner_runtime.scheduling import fifo_threads
+
+    if fifo and not fifo_threads(pid):
+        return 'not under SCHED_FIFO: loop'
+    if cpus and set(thread_affinities(pid).values()) != {parse_cpu_list(cpus)}:
+        return f'not on CPU {cpus} alone: loop'
+    return ''
+
+
 def measure(
     mode: str,
     rate_hz: float,
@@ -273,7 +266,8 @@ def measure(
     cpus: str = '',
     dds_priority: int = 0,
 ) -> dict[str, Any]:
-    """One measurement in child processes; the sim's summary dict (see ``_summary``).
+    """One measurement in child processes; the sim's summary dict (see ``_summary``), or with
+    ``topology='composed'`` the loop host's (:func:`bench.realtime_loop_host.measure_loop_host`).
 
     ``priority``: the ``realtime_priority`` (SCHED_FIFO) of every node of the measurement; a
     refusal by the OS (of the sim or of another process) is in ``priority_refused``.
@@ -285,10 +279,19 @@ def measure(
     from positioner_runtime.affinity import parse_cpu_list, thread_affinities
     from positioner_runtime.scheduling import fifo_threads
 
+    env = _env()
+    params = _node_params(mode, rate_hz, priority, cpus, dds_priority)
+    if topology == 'composed':
+        sim = _sim_params(mode, rate_hz, duration_s, priority, spin_wait, cpus, dds_priority)
+
+        def check(pid: int) -> str:
+            return _refused(pid, priority > 0 or dds_priority > 0, cpus)
+
+        result = measure_loop_host(mode, rate_hz, duration_s, env, sim, params, check)
+        options = {'priority': priority, 'spin_wait': spin_wait, 'cpus': cpus}
+        return {**result, **options, 'dds_priority': dds_priority}
     log_dir = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
     out = log_dir / 'summary.json'
-    env = _env()
-    composed = topology == 'composed'
     command = [
         sys.executable,
         '-m',
@@ -304,23 +307,16 @@ def measure(
         '--priority',
         str(priority),
     ]
-    if composed:
-        command.append('--composed')
     if spin_wait:
         command.append('--spin-wait')
     if cpus:
         command += ['--cpus', cpus]
     if dds_priority:
         command += ['--dds-priority', str(dds_priority)]
-    params = _node_params(mode, rate_hz, priority, cpus, dds_priority)
-    others = (
-        []
-        if composed
-        else [
-            NodeProcess('positioner_control', name, parameters=params, log_dir=log_dir, env=env)
-            for name in ('controller', 'pose_estimator')
-        ]
-    )
+    others = [
+        NodeProcess('positioner_control', name, parameters=params, log_dir=log_dir, env=env)
+        for name in ('controller', 'pose_estimator')
+    ]
     sim = NodeProcess('bench', 'timed_sim', command=command, log_dir=log_dir, env=env)
     timeout = 60.0 + (duration_s * 5 if mode == 'lockstep' else duration_s * 2)
     unprioritized: list[str] = []
@@ -375,14 +371,11 @@ def run() -> list[dict[str, Any]]:
     rows = compute_rows()
     rows.append(vcpu_gaps_row(measure_vcpu_gaps([int(ONE_CPU)], REALTIME_S)))
     rows.append(vcpu_gaps_row(measure_vcpu_gaps(sorted(os.sched_getaffinity(0)), REALTIME_S)))
-    r = measure('realtime', 1000.0, REALTIME_S, 'composed')
-    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5')
-    fifo = f', SCHED_FIFO {FIFO_PRIORITY}'
-    r = measure('realtime', 1000.0, REALTIME_S, 'composed', FIFO_PRIORITY)
-    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', fifo)
+    # the loop host at normal and SCHED_FIFO scheduling: python -m bench loop_host
     spin = ', sim spin_wait'
     r = measure('realtime', 1000.0, REALTIME_S, 'composed', spin_wait=True)
-    rows += realtime_rows('composed', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', spin)
+    rows += loop_host_rows('loop host', r, 1000.0, '<= 0.1 %', 'p99 <= 0.5', spin)
+    fifo = f', SCHED_FIFO {FIFO_PRIORITY}'
     r = measure('realtime', 500.0, REALTIME_S, 'processes')
     rows += realtime_rows('3 processes', r, 500.0, '0', 'p99 < 2 (one period)')
     one_cpu = f', one CPU ({ONE_CPU})'
@@ -401,9 +394,8 @@ def run() -> list[dict[str, Any]]:
     rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort', one_cpu)
     r = _tuned('realtime', 1000.0)
     rows += realtime_rows('3 processes', r, 1000.0, 'best effort', 'best effort', tuned)
-    rows.append(
-        lockstep_row('composed', measure('lockstep', 1000.0, LOCKSTEP_S, 'composed'), '>= 10')
-    )
+    r = measure('lockstep', 1000.0, LOCKSTEP_S, 'composed')
+    rows.append(loop_host_lockstep_row('loop host', r, '>= 10'))
     rows.append(
         lockstep_row('3 processes', measure('lockstep', 1000.0, LOCKSTEP_S, 'processes'), '>= 1')
     )
@@ -415,7 +407,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--child', choices=('realtime', 'lockstep'))
     parser.add_argument('--rate', type=float, default=1000.0)
     parser.add_argument('--duration', type=float, default=REALTIME_S)
-    parser.add_argument('--composed', action='store_true')
     parser.add_argument('--out', type=Path)
     parser.add_argument('--priority', type=int, default=0, help='realtime_priority of all nodes')
     parser.add_argument('--spin-wait', action='store_true', help='the sim busy-waits (spin_wait)')
@@ -434,7 +425,6 @@ def main(argv: list[str] | None = None) -> int:
             args.child,
             args.rate,
             args.duration,
-            args.composed,
             args.out,
             args.profile,
             args.priority,

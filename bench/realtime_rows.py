@@ -1,5 +1,6 @@
-"""Rows of ``python -m bench realtime``: the measurements of :mod:`bench.bench_realtime` as table
-rows (``{'name', 'value', 'unit', 'target', 'note'}``), and the in-process compute row."""
+"""Rows of ``python -m bench realtime``: the measurements of :mod:`bench.bench_realtime` and
+:mod:`bench.realtime_loop_host` as table rows (``{'name', 'value', 'unit', 'target', 'note'}``),
+and the in-process compute row."""
 
 from __future__ import annotations
 
@@ -9,10 +10,6 @@ from typing import Any
 import numpy as np
 
 COMPUTE_SAMPLES = 5000
-
-
-def _delivery(r: dict[str, Any]) -> str:
-    return '; in-process delivery' if r.get('intra_process') else ''
 
 
 def _loop_options(r: dict[str, Any]) -> str:
@@ -60,12 +57,6 @@ def vcpu_gaps_row(r: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _by_construction(r: dict[str, Any]) -> str:
-    if not r.get('intra_process'):
-        return ''
-    return ' (0 by construction in-process: the command is in when the publish returns)'
-
-
 def _refusal(r: dict[str, Any]) -> str:
     """Why the measurement did not run as asked ('' when it did)."""
     if r.get('cpus_refused'):
@@ -109,7 +100,7 @@ def realtime_rows(
             f'lateness p99 {r["lateness_ms_p99"]:.3f} ms, max '
             f'{r["lateness_ms_max"]:.2f} ms, overruns {r["stats"]["overruns"]}; sim '
             f'process CPU {r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread '
-            f'{r["thread_cpu_us_per_cycle"]:.0f}){_delivery(r)}, load avg '
+            f'{r["thread_cpu_us_per_cycle"]:.0f}), load avg '
             f'{r["loadavg"]:.1f}{_loop_options(r)}{_steal(r)}',
         },
         {
@@ -119,7 +110,7 @@ def realtime_rows(
             'target': lost_target,
             'note': f'a cycle is missed when its command came after the next sample or the '
             f'next sample was taken > 1 period late: {r["late_commands"]} commands late '
-            f'({r["unanswered"]} never arrived){_by_construction(r)}, {r["late_samples"]} '
+            f'({r["unanswered"]} never arrived), {r["late_samples"]} '
             f'samples late ({late_pct:.2f} %); sim stats {r["stats"]}',
         },
         {
@@ -143,7 +134,74 @@ def lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
         f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; '
         f'timeouts {r["stats"]["timeouts"]}; sim process CPU '
         f'{r["cpu_us_per_cycle"]:.0f} us/cycle (loop thread {r["thread_cpu_us_per_cycle"]:.0f})'
-        f'{_delivery(r)}, load avg {r["loadavg"]:.1f}',
+        f', load avg {r["loadavg"]:.1f}',
+    }
+
+
+def loop_host_rows(
+    label: str,
+    r: dict[str, Any],
+    rate_hz: float,
+    lost_target: str,
+    latency_target: str,
+    suffix: str = '',
+) -> list[dict[str, Any]]:
+    """Rate, late samples and read -> write latency of the loop host (its own figures); one
+    row saying so when /proc showed it without the priority or CPUs it asked for."""
+    label = f'{label} {rate_hz:.0f} Hz{suffix}'
+    if r.get('refused'):
+        return [
+            {
+                'name': f'{label}: missed cycles',
+                'value': 'refused',
+                'unit': '',
+                'target': lost_target,
+                'note': f'not measured as asked: {r["refused"]}',
+            }
+        ]
+    missed_pct = 100.0 * r['missed'] / max(r['samples'], 1)
+    return [
+        {
+            'name': f'{label}: achieved sample rate',
+            'value': r['rate_hz'],
+            'unit': 'Hz',
+            'target': f'>= {rate_hz - 1:.0f}',
+            'note': f'{r["samples"]} samples in {r["loop_s"]:.1f} s (the loop done line '
+            f'of the host); absolute schedule; sim stats {r["stats"]}; host process CPU '
+            f'{r["cpu_us_per_cycle"]:.0f} us/cycle, load avg {r["loadavg"]:.1f}'
+            f'{_loop_options(r)}',
+        },
+        {
+            'name': f'{label}: missed cycles',
+            'value': missed_pct,
+            'unit': '%',
+            'target': lost_target,
+            'note': f'a cycle is missed when its command was written more than one period '
+            f'after the sample was due (LoopStats of the host): {r["missed"]} of '
+            f'{r["samples"]}',
+        },
+        {
+            'name': f'{label}: sample -> command latency p50 / p99',
+            'value': f'{r["latency_ms_p50"]:.3f} / {r["latency_ms_p99"]:.3f}',
+            'unit': 'ms',
+            'target': latency_target,
+            'note': f'read -> write in the loop thread (no topic between the cores); max '
+            f'{r["latency_ms_max"]:.2f} ms',
+        },
+    ]
+
+
+def loop_host_lockstep_row(label: str, r: dict[str, Any], target: str) -> dict[str, Any]:
+    """Sim seconds per wall second of the loop host in lockstep (no setpoint awaited)."""
+    return {
+        'name': f'lockstep {label}: sim s per wall s',
+        'value': r['sim_s'] / r['loop_s'],
+        'unit': 'x realtime',
+        'target': target,
+        'note': f'{r["sim_s"]:.1f} sim s in {r["loop_s"]:.2f} s wall ({r["rate_hz"]:.0f} '
+        f'samples/s, loop done line of the host); read -> write p50 '
+        f'{r["latency_ms_p50"]:.3f} ms, p99 {r["latency_ms_p99"]:.3f} ms; load avg '
+        f'{r["loadavg"]:.1f}',
     }
 
 
