@@ -15,7 +15,6 @@ CONSOLE_SCRIPTS = [
     'smoke_listener = positioner_bringup.smoke_node:listener_main',
     'recorder = positioner_bringup.recorder_node:main',
     'player = positioner_bringup.player_node:main',
-    'composed = positioner_bringup.composed_node:main',
     'loop = positioner_bringup.loop_node:main',
 ]
 

@@ -18,14 +18,13 @@ realtime, with a commands publisher matched, it spins only until the command ans
 sample has arrived and then sleeps (``time.sleep``) to the next deadline: one wake-up fewer per
 cycle than spinning to the deadline, and a sleep costs less CPU than the executor's timed wait
 (docs/realtime.md). Anything else arriving meanwhile (setpoints, service calls) is handled at
-the start of the next cycle, at most one period later. Composed with in-process delivery
-(positioner_bringup.intra_process_node) the command and the setpoints are already in when
-``publish`` returns, so neither loop waits in the executor: both call ``serve`` (a drain of
-the executor's queue every ``SERVE_PERIOD_S``) for timers, services and outside messages. The wait
-predicates are checked before any spin, so an answer that is already in costs no wait.
-``/positioner/sim/true_state`` is only
-published while it has a subscriber (re-checked every ``GRAPH_CHECK_PERIOD_S`` of wall time and
-when the loop starts).
+the start of the next cycle, at most one period later: once the answer is in, both loops call
+``serve`` (a drain of the executor's queue every ``SERVE_PERIOD_S``) for timers, services and
+outside messages. The wait predicates are checked before any spin, so an answer that is
+already in costs no wait. Hosted by the loop host (``positioner_bringup.loop_node``), the node
+runs none of these loops: the host steps the simulator and calls the controller itself.
+``/positioner/sim/true_state`` is only published while it has a subscriber (re-checked every
+``GRAPH_CHECK_PERIOD_S`` of wall time and when the loop starts).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""Composed topology: the one shared thread runs at the highest realtime_priority asked for,
-and the process is pinned to every CPU a node asks for."""
+"""Several nodes in one process (the loop host): the one shared thread runs at the highest
+realtime_priority asked for, and the process is pinned to every CPU a node asks for."""
 
 from __future__ import annotations
 
@@ -35,18 +35,18 @@ def nodes() -> Iterator[list[Node]]:
         rclpy.try_shutdown()
 
 
-def test_the_calling_thread_gets_the_highest_priority_of_the_composed_nodes(
+def test_the_calling_thread_gets_the_highest_priority_of_the_process_nodes(
     nodes: list[Node],
 ) -> None:
     main_policy = os.sched_getscheduler(0)
     seen: dict[str, object] = {}
 
-    def composed_thread() -> None:
+    def shared_thread() -> None:
         seen['reason'] = apply_highest_priority(nodes)
         seen['policy'] = os.sched_getscheduler(0)
         seen['priority'] = os.sched_getparam(0).sched_priority
 
-    thread = threading.Thread(target=composed_thread)
+    thread = threading.Thread(target=shared_thread)
     thread.start()
     thread.join()
     if seen['reason'] is None:  # permitted (this container allows SCHED_FIFO)
@@ -56,20 +56,20 @@ def test_the_calling_thread_gets_the_highest_priority_of_the_composed_nodes(
     assert os.sched_getscheduler(0) == main_policy
 
 
-def test_no_priority_is_applied_when_every_composed_node_asks_for_0(nodes: list[Node]) -> None:
+def test_no_priority_is_applied_when_every_node_asks_for_0(nodes: list[Node]) -> None:
     seen: dict[str, object] = {}
 
-    def composed_thread() -> None:
+    def shared_thread() -> None:
         seen['reason'] = apply_highest_priority(nodes[2:])
         seen['policy'] = os.sched_getscheduler(0)
 
-    thread = threading.Thread(target=composed_thread)
+    thread = threading.Thread(target=shared_thread)
     thread.start()
     thread.join()
     assert seen == {'reason': None, 'policy': os.SCHED_OTHER}
 
 
-def test_the_composed_process_is_pinned_to_every_cpu_any_node_names() -> None:
+def test_the_process_is_pinned_to_every_cpu_any_of_its_nodes_names() -> None:
     rclpy.init()
     made: list[Node] = []
     try:
