@@ -44,7 +44,7 @@ def default_topology(clock: str, stage: str = 'sim') -> str:
 
 CLOCKS = ('lockstep', 'realtime')
 STAGES = ('sim', 'driver')
-CONTROLLERS = ('asmc', 'pid', 'smc')
+CONTROLLERS = ('asmc', 'pid', 'smc', 'pid_aw', 'lqg')
 
 LOOP_TOPICS: Mapping[str, tuple[str, ...]] = {
     'sim': (
