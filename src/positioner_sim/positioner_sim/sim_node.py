@@ -74,9 +74,8 @@ its own matches, not the reverse ones nor the estimator's match of the controlle
 reader (the controller starts last), which can come a few hundred ms after the sim's on a busy
 machine; a link matched late loses the first samples."""
 SERVE_PERIOD_S = 0.005
-"""Wall time between the loops' drains of the executor (``serve``): timers, services and
-messages from outside the process, when the loop itself never waits in the executor
-(in-process delivery: the command is in when ``publish`` returns)."""
+"""Wall time between the loops' drains of the executor (``serve``) once a sample's command is
+in: timers, services and the other messages."""
 SERVE_TIMEOUT_S = 0.1
 """Longest one drain may take [s]."""
 
@@ -186,8 +185,7 @@ class SimNode(Node):
 
     # -- commands ----------------------------------------------------------------------------
     def _on_command(self, msg: CoilCurrents) -> None:
-        # a copy: the command is held for the next periods, and with in-process delivery
-        # ``msg`` is the controller's own (reused) message, whose array rclpy does not copy
+        # a copy: the command is held for the next periods
         currents = np.array(msg.current, dtype=np.float64)
         if currents.shape != (8,) or not np.all(np.isfinite(currents)):
             self.stats['rejected'] += 1
