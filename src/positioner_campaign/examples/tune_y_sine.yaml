@@ -1,7 +1,10 @@
-# Tune the ASMC's Y gains for the worst-case Y sine error over mass -15..+30 %, k_u +-20 % and
-# a sensor delay of 0-2 ms. `positioner tune` on this file writes tuned_params.yaml.
+# Tune the ASMC's Y gains for the worst-case Y sine error on the lab plant (actuation delay,
+# floor vibration, actuator noise, thermal drift) over mass -15..+30 %, k_u +-20 % and an
+# actuation delay of 0-2 ms. `positioner tune` on this file writes tuned_params.yaml.
+# (A platen 30 % lighter than described floats off: the fluid carries ~95 % of its weight.)
 name: tune_y_sine
 seed: 3
+plant_profile: lab
 runs: 8
 experiments:
   y_sine: {duration_s: 4.0, settle_s: 1.0}
@@ -9,7 +12,7 @@ controllers: [asmc]
 random:
   mass_scale: {distribution: uniform, low: 0.85, high: 1.3}
   k_u_scale: {distribution: uniform, low: 0.8, high: 1.2}
-  delay_s: {distribution: choice, values: [0.0, 0.001, 0.002]}
+  actuation_delay_s: {distribution: uniform, low: 0.0, high: 0.002}
 tune:
   objective: {experiment: y_sine, metric: y_rms_err_m, statistic: worst}
   trials: 20

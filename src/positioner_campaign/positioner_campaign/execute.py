@@ -130,8 +130,10 @@ def run_all(
     runs: Sequence[RunSpec],
     campaign: str,
     on_row: Callable[[dict[str, Any]], None],
+    task: Callable[[RunSpec], dict[str, Any]] = run_row,
 ) -> None:
-    """Submit every run to ``client`` and call ``on_row`` with each row as it finishes.
+    """Submit ``task`` (default :func:`run_row`) of every run to ``client`` and call
+    ``on_row`` with each row as it finishes.
 
     On any exception (also one raised by ``on_row``, e.g. KeyboardInterrupt) the runs still
     pending are cancelled and the exception propagates; the rows already passed on stay.
@@ -139,7 +141,7 @@ def run_all(
     from distributed import as_completed
 
     futures = [
-        client.submit(run_row, run, key=task_key(campaign, run), retries=RETRIES, pure=False)
+        client.submit(task, run, key=task_key(campaign, run), retries=RETRIES, pure=False)
         for run in runs
     ]
     try:
