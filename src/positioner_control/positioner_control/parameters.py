@@ -14,6 +14,7 @@ import math
 from positioner_control.control.config import (
     CONTROLLER_KINDS,
     MAX_LQG_DELAY_SAMPLES,
+    MIN_LQG_BANDWIDTH_RAD_S,
     ControllerConfig,
 )
 from positioner_control.errors import ConfigError
@@ -55,11 +56,16 @@ _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
         1e-3,
         1e4,
     ),
-    ('lqg_bandwidth', "'lqg': LQR Butterworth corner of each axis [rad/s]", 1e-3, 1e4),
+    (
+        'lqg_bandwidth',
+        "'lqg': LQR Butterworth corner of each axis [rad/s]",
+        MIN_LQG_BANDWIDTH_RAD_S,
+        1e4,
+    ),
     (
         'lqg_observer_bandwidth',
         "'lqg': Kalman filter Butterworth corner of each axis [rad/s]",
-        1e-3,
+        MIN_LQG_BANDWIDTH_RAD_S,
         1e4,
     ),
 )

@@ -173,3 +173,42 @@ def test_baselines_output_the_bias_currents_until_the_commands_are_applied(
     assert invalid.currents == pytest.approx(bias, abs=1e-15)
     assert np.abs(active.currents - bias).max() > 1e-4
     assert active.tracking_error == pytest.approx(pose - controller.shaper.pose, abs=1e-15)
+
+
+@pytest.mark.parametrize('dt_s', [1e-5, 1e-3, 0.1])
+@pytest.mark.parametrize(
+    'changes',
+    [
+        {'pid_bandwidth': 1e-3},
+        {'pid_bandwidth': 1e4},
+        {'lqg_bandwidth': 1.0, 'lqg_observer_bandwidth': 1.0, 'lqg_delay_samples': 3},
+        {'lqg_bandwidth': 1e4, 'lqg_observer_bandwidth': 1.0},
+        {'lqg_bandwidth': 1.0, 'lqg_observer_bandwidth': 1e4},
+        {'lqg_bandwidth': 1e4, 'lqg_observer_bandwidth': 1e4, 'lqg_delay_samples': 3},
+    ],
+)
+def test_every_baseline_gain_at_the_ends_of_its_parameter_range_builds_a_controller(
+    stage, dt_s: float, changes: dict[str, float]
+) -> None:
+    # a live gain change the node accepts must never fail in configure()
+    from positioner_control.parameters import CONTROLLER_PARAMETERS
+
+    ranges = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
+    for name, value in changes.items():
+        spec = ranges[name]
+        assert spec.low is not None and spec.high is not None
+        assert spec.low <= value <= spec.high
+    config = make_controller('asmc', stage).config.replaced(**changes)
+    kind = 'pid_aw' if 'pid_bandwidth' in changes else 'lqg'
+    controller = make_controller(kind, stage, config, dt_s)
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
+    out = controller.step(np.array(stage.operating_pose), np.zeros(6), setpoint)
+    assert np.all(np.isfinite(out.currents))
+
+
+@pytest.mark.parametrize('name', ['lqg_bandwidth', 'lqg_observer_bandwidth'])
+def test_an_lqg_bandwidth_below_its_minimum_is_refused(stage, name: str) -> None:
+    from positioner_control.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=name):
+        make_controller('asmc', stage).config.replaced(**{name: 0.5})

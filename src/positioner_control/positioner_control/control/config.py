@@ -18,6 +18,8 @@ CONTROLLER_KINDS = ('asmc', 'smc', 'pid', 'pid_aw', 'lqg')
 """Control laws :func:`make_controller` builds ('pid_aw' and 'lqg': the baselines of
 :mod:`positioner_control.control.pid` and :mod:`positioner_control.control.lqg`)."""
 
+MIN_LQG_BANDWIDTH_RAD_S = 1.0
+"""Below this the LQG's Riccati equations are numerically singular at 10 us periods."""
 MAX_LQG_DELAY_SAMPLES = 3
 """Most sample periods of actuation delay the LQG's model may carry."""
 
@@ -86,6 +88,12 @@ class ControllerConfig:
                 'lqg_observer_bandwidth',
             ),
         )
+        for name in ('lqg_bandwidth', 'lqg_observer_bandwidth'):
+            if min(getattr(self, name)) < MIN_LQG_BANDWIDTH_RAD_S:
+                raise ConfigError(
+                    f'{name}: every entry must be >= {MIN_LQG_BANDWIDTH_RAD_S} rad/s, '
+                    f'got {getattr(self, name)}'
+                )
         delay = self.lqg_delay_samples
         if not (
             isinstance(delay, int)

@@ -21,7 +21,8 @@ Design rules, per axis i (``bandwidth`` omega_c, ``observer_bandwidth`` omega_o)
 * Kalman filter with measurement noise ``r_i`` (the single-sample pose noise of the stage's
   sensors) and disturbance random-walk variance ``r_i omega_o^6 dt^2`` per period: for the
   triple integrator from d to the pose its poles are the 3rd-order Butterworth set at omega_o.
-  The disturbance estimate is the law's integral action.
+  The disturbance estimate is the law's integral action. The command history is known
+  exactly, so the filter gain is that of the plant and disturbance states alone.
 
 The law ``w = w_ff - d_hat - K (z_hat - z_ref)`` with ``w_ff`` the nominal feedforward of the
 setpoint (:func:`~.pid.model_feedforward`) and ``z_ref = [X_d - x0, dX_d, (w_ff - d_hat) ...]``.
@@ -72,10 +73,23 @@ def zero_order_hold(f: FloatArray, g: FloatArray, dt_s: float) -> tuple[FloatArr
     return result[:n, :n], result[:n, n:]
 
 
+def _riccati(a: FloatArray, b: FloatArray, q: FloatArray, r: FloatArray, what: str) -> FloatArray:
+    """The discrete algebraic Riccati equation's stabilising solution, or a ConfigError."""
+    try:
+        result: FloatArray = scipy.linalg.solve_discrete_are(a, b, q, r)
+    except (ValueError, np.linalg.LinAlgError) as error:
+        raise ConfigError(
+            f'lqg: no stabilising {what} solution for these bandwidths: {error}'
+        ) from error
+    return result
+
+
 def lqr_gain(phi: FloatArray, gamma: FloatArray, q: FloatArray, r: FloatArray) -> FloatArray:
     """Discrete LQR gain K of ``w = -K x`` minimising ``sum x'Qx + w'Rw``."""
-    p = scipy.linalg.solve_discrete_are(phi, gamma, q, r)
-    gain: FloatArray = np.linalg.solve(r + gamma.T @ p @ gamma, gamma.T @ p @ phi)
+    p = _riccati(phi, gamma, q, r, 'LQR')
+    gain: FloatArray = np.asarray(
+        np.linalg.solve(r + gamma.T @ p @ gamma, gamma.T @ p @ phi), dtype=np.float64
+    )
     return gain
 
 
@@ -84,8 +98,8 @@ def steady_state_kalman_gain(
 ) -> tuple[FloatArray, FloatArray]:
     """``(L, P)``: the filter gain of ``x_k|k = x_k|k-1 + L (y - C x_k|k-1)`` and the steady
     prior covariance P for ``x' = Phi x + noise(Q)``, ``y = C x + noise(R)``."""
-    p = scipy.linalg.solve_discrete_are(phi.T, c.T, q, r)
-    gain: FloatArray = np.linalg.solve(c @ p @ c.T + r, c @ p).T
+    p = _riccati(phi.T, c.T, q, r, 'Kalman filter')
+    gain: FloatArray = np.asarray(np.linalg.solve(c @ p @ c.T + r, c @ p).T, dtype=np.float64)
     return gain, p
 
 
@@ -172,9 +186,13 @@ def lqg_design(
     phi_axes, gamma_axes = filter_model(model, dt_s, delay_samples, coupled=False)
     lqr = lqr_gain(phi_axes[np.ix_(keep, keep)], gamma_axes[keep], q_lqr, dt_s * np.eye(AXES))
     r = np.diag(noise**2)
-    q_kf = np.zeros((n, n))
-    q_kf[2 * AXES : 3 * AXES, 2 * AXES : 3 * AXES] = np.diag(noise**2 * wo**6 * dt_s**2)
-    kalman, _ = steady_state_kalman_gain(phi, c, q_kf, r)
+    # the command history is known exactly (no noise, zero covariance): its gain rows are zero
+    # and the filter is the steady-state one of the plant and disturbance states
+    m = 3 * AXES
+    q_kf = np.zeros((m, m))
+    q_kf[2 * AXES :, 2 * AXES :] = np.diag(noise**2 * wo**6 * dt_s**2)
+    kalman = np.zeros((n, AXES))
+    kalman[:m], _ = steady_state_kalman_gain(phi[:m, :m], c[:, :m], q_kf, r)
     return LqgDesign(phi, gamma, c, kalman, lqr, delay_samples)
 
 

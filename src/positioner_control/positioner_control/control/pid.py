@@ -12,13 +12,15 @@ polynomial ``s^3 + (Kd - a) s^2 + (Kp - k) s + Ki``; the design rule places all 
 
     Kd = 3 omega + a,    Kp = 3 omega^2 + k,    Ki = omega^3
 
-a critically damped loop: no overshoot from the poles themselves. ``w_ff = ddX_d - A0 dX_d -
+a critically damped loop: no overshoot from the poles themselves (``Kd``, ``Kp`` >= 0: where
+the fluid damping or the gap stiffness alone is larger, that gain is 0). ``w_ff = ddX_d - A0 dX_d -
 B_d0 dD/dX (X_d - x0)`` is the nominal model's feedforward. Anti-windup by back-calculation
 (Astrom and Hagglund): with ``w_applied`` the acceleration the limited currents deliver (the
 direction-preserving limit of eq. 13 against the coils' current and power limits of the stage
-description), ``dq/dt = Ki e + (w - w_applied) / T_t`` with the tracking time ``T_t = sqrt(T_i
-T_d) = sqrt(Kd / Ki)``: while the coils saturate the integrator follows the command that can
-be delivered instead of growing.
+description), ``dq/dt = Ki e + (w - w_applied) / T_t`` with the tracking time
+``T_t = sqrt(T_i T_d)`` of the rule's double-integrator gains (``T_i = 3 / omega``,
+``T_d = 1 / omega``: ``T_t = sqrt(3) / omega``): while the coils saturate the integrator
+follows the command that can be delivered instead of growing.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ class PidGains:
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if value.shape != (6,) or not np.all(np.isfinite(value)):
                 raise ConfigError(f'pid {name}: expected six finite numbers, got {value!r}')
-            if np.any(value < 0.0) or (name != 'kd' and np.any(value <= 0.0)):
+            if np.any(value < 0.0) or (name in ('ki', 'tracking_time_s') and np.any(value == 0)):
                 raise ConfigError(f'pid {name}: must be positive, got {value!r}')
             object.__setattr__(self, name, value)
 
@@ -78,23 +80,18 @@ class PidGains:
 def pole_placement_gains(model: NominalModel, bandwidth_rad_s: FloatArray) -> PidGains:
     """Gains placing each axis' three closed-loop poles at ``-bandwidth`` (module docstring).
 
-    Raises
-    ------
-    ConfigError
-        When the axis' own damping exceeds the rule's (``Kd`` would be negative).
+    Where the axis' own fluid damping (stiffness) exceeds the rule's, ``3 omega + a < 0``
+    (``3 omega^2 + k < 0``), e.g. psi and phi below ~10 rad/s, ``Kd = 0`` (``Kp = 0``): the
+    plant's own term then acts alone.
     """
     omega = np.asarray(bandwidth_rad_s, dtype=np.float64)
     a0, _, _ = model.normalised()
     a = np.diag(a0)
     k = np.diag(model_stiffness(model))
-    kd = 3.0 * omega + a
-    if np.any(kd < 0.0):
-        raise ConfigError(
-            f'pid_bandwidth: {omega} is below a third of the fluid damping {-a} [1/s]'
-        )
-    kp = 3.0 * omega**2 + k
+    kd = np.maximum(3.0 * omega + a, 0.0)
+    kp = np.maximum(3.0 * omega**2 + k, 0.0)
     ki = omega**3
-    return PidGains(kp=kp, ki=ki, kd=kd, tracking_time_s=np.sqrt(kd / ki))
+    return PidGains(kp=kp, ki=ki, kd=kd, tracking_time_s=np.sqrt(3.0) / omega)
 
 
 class PidLaw:
