@@ -139,3 +139,17 @@ def test_dataframe_export_without_pandas_says_how_to_get_it(
 )
 def test_values_are_shown_in_readable_units(value: float | None, unit: str, text: str) -> None:
     assert format_value(value, unit) == text
+
+
+@pytest.mark.parametrize(
+    ('written', 'read'),
+    [('sensors', 'estimate'), ('raw', 'raw'), ('truth', 'truth'), ('recorded', 'recorded')],
+)
+def test_an_older_metrics_json_sensors_source_reads_as_the_estimate(
+    tmp_path: Path, written: str, read: str
+) -> None:
+    item = {'name': 'y_rms_tracking_error', 'unit': 'm', 'value': 1e-6, 'source': written}
+    data = {'experiment': 'y_sine', 'controller': 'asmc', 'metrics': [item]}
+    (tmp_path / 'metrics.json').write_text(json.dumps(data), 'utf8')
+    result = read_metrics_json(tmp_path / 'metrics.json')
+    assert [x.source for x in result.metrics] == [read]
