@@ -128,7 +128,8 @@ def run() -> list[dict[str, Any]]:
             'value': one / two,
             'unit': 'x',
             'target': '>= 1.8',
-            'note': f'{os.cpu_count()} cores, load average {load:.1f} at the end',
+            'note': f'{os.cpu_count()} cores, load average {load:.1f} at the end; a run takes '
+            f'{in_two / in_one:.2f}x as long in a task with 2 workers as with 1',
         },
         {
             'name': f'{label}: overhead vs bare loop (1 worker)',

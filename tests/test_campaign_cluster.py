@@ -28,6 +28,8 @@ from positioner_campaign.spec import CampaignSpec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
+pytestmark = pytest.mark.timeout(240)  # a lost run would leave a campaign waiting for it
+
 SPEC: dict[str, Any] = {
     'name': 'cluster_test',
     'seed': 4,
