@@ -15,7 +15,9 @@ tasks timing their own ``run_row`` (``task_s``).
   the engine adds around each run, whatever the load;
 * workers busy = the sum of the tasks' run times / (wall time x workers): 1 when the engine
   keeps every worker running runs; a speed-up below 2 with the workers busy is the machine's
-  other load (or its cores), not the engine.
+  other load (or its cores), not the engine;
+* machine ceiling = the throughput of 2 processes running the bare loop at once (no Dask,
+  first 20 runs) over that of 1: the most any engine gets from 2 workers on this machine now.
 
 Environment: ``BENCH_CAMPAIGN_RUNS`` (default 200), ``BENCH_CAMPAIGN_HOLD_S`` (default 5),
 ``BENCH_CAMPAIGN_CHUNKS`` (default 4).
@@ -74,6 +76,41 @@ def _pass(client: Any, runs: list[Any], label: str) -> tuple[float, float]:
     return wall, sum(r['task_s'] for r in rows)
 
 
+def _loop_in_process(count: int, hold_s: float, barrier: Any, out: Any) -> None:
+    """Warm up, wait at ``barrier``, run the first ``count`` runs bare; put the loop's wall."""
+    from positioner_campaign.closed_loop import run_row, warm_up
+
+    warm_up()
+    runs = _spec(count, hold_s).expand()
+    barrier.wait()
+    start = time.perf_counter()
+    for item in runs:
+        run_row(item)
+    out.put(time.perf_counter() - start)
+
+
+def machine_ceiling(count: int, hold_s: float) -> float:
+    """Throughput of 2 processes running the bare loop at once over that of 1 (no Dask): the
+    most any engine can get from 2 workers on this machine now."""
+    import multiprocessing
+
+    context = multiprocessing.get_context('spawn')
+    walls = []
+    for processes in (1, 2):
+        barrier, out = context.Barrier(processes), context.Queue()
+        procs = [
+            context.Process(target=_loop_in_process, args=(count, hold_s, barrier, out))
+            for _ in range(processes)
+        ]
+        for proc in procs:
+            proc.start()
+        times = [out.get(timeout=600) for _ in procs]
+        for proc in procs:
+            proc.join()
+        walls.append(max(times))
+    return 2.0 * walls[0] / walls[1]
+
+
 def run() -> list[dict[str, Any]]:
     """The benchmark rows."""
     from positioner_campaign.closed_loop import run_row, warm_up
@@ -99,6 +136,7 @@ def run() -> list[dict[str, Any]]:
             one, in_one = one + wall, in_one + busy
             wall, busy = _pass(clients[1], chunk, f'bench-2-{k}')
             two, in_two = two + wall, in_two + busy
+    ceiling = machine_ceiling(min(count, 20), hold_s)
     label = f'{count} x {hold_s:g} s hold (ASMC)'
     load = os.getloadavg()[0]
     return [
@@ -137,6 +175,13 @@ def run() -> list[dict[str, Any]]:
             'unit': '%',
             'target': '<= 10',
             'note': f'interleaved in {chunks} chunks',
+        },
+        {
+            'name': f'{label}: machine ceiling, 2 vs 1 bare processes',
+            'value': ceiling,
+            'unit': 'x',
+            'target': '',
+            'note': 'throughput of 2 processes running the bare loop at once (no Dask) over 1',
         },
         {
             'name': f'{label}: Dask overhead per run (1 worker)',
