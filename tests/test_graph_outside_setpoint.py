@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from positioner_bringup.pytest_plugin import spin_until
 from positioner_description import load_stage
-from positioner_description.topics import SETPOINT, SIM_TRUE_STATE
+from positioner_description.topics import RECORDER_READY, SETPOINT, SIM_TRUE_STATE
 from positioner_msgs.msg import PlatenState, Setpoint
 from positioner_runtime.qos_node import qos_from_spec
 from tests.graph_helpers import artifact_dir, metric, positioner, run_folder
@@ -45,8 +46,13 @@ def test_a_three_and_a_half_millimetre_z_step_from_an_outside_node_is_followed_w
     start_node('positioner_control', 'pose_estimator', parameters=sim_time)
     controller.wait_for_log('ready', timeout_s=30.0)
     truth: list[PlatenState] = []
-    user_node.create_subscription(
-        PlatenState, SIM_TRUE_STATE.name, truth.append, qos_from_spec(SIM_TRUE_STATE)
+    # this process records the truth: deep history as the recorder reads, and the sim's first
+    # sample waits for its readiness (the recorder's protocol) so the bag-like list is whole
+    truth_sub = user_node.create_subscription(
+        PlatenState, SIM_TRUE_STATE.name, truth.append, qos_from_spec(SIM_TRUE_STATE, 'recorder')
+    )
+    ready = user_node.create_publisher(
+        String, RECORDER_READY.name, qos_from_spec(RECORDER_READY, 'publisher')
     )
     publisher = user_node.create_publisher(Setpoint, SETPOINT.name, 10)  # rclpy's default QoS
     controller.wait_for_matches(SETPOINT.name, 'publisher', 1, timeout_s=20.0)
@@ -61,8 +67,11 @@ def test_a_three_and_a_half_millimetre_z_step_from_an_outside_node_is_followed_w
             'clock_mode': 'lockstep',
             'duration_s': DURATION_S,
             'lockstep_wait_for_setpoint': False,
+            'wait_for_recorder': [SIM_TRUE_STATE.name],
         },
     )
+    assert spin_until(user_node, lambda: truth_sub.get_publisher_count() > 0, 60.0)
+    ready.publish(String(data=SIM_TRUE_STATE.name))
     assert spin_until(user_node, lambda: sim.returncode is not None, 120.0), sim.log_tail()
     assert sim.returncode == 0, sim.log_tail()
     spin_until(user_node, lambda: False, 0.5)  # the last truth samples
