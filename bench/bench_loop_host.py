@@ -35,6 +35,8 @@ import numpy as np
 LOOP_S = float(os.environ.get('BENCH_LOOP_S', '10'))
 RATE_HZ = 1000.0
 SETPOINT_HZ = 500.0
+STOP_LANDING_S = 1.5
+"""The end of a driver-stage run in which a landing is the stop's, not a loss [s]."""
 LOST_M = 1e-4
 """A true x / y deviation beyond this [m] counts as the platen lost."""
 
@@ -100,8 +102,12 @@ def _figures(bag_dir: Path, stage: str, period_s: float) -> dict[str, Any]:
         out['hold_xy_um'] = error * 1e6
         out['kept'] = bool(np.abs(truth[:, :2] - target).max() < LOST_M)
     if stage == 'driver' and '/positioner/driver/status' in bag.topics:
-        states = topic_to_arrays(bag, '/positioner/driver/status', ('state',))['state']
-        out['landed'] = bool(np.any(states == 3))  # DriverStatus.LANDING
+        status = topic_to_arrays(bag, '/positioner/driver/status', (*fields[:2], 'state'))
+        # DriverStatus.LANDING before the run was stopped: the stop itself lands the platen
+        # (the loop host's stop, or the watchdog of 3 processes) in its last STOP_LANDING_S
+        end_ns = int(_stamp_ns(sensors).max()) if len(sensors['sample_index']) else 0
+        early = _stamp_ns(status) < end_ns - int(STOP_LANDING_S * 1e9)
+        out['landed'] = bool(np.any((status['state'] == 3) & early))
     return out
 
 
