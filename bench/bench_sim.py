@@ -87,11 +87,24 @@ def _python(code: str, path: list[str], cache: Path | None = None) -> str:
     return done.stdout
 
 
-def _baseline(work: Path) -> Path | None:
-    """The BASELINE simulator package unpacked under ``work``, or None without git."""
+BASELINE_PACKAGES = ('positioner_sim', 'positioner_description')
+"""Packages of BASELINE put on the baseline run's path: the simulator and the stage description
+it imported then (its modules have moved since)."""
+
+
+def _baseline(work: Path) -> list[str] | None:
+    """The BASELINE packages unpacked under ``work`` (the simulator first), or None without
+    git."""
     try:
         archive = subprocess.run(
-            ['git', '-C', str(ROOT), 'archive', BASELINE, 'src/positioner_sim/positioner_sim'],
+            [
+                'git',
+                '-C',
+                str(ROOT),
+                'archive',
+                BASELINE,
+                *(f'src/{name}/{name}' for name in BASELINE_PACKAGES),
+            ],
             capture_output=True,
             check=True,
             timeout=60,
@@ -100,7 +113,7 @@ def _baseline(work: Path) -> Path | None:
         return None
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(work, filter='data')
-    return work / 'src' / 'positioner_sim'
+    return [str(work / 'src' / name) for name in BASELINE_PACKAGES]
 
 
 _STEP_TIMES = (
@@ -125,7 +138,7 @@ def _step_rows() -> list[dict[str, Any]]:
         for _ in range(ROUNDS):
             runs['new'].append(_times([]))
             if old_path is not None:
-                runs['old'].append(_times([str(old_path)], cache))
+                runs['old'].append(_times(old_path, cache))
     rows = []
     for config in ('hover', 'faults'):
         for metric, label in (
