@@ -27,7 +27,10 @@ HoverFactory = Callable[..., Simulator]
 
 @pytest.fixture(scope='session')
 def hovering(stage: Stage, hover_currents: npt.NDArray[np.float64]) -> HoverFactory:
-    """Factory: a noise-free simulator levitated at the operating pose, hover currents on."""
+    """Factory: a noise-free simulator levitated at the operating pose, hover currents on.
+
+    The plant is ``ideal`` (the exact physics of the noise-free plant) unless overridden.
+    """
 
     def make(**overrides: object) -> Simulator:
         fields: dict[str, object] = {
@@ -35,6 +38,7 @@ def hovering(stage: Stage, hover_currents: npt.NDArray[np.float64]) -> HoverFact
             'initial_currents': hover_currents,
             'noise_rms_m': 0.0,
             'quantization_m': 0.0,
+            'plant_profile': 'ideal',
         }
         fields.update(overrides)
         return Simulator(stage, SimConfig(**fields))  # type: ignore[arg-type]

@@ -60,8 +60,9 @@ def test_the_same_seed_gives_the_same_run(stage: Stage, hover_currents: FloatArr
 
 def test_another_seed_gives_other_noise(stage: Stage, hover_currents: FloatArray) -> None:
     cmds = _commands(hover_currents, 50)
-    a = Simulator(stage, SimConfig(seed=1)).run(cmds)
-    b = Simulator(stage, SimConfig(seed=2)).run(cmds)
+    # ideal: only the sensors draw noise (the lab plant's floor and coils move the platen too)
+    a = Simulator(stage, SimConfig(seed=1, plant_profile='ideal')).run(cmds)
+    b = Simulator(stage, SimConfig(seed=2, plant_profile='ideal')).run(cmds)
     np.testing.assert_array_equal(a.true_pose, b.true_pose)
     assert np.mean(a.distance != b.distance) > 0.5
 
@@ -127,9 +128,10 @@ def test_sixty_seconds_at_one_kilohertz_run_as_one_batch_and_hold_the_hover(
     Its speed (target: well under 2 s of wall time) is a benchmark row of bench/bench_sim.py
     (``batch 60 s at 1 kHz: wall time``), not a test: wall time depends on the machine's load.
     """
-    sim = Simulator(
-        stage, SimConfig(initial_pose=stage.operating_pose, initial_currents=hover_currents)
+    config = SimConfig(  # the exact physics of the noise-free plant
+        initial_pose=stage.operating_pose, initial_currents=hover_currents, plant_profile='ideal'
     )
+    sim = Simulator(stage, config)
     result = sim.run(np.tile(hover_currents, (60_000, 1)))
     assert result.true_pose.shape == (60_000, 6)
     assert np.all(np.isfinite(result.true_pose)) and np.all(np.isfinite(result.distance))

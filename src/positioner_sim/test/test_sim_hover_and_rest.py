@@ -38,9 +38,10 @@ def test_platen_holds_two_millimetres_with_equilibrium_currents(
 def test_equilibrium_currents_hold_a_tilted_offset_pose(stage: Stage) -> None:
     pose = np.array([0.5e-3, -0.3e-3, 2.5e-3, 1e-3, -1e-3, 2e-3])
     currents = equilibrium_currents(stage, pose)
-    sim = Simulator(
-        stage, SimConfig(initial_pose=pose, initial_currents=currents, noise_rms_m=0.0)
+    config = SimConfig(  # the exact physics of the noise-free plant
+        initial_pose=pose, initial_currents=currents, noise_rms_m=0.0, plant_profile='ideal'
     )
+    sim = Simulator(stage, config)
     result = sim.run(np.tile(currents, (100, 1)))
     # tilt is open-loop unstable: only a true equilibrium stays put for 0.1 s
     assert np.max(np.abs(result.true_pose - pose)) < 1e-9
@@ -52,7 +53,7 @@ def test_equilibrium_on_the_stops_is_refused(stage: Stage) -> None:
 
 
 def test_unpowered_platen_resting_on_its_stops_stays_at_rest(stage: Stage) -> None:
-    sim = Simulator(stage, SimConfig(seed=3))
+    sim = Simulator(stage, SimConfig(seed=3, plant_profile='ideal'))  # exact noise-free physics
     result = sim.run(np.zeros((2000, 8)))
     net_load = (1.0 - stage.buoyancy.offload_fraction) * stage.weight_n - (
         stage.hydrostatic_stiffness_n_m * float(stage.operating_pose[2])
@@ -78,7 +79,7 @@ def test_platen_lands_on_its_stops_when_the_currents_stop(
 def test_platen_takes_off_and_rises_with_more_than_hover_current(
     stage: Stage, hover_currents: FloatArray
 ) -> None:
-    sim = Simulator(stage, SimConfig(noise_rms_m=0.0))
+    sim = Simulator(stage, SimConfig(noise_rms_m=0.0, plant_profile='ideal'))  # exact physics
     result = sim.run(np.tile(1.6 * hover_currents, (2000, 1)))
     z = result.true_pose[:, 2]
     assert np.max(z) > 3e-3
@@ -99,6 +100,7 @@ def test_default_sub_steps_match_a_fine_reference_through_landing_and_take_off(
             noise_rms_m=0.0,
             substeps=substeps,
             contact_substeps=contact_substeps,
+            plant_profile='ideal',  # the exact physics of the noise-free plant
         )
         return Simulator(stage, config).run(cmds).true_pose
 
