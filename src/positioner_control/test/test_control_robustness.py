@@ -56,7 +56,9 @@ def _setpoint(stage: Stage, trajectory: str, t: float) -> SetpointSample:
 def _metrics(stage: Stage, trajectory: str, mismatch: Mismatch) -> dict[str, float]:
     """Run the ASMC loop; return the errors [m] and the hover power [W] of the trajectory."""
     start = np.zeros(6) if trajectory == 'ramp' else np.array(stage.operating_pose)
-    sim = Simulator(stage, SimConfig(initial_pose=tuple(start), mismatch=mismatch))
+    # ideal: the test is about plant-parameter mismatch, the noise-free plant isolates it
+    config = SimConfig(initial_pose=tuple(start), mismatch=mismatch, plant_profile='ideal')
+    sim = Simulator(stage, config)
     estimator = PoseEstimator(stage)
     controller = make_controller('asmc', stage)
     steps = int((RAMP_RUN_S if trajectory == 'ramp' else SINE_RUN_S) * 1000)
