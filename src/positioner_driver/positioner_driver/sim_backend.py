@@ -16,13 +16,16 @@ It behaves like the lab's DAQ card plus amplifiers plus sensors, so the whole dr
   it to the rail, ``raise`` makes a read raise :class:`DaqError` (once, or on every read with
   ``repeat``), ``open`` makes :meth:`open` fail. Simulator faults (dropouts, coil faults,
   disturbances) come through ``options['sim_config']``.
+* Actuation delay: the driver's read -> write already applies each command one tick after the
+  sample it came from, so the plant gets ``actuation_delay_s = 0`` unless ``sim_config`` sets it
+  (the other effects of its plant profile stay).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -138,6 +141,11 @@ class SimDaqBackend:
         sim_config = self._sim_config or SimConfig(
             rate_hz=self.config.rate_hz, seed=self.options.seed
         )
+        if sim_config.actuation_delay_s is None:
+            # the plant profile's actuation delay models a DAQ's read-compute-write; here the
+            # driver's own read -> write already applies each command one tick later, so the
+            # plant adds none on top (the rest of the profile stays; an explicit value wins)
+            sim_config = replace(sim_config, actuation_delay_s=0.0)
         if not math.isclose(sim_config.rate_hz, self.config.rate_hz):
             raise ConfigError(
                 f'sim_config.rate_hz {sim_config.rate_hz} differs from the '

@@ -206,3 +206,34 @@ def test_command_statistics_report_gaps_lag_and_transport_per_window(
     assert window.gap_max_s > 0.0
     fresh = rig.driver.take_command_window()  # a new window starts empty
     assert (fresh.count, fresh.lag_max_periods, fresh.gap_max_s) == (0, 0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ('sim_fields', 'delay_periods'),
+    [
+        ({}, 0.0),
+        ({'plant_profile': 'lab', 'seed': 2}, 0.0),
+        ({'plant_profile': 'lab', 'actuation_delay_s': 1.5e-3}, 1.5),
+        ({'plant_profile': 'ideal'}, 0.0),
+    ],
+)
+def test_the_daq_plant_adds_no_actuation_delay_unless_the_sim_config_sets_one(
+    stage: Stage, calibration: Calibration, sim_fields: dict[str, object], delay_periods: float
+) -> None:
+    from positioner_sim import SimConfig
+    from positioner_sim.config import PROFILES
+
+    options: dict[str, object] = {'realtime': False}
+    if sim_fields:
+        options['sim_config'] = SimConfig(rate_hz=RATE_HZ, **sim_fields)  # type: ignore[arg-type]
+    backend = create_backend('sim', DaqConfig(stage, calibration, RATE_HZ, options))
+    assert isinstance(backend, SimDaqBackend)
+    backend.open()
+    assert backend.simulator is not None
+    config = backend.simulator.config
+    lab = config.lab
+    assert lab.actuation_delay_periods == delay_periods
+    profile = PROFILES[config.plant_profile]  # the profile's other effects stay
+    assert lab.floor_velocity_rms_m_s == profile.floor_velocity_rms_m_s
+    assert lab.current_noise_rms_a == profile.current_noise_rms_a
+    backend.close()
