@@ -415,7 +415,8 @@ def parse_spec(raw: object, default_name: str = 'campaign') -> CampaignSpec:
         grid=tuple(grid),
         random=tuple(random),
         fixed=tuple(fixed),
-        raw=doc,
+        # the profile is named in the spec's echo (spec.yaml) even when the simulator's default
+        raw={**doc, 'plant_profile': str(profile)},
     )
 
 

@@ -112,6 +112,19 @@ def test_the_expansion_depends_only_on_the_spec(seed: int) -> None:
     assert [r.params for r in other] != [r.params for r in parse_spec(doc).expand()]
 
 
+@pytest.mark.parametrize('profile', [None, 'lab', 'ideal'])
+def test_the_plant_profile_is_named_in_the_spec_echo_even_when_left_to_the_default(
+    profile: str | None,
+) -> None:
+    from positioner_sim.config import DEFAULT_PLANT_PROFILE
+
+    doc = copy.deepcopy(BASE) if profile is None else spec_with(('plant_profile',), profile)
+    spec = parse_spec(doc)
+    expected = DEFAULT_PLANT_PROFILE if profile is None else profile
+    assert spec.plant_profile == spec.raw['plant_profile'] == expected
+    assert spec.expand()[0].plant_profile == expected
+
+
 def test_a_spec_file_that_is_not_yaml_is_refused_with_its_path(tmp_path: Path) -> None:
     path = tmp_path / 'broken.yaml'
     path.write_text('experiments: [hold\n', encoding='utf-8')
