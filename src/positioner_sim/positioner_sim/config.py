@@ -15,7 +15,7 @@ from positioner_sim.errors import ConfigError
 
 SENSOR_KINDS = ('dropout', 'stuck', 'spikes')
 PLANT_PROFILES = ('lab', 'ideal')
-DEFAULT_PLANT_PROFILE = 'ideal'
+DEFAULT_PLANT_PROFILE = 'lab'
 """The plant profile a SimConfig takes when none is given (docs/stage.md, lab plant)."""
 COIL_COUNT = 8
 SENSOR_COUNT = 6
