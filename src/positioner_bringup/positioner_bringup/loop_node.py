@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -81,6 +82,8 @@ PROGRESS_PERIOD_S = 0.5
 """Wall time between ``PROGRESS t=`` lines [s]."""
 DRAIN_TIMEOUT_S = 0.1
 """Longest one drain of the executor may take [s]."""
+FLUSH_TIMEOUT_S = 2.0
+"""Longest wait for the readers' acknowledgements at the end of the loop [s]."""
 LOOP_READY = 'loop ready'
 """The line the host prints once every component is built."""
 
@@ -212,6 +215,18 @@ class LoopHost(Node):
             self.run_lockstep(executor)
         else:
             self.run_realtime(executor)
+        self.flush(executor)
+
+    def flush(self, executor: Any) -> None:
+        """Until every reliable reader acknowledged what the loop published (at most
+        :data:`FLUSH_TIMEOUT_S`), as the separate sim spins before it exits: the last sample's
+        messages were otherwise lost to the recorder when the process ended right after them."""
+        deadline = time.monotonic() + FLUSH_TIMEOUT_S
+        for node in self.components:
+            for publisher in node.publishers:
+                left_s = max(0.0, deadline - time.monotonic())
+                publisher.wait_for_all_acked(Duration(nanoseconds=int(left_s * 1e9)))
+        spin_for(executor, 0.2)
 
     def run_realtime(self, executor: Any) -> None:
         """Sim stage, real time: one sample per period on a drift-free deadline schedule."""
