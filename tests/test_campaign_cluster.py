@@ -25,6 +25,7 @@ from positioner_campaign.closed_loop import run_row
 from positioner_campaign.execute import dask_client
 from positioner_campaign.results import RESULTS_PARQUET, read_results
 from positioner_campaign.spec import CampaignSpec, parse_spec
+from positioner_sim.config import DEFAULT_PLANT_PROFILE
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -86,7 +87,11 @@ def test_one_and_two_local_workers_give_bit_identical_results_and_a_full_campaig
     folder = tmp_path / 'two'
     for name in ('results.csv', 'spec.yaml', 'versions.json', 'report.md', 'report.html'):
         assert (folder / name).stat().st_size > 0, name
-    assert yaml.safe_load((folder / 'spec.yaml').read_text()) == SPEC
+    # the spec as given, and the plant it ran on (named even when left to the default)
+    assert yaml.safe_load((folder / 'spec.yaml').read_text()) == {
+        **SPEC,
+        'plant_profile': DEFAULT_PLANT_PROFILE,
+    }
     assert '"dask": "' in (folder / 'versions.json').read_text()
     assert len(list((folder / 'plots').glob('sensitivity_*.png'))) == 2
     csv = pd.read_csv(folder / 'results.csv', keep_default_na=False)
