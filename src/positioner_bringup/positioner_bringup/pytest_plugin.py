@@ -7,7 +7,7 @@
   :class:`positioner_bringup.processes.NodeProcess`); every node it started is stopped after
   the test, whatever happened; its log is printed if the test failed.
 * :func:`spin_until` (import it): spin a test process's node until a condition holds, on
-  :func:`positioner_runtime.executor_node.spin_until` (rclpy is imported only when called).
+  :func:`positioner_runtime.executor_node.spin_node_until` (imported only when called).
 * At session end: remove /dev/shm/fastrtps_* files created during this run that no live process
   holds any more (kill -9 leaves them behind).
 """
@@ -40,16 +40,10 @@ def spin_until(
 
     What a node test does in its own process: wait for a match, a message, a service answer.
     """
-    import rclpy
+    # imported when called: ROS_DOMAIN_ID is set (pytest_configure) before rclpy is loaded
+    from positioner_runtime.executor_node import spin_node_until
 
-    from positioner_runtime.executor_node import spin_until as spin_executor_until
-
-    executor = rclpy.get_global_executor()
-    executor.add_node(node)
-    try:
-        return spin_executor_until(executor, done, timeout_s, poll_s)
-    finally:
-        executor.remove_node(node)
+    return spin_node_until(node, done, timeout_s, poll_s)
 
 
 def domain_id_for(pid: int) -> int:

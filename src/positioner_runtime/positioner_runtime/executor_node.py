@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
+from rclpy import get_global_executor
 from rclpy.executors import (
     ConditionReachedException,
     ExternalShutdownException,
@@ -171,6 +172,18 @@ def spin_once_locked(executor: Any, lock: threading.Lock, timeout_s: float) -> N
         handler()
     if handler.exception() is not None:
         raise handler.exception()
+
+
+def spin_node_until(
+    node: Node, done: Callable[[], bool], timeout_s: float, poll_s: float = math.inf
+) -> bool:
+    """Spin ``node`` on rclpy's global executor until ``done()`` or ``timeout_s`` [s]; done?"""
+    executor = get_global_executor()
+    executor.add_node(node)
+    try:
+        return spin_until(executor, done, timeout_s, poll_s)
+    finally:
+        executor.remove_node(node)
 
 
 def spin_for(executor: Spinner, seconds: float, poll_s: float = math.inf) -> None:
