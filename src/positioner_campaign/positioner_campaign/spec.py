@@ -420,12 +420,16 @@ def parse_spec(raw: object, default_name: str = 'campaign') -> CampaignSpec:
     )
 
 
-def load_spec(path: Path) -> CampaignSpec:
-    """Read and validate the spec file ``path``."""
+def read_spec_file(path: Path) -> Any:
+    """The YAML document of the spec file ``path`` (SpecError naming the file if unreadable)."""
     try:
-        raw = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
+        return yaml.safe_load(Path(path).read_text(encoding='utf-8'))
     except OSError as error:
         raise SpecError(f'{path}: cannot read the spec ({error.strerror})') from error
     except yaml.YAMLError as error:
         raise SpecError(f'{path}: not valid YAML ({error})') from error
-    return parse_spec(raw, Path(path).stem)
+
+
+def load_spec(path: Path) -> CampaignSpec:
+    """Read and validate the spec file ``path``."""
+    return parse_spec(read_spec_file(path), Path(path).stem)

@@ -31,7 +31,13 @@ from positioner_campaign.closed_loop import METRICS, controller_config
 from positioner_campaign.errors import SpecError
 from positioner_campaign.execute import Progress, run_all
 from positioner_campaign.report import STATISTICS, statistic
-from positioner_campaign.spec import CampaignSpec, RunSpec, check_name, parse_spec
+from positioner_campaign.spec import (
+    CampaignSpec,
+    RunSpec,
+    check_name,
+    parse_spec,
+    read_spec_file,
+)
 
 FAILED_SCORE = 1.0
 """Objective of a trial with a failed or diverged run [the metric's unit]: far above any
@@ -144,13 +150,7 @@ def parse_tune_spec(raw: object, default_name: str = 'tune') -> TuneSpec:
 
 def load_tune_spec(path: Path) -> TuneSpec:
     """Read and validate the tuning spec file ``path``."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
-    except OSError as error:
-        raise SpecError(f'{path}: cannot read the spec ({error.strerror})') from error
-    except yaml.YAMLError as error:
-        raise SpecError(f'{path}: not valid YAML ({error})') from error
-    return parse_tune_spec(raw, Path(path).stem)
+    return parse_tune_spec(read_spec_file(path), Path(path).stem)
 
 
 def score(spec: TuneSpec, rows: pd.DataFrame) -> float:
