@@ -267,6 +267,10 @@ class SimConfig:
         External wrenches.
     sensor_drift_m_s
         Thermal drift of each sensor's reading [m/s], from t = 0.
+    sensor_gain_error, sensor_offset_error_m
+        Calibration error of each sensor: it reads ``(1 + gain_error) d + offset_error`` for
+        the distance ``d`` along its beam (fraction [1], > -0.5 and < 0.5; [m], within
+        +-1 mm), before drift, noise and quantization.
     sensor_faults, coil_faults
         Faults, see :class:`SensorFault` and :class:`CoilFault`.
     mismatch
@@ -294,6 +298,8 @@ class SimConfig:
     contact_substeps: int = 64
     disturbances: tuple[WrenchDisturbance, ...] = ()
     sensor_drift_m_s: Sequence[float] = (0.0,) * 6
+    sensor_gain_error: Sequence[float] = (0.0,) * 6
+    sensor_offset_error_m: Sequence[float] = (0.0,) * 6
     sensor_faults: tuple[SensorFault, ...] = ()
     coil_faults: tuple[CoilFault, ...] = ()
     mismatch: Mismatch = field(default_factory=Mismatch)
@@ -341,6 +347,11 @@ class SimConfig:
         object.__setattr__(
             self, 'sensor_drift_m_s', _vector(self.sensor_drift_m_s, 6, 'sensor_drift_m_s')
         )
+        for name, limit in (('sensor_gain_error', 0.5), ('sensor_offset_error_m', 1e-3)):
+            errors = _vector(getattr(self, name), SENSOR_COUNT, name)
+            for k, value in enumerate(errors):
+                _finite(value, f'{name}[{k}]', -limit, limit)
+            object.__setattr__(self, name, errors)
         for name, kind in (
             ('disturbances', WrenchDisturbance),
             ('sensor_faults', SensorFault),

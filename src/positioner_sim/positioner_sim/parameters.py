@@ -205,6 +205,16 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec('disturbance_frequency_hz', 1.0, 'sine disturbance frequency [Hz]', 1e-6, 1e4),
     ParameterSpec('sensor_drift_m_s', (0.0,) * 6, 'thermal drift of sensors s1..s6 [m/s]'),
     ParameterSpec(
+        'sensor_gain_error',
+        (0.0,) * 6,
+        'calibration gain error of sensors s1..s6: reads (1 + e) d, each in (-0.5, 0.5) [1]',
+    ),
+    ParameterSpec(
+        'sensor_offset_error_m',
+        (0.0,) * 6,
+        'calibration offset error of sensors s1..s6, each within +-1e-3 [m]',
+    ),
+    ParameterSpec(
         'sensor_fault_kind',
         'none',
         'fault of one sensor',
@@ -290,6 +300,8 @@ def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
         initial_currents=_floats(v['initial_currents'], 8, 'initial_currents'),
         disturbances=disturbances,
         sensor_drift_m_s=_floats(v['sensor_drift_m_s'], 6, 'sensor_drift_m_s'),
+        sensor_gain_error=_floats(v['sensor_gain_error'], 6, 'sensor_gain_error'),
+        sensor_offset_error_m=_floats(v['sensor_offset_error_m'], 6, 'sensor_offset_error_m'),
         sensor_faults=sensor_faults,
         coil_faults=coil_faults,
         mismatch=Mismatch(

@@ -4,7 +4,8 @@ Order of effects for sample ``k`` at time ``t_k``:
 
 1. exact reading of the pose of sample ``k - latency`` (the description's ray-plane model;
    the initial pose stands in for samples before the first);
-2. ``+ drift * t_k`` (thermal drift) ``+ noise`` (white Gaussian) ``+ spikes``;
+2. calibration error ``(1 + gain_error) d + offset_error``, ``+ drift * t_k`` (thermal
+   drift) ``+ noise`` (white Gaussian) ``+ spikes``;
 3. quantization to the resolution (round to nearest, ties to even);
 4. stuck sensors hold their value from the onset of the fault (status stays OK);
 5. readings outside the sensor range get status OUT_OF_RANGE (the value is kept, not
@@ -43,8 +44,8 @@ KernelArgs = tuple[
 ]
 
 # Layout of the settings vector.
-S_NOISE, S_QUANTIZATION, S_LOW, S_HIGH, S_DRIFT = 0, 1, 2, 3, 4
-SETTINGS_SIZE = 10
+S_NOISE, S_QUANTIZATION, S_LOW, S_HIGH, S_DRIFT, S_GAIN, S_OFFSET = 0, 1, 2, 3, 4, 10, 16
+SETTINGS_SIZE = 22
 # Columns of the fault table (one row per sensor fault, config order); kinds as in config.
 F_KIND, F_SENSOR, F_START, F_END, F_PROBABILITY, F_AMPLITUDE = 0, 1, 2, 3, 4, 5
 FAULT_COLS = 6
@@ -146,7 +147,8 @@ def sample_into(
             exact[k] = late
         counters[0] = (head + 1) % latency
     for k in range(6):
-        values[k] = exact[k] + t * settings[S_DRIFT + k]
+        gain = 1.0 + settings[S_GAIN + k]
+        values[k] = gain * exact[k] + settings[S_OFFSET + k] + t * settings[S_DRIFT + k]
         status[k] = 0
     if settings[S_NOISE] > 0.0:
         for k in range(6):
@@ -248,7 +250,15 @@ class SensorModel:
         low, high = stage.sensor_range_m
         self.optics = optics_array(stage)
         self.settings = np.array(
-            [self.noise_rms_m, self.quantization_m, low, high, *config.sensor_drift_m_s]
+            [
+                self.noise_rms_m,
+                self.quantization_m,
+                low,
+                high,
+                *config.sensor_drift_m_s,
+                *config.sensor_gain_error,
+                *config.sensor_offset_error_m,
+            ]
         )
         self.faults = fault_table(config.sensor_faults)
         self.held = np.zeros((len(config.sensor_faults), 2))
