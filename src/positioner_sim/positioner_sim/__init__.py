@@ -12,16 +12,19 @@ from positioner_sim.config import (
 )
 from positioner_sim.errors import ConfigError, SimError
 from positioner_sim.plant import Linearization, equilibrium_currents, linearize
+from positioner_sim.schedule import SCHEDULE_PARAMETERS, PlantChange
 from positioner_sim.simulator import BatchResult, SensorSample, Simulator, warm_up
 
 __all__ = [
     'PLANT_PROFILES',
     'PROFILES',
+    'SCHEDULE_PARAMETERS',
     'BatchResult',
     'CoilFault',
     'ConfigError',
     'Linearization',
     'Mismatch',
+    'PlantChange',
     'PlantProfile',
     'SensorFault',
     'SensorSample',

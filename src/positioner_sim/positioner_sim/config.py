@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from positioner_sim.errors import ConfigError
+from positioner_sim.schedule import PlantChange
 
 SENSOR_KINDS = ('dropout', 'stuck', 'spikes')
 PLANT_PROFILES = ('lab', 'ideal')
@@ -275,6 +276,9 @@ class SimConfig:
         Faults, see :class:`SensorFault` and :class:`CoilFault`.
     mismatch
         Plant parameter mismatch.
+    plant_changes
+        Plant parameters changed during the run (a payload placed, k_u or the fluid's damping
+        drifting), see :class:`positioner_sim.schedule.PlantChange`.
     stop_stiffness_n_m, stop_damping_n_s_m
         Per-pad contact stiffness [N/m] and damping [N s/m] of the end stops.
     plant_profile
@@ -303,6 +307,7 @@ class SimConfig:
     sensor_faults: tuple[SensorFault, ...] = ()
     coil_faults: tuple[CoilFault, ...] = ()
     mismatch: Mismatch = field(default_factory=Mismatch)
+    plant_changes: tuple[PlantChange, ...] = ()
     stop_stiffness_n_m: float = DEFAULT_STOP_STIFFNESS_N_M
     stop_damping_n_s_m: float = DEFAULT_STOP_DAMPING_N_S_M
     plant_profile: str = DEFAULT_PLANT_PROFILE
@@ -356,6 +361,7 @@ class SimConfig:
             ('disturbances', WrenchDisturbance),
             ('sensor_faults', SensorFault),
             ('coil_faults', CoilFault),
+            ('plant_changes', PlantChange),
         ):
             items = tuple(getattr(self, name))
             if not all(isinstance(item, kind) for item in items):

@@ -66,12 +66,18 @@ ACT_COLS = 14
 D_START, D_FREQ, D_PHASE, D_WRENCH = 0, 1, 2, 3
 DIST_COLS = 9
 # Layout of the head of the lab plant's buffer ``env`` (positioner_sim.lab.LabModel): settings,
-# then counters and the row counts of the command queue, the draws and the vibration table
-# that follow the head in the same buffer.
+# then counters and the row counts of the command queue, the draws, the vibration table and
+# the plant schedule (positioner_sim.schedule) that follow the head in the same buffer, and the
+# start-of-run mass and inertias (E_BASE_MASS .. + 3) the schedule scales.
 E_DELAY_PERIODS, E_DELAY_FRACTION, E_CURRENT_NOISE, E_RIPPLE = 0, 1, 2, 3
 E_KU_DRIFT, E_DAMP_DRIFT, E_DRIFT_TAU, E_VIB_RATE, E_VIB_FIRST = 4, 5, 6, 7, 8
 E_FIRST_PERIOD, E_QUEUE_HEAD, E_QUEUE_ROWS, E_DRAW_ROWS, E_VIB_ROWS = 9, 10, 11, 12, 13
-ENV_SIZE = 14
+E_SCHEDULE_ROWS, E_BASE_MASS = 14, 15
+ENV_SIZE = 19
+# Columns of the plant schedule's table (positioner_sim.schedule) and its parameter codes.
+C_PARAMETER, C_FACTOR, C_START, C_RAMP = 0, 1, 2, 3
+SCHEDULE_COLS = 4
+SCHEDULE_MASS, SCHEDULE_K_U, SCHEDULE_VISCOUS_DAMPING = 0, 1, 2
 
 
 @njit

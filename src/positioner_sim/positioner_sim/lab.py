@@ -26,6 +26,9 @@ What each effect is, its value in the ``lab`` profile and why: docs/stage.md, "T
 * **Thermal drift**: every coil's k_u and the fluid's viscous damping (linear and rotational;
   the quadratic drag is inertial and stays) scaled by ``1 + A (1 - exp(-t / tau))``, taken at
   the middle of each period.
+* **Plant schedule** (:mod:`positioner_sim.schedule`, ``SimConfig.plant_changes``): the
+  mass and inertias, every coil's k_u and the viscous damping scaled by the product of the
+  changes' factors, taken at the middle of each period too (on top of the thermal drift).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import numpy.typing as npt
 from positioner_runtime.jit import njit
 from positioner_sim import dynamics as dyn
 from positioner_sim.config import SimConfig
+from positioner_sim.schedule import schedule_table
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -127,10 +131,12 @@ class LabModel:
     The buffer (:attr:`buffer`, float64) is the settings and counters head (``E_*`` of
     :mod:`positioner_sim.dynamics`), then the command queue (rows, coils), the actuator draws
     (rows, 16: current noise, force ripple) and the vibration samples (rows, 3) of the periods
-    :meth:`reserve` prepared: one kernel argument instead of six.
+    :meth:`reserve` prepared, then the plant schedule (rows, 4, :func:`schedule_table`): one
+    kernel argument instead of seven. ``inertia`` is the start-of-run (mass [kg], Ixx, Iyy,
+    Izz [kg m^2]) that the schedule scales.
     """
 
-    def __init__(self, config: SimConfig, start_currents: FloatArray) -> None:
+    def __init__(self, config: SimConfig, start_currents: FloatArray, inertia: FloatArray) -> None:
         lab = config.lab
         self.profile = lab
         whole = math.floor(lab.actuation_delay_periods)
@@ -145,6 +151,9 @@ class LabModel:
         head[dyn.E_VIB_RATE] = VIBRATION_SAMPLES_PER_PERIOD * config.rate_hz
         queue_rows = whole + 2 if lab.actuation_delay_periods > 0.0 else 0
         head[dyn.E_QUEUE_ROWS] = queue_rows
+        head[dyn.E_BASE_MASS : dyn.E_BASE_MASS + 4] = inertia
+        self.schedule = schedule_table(config.plant_changes)
+        head[dyn.E_SCHEDULE_ROWS] = len(self.schedule)
         self.coils = len(start_currents)
         queue = np.repeat(np.asarray(start_currents, dtype=np.float64)[None, :], queue_rows, 0)
         self.vibration = (
@@ -166,15 +175,15 @@ class LabModel:
         """Periods prepared: ``buffer[E_FIRST_PERIOD] .. end - 1``."""
         self.buffer = self._pack(head, queue, np.zeros((0, 16)), np.zeros((0, 3)))
 
-    @staticmethod
     def _pack(
-        head: FloatArray, queue: FloatArray, draws: FloatArray, vib: FloatArray
+        self, head: FloatArray, queue: FloatArray, draws: FloatArray, vib: FloatArray
     ) -> FloatArray:
         head[dyn.E_DRAW_ROWS], head[dyn.E_VIB_ROWS] = len(draws), len(vib)
-        return np.concatenate([head, queue.ravel(), draws.ravel(), vib.ravel()])
+        parts = [head, queue.ravel(), draws.ravel(), vib.ravel(), self.schedule.ravel()]
+        return np.concatenate(parts)
 
     def _views(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        return (self.buffer[: dyn.ENV_SIZE], *views(self.buffer, self.coils))
+        return (self.buffer[: dyn.ENV_SIZE], *views(self.buffer, self.coils)[:3])
 
     def reserve(self, first_index: int, n: int) -> None:
         """Prepare periods ``first_index .. first_index + n - 1`` (they come in order)."""
@@ -201,21 +210,56 @@ class LabModel:
 
 
 @njit
-def views(env: FloatArray, coils: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The command queue (rows, coils), draws (rows, 16), vibration (rows, 3) in ``env``."""
+def views(env: FloatArray, coils: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The command queue (rows, coils), draws (rows, 16), vibration (rows, 3) and plant
+    schedule (rows, 4) in ``env``."""
     queue_rows = int(env[dyn.E_QUEUE_ROWS])
     draw_rows, vib_rows = int(env[dyn.E_DRAW_ROWS]), int(env[dyn.E_VIB_ROWS])
+    schedule_rows = int(env[dyn.E_SCHEDULE_ROWS])
     at = dyn.ENV_SIZE
     queue = env[at : at + queue_rows * coils].reshape((queue_rows, coils))
     at += queue_rows * coils
     draws = env[at : at + draw_rows * 16].reshape((draw_rows, 16))
     at += draw_rows * 16
-    return queue, draws, env[at : at + vib_rows * 3].reshape((vib_rows, 3))
+    vib = env[at : at + vib_rows * 3].reshape((vib_rows, 3))
+    at += vib_rows * 3
+    schedule = env[at : at + schedule_rows * dyn.SCHEDULE_COLS]
+    return queue, draws, vib, schedule.reshape((schedule_rows, dyn.SCHEDULE_COLS))
 
 
 @njit
 def _drift(amplitude: float, t: float, tau: float) -> float:
     return 1.0 + amplitude * (1.0 - math.exp(-t / tau))
+
+
+@njit
+def _scheduled(schedule: FloatArray, code: int, t: float) -> float:
+    """Product of the factors of the changes of parameter ``code`` at ``t`` (schedule.py)."""
+    result = 1.0
+    for k in range(schedule.shape[0]):
+        if int(schedule[k, dyn.C_PARAMETER]) != code or t < schedule[k, dyn.C_START]:
+            continue
+        factor, ramp = schedule[k, dyn.C_FACTOR], schedule[k, dyn.C_RAMP]
+        start = schedule[k, dyn.C_START]
+        if ramp > 0.0 and t < start + ramp:
+            result *= 1.0 + (factor - 1.0) * ((t - start) / ramp)
+        else:
+            result *= factor
+    return result
+
+
+@njit
+def _apply_schedule(
+    schedule: FloatArray, env: FloatArray, t: float, par: FloatArray, gain: FloatArray
+) -> None:
+    """Scale the mass and inertias, the viscous damping and the coil gains at ``t``."""
+    mass = _scheduled(schedule, dyn.SCHEDULE_MASS, t)
+    for r in range(4):
+        par[dyn.P_MASS + r] = env[dyn.E_BASE_MASS + r] * mass
+    par[dyn.P_DAMP_SCALE] *= _scheduled(schedule, dyn.SCHEDULE_VISCOUS_DAMPING, t)
+    k_u = _scheduled(schedule, dyn.SCHEDULE_K_U, t)
+    for c in range(gain.shape[0]):
+        gain[c] *= k_u
 
 
 @njit
@@ -227,6 +271,7 @@ def actuate(
     queue: FloatArray,
     draws: FloatArray,
     vib: FloatArray,
+    schedule: FloatArray,
     tau: float,
     substeps: int,
     contact_substeps: int,
@@ -250,8 +295,8 @@ def actuate(
     Delays the command (module docstring), adds the current noise and sets the force factors
     and the damping drift from the period's draws, then integrates
     (:func:`positioner_sim.dynamics.period`), in two pieces when the delay has a fraction of a
-    period. ``env`` is :attr:`LabModel.buffer`, ``queue``, ``draws``, ``vib`` its
-    :func:`views`. The ideal plant (no queue, no draws, no drift)
+    period. ``env`` is :attr:`LabModel.buffer`, ``queue``, ``draws``, ``vib``, ``schedule``
+    its :func:`views`. The ideal plant (no queue, no draws, no drift, no schedule)
     integrates ``command`` as it is. Scratch: ``held``, ``gain``, ``cmd``, ``mean`` (coils,).
     """
     coils = command.shape[0]
@@ -274,6 +319,10 @@ def actuate(
             gain[c] = factor
     if env[dyn.E_DAMP_DRIFT] != 0.0:
         par[dyn.P_DAMP_SCALE] = _drift(env[dyn.E_DAMP_DRIFT], t0 + 0.5 * dt, env[dyn.E_DRIFT_TAU])
+    if schedule.shape[0]:
+        if env[dyn.E_DAMP_DRIFT] == 0.0:
+            par[dyn.P_DAMP_SCALE] = 1.0
+        _apply_schedule(schedule, env, t0 + 0.5 * dt, par, gain)
     noisy = draw_rows > 0
     if noisy:
         for c in range(coils):

@@ -138,7 +138,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         held_cmd, cmd, mean = per_coil[0], per_coil[1], per_coil[2]
         applied, gain = per_coil[3], per_coil[4]
         exact = np.empty(distance.shape[1])
-        queue, draws, vib = lab.views(env, coils)
+        queue, draws, vib, changes = lab.views(env, coils)
         clipped = 0
         for j in range(n):
             for c in range(coils):
@@ -153,6 +153,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                 queue,
                 draws,
                 vib,
+                changes,
                 tau,
                 substeps,
                 contact_substeps,
@@ -227,6 +228,7 @@ class Simulator:
             disturbance_table(rows),
         )
         self._open_after = _open_after(self.config)
+        self._inertia = self.params.par[dyn.P_MASS : dyn.P_IZZ + 1].copy()  # the schedule's 1
         self._dt = self.config.period_s
         self.current_limit_a = stage.coils.current_limit_a
         self.clipped_commands = 0
@@ -260,7 +262,7 @@ class Simulator:
         self._currents = i
         self._index = 0
         self._sensors = SensorModel(self.stage, self.config, p)
-        self._lab = LabModel(self.config, i)
+        self._lab = LabModel(self.config, i, self._inertia)
         distance, status = self._sensors.measure(p[None, :], 0)
         distance.setflags(write=False)
         status.setflags(write=False)
