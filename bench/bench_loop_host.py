@@ -16,6 +16,13 @@ hold error is the largest true x / y deviation (``sim/true_state``) from the set
 second half of the run, and the run says whether the platen was kept (driver ARMED to the end,
 or the sim's truth within 0.1 mm of the setpoint) or landed by the driver.
 
+The tracking cases (:data:`TRACKING_CASES`) replace the hold by an outside node's own
+trajectory: a plain rclpy node (default QoS, 500 Hz, stamped with its own clock, pose +
+velocity + acceleration) publishing the paper's 1 mm 0.25 Hz y sine; the figure is the true x /
+y RMS error against the recorded setpoints over the full-amplitude periods, and the part of the
+y error that is a time lag of the reference. ``python -m bench.bench_loop_host tracking`` runs
+only those.
+
 Environment: ``BENCH_LOOP_S`` (wall seconds per measurement, default 10).
 """
 
@@ -50,6 +57,67 @@ pub = node.create_publisher(Setpoint, '/positioner/setpoint', 10)
 msg = Setpoint()
 msg.pose = [float(v) for v in load_stage().operating_pose]
 node.create_timer(1.0 / float(sys.argv[1]), lambda: pub.publish(msg))
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, Exception):
+    pass
+"""
+
+TRAJECTORY_AMPLITUDE_M = 1.0e-3
+TRAJECTORY_FREQUENCY_HZ = 0.25
+TRAJECTORY_FADE_S = 4.0
+TRAJECTORY_FULL_S = 8.0
+"""The outside node's own y sine (the paper's sec. 5.2 wave, two full periods): it holds the
+operating pose, fades the 1 mm 0.25 Hz sine in over 4 s, runs 8 s at full amplitude (the metric
+window), fades it out over 4 s and holds."""
+TRAJECTORY_LEAD_S = 2.0
+"""The outside node holds the operating pose this long [s] after its publisher is matched."""
+
+_TRAJECTORY_NODE = """
+import math, sys, time, rclpy
+from positioner_description import load_stage
+from positioner_msgs.msg import Setpoint
+amplitude, frequency, fade, full, lead, rate = (float(v) for v in sys.argv[1:7])
+rclpy.init()
+node = rclpy.create_node('bench_own_trajectory')
+pub = node.create_publisher(Setpoint, '/positioner/setpoint', 10)
+pose = [float(v) for v in load_stage().operating_pose]
+omega = 2.0 * math.pi * frequency
+start = [None]
+
+
+def envelope(t):
+    # a quintic smoothstep in and out and its two time derivatives
+    for edge, sign in ((0.0, 1.0), (fade + full, -1.0)):
+        if edge <= t < edge + fade:
+            u = (t - edge) / fade
+            e = 10 * u**3 - 15 * u**4 + 6 * u**5
+            de = (30 * u**2 - 60 * u**3 + 30 * u**4) / fade
+            dde = (60 * u - 180 * u**2 + 120 * u**3) / fade**2
+            return (e, de, dde) if sign > 0 else (1.0 - e, -de, -dde)
+    return (1.0, 0.0, 0.0) if fade <= t < fade + full else (0.0, 0.0, 0.0)
+
+
+def tick():
+    if start[0] is None:
+        if pub.get_subscription_count() == 0:
+            return
+        start[0] = time.monotonic() + lead
+    t = time.monotonic() - start[0]
+    e, de, dde = envelope(t) if t >= 0.0 else (0.0, 0.0, 0.0)
+    s, c = math.sin(omega * t), math.cos(omega * t)
+    msg = Setpoint()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.pose = list(pose)
+    msg.pose[1] += amplitude * e * s
+    msg.velocity = [0.0] * 6
+    msg.velocity[1] = amplitude * (de * s + e * omega * c)
+    msg.acceleration = [0.0] * 6
+    msg.acceleration[1] = amplitude * (dde * s + 2 * de * omega * c - e * omega**2 * s)
+    pub.publish(msg)
+
+
+node.create_timer(1.0 / rate, tick)
 try:
     rclpy.spin(node)
 except (KeyboardInterrupt, Exception):
@@ -170,6 +238,120 @@ def measure(topology: str, stage: str, hog: bool, fifo: bool = True) -> dict[str
         return _figures(root / 'bag', stage, 1.0 / RATE_HZ)
 
 
+def _tracking_figures(bag_dir: Path) -> dict[str, Any]:
+    """True x / y RMS [um] of the outside node's own y sine over its full-amplitude window.
+
+    The reference at each true sample is the recorded setpoint (as the outside node stamped
+    it) interpolated at the sample's stamp, so the figure includes what a user's node costs:
+    its own timer jitter and the DDS transport, as the lab would see it.
+    """
+    from positioner_bag.arrays import topic_to_arrays
+    from positioner_bag.reader import open_bag
+    from positioner_description import load_stage
+
+    bag = open_bag(bag_dir)
+    stamps = ('header.stamp.sec', 'header.stamp.nanosec')
+    setpoints = topic_to_arrays(bag, '/positioner/setpoint', (*stamps, 'pose', 'velocity'))
+    truth = topic_to_arrays(bag, '/positioner/sim/true_state', (*stamps, 'pose'))
+    set_s = _stamp_ns(setpoints) * 1e-9
+    order = np.argsort(set_s)
+    set_s, set_pose = set_s[order], setpoints['pose'][order]
+    set_velocity = setpoints['velocity'][order]
+    moving = np.flatnonzero(np.abs(set_pose[:, 1] - load_stage().operating_pose[1]) > 1e-9)
+    if len(moving) == 0:
+        raise RuntimeError("the outside node's sine never reached the bag")
+    start = set_s[moving[0]]
+    window = (start + TRAJECTORY_FADE_S, start + TRAJECTORY_FADE_S + TRAJECTORY_FULL_S)
+    true_s = _stamp_ns(truth) * 1e-9
+    inside = (true_s >= window[0]) & (true_s <= window[1])
+    out: dict[str, Any] = {'samples': int(inside.sum())}
+    for axis, name in ((0, 'x'), (1, 'y')):
+        reference = np.interp(true_s[inside], set_s, set_pose[:, axis])
+        error = truth['pose'][inside, axis] - reference
+        out[f'{name}_rms_um'] = float(np.sqrt(np.mean(error**2)) * 1e6)
+    # the part of the y error that is a time shift of the reference: error = -v lag + rest
+    velocity = np.interp(true_s[inside], set_s, set_velocity[:, 1])
+    error = truth['pose'][inside, 1] - np.interp(true_s[inside], set_s, set_pose[:, 1])
+    lag_s = -float(np.dot(error, velocity) / np.dot(velocity, velocity))
+    out['y_lag_ms'] = lag_s * 1e3
+    out['y_rms_without_lag_um'] = float(np.sqrt(np.mean((error + velocity * lag_s) ** 2)) * 1e6)
+    return out
+
+
+def measure_trajectory(topology: str) -> dict[str, Any]:
+    """The sim stage at 1 kHz real time tracking an outside node's own default-QoS y sine."""
+    from positioner_bringup.graph import plan_graph
+    from positioner_bringup.graph_run import ProcessGraph
+
+    duration_s = 6.0 + 2.0 * TRAJECTORY_FADE_S + TRAJECTORY_FULL_S + TRAJECTORY_LEAD_S
+    with tempfile.TemporaryDirectory(prefix='bench-track-') as tmp:
+        root = Path(tmp)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40))
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ.update(env)
+        plan = plan_graph(
+            trajectory={},
+            duration_s=duration_s,
+            bag_dir=root / 'bag',
+            log_dir=root / 'logs',
+            topology=topology,
+            clock='realtime',
+            stage='sim',
+        )
+        plan = dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
+        args = (
+            TRAJECTORY_AMPLITUDE_M,
+            TRAJECTORY_FREQUENCY_HZ,
+            TRAJECTORY_FADE_S,
+            TRAJECTORY_FULL_S,
+            TRAJECTORY_LEAD_S,
+            SETPOINT_HZ,
+        )
+        with ProcessGraph(plan) as graph:
+            node = subprocess.Popen(
+                [sys.executable, '-c', _TRAJECTORY_NODE, *(repr(v) for v in args)],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+            try:
+                graph.run()
+            finally:
+                node.terminate()
+                node.wait(timeout=10.0)
+        timing = _figures(root / 'bag', 'sim', 1.0 / RATE_HZ)
+        return {
+            **_tracking_figures(root / 'bag'),
+            'answered': timing['answered'],
+            'p99_ms': timing['p99_ms'],
+        }
+
+
+def _tracking_rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
+    note = (
+        f'{r["samples"]} samples of the full-amplitude window, {r["answered"] * 100:.1f} % '
+        f'answered, p99 {r["p99_ms"]:.2f} ms; reference = the recorded outside setpoint at '
+        f"each true sample's stamp; y lag {r['y_lag_ms']:.2f} ms"
+    )
+    return [
+        {
+            'name': f'{label}: {axis} RMS tracking error (true)',
+            'value': r[f'{axis}_rms_um'],
+            'unit': 'um',
+            'target': '<= 5',
+            'note': note,
+        }
+        for axis in ('x', 'y')
+    ]
+
+
+TRACKING_CASES = (
+    ('outside y sine (default QoS, 500 Hz), loop host, sim, 1 kHz', 'composed'),
+    ('outside y sine (default QoS, 500 Hz), 3 processes, sim, 1 kHz', 'processes'),
+)
+"""(row label, topology) of each tracking measurement: the runner's real-time defaults."""
+
+
 def _rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
     kept = 'kept' if r.get('kept', True) and not r.get('landed') else 'landed or lost'
     if r.get('landed'):
@@ -251,11 +433,21 @@ def run() -> list[dict[str, Any]]:
         except Exception as error:  # noqa: BLE001 - one case failing leaves the others
             note = f'{type(error).__name__}: {error}'[:200]
             rows.append({'name': label, 'value': 'FAILED', 'unit': '', 'target': '', 'note': note})
+    for label, topology in TRACKING_CASES:
+        try:
+            rows += _tracking_rows(label, measure_trajectory(topology))
+        except Exception as error:  # noqa: BLE001 - one case failing leaves the others
+            note = f'{type(error).__name__}: {error}'[:200]
+            rows.append({'name': label, 'value': 'FAILED', 'unit': '', 'target': '', 'note': note})
     return rows
 
 
 if __name__ == '__main__':
     only = sys.argv[1:]
+    if only == ['tracking']:
+        for label, topology in TRACKING_CASES:
+            print(label, measure_trajectory(topology), flush=True)
+        sys.exit(0)
     for label, topology, stage, hog, fifo in CASES:
         if not only or topology in only:
             print(label, measure(topology, stage, hog, fifo), flush=True)

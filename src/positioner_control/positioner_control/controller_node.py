@@ -9,7 +9,9 @@ per setpoint), non-finite ones rejected with a reason, and every setpoint is sha
 velocity / acceleration limits by the controller core (``docs/setpoints.md``); a second
 publisher of the sensors or the coil currents (two graphs on one ROS domain) is reported.
 Each state gets the newest setpoint stamped not later than the state (``SetpointBuffer``,
-contract in ``docs/setpoints.md``); unstamped setpoints apply from their arrival.
+contract in ``docs/setpoints.md``), carried forward from its stamp to the state's at its own
+rates (``extrapolate_setpoint``, at most ``setpoint_extrapolation_max_s``); unstamped
+setpoints apply from their arrival, as they are.
 Under ``use_sim_time`` (lockstep) the currents carry the state's stamp: sim time stands still
 until the command is in, so that is the sim time of the computation, and the node needs no
 ``/clock`` subscription (one callback and one wake-up per sample fewer): ``use_sim_time`` is
@@ -39,12 +41,15 @@ from positioner_control.control import (
     ShaperLimits,
     check_setpoint,
     clamp_setpoint,
+    extrapolate_setpoint,
     make_controller,
 )
+from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
 from positioner_control.errors import ControlError
 from positioner_control.graph_watch_node import GraphWatch
 from positioner_control.parameters import (
     CONTROLLER_PARAMETERS,
+    EXTRAPOLATION_PARAMETER,
     GAIN_NAMES,
     SHAPER_NAMES,
     config_with_changes,
@@ -119,6 +124,7 @@ class ControllerNode(Node):
         # an invalid step changes neither estimates nor integrator
         self._controller.step(np.zeros(6), np.zeros(6), self._no_state_hold[0], valid=False)
         self._setpoint_clamped = False
+        self._extrapolation_max_s = float(self._param(EXTRAPOLATION_PARAMETER))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         currents, status = COIL_CURRENTS, CONTROLLER_STATUS
         self._currents_pub = self.create_publisher(
@@ -212,6 +218,8 @@ class ControllerNode(Node):
             self.get_logger().info(f'controller switched to {kind}')
         self._config = config
         self._controller.configure(config)
+        if EXTRAPOLATION_PARAMETER in changes:
+            self._extrapolation_max_s = float(changes[EXTRAPOLATION_PARAMETER])
         return SetParametersResult(successful=True)
 
     def _on_setpoint(self, msg: Setpoint) -> None:
@@ -238,10 +246,15 @@ class ControllerNode(Node):
         # are (copied once into its state buffer); the kernel treats a non-finite state as
         # invalid, so no finiteness check here (measured in bench_controller: node overhead).
         state_stamp = msg.header.stamp
-        chosen = self._setpoints.select(state_stamp.sec * 1_000_000_000 + state_stamp.nanosec)
+        state_ns = state_stamp.sec * 1_000_000_000 + state_stamp.nanosec
+        chosen = self._setpoints.select(state_ns)
         if chosen is None:  # no setpoint due yet
             chosen = self._hold(msg)
         setpoint, self._setpoint_clamped = chosen
+        given_ns = self._setpoints.current_stamp_ns
+        if given_ns != UNSTAMPED_NS and chosen is self._setpoints.current:
+            dt_s = (state_ns - given_ns) * 1e-9
+            setpoint = extrapolate_setpoint(setpoint, dt_s, self._extrapolation_max_s)
         out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg

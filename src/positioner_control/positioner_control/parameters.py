@@ -161,6 +161,17 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         1e6,
     ),
     ParameterSpec(
+        'setpoint_extrapolation_max_s',
+        0.02,
+        'a stamped setpoint with velocity / acceleration is carried forward at its constant '
+        'acceleration from its stamp to each later state (a stream slower than the loop, or '
+        'late by its transport, is not a lagging staircase), for at most this long; then it '
+        'rests at the pose reached; 0 = hold each setpoint as it is [s]',
+        0.0,
+        1.0,
+        read_only=LIVE,
+    ),
+    ParameterSpec(
         'setpoint_travel_margin',
         (0.0,) * 6,
         "setpoints are clamped into the stage description's travel narrowed by this on both "
@@ -178,6 +189,9 @@ GAIN_NAMES: tuple[str, ...] = tuple(row[0] for row in _GAIN_ROWS) + (
     'lqg_delay_samples',
 )
 """Parameters that map one-to-one onto :class:`ControllerConfig` fields."""
+
+EXTRAPOLATION_PARAMETER = 'setpoint_extrapolation_max_s'
+"""How long a stamped setpoint is carried forward at its own rates [s] (live)."""
 
 SHAPER_NAMES: tuple[str, ...] = (
     'setpoint_max_velocity',

@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from positioner_control.control import SetpointBuffer, select_setpoint
+from positioner_control.control import (
+    SetpointBuffer,
+    SetpointSample,
+    extrapolate_setpoint,
+    select_setpoint,
+)
+from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
 from positioner_control.errors import ControlError
 
 MS = 1_000_000
@@ -85,3 +92,51 @@ def test_the_buffer_stays_small_in_a_stream_and_bounded_when_flooded() -> None:
     assert buffer.select(2092 * MS) == 2092
     with pytest.raises(ControlError, match='capacity'):
         SetpointBuffer(capacity=0)
+
+
+def test_the_applied_setpoint_keeps_its_stamp_as_added_and_an_unstamped_one_stays_unstamped() -> (
+    None
+):
+    buffer: SetpointBuffer[str] = SetpointBuffer()
+    assert buffer.current_stamp_ns == UNSTAMPED_NS
+    buffer.add(3 * MS, 'stamped')
+    buffer.select(5 * MS)
+    assert (buffer.current, buffer.current_stamp_ns) == ('stamped', 3 * MS)
+    buffer.add(UNSTAMPED_NS, 'now')
+    buffer.select(6 * MS)
+    assert (buffer.current, buffer.current_stamp_ns) == ('now', UNSTAMPED_NS)
+
+
+MOVING = SetpointSample(
+    np.array([1e-3, 0.0, 2e-3, 0.0, 0.0, 0.0]),
+    np.array([2e-3, 0.0, 0.0, 0.0, 0.0, 1e-3]),
+    np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]),
+)
+
+
+@pytest.mark.parametrize('dt_s', [1e-4, 1e-3, 7e-3])
+def test_a_setpoint_is_carried_forward_at_its_constant_acceleration(dt_s: float) -> None:
+    out = extrapolate_setpoint(MOVING, dt_s, max_s=0.02)
+    expected = MOVING.pose + MOVING.velocity * dt_s + 0.5 * MOVING.acceleration * dt_s**2
+    np.testing.assert_allclose(out.pose, expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out.velocity, MOVING.velocity + MOVING.acceleration * dt_s)
+    np.testing.assert_array_equal(out.acceleration, MOVING.acceleration)
+
+
+@pytest.mark.parametrize(('dt_s', 'max_s'), [(0.0, 0.02), (-1e-3, 0.02), (1e-3, 0.0)])
+def test_no_time_elapsed_or_extrapolation_off_returns_the_setpoint_itself(
+    dt_s: float, max_s: float
+) -> None:
+    assert extrapolate_setpoint(MOVING, dt_s, max_s) is MOVING
+
+
+def test_a_setpoint_at_rest_is_returned_as_it_is_whatever_its_age() -> None:
+    rest = SetpointSample.at_rest(MOVING.pose)
+    assert extrapolate_setpoint(rest, 5e-3, 0.02) is rest
+
+
+def test_a_stream_older_than_the_limit_comes_to_rest_where_the_limit_left_it() -> None:
+    out = extrapolate_setpoint(MOVING, dt_s=10.0, max_s=0.02)
+    reached = MOVING.pose + MOVING.velocity * 0.02 + 0.5 * MOVING.acceleration * 0.02**2
+    np.testing.assert_allclose(out.pose, reached, rtol=0, atol=1e-15)
+    assert not np.any(out.velocity) and not np.any(out.acceleration)

@@ -202,3 +202,39 @@ def test_a_second_sensors_publisher_on_the_domain_is_reported_as_an_error(
     assert '2 publishers on /positioner/sensors: another graph on this ROS domain?' in (
         node.log_text()
     )
+
+
+@pytest.mark.parametrize('max_s', [0.02, 0.0])
+def test_a_stamped_moving_setpoint_is_carried_to_the_state_time_unless_turned_off(
+    start_node: Any, probe: Node, max_s: float
+) -> None:
+    node = start_node(
+        'positioner_control', 'controller', parameters={'setpoint_extrapolation_max_s': max_s}
+    )
+    node.wait_for_log('ready', timeout_s=20.0)
+    loop = Loop(probe, _setpoint_qos('rclpy default'))
+    loop.connect(node)
+    velocity = np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0])  # 1 mm/s in x
+    late_s = 5e-3  # every state is stamped 5 ms after the setpoint published with it
+    errors = []
+    for k in range(1, 120):
+        setpoint = Setpoint()
+        setpoint.header.stamp.sec, setpoint.header.stamp.nanosec = 100, k * 1_000_000
+        setpoint.pose = [float(v) for v in loop.pose + velocity * k * DT_S]
+        setpoint.velocity = [float(v) for v in velocity]
+        loop.setpoint_pub.publish(setpoint)
+        spin_until(probe, lambda: False, 0.01)
+        state = PlatenState()
+        state.header.stamp.sec = 100
+        state.header.stamp.nanosec = k * 1_000_000 + int(late_s * 1e9)
+        state.pose = [float(v) for v in loop.pose]
+        state.valid = True
+        state.sample_index = k
+        loop.state_pub.publish(state)
+        assert spin_until(probe, lambda k=k: loop._seen(k), 5.0)
+        status = next(s for s in reversed(loop.statuses) if s.sample_index == k)
+        wanted = loop.pose + velocity * (k * DT_S + (late_s if max_s else 0.0))
+        errors.append(loop.applied_setpoint(status)[0] - wanted[0])
+    # once the shaper has caught the moving stream up (the first few samples), the applied
+    # setpoint is the motion at the state's own time, or the setpoint as stamped when off
+    assert np.max(np.abs(errors[-40:])) < 1e-12

@@ -14,7 +14,11 @@ from positioner_control.control.controller import (
     nominal_estimates,
 )
 from positioner_control.control.model import NominalModel, nominal_model
-from positioner_control.control.setpoint import SetpointSample, clamp_setpoint
+from positioner_control.control.setpoint import (
+    SetpointSample,
+    clamp_setpoint,
+    extrapolate_setpoint,
+)
 from positioner_control.control.setpoint_buffer import SetpointBuffer, select_setpoint
 from positioner_control.control.setpoint_shaper import (
     SetpointCheck,
@@ -40,6 +44,7 @@ __all__ = [
     'check_setpoint',
     'clamp_setpoint',
     'damping_matrix',
+    'extrapolate_setpoint',
     'make_controller',
     'nominal_estimates',
     'nominal_model',

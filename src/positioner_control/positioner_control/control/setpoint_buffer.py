@@ -61,8 +61,10 @@ class SetpointBuffer(Generic[T]):
         self._capacity = capacity
         self._stamps: list[int] = []
         self._items: list[T] = []
+        self._given: list[int] = []  # each entry's stamp as added (UNSTAMPED_NS kept as such)
         self._now_ns = -1  # the last state's time [ns]: the stamp an unstamped setpoint gets
         self._current: T | None = None
+        self._current_stamp_ns = UNSTAMPED_NS
 
     def __len__(self) -> int:
         return len(self._stamps)
@@ -71,6 +73,12 @@ class SetpointBuffer(Generic[T]):
     def current(self) -> T | None:
         """The setpoint applied at the last :meth:`select` (None before the first one)."""
         return self._current
+
+    @property
+    def current_stamp_ns(self) -> int:
+        """The stamp [ns] the setpoint applied at the last :meth:`select` was added with
+        (``UNSTAMPED_NS`` for an unstamped one, or before the first)."""
+        return self._current_stamp_ns
 
     def add(self, stamp_ns: int, item: T) -> None:
         """Buffer a setpoint for ``stamp_ns`` (``UNSTAMPED_NS``: from now on).
@@ -81,8 +89,9 @@ class SetpointBuffer(Generic[T]):
         index = bisect_right(self._stamps, stamp)  # after equal stamps: newest wins ties
         self._stamps.insert(index, stamp)
         self._items.insert(index, item)
+        self._given.insert(index, stamp_ns)
         if len(self._stamps) > self._capacity:
-            del self._stamps[0], self._items[0]
+            del self._stamps[0], self._items[0], self._given[0]
 
     def select(self, t_ns: int) -> T | None:
         """The setpoint for a state stamped ``t_ns`` [ns]: the newest one not later than it.
@@ -94,6 +103,7 @@ class SetpointBuffer(Generic[T]):
         index = select_setpoint(self._stamps, t_ns)
         if index is not None:
             self._current = self._items[index]
+            self._current_stamp_ns = self._given[index]
             if index:
-                del self._stamps[:index], self._items[:index]
+                del self._stamps[:index], self._items[:index], self._given[:index]
         return self._current
