@@ -4,7 +4,7 @@ Pure core (no rclpy). Calibration volts -> metres is the driver's job; the estim
 metres in the stage description's sensor geometry.
 """
 
-from positioner_control.estimation.config import EstimatorConfig
+from positioner_control.estimation.config import FILTER_KINDS, EstimatorConfig
 from positioner_control.estimation.estimator import (
     Estimate,
     PoseEstimator,
@@ -12,6 +12,8 @@ from positioner_control.estimation.estimator import (
     warm_up,
 )
 from positioner_control.estimation.kalman import PoseFilter, frequency_response, steady_state_gain
+from positioner_control.estimation.model_estimator import ModelPoseEstimator, make_estimator
+from positioner_control.estimation.model_filter import ModelFilter, model_filter_design
 from positioner_control.estimation.sensor_model import SensorModel
 from positioner_control.estimation.solver import (
     PoseFit,
@@ -22,6 +24,11 @@ from positioner_control.estimation.solver import (
 )
 
 __all__ = [
+    'FILTER_KINDS',
+    'ModelFilter',
+    'ModelPoseEstimator',
+    'make_estimator',
+    'model_filter_design',
     'Estimate',
     'EstimatorConfig',
     'PoseEstimator',

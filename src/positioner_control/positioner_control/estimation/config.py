@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from positioner_control.errors import ConfigError
 
 DOF_COUNT = 6
+FILTER_KINDS = ('kinematic', 'model')
+"""``EstimatorConfig.filter``: the constant-acceleration filter or the input-aware one."""
 
 
 def _require_positive(value: float, what: str) -> None:
@@ -43,6 +45,16 @@ class EstimatorConfig:
         A solved pose beyond the travel by more than these is rejected [m], [rad].
     relinearize_translation_m, relinearize_rotation_rad
         The solver's cached Jacobian is recomputed after the pose moved this far [m], [rad].
+    filter
+        ``'kinematic'``: the constant-acceleration filter of ``estimation.kalman``, blind to
+        the currents; ``'model'``: the input-aware filter of ``estimation.model_filter`` (the
+        dynamic model, the applied coil currents, a force disturbance per DOF).
+    model_corner_hz
+        ``'model'``: Butterworth corner of each DOF's observer [Hz], order (x, y, z, psi, phi,
+        theta); it sets the disturbance's force noise density (``model_filter``).
+    model_delay_periods
+        ``'model'``: the plant's actuation delay in whole sample periods (1: a command acts
+        from the next sample on, the ``lab`` plant and a read-compute-write DAQ; 0: at once).
     """
 
     dt_s: float = 1.0e-3
@@ -56,6 +68,9 @@ class EstimatorConfig:
     travel_margin_rad: float = 5.0e-3
     relinearize_translation_m: float = 0.25e-3
     relinearize_rotation_rad: float = 1.0e-3
+    filter: str = 'kinematic'
+    model_corner_hz: tuple[float, ...] = (10.0,) * DOF_COUNT
+    model_delay_periods: int = 1
 
     def __post_init__(self) -> None:
         for name in (
@@ -88,3 +103,18 @@ class EstimatorConfig:
         if self.invalid_after_s < self.dt_s:
             raise ConfigError('invalid_after_s: must be at least one sample period dt_s')
         object.__setattr__(self, 'filter_corner_hz', tuple(float(c) for c in corners))
+        if self.filter not in FILTER_KINDS:
+            raise ConfigError(f'filter: must be one of {FILTER_KINDS}, got {self.filter!r}')
+        model_corners = tuple(self.model_corner_hz)
+        if len(model_corners) != DOF_COUNT:
+            raise ConfigError(f'model_corner_hz: needs {DOF_COUNT} values, got {model_corners!r}')
+        for corner in model_corners:
+            _require_positive(corner, 'model_corner_hz')
+            if corner >= 0.2 * nyquist:
+                raise ConfigError(
+                    f'model_corner_hz: {corner} must stay below 0.2 x Nyquist ({0.2 * nyquist})'
+                )
+        object.__setattr__(self, 'model_corner_hz', tuple(float(c) for c in model_corners))
+        delay = self.model_delay_periods
+        if not (isinstance(delay, int) and not isinstance(delay, bool) and 0 <= delay <= 4):
+            raise ConfigError(f'model_delay_periods: must be an integer 0..4, got {delay!r}')

@@ -79,6 +79,8 @@ UInt8Array = pose_update.UInt8Array
 _FLOAT64 = np.dtype(np.float64)
 _CODE_TYPES: tuple[np.dtype[Any], ...] = (np.dtype(np.uint8), np.dtype(np.int64))
 _NAN = float('nan')
+ZERO_VECTOR: FloatArray = np.zeros(6)
+ZERO_VECTOR.setflags(write=False)
 
 
 class Estimate(NamedTuple):
@@ -103,6 +105,13 @@ class Estimate(NamedTuple):
         True when this sample's readings were fitted and accepted into the filter.
     time_s
         Sample time [s].
+    innovation
+        Measured (solved) minus predicted pose [m, rad] of an accepted sample, the filter's
+        innovation (``'model'`` filter; zero when not accepted and for the ``'kinematic'``
+        filter, whose compiled update does not return it).
+    disturbance
+        ``'model'`` filter: the force and torque the model does not explain [N, N m] (the
+        disturbance state times the inertia); zero for the ``'kinematic'`` filter.
     """
 
     pose: FloatArray
@@ -115,6 +124,8 @@ class Estimate(NamedTuple):
     measured_pose: FloatArray
     accepted: bool
     time_s: float
+    innovation: FloatArray = ZERO_VECTOR
+    disturbance: FloatArray = ZERO_VECTOR
 
 
 def measurement_noise_per_dof(stage: Stage, sensor_noise_rms_m: float) -> FloatArray:
@@ -191,6 +202,10 @@ class PoseEstimator:
         self._mem[pose_update.M_WARM] = stage.operating_pose
         pose_update.relinearize(self._mem[pose_update.M_WARM].copy(), self._mem, self._geo)
         self.reset()
+
+    def apply(self, currents: npt.ArrayLike) -> None:
+        """The coil currents commanded after this sample: ignored (the kinematic filter knows
+        nothing of the inputs; the ``'model'`` filter's :meth:`ModelPoseEstimator.apply`)."""
 
     @property
     def filter_gain(self) -> FloatArray:
