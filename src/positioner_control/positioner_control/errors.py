@@ -17,5 +17,9 @@ class AllocationError(ControlError):
     """A coil-current demand that cannot be allocated at all (e.g. the bias exceeds a limit)."""
 
 
+class CoilFailureError(AllocationError):
+    """Coils excluded (failed or by choice) so that a DOF can no longer be actuated."""
+
+
 class TrajectoryError(ControlError, ValueError):
     """A setpoint profile that is malformed or would leave the travel / exceed a motion limit."""

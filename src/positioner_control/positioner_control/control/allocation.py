@@ -1,18 +1,29 @@
-"""What the allocation (paper eq. 9, 13) raises when the bias currents alone break a limit.
+"""The allocation (paper eq. 9, 13) over the coils in use, and its errors.
 
 The allocation and limiting that run every control period are compiled into
 :func:`~positioner_control.control.control_law.control_law_step`; their numpy oracle is
 :mod:`positioner_control.reference.allocation_oracle`. Both raise the error built here.
+
+With coils excluded (open or shorted, or switched off on purpose) eq. 9 is solved again once,
+over the remaining columns of eq. 6: :func:`reduced_allocation` gives the new ``P`` (its rows
+of excluded coils zero) and the control law runs on it unchanged, so a step costs the same.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from positioner_control.control.config import FloatArray
-from positioner_control.errors import AllocationError
+from positioner_control.errors import AllocationError, CoilFailureError
+from positioner_description import AXIS_NAMES, COIL_NAMES
 
 BoolArray = np.ndarray
+
+RANK_TOLERANCE = 1e-9
+"""Smallest singular value of the remaining coils' wrench map, relative to the largest, that
+still counts as actuating every DOF [1]."""
 
 
 def allocation_error(
@@ -22,3 +33,68 @@ def allocation_error(
     if power:
         return AllocationError(f'the bias currents alone exceed the power limit {power_limit_w} W')
     return AllocationError(f'bias currents {bias_currents} exceed the limit {current_limit_a} A')
+
+
+def coil_mask(excluded: Sequence[int], coils: int = len(COIL_NAMES)) -> BoolArray:
+    """The per-coil exclusion flags (coils,) of the coil indices ``excluded`` (coil order)."""
+    mask = np.zeros(coils, dtype=np.bool_)
+    for index in excluded:
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise CoilFailureError(f'coil index {index!r}: must be an integer 0..{coils - 1}')
+        if not 0 <= int(index) < coils:
+            raise CoilFailureError(f'coil index {index}: must lie in 0..{coils - 1}')
+        mask[int(index)] = True
+    return mask
+
+
+def excluded_names(mask: BoolArray) -> str:
+    """The names of the excluded coils, e.g. ``'y1, z3'`` (``'none'`` for none)."""
+    names = [COIL_NAMES[k] for k in np.flatnonzero(mask)]
+    return ', '.join(names) if names else 'none'
+
+
+def reduced_allocation(
+    wrench_of_currents: FloatArray, input_matrix: FloatArray, excluded: BoolArray
+) -> FloatArray:
+    """``P`` of eq. 9 over the coils not ``excluded``: the same ``B_u``, minimum coil power.
+
+    Solves ``W_r P_r = B_u`` (eq. 6 without the excluded columns, eq. 10's ``B_u = W P``) in
+    the least-norm sense, ``P_r = pinv(W_r) B_u``: for every virtual control ``U`` the currents
+    ``P_r U`` are the smallest (least power) that give the wrench ``B_u U`` the full set gives,
+    so ``U`` keeps its meaning (bias ``U_bias``, estimates, gains).
+
+    Parameters
+    ----------
+    wrench_of_currents
+        ``W = T diag(k_u)`` (6, coils) [N/A, N m/A]: the wrench of unit coil currents (eq. 6).
+    input_matrix
+        ``B_u`` (6, 6) of eq. 10 [N/A, N m/A].
+    excluded
+        Per coil (coils,) bool: the coils that carry no current.
+
+    Returns
+    -------
+    FloatArray
+        ``P`` (coils, 6) [1]; the rows of excluded coils are zero.
+
+    Raises
+    ------
+    CoilFailureError
+        When the remaining coils cannot produce every wrench direction (a DOF lost), naming
+        the excluded coils and the directions left without actuation.
+    """
+    live = np.flatnonzero(~np.asarray(excluded, dtype=np.bool_))
+    columns = wrench_of_currents[:, live]
+    u, singular, _ = np.linalg.svd(columns, full_matrices=True)
+    top = float(singular[0]) if singular.size else 0.0
+    rank = int(np.sum(singular > RANK_TOLERANCE * top)) if top > 0.0 else 0
+    if rank < wrench_of_currents.shape[0]:
+        lost = u[:, rank:]
+        axes = [AXIS_NAMES[i] for i in np.flatnonzero(np.max(np.abs(lost), axis=1) > 1e-6)]
+        raise CoilFailureError(
+            f'coils {excluded_names(np.asarray(excluded))} excluded: the other '
+            f'{live.size} cannot actuate {", ".join(axes)} (a DOF uncontrollable)'
+        )
+    allocation = np.zeros((wrench_of_currents.shape[1], input_matrix.shape[1]))
+    allocation[live] = np.linalg.pinv(columns) @ input_matrix
+    return allocation

@@ -24,7 +24,7 @@ from positioner_control.control.setpoint_shaper import ShaperLimits
 from positioner_control.errors import ConfigError
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.estimator import pose_noise_std
-from positioner_description import Stage, allocation_matrix
+from positioner_description import Stage
 
 BASELINE_KINDS = ('pid_aw', 'lqg')
 """The laws :class:`BaselineController` runs."""
@@ -52,7 +52,6 @@ class BaselineController(Controller):
         self._law: PidLaw | LqgLaw | None = None
         self._pose_noise = pose_noise_std(stage, EstimatorConfig())
         super().__init__(kind, stage, config, dt_s, shaper_limits)
-        self._allocation = allocation_matrix()
         self._inverse_bu0 = 1.0 / self.adaptation.nominal.bu0
 
     @property
@@ -130,7 +129,11 @@ class BaselineController(Controller):
         currents = np.empty(self._bias.shape[0])
         coil_saturated = np.empty(self._bias.shape[0], dtype=np.bool_)
         code, scale = law._limit(
-            self._bias, self._allocation @ control, self._scalars, currents, coil_saturated
+            self._bias,
+            self._maps[law.M_ALLOCATION] @ control,
+            self._scalars,
+            currents,
+            coil_saturated,
         )
         if code != law.OK:
             raise allocation_error(

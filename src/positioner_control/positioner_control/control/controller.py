@@ -21,14 +21,23 @@ from positioner_control.control.adaptation import Adaptation, AdaptiveEstimates
 from positioner_control.control.allocation import (
     BoolArray,
     allocation_error,
+    coil_mask,
+    excluded_names,
+    reduced_allocation,
 )
 from positioner_control.control.config import CONTROLLER_KINDS, ControllerConfig, FloatArray
 from positioner_control.control.control_law import OUT_SIZE, control_law_step
 from positioner_control.control.model import NominalModel, nominal_model
 from positioner_control.control.setpoint import SetpointSample
 from positioner_control.control.setpoint_shaper import SetpointShaper, ShaperLimits
-from positioner_control.errors import ConfigError
-from positioner_description import Stage, allocation_matrix, current_gains, force_kinematics_matrix
+from positioner_control.errors import CoilFailureError, ConfigError
+from positioner_description import (
+    Stage,
+    allocation_matrix,
+    current_gains,
+    force_kinematics_matrix,
+    gain_gap_slopes,
+)
 
 
 @dataclass(frozen=True)
@@ -108,6 +117,12 @@ class Controller:
         self._maps[law.M_GAP_JACOBIAN] = self.model.gap_jacobian
         self._maps[law.M_ALLOCATION] = allocation_matrix()
         self._maps[law.M_WRENCH_T] = self._wrench_of_currents.T
+        self._excluded = np.zeros(len(stage.actuators), dtype=np.bool_)
+        # B_d0 per unit bias current: M^-1 T diag(dk_u/dg) (eq. 5's k_d = dk_u/dg i_bias)
+        self._gap_per_bias = self.model.inverse_inertia[:, None] * (
+            force_kinematics_matrix(stage, self.model.operating_pose)
+            * gain_gap_slopes(stage, np.full(len(stage.actuators), stage.air_gap_m))
+        )
         self._scalars = np.empty(law.SCALARS)
         self._scalars[law.S_CURRENT_LIMIT] = stage.coils.current_limit_a
         self._scalars[law.S_RESISTANCE] = stage.coils.resistance_ohm
@@ -135,6 +150,66 @@ class Controller:
     def frozen(self) -> bool:
         """True when adaptation was frozen by :meth:`freeze` (or the law never adapts)."""
         return self._user_frozen or self.kind != 'asmc'
+
+    @property
+    def excluded_coils(self) -> BoolArray:
+        """Per coil (8,): excluded from the allocation (a copy; see :meth:`exclude_coils`)."""
+        return self._excluded.copy()
+
+    @property
+    def allocation(self) -> FloatArray:
+        """``P`` of eq. 9 in use (8, 6): over the coils not excluded (read only)."""
+        view: FloatArray = self._maps[law.M_ALLOCATION]
+        view.flags.writeable = False
+        return view
+
+    @property
+    def bias_currents(self) -> FloatArray:
+        """The bias currents ``P U_bias`` (eq. 12) of the allocation in use (8,) [A]."""
+        return self._bias.copy()
+
+    def exclude_coils(self, excluded: BoolArray | list[int] | tuple[int, ...]) -> None:
+        """Allocate over the coils not ``excluded`` from the next step on (eq. 6, 9 re-solved).
+
+        ``excluded`` is a per-coil bool mask (8,) or a list of coil indices (coil order).
+        ``P`` becomes :func:`~.allocation.reduced_allocation` (the same ``B_u``, minimum coil
+        power; rows of excluded coils zero) and the bias currents ``P U_bias`` follow, so the
+        wrench of every ``U`` is what the eight coils gave: the step after the switch carries
+        on from the estimates, gains and integrator as they are. An empty set restores eq. 9.
+        The gap stiffness follows the bias (eq. 5: ``k_d = dk_u/dg i_bias``): the nominal
+        B_d0 and the B_d0 estimate shift by the change of ``M^-1 T diag(k_d)``, so the model
+        term of eq. 19 stays what it was for the coils that carry the weight now. The per-step
+        cost does not change (the law reads ``P``, the bias and the estimates from its arrays).
+
+        Raises
+        ------
+        CoilFailureError
+            The remaining coils cannot actuate every DOF, or their bias currents break the
+            current or power limit (eq. 13); nothing is changed then.
+        """
+        raw = np.asarray(excluded)
+        mask = raw.astype(np.bool_) if raw.dtype == np.bool_ else coil_mask(raw.tolist())
+        if mask.shape != self._excluded.shape:
+            raise CoilFailureError(f'excluded coils: expected {self._excluded.size} flags')
+        allocation = reduced_allocation(self._wrench_of_currents, self.model.input_matrix, mask)
+        bias = allocation @ self.model.bias_control
+        coils = self.stage.coils
+        power_w = float(bias @ bias) * coils.resistance_ohm
+        if float(np.max(np.abs(bias))) > coils.current_limit_a or power_w > (
+            coils.total_power_limit_w
+        ):
+            raise CoilFailureError(
+                f'coils {excluded_names(mask)} excluded: the bias currents of the others '
+                f'{np.round(bias, 4).tolist()} A ({power_w:.3g} W) break the limits '
+                f'{coils.current_limit_a} A, {coils.total_power_limit_w} W'
+            )
+        shift = self._gap_per_bias * (bias - self._bias)
+        self._maps[law.M_ALLOCATION] = allocation
+        self._bias[:] = bias
+        self._excluded[:] = mask
+        self.adaptation.nominal.bd0[...] += shift
+        self.adaptation.estimates.bd0[...] += shift
+        self.configure(self._config)  # the leak of eq. 24 towards the new nominal
 
     def configure(self, config: ControllerConfig) -> None:
         """Take new gains live; estimates and the PID integrator are kept."""

@@ -53,9 +53,15 @@ class AllocationResult:
         return self.scale < 1.0
 
 
-def allocate_currents(virtual_control: FloatArray) -> FloatArray:
-    """Coil currents ``u = P U`` of eq. 9 (the minimum-power split of eq. 6), (8,) [A]."""
-    result: FloatArray = _ALLOCATION @ virtual_control
+def allocate_currents(
+    virtual_control: FloatArray, allocation: FloatArray | None = None
+) -> FloatArray:
+    """Coil currents ``u = P U`` of eq. 9 (the minimum-power split of eq. 6), (8,) [A].
+
+    ``allocation`` is the ``P`` in use when coils are excluded (default: eq. 9's, all eight).
+    """
+    matrix = _ALLOCATION if allocation is None else allocation
+    result: FloatArray = matrix @ virtual_control
     return result
 
 

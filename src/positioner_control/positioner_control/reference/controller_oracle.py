@@ -65,7 +65,9 @@ class ControllerOracle(Controller):
             control = self._pid_control(error, error_rate, setpoint)
         else:
             control = self._sliding_mode_control(gap, dx, setpoint, error_rate, surface)
-        result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
+        result = limit_currents(
+            self.stage, self.bias_currents, allocate_currents(control, self.allocation)
+        )
         limited_control = result.scale * control
         adapt = valid and applied and not result.saturated and not self.frozen
         if adapt:
@@ -109,7 +111,9 @@ class ControllerOracle(Controller):
             - g['n_gain'] * layer
         )
         control = demand / adaptation.estimates.bu0
-        result = limit_currents(self.stage, self.model.bias_currents, allocate_currents(control))
+        result = limit_currents(
+            self.stage, self.bias_currents, allocate_currents(control, self.allocation)
+        )
         applied = control if result.scale == 1.0 else result.scale * control
         adapt = not result.saturated and not self._user_frozen
         if adapt:

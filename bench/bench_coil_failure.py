@@ -1,0 +1,204 @@
+"""Coil-failure benchmark: each coil opening mid Y sine, without and with the re-allocation.
+
+The batch closed loop of the cores (simulator on the lab plant, pose estimator, ASMC) on the
+paper's Y sine (1 mm amplitude, 0.25 Hz) for ``RUN_S``; one coil opens at ``FAULT_S``. Three
+runs per coil on the same seed: healthy, failed without re-allocation (the controller keeps
+commanding the dead coil) and failed with :class:`CoilFailover` (read-back detection, then
+eq. 6 / 9 over the seven coils). True errors over ``[SETTLED_S, RUN_S]``; the switch step is
+the largest ``|e_failed - e_healthy|`` in x, y, z over the half second after the onset. The
+step-time rows time the compiled step on eight and on seven coils, interleaved.
+
+``python -m bench coil_failure`` writes the rows to BENCHMARKS.md; ``python -m
+bench.bench_coil_failure`` prints the per-coil table as Markdown (the table in docs/control.md).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_control.control import SetpointSample, make_controller
+from positioner_control.control.coil_monitor import CoilFailover
+from positioner_control.estimation import PoseEstimator
+from positioner_description import COIL_NAMES, Stage, load_stage
+from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
+
+FloatArray = npt.NDArray[np.float64]
+FAULT_S = 2.0
+RUN_S = 8.0
+SETTLED_S = 1.0
+SEED = 1
+MODES = ('healthy', 'without', 'with')
+
+
+def _y_sine(stage: Stage, t: float) -> SetpointSample:
+    omega = 2.0 * math.pi * 0.25
+    pose, velocity, accel = np.array(stage.operating_pose), np.zeros(6), np.zeros(6)
+    pose[1] += 1e-3 * math.sin(omega * t)
+    velocity[1] = 1e-3 * omega * math.cos(omega * t)
+    accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
+    return SetpointSample(pose, velocity, accel)
+
+
+def closed_loop(
+    stage: Stage, estimator: PoseEstimator, coil: int, reallocate: bool
+) -> tuple[FloatArray, float]:
+    """True errors (n, 6) of the Y sine with ``coil`` opening at ``FAULT_S`` (-1: none) and the
+    detection time after the onset [s] (NaN: none)."""
+    pose = np.array(stage.operating_pose)
+    faults = (CoilFault(coil, FAULT_S),) if coil >= 0 else ()
+    sim = Simulator(
+        stage,
+        SimConfig(
+            seed=SEED,
+            initial_pose=tuple(pose),
+            initial_currents=tuple(equilibrium_currents(stage, pose)),
+            coil_faults=faults,
+        ),
+    )
+    est = copy.deepcopy(estimator)
+    controller = make_controller('asmc', stage)
+    failover = CoilFailover(controller)
+    steps = int(round(RUN_S * 1000))
+    errors = np.empty((steps, 6))
+    sample = sim.sample()
+    for k in range(steps):
+        state = est.update(sample.distance, sample.status, sample.time_s)
+        out = controller.step(
+            state.pose, state.velocity, _y_sine(stage, sample.time_s), state.valid
+        )
+        commanded = out.currents.copy()
+        sample = sim.step(commanded)
+        errors[k] = sim.true_pose - _y_sine(stage, sample.time_s).pose
+        if reallocate:
+            failover.update(commanded, sim.applied_currents, sample.time_s)
+    detected = failover.detections[0][1] - FAULT_S if failover.detections else math.nan
+    return errors, detected
+
+
+def figures(errors: FloatArray, healthy: FloatArray) -> dict[str, Any]:
+    """RMS and max of x, y, z [um], psi, phi, theta RMS [urad], the switch step [um]."""
+    settled = errors[int(SETTLED_S * 1000) :]
+    switch = slice(int(FAULT_S * 1000), int((FAULT_S + 0.5) * 1000))
+    return {
+        'rms_um': np.sqrt(np.mean(settled[:, :3] ** 2, axis=0)) * 1e6,
+        'max_um': np.max(np.abs(settled[:, :3]), axis=0) * 1e6,
+        'rms_urad': np.sqrt(np.mean(settled[:, 3:] ** 2, axis=0)) * 1e6,
+        'step_um': float(np.max(np.abs(errors[switch, :3] - healthy[switch, :3]))) * 1e6,
+    }
+
+
+def coil_table() -> list[dict[str, Any]]:
+    """One record per (coil, mode): the figures and the detection time."""
+    stage = load_stage()
+    estimator = PoseEstimator(stage)
+    healthy, _ = closed_loop(stage, estimator, -1, True)
+    records = [{'coil': 'none', 'mode': 'healthy', 'detect_ms': math.nan}]
+    records[0].update(figures(healthy, healthy))
+    for coil in range(8):
+        for mode in MODES[1:]:
+            errors, detected = closed_loop(stage, estimator, coil, mode == 'with')
+            record: dict[str, Any] = {
+                'coil': COIL_NAMES[coil],
+                'mode': mode,
+                'detect_ms': detected * 1e3,
+            }
+            record.update(figures(errors, healthy))
+            records.append(record)
+    return records
+
+
+def _cell(values: Any, digits: int = 2) -> str:
+    return ' / '.join(f'{v:.{digits}g}' if abs(v) < 1e4 else f'{v:.3g}' for v in values)
+
+
+def markdown(records: list[dict[str, Any]]) -> str:
+    """The per-coil table."""
+    lines = [
+        '| coil | allocation | detected after | x / y / z RMS [um] | x / y / z max [um] '
+        '| switch step [um] | psi / phi / theta RMS [urad] |',
+        '|---|---|---|---|---|---|---|',
+    ]
+    label = {'healthy': 'healthy, 8 coils', 'without': 'eq. 9 (8 coils)', 'with': 'seven coils'}
+    for r in records:
+        detect = '-' if math.isnan(r['detect_ms']) else f'{r["detect_ms"]:.0f} ms'
+        lines.append(
+            f'| {r["coil"]} | {label[r["mode"]]} | {detect} | {_cell(r["rms_um"])} '
+            f'| {_cell(r["max_um"])} | {r["step_um"]:.3g} | {_cell(r["rms_urad"])} |'
+        )
+    return '\n'.join(lines)
+
+
+def step_times(steps: int = 5000) -> dict[str, float]:
+    """Median thread-CPU time of the compiled ASMC step on eight and on seven coils [us]."""
+    stage = load_stage()
+    eight, seven = make_controller('asmc', stage), make_controller('asmc', stage)
+    seven.exclude_coils([2])
+    rng = np.random.default_rng(0)
+    poses = stage.operating_pose + rng.normal(0.0, 2e-6, (steps, 6))
+    rates = rng.normal(0.0, 1e-4, (steps, 6))
+    setpoint = SetpointSample.at_rest(stage.operating_pose)
+    eight.step(poses[0], rates[0], setpoint)
+    times = np.empty((2, steps))
+    for k in range(steps):
+        for row, controller in enumerate((eight, seven)):
+            start = time.thread_time_ns()
+            controller.step(poses[k], rates[k], setpoint)
+            times[row, k] = (time.thread_time_ns() - start) / 1e3
+    return {'eight': float(np.median(times[0])), 'seven': float(np.median(times[1]))}
+
+
+def run() -> list[dict[str, Any]]:
+    """The benchmark rows."""
+    t = step_times()
+    rows: list[dict[str, Any]] = [
+        {
+            'name': 'controller step asmc, seven coils (y1 excluded) median',
+            'value': round(t['seven'], 1),
+            'unit': 'us CPU',
+            'target': 'as eight coils',
+            'note': f'eight coils in the same run {t["eight"]:.1f} us CPU (interleaved)',
+        }
+    ]
+    records = coil_table()
+    healthy = records[0]
+    worst: dict[str, float] = {'ratio': 0.0, 'step': 0.0, 'detect': 0.0}
+    for r in records[1:]:
+        if r['mode'] != 'with':
+            continue
+        worst['ratio'] = max(worst['ratio'], float(np.max(r['rms_um'] / healthy['rms_um'])))
+        worst['step'] = max(worst['step'], r['step_um'])
+        worst['detect'] = max(worst['detect'], r['detect_ms'])
+    rows += [
+        {
+            'name': 'coil failure: worst x/y/z RMS over healthy (8 coils, y sine, lab)',
+            'value': round(worst['ratio'], 2),
+            'unit': 'x',
+            'target': '<= 2',
+            'note': 'read-back detection + seven-coil allocation; per coil in docs/control.md',
+        },
+        {
+            'name': 'coil failure: worst switch step (8 coils)',
+            'value': round(worst['step'], 2),
+            'unit': 'um',
+            'target': '<= 10',
+            'note': 'max |e_failed - e_healthy| in x, y, z over 0.5 s after the onset',
+        },
+        {
+            'name': 'coil failure: slowest read-back detection (8 coils)',
+            'value': round(worst['detect'], 1),
+            'unit': 'ms',
+            'target': '',
+            'note': 'vertical coils (55 mA bias) in 1-2 ms; horizontal ones carry mA only',
+        },
+    ]
+    return rows
+
+
+if __name__ == '__main__':
+    print(markdown(coil_table()))
