@@ -5,6 +5,7 @@ Each module returns rows ``{'name', 'value', 'unit', 'target', 'note'}``. Usage:
     python -m bench                 # all benchmarks
     python -m bench sim controller  # only bench_sim.py and bench_controller.py
     python -m bench baselines       # the control laws' trade-off curves (bench_baselines.py)
+    python -m bench adaptation      # plant changes: adaptive vs fixed-gain laws
 
 A partial run replaces only its own benchmarks' rows in ``BENCHMARKS.md``; the other rows are
 kept as they were, each with the time it was measured (``measured`` column).
