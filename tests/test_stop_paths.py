@@ -118,10 +118,16 @@ from positioner_runtime.executor_node import spin_until_shutdown
 rclpy.init()
 node = Node('failing_probe')
 
-def fail():
+def fail(*_):
     raise ValueError('bad sample')
 
-node.create_timer(0.2, fail)
+if sys.argv[1] == 'timer':
+    node.create_timer(0.2, fail)
+else:  # a subscription to the node's own publisher
+    from std_msgs.msg import Empty
+    node.create_subscription(Empty, 'failing_probe', fail, 10)
+    publisher = node.create_publisher(Empty, 'failing_probe', 10)
+    node.create_timer(0.2, lambda: publisher.publish(Empty()))
 sys.exit(spin_until_shutdown(node, on_shutdown=lambda: print('cleaned up', flush=True)))
 """
 
@@ -170,9 +176,10 @@ def test_a_stop_signal_under_a_callback_lets_it_finish_its_publish(stop: str) ->
         assert text not in out + err, out + err
 
 
-def test_an_error_in_a_callback_is_one_line_the_clean_up_and_status_1() -> None:
+@pytest.mark.parametrize('callback', ['timer', 'subscription'])
+def test_an_error_in_a_callback_is_one_line_the_clean_up_and_status_1(callback: str) -> None:
     result = subprocess.run(
-        [sys.executable, '-c', FAILING_NODE],
+        [sys.executable, '-c', FAILING_NODE, callback],
         capture_output=True,
         text=True,
         timeout=60.0,
@@ -184,7 +191,7 @@ def test_an_error_in_a_callback_is_one_line_the_clean_up_and_status_1() -> None:
     errors = [line for line in result.stderr.splitlines() if 'ERROR' in line]
     assert len(errors) == 1, output
     assert 'stopping after an error: ValueError: bad sample (at <string>:' in errors[0]
-    # the EventsExecutor reports the callback itself first ("Exception in 'timers' callback"
-    # and the callback's frames, as FATAL / WARN lines): no Python traceback though
-    for text in NOT_IN_OUTPUT[:-1]:
+    # nor the EventsExecutor's own report of the callback ("Exception in 'timers' callback"
+    # and the callback's frames, as FATAL / WARN lines): the one error line is all
+    for text in (*NOT_IN_OUTPUT, '[FATAL]', 'Error occurred at'):
         assert text not in output, output

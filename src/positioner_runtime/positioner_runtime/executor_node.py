@@ -12,7 +12,8 @@ graph changes (a peer matched) wake no executor, so a wait for one must poll (``
   pin the process and raise the threads (:func:`apply_scheduling`), run the node's own loop
   (``work``, default :func:`spin_while_ok`), then clean up whatever happened (Ctrl-C, once or
   twice, SIGTERM and an external shutdown end it quietly with ``interrupted_status``; an error
-  in a callback as one log line and :data:`ERROR_STATUS`).
+  in a callback as one log line and :data:`ERROR_STATUS`, without the EventsExecutor's own
+  report of it: :mod:`positioner_runtime.callback_guard_node`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from positioner_runtime.affinity import (
     apply_affinity_and_report,
     cpus_from_value,
 )
+from positioner_runtime.callback_guard_node import CallbackGuard
 from positioner_runtime.interrupts import StopOnce
 from positioner_runtime.scheduling import (
     DDS_PRIORITY_PARAMETER,
@@ -80,8 +82,9 @@ class StoppingExecutor:
     ExternalShutdownException instead of spinning (so no callback runs on a closed context);
     everything else is the wrapped executor's."""
 
-    def __init__(self, executor: Any) -> None:
+    def __init__(self, executor: Any, guard: CallbackGuard | None = None) -> None:
         self.executor = executor
+        self.guard = guard
         self.stop_requested = False
 
     def request_stop(self) -> None:
@@ -93,7 +96,12 @@ class StoppingExecutor:
         if self.stop_requested:
             try_shutdown()
             raise ExternalShutdownException
+        if self.guard is None:
+            self.executor.spin_once(timeout_sec=timeout_sec)
+            return
+        self.guard.wrap_new()
         self.executor.spin_once(timeout_sec=timeout_sec)
+        self.guard.raise_if_failed()  # an error of the callback it ran, with its traceback
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.executor, name)
@@ -302,13 +310,17 @@ def spin_until_shutdown(
     for node in spun:
         executor.add_node(node)
     status = interrupted_status
-    # a stop signal shuts rclpy down from the executor, between two callbacks (never under one)
-    stopping = StoppingExecutor(executor)
+    # a stop signal shuts rclpy down from the executor, between two callbacks (never under one);
+    # the EventsExecutor's own report of a failed callback gives way to ours (callback_guard)
+    guard = CallbackGuard(spun) if type(executor).__name__ == 'EventsExecutor' else None
+    stopping = StoppingExecutor(executor, guard)
     with StopOnce(stopping.request_stop, on_force=try_shutdown) as stop_signals:
         try:
             if thread_name is not None:
                 apply_scheduling(spun, thread_name)
             result = (work if work is not None else spin_while_ok)(stopping)
+            if guard is not None:
+                guard.raise_if_failed()  # a callback of a spin outside the stopping executor
             status = 0 if result is None else int(result)
         except (KeyboardInterrupt, ExternalShutdownException):
             status = interrupted_status
@@ -320,6 +332,9 @@ def spin_until_shutdown(
             # closed context: the end of the loop, not an error of the node
         stop_signals.clean_up()
         if not _clean_up(spun, executor, on_shutdown):
+            status = ERROR_STATUS
+        if guard is not None and guard.error is not None and status != ERROR_STATUS:
+            log_error(spun[0], 'clean-up failed', guard.error)  # a callback spun by on_shutdown
             status = ERROR_STATUS
     return status
 
