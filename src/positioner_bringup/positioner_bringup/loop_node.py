@@ -146,6 +146,8 @@ class LoopHost(Node):
         if state is not None:
             currents = self.controller.on_state(state)
             self.command = np.array(currents.current, dtype=np.float64)
+            if self.estimator.input_aware:  # the 'model' filter predicts with the command
+                self.estimator.on_currents(currents)
         return self.stats.record(due_s, read_s, time.monotonic())
 
     def tick(self, time_s: float) -> None:

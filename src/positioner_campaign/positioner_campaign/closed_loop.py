@@ -1,15 +1,17 @@
 """One campaign run: the batch closed loop of the simulator, pose estimator and controller cores.
 
-The same cores the nodes run (``Simulator.step``, ``PoseEstimator.update``,
-``Controller.step``), called in the loop host's order at the sample rate, with no ROS. The
-errors are the simulator's true pose minus the setpoint at each sample time, per axis, in SI
-(m for x y z, rad for psi phi theta), over the experiment's window ``[settle_s, duration_s]``.
+The same cores the nodes run (``Simulator.step``, the pose estimator's ``update`` and
+``apply``, ``Controller.step``), called in the loop host's order at the sample rate, with no
+ROS. The errors are the simulator's true pose minus the setpoint at each sample time, per
+axis, in SI (m for x y z, rad for psi phi theta), over the experiment's window
+``[settle_s, duration_s]``.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -19,7 +21,12 @@ from positioner_campaign.spec import RunSpec
 from positioner_control.control import ControllerConfig, SetpointSample, make_controller
 from positioner_control.control.config import CONTROLLER_KINDS
 from positioner_control.errors import ControlError
-from positioner_control.estimation import PoseEstimator
+from positioner_control.estimation import (
+    EstimatorConfig,
+    ModelPoseEstimator,
+    PoseEstimator,
+    make_estimator,
+)
 from positioner_control.trajectory import AXES, build_profile
 from positioner_description import Stage, load_stage
 from positioner_sim import (
@@ -60,7 +67,7 @@ PRIMARY_METRIC = {'hold': 'xy_max_err_m', 'y_sine': 'y_rms_err_m'}
 """The error a report ranks each experiment by."""
 
 _STAGE: list[Stage] = []
-_ESTIMATOR: list[PoseEstimator] = []
+_ESTIMATOR: dict[tuple[int, EstimatorConfig], PoseEstimator | ModelPoseEstimator] = {}
 
 
 def stage() -> Stage:
@@ -70,12 +77,46 @@ def stage() -> Stage:
     return _STAGE[0]
 
 
-def fresh_estimator(plant: Stage) -> PoseEstimator:
-    """A new pose estimator of ``plant``: a deep copy of one built once per process (its
-    steady-state filter gains take seconds to solve), in the state of a freshly built one."""
-    if not _ESTIMATOR or _ESTIMATOR[0].stage is not plant:
-        _ESTIMATOR[:] = [PoseEstimator(plant)]
-    return copy.deepcopy(_ESTIMATOR[0])
+def estimator_config(run: RunSpec) -> EstimatorConfig:
+    """The default estimator, or the run's ``filter_corner_hz`` (kinematic) / ``model_corner_hz``
+    (the input-aware 'model' filter, told the plant's actuation delay in whole periods) on
+    every DOF when given and > 0."""
+    config = EstimatorConfig()
+    kinematic = float(run.param('filter_corner_hz', 0.0))
+    if kinematic > 0.0:
+        config = replace(config, filter_corner_hz=(kinematic,) * 6)
+    model = float(run.param('model_corner_hz', 0.0))
+    if model > 0.0:
+        from positioner_sim.config import PROFILES
+
+        delay_s = run.param('actuation_delay_s', -1.0)
+        periods = (
+            float(delay_s) * RATE_HZ
+            if float(delay_s) >= 0.0
+            else PROFILES[run.plant_profile].actuation_delay_periods
+        )
+        config = replace(
+            config,
+            filter='model',
+            model_corner_hz=(model,) * 6,
+            model_delay_periods=int(round(periods)),
+        )
+    return config
+
+
+def fresh_estimator(
+    plant: Stage, config: EstimatorConfig | None = None
+) -> PoseEstimator | ModelPoseEstimator:
+    """A new pose estimator of ``plant``: a deep copy of one built once per process and config
+    (its steady-state filter gains take seconds to solve), in the state of a freshly built one."""
+    config = config if config is not None else EstimatorConfig()
+    key = (id(plant), config)
+    built = _ESTIMATOR.get(key)
+    if built is None or built.stage is not plant:
+        if len(_ESTIMATOR) >= 8:
+            _ESTIMATOR.clear()
+        built = _ESTIMATOR[key] = make_estimator(plant, config)
+    return copy.deepcopy(built)
 
 
 def controller_config(run: RunSpec) -> ControllerConfig:
@@ -160,7 +201,7 @@ def closed_loop(run: RunSpec) -> dict[str, float]:
     """Run ``run`` and return its :data:`METRICS`; raises the cores' errors."""
     plant = stage()
     sim = Simulator(plant, sim_config(run, plant))
-    estimator = fresh_estimator(plant)
+    estimator = fresh_estimator(plant, estimator_config(run))
     controller = make_controller(run.controller, plant, controller_config(run), 1.0 / RATE_HZ)
     targets = setpoints(run, plant)
     steps = len(targets) - 1
@@ -171,6 +212,7 @@ def closed_loop(run: RunSpec) -> dict[str, float]:
     for k in range(steps):
         est = estimator.update(sample.distance, sample.status, sample.time_s)
         out = controller.step(est.pose, est.velocity, targets[k], est.valid)
+        estimator.apply(out.currents)  # the 'model' filter's input; the kinematic ignores it
         sample = sim.step(out.currents)
         errors[k] = sim.true_pose - targets[k + 1].pose
         power[k] = out.coil_power_w

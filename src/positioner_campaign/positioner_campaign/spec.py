@@ -44,6 +44,12 @@ PARAMETERS: Mapping[str, tuple[str, float, float]] = {
     'current_noise_rms_a': ('coil amplifier current noise [A RMS]', 0.0, 0.1),
     'force_ripple_fraction': ('coil force ripple [1 RMS]', 0.0, 0.2),
     'seed': ('sensor noise seed (default: drawn from the campaign seed) [1]', 0.0, 2.0**31),
+    'filter_corner_hz': ('kinematic pose filter corner, every DOF; 0: default [Hz]', 0.0, 99.0),
+    'model_corner_hz': (
+        "input-aware pose filter ('model') at this corner, every DOF; 0: kinematic [Hz]",
+        0.0,
+        99.0,
+    ),
 }
 """Run parameters other than gains: name -> (meaning [unit], lowest, highest)."""
 

@@ -18,7 +18,7 @@ from positioner_control.control.config import (
     ControllerConfig,
 )
 from positioner_control.errors import ConfigError
-from positioner_control.estimation.config import EstimatorConfig
+from positioner_control.estimation.config import FILTER_KINDS, EstimatorConfig
 from positioner_control.trajectory import experiment_presets, profile_names
 from positioner_runtime.affinity import AFFINITY_SPEC
 from positioner_runtime.parameter_spec import ParameterSpec, ParamValue
@@ -310,6 +310,26 @@ POSE_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
         'most Gauss-Newton steps per sample [1]',
         1,
         100,
+    ),
+    ParameterSpec(
+        'filter',
+        _ESTIMATOR.filter,
+        "'kinematic': constant-acceleration filter; 'model': input-aware (dynamic model, "
+        'applied coil currents, a force disturbance per DOF)',
+        choices=FILTER_KINDS,
+    ),
+    ParameterSpec(
+        'model_corner_hz',
+        tuple(_ESTIMATOR.model_corner_hz),
+        "'model' filter: observer Butterworth corner per DOF x y z psi phi theta [Hz]",
+        constraints='6 values, each in (0, 0.2 x Nyquist)',
+    ),
+    ParameterSpec(
+        'model_delay_periods',
+        _ESTIMATOR.model_delay_periods,
+        "'model' filter: the plant's actuation delay in sample periods (1: lab plant, DAQ) [1]",
+        0,
+        4,
     ),
     *PROCESS_PARAMETERS,
 )

@@ -9,6 +9,12 @@ precision); the node's own clock is never read, so ``use_sim_time`` is switched 
 read-only (declared once from ``positioner_control.parameters``); ``~/reset`` forgets the
 state.
 Distances arrive in metres: calibration is the driver's job.
+
+With ``filter: model`` the estimator is input-aware (``estimation.model_estimator``): it needs
+the coil currents commanded after each sample. The node subscribes to /positioner/coil_currents
+for them (subscribed before /positioner/sensors; a command not yet received when the next
+sample arrives leaves the previous one held for that prediction); the loop host, which runs no
+subscriptions, calls :meth:`PoseEstimatorNode.on_currents` right after the controller.
 """
 
 from __future__ import annotations
@@ -22,11 +28,17 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from positioner_control.errors import ControlError
-from positioner_control.estimation import EstimatorConfig, PoseEstimator, warm_up
+from positioner_control.estimation import (
+    EstimatorConfig,
+    ModelPoseEstimator,
+    make_estimator,
+    warm_up,
+)
+from positioner_control.estimation.model_estimator import warm_up_model
 from positioner_control.parameters import POSE_ESTIMATOR_PARAMETERS
 from positioner_description import DescriptionError, load_stage
-from positioner_description.topics import SENSORS, STATE
-from positioner_msgs.msg import PlatenState, SensorReadings
+from positioner_description.topics import COIL_CURRENTS, SENSORS, STATE
+from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.parameter_node import declare_parameters
@@ -53,10 +65,14 @@ class PoseEstimatorNode(Node):
             self.get_logger().info('use_sim_time not needed (the clock is the sample stamp): off')
         self._declare_parameters()
         stage_path = str(self.get_parameter('stage_path').value)
-        self._estimator = PoseEstimator(load_stage(stage_path or None), self._config())
+        self._estimator = make_estimator(load_stage(stage_path or None), self._config())
         # load the compiled update (numba cache) for every argument type now, not on the first
         # sample (in-process the readings arrive read-only: another signature to load)
         warm_up(self._estimator.stage)
+        self.input_aware = isinstance(self._estimator, ModelPoseEstimator)
+        """True for the 'model' filter: it needs :meth:`on_currents` after each command."""
+        if isinstance(self._estimator, ModelPoseEstimator):
+            warm_up_model(self._estimator)
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()
         self._state_pub = self.create_publisher(
@@ -67,6 +83,14 @@ class PoseEstimatorNode(Node):
         )
         self._update = self._estimator.update  # bound once: called per sample
         self._publish = self._state_pub.publish
+        if self.input_aware and not hosted:
+            self.create_subscription(
+                CoilCurrents,
+                COIL_CURRENTS.name,
+                self.on_currents,
+                qos_from_spec(COIL_CURRENTS, 'subscriber' if self._lockstep else 'newest'),
+                event_callbacks=subscription_match_events(self, COIL_CURRENTS.name),
+            )
         if not hosted:
             self.create_subscription(
                 SensorReadings,
@@ -96,7 +120,20 @@ class PoseEstimatorNode(Node):
             measurement_noise_rms_m=noise if noise > 0.0 else None,
             filter_corner_hz=tuple(float(v) for v in self.get_parameter('filter_corner_hz').value),
             max_iterations=int(self.get_parameter('max_iterations').value),
+            filter=str(self.get_parameter('filter').value),
+            model_corner_hz=tuple(float(v) for v in self.get_parameter('model_corner_hz').value),
+            model_delay_periods=int(self.get_parameter('model_delay_periods').value),
         )
+
+    def on_currents(self, msg: CoilCurrents) -> None:
+        """The commanded coil currents (the controller's answer to the latest sample): the
+        'model' filter's input for the next prediction; ignored by the kinematic filter."""
+        try:
+            self._estimator.apply(msg.current)
+        except ControlError as error:
+            self.get_logger().error(
+                f'command {msg.sample_index} ignored: {error}', throttle_duration_sec=1.0
+            )
 
     def _on_sensors(self, msg: SensorReadings) -> PlatenState | None:
         """SensorReadings -> ``update`` -> PlatenState (published and returned; None if the

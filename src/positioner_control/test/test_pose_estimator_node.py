@@ -130,3 +130,41 @@ def test_reset_service_forgets_the_state(
     flagged = np.full(6, SensorStatus.STALE, dtype=np.uint8)
     state = _publish_and_wait(probe, publisher, states, _reading(5, pose, flagged))
     assert not state.valid
+
+
+@pytest.mark.parametrize('push_n', [0.0, 0.05])
+def test_model_filter_node_predicts_with_the_currents_it_hears(
+    start_node: Any, probe: Node, push_n: float
+) -> None:
+    from positioner_control.control.model import nominal_model
+    from positioner_description import current_gains, force_kinematics_matrix
+    from positioner_description.topics import COIL_CURRENTS
+    from positioner_msgs.msg import CoilCurrents
+
+    parameters = {'filter': 'model', 'model_delay_periods': 0}
+    publisher, states = _connect(start_node, probe, parameters)
+    commands = probe.create_publisher(
+        CoilCurrents, COIL_CURRENTS.name, qos_from_spec(COIL_CURRENTS, 'publisher')
+    )
+    assert _spin_until(probe, lambda: commands.get_subscription_count() > 0, 15.0)
+    model = nominal_model(STAGE)
+    wrench = force_kinematics_matrix(STAGE, model.operating_pose) * current_gains(
+        STAGE, np.full(8, STAGE.air_gap_m)
+    )
+    # currents of the bias plus a +y force of push_n (least-norm through the coils' wrench)
+    currents = model.bias_currents + np.linalg.pinv(wrench) @ np.array([0, push_n, 0, 0, 0, 0])
+    pose = np.array(STAGE.operating_pose)
+    for index in range(3):
+        _publish_and_wait(probe, publisher, states, _reading(index, pose))
+    command = CoilCurrents()
+    command.current = currents.tolist()
+    command.sample_index = 2
+    commands.publish(command)
+    for _ in range(20):  # the command goes the other way round than the readings: wait a bit
+        _spin_until(probe, lambda: False, 0.01)
+    state = _publish_and_wait(probe, publisher, states, _reading(3, pose))
+    # one period of +y acceleration push / m predicted, then the (unmoved) reading corrects it
+    if push_n == 0.0:
+        assert abs(state.velocity[1]) < 1e-9
+    else:
+        assert state.velocity[1] > 0.5 * push_n / STAGE.mass_matrix[1][1] * 1e-3

@@ -69,7 +69,7 @@ class EstimatorConfig:
     relinearize_translation_m: float = 0.25e-3
     relinearize_rotation_rad: float = 1.0e-3
     filter: str = 'kinematic'
-    model_corner_hz: tuple[float, ...] = (10.0,) * DOF_COUNT
+    model_corner_hz: tuple[float, ...] = (20.0,) * DOF_COUNT
     model_delay_periods: int = 1
 
     def __post_init__(self) -> None:

@@ -204,3 +204,18 @@ def make_estimator(
     if config.filter == 'model':
         return ModelPoseEstimator(stage, config)
     return PoseEstimator(stage, config)
+
+
+def warm_up_model(estimator: ModelPoseEstimator) -> None:
+    """Compile (or load from numba's cache) the model filter's kernels for the argument types
+    of :meth:`ModelPoseEstimator.update` and ``reset(pose)``, then forget the state."""
+    from positioner_description import sensor_readings
+
+    pose = np.array(estimator.stage.operating_pose, dtype=np.float64)
+    readings = sensor_readings(estimator.stage, pose)
+    status = np.zeros(len(estimator.stage.sensors), dtype=np.uint8)
+    estimator.reset(pose)
+    for k in range(2):
+        estimator.update(readings, status, k * estimator.config.dt_s)
+        estimator.apply(np.zeros(COIL_COUNT))
+    estimator.reset()
