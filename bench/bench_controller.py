@@ -30,6 +30,7 @@ UNCOMPILED = ('pid_aw', 'lqg')
 """Laws that run as numpy (control/baselines.py): no compiled kernel, no numpy oracle."""
 RAMP_S = 1.0
 RUN_S = 3.0
+ROTATIONS = ('psi', 'phi', 'theta')
 
 
 def _step_times(kind: str, steps: int = 5000) -> dict[str, float]:
@@ -211,7 +212,11 @@ def _closed_loop(stage: Stage, kind: str, trajectory: str, mismatch: Any) -> dic
             'z_rms_um': float(np.sqrt(np.mean(settled[:, 2] ** 2)) * 1e6),
             'power_mw': float(np.mean(power[-1000:]) * 1e3),
         }
-    return {'y_rms_um': float(np.sqrt(np.mean(errors[1000:, 1] ** 2)) * 1e6)}
+    rotations = np.sqrt(np.mean(errors[1000:, 3:] ** 2, axis=0)) * 1e6
+    return {
+        'y_rms_um': float(np.sqrt(np.mean(errors[1000:, 1] ** 2)) * 1e6),
+        **{f'{a}_rms_urad': float(v) for a, v in zip(ROTATIONS, rotations, strict=True)},
+    }
 
 
 def robustness() -> dict[tuple[str, str], dict[str, float]]:
@@ -235,8 +240,8 @@ def robustness_markdown(table: dict[tuple[str, str], dict[str, float]]) -> str:
     """The table as Markdown; ratios to the same law's nominal run in parentheses."""
     lines = [
         '| law | case | X,Y max err [um] | Z RMS err [um] | hover power [mW] '
-        '| Y sine RMS err [um] |',
-        '|---|---|---|---|---|---|',
+        '| Y sine RMS err [um] | Y sine psi, phi, theta RMS err [urad] |',
+        '|---|---|---|---|---|---|---|',
     ]
     for (kind, case), m in table.items():
         nom = None if case == 'nominal' else table[kind, 'nominal']
@@ -247,7 +252,9 @@ def robustness_markdown(table: dict[tuple[str, str], dict[str, float]]) -> str:
         lines.append(
             f'| {kind.upper()} | {case} | {cells[0]} | {cells[1]} | '
             f'{m["power_mw"]:.0f} | '
-            f'{_cell(m["y_rms_um"], None if nom is None else nom["y_rms_um"])} |'
+            f'{_cell(m["y_rms_um"], None if nom is None else nom["y_rms_um"])} | '
+            + ', '.join(f'{m[f"{a}_rms_urad"]:.1f}' for a in ROTATIONS)
+            + ' |'
         )
     return '\n'.join(lines)
 
@@ -366,7 +373,9 @@ def run() -> list[dict[str, Any]]:
                     'value': f'{m["xy_max_um"]:.2f} / {m["z_rms_um"]:.2f} / {m["y_rms_um"]:.2f}',
                     'unit': 'um',
                     'target': '<= 2x nominal (asmc)',
-                    'note': f'hover {m["power_mw"]:.0f} mW; 3 s runs',
+                    'note': f'hover {m["power_mw"]:.0f} mW; sine psi, phi, theta RMS '
+                    + ', '.join(f'{m[f"{a}_rms_urad"]:.1f}' for a in ROTATIONS)
+                    + ' urad; 3 s runs',
                 }
             )
     seconds = float(os.environ.get('BENCH_LONG_S', '60'))
