@@ -23,9 +23,10 @@ import numpy as np
 import numpy.typing as npt
 
 from positioner_control.control import SetpointSample, make_controller
-from positioner_control.control.coil_monitor import CoilFailover
+from positioner_control.control.coil_failover import CoilFailover
 from positioner_control.estimation import PoseEstimator
 from positioner_description import COIL_NAMES, Stage, load_stage
+from positioner_driver.coil_monitor import CoilMonitor
 from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
 
 FloatArray = npt.NDArray[np.float64]
@@ -63,7 +64,7 @@ def closed_loop(
     )
     est = copy.deepcopy(estimator)
     controller = make_controller('asmc', stage)
-    failover = CoilFailover(controller)
+    failover = CoilFailover(controller, CoilMonitor())
     steps = int(round(RUN_S * 1000))
     errors = np.empty((steps, 6))
     sample = sim.sample()

@@ -11,6 +11,7 @@ from positioner_description.kinematics import (
     air_gaps,
     allocation_matrix,
     coil_power,
+    coil_wrench_matrix,
     current_gains,
     force_kinematics_matrix,
     gain_gap_slopes,
@@ -19,6 +20,7 @@ from positioner_description.kinematics import (
     net_gravity_wrench,
     paper_force_kinematics_matrix,
     rotation_matrix,
+    unactuated_axes,
 )
 from positioner_description.sensors import sensor_jacobian, sensor_readings
 from positioner_description.stage import AXIS_NAMES, COIL_NAMES, Stage
@@ -36,6 +38,7 @@ __all__ = [
     'air_gaps',
     'allocation_matrix',
     'coil_power',
+    'coil_wrench_matrix',
     'config_message',
     'current_gains',
     'damping_matrix',
@@ -51,4 +54,5 @@ __all__ = [
     'rotation_matrix',
     'sensor_jacobian',
     'sensor_readings',
+    'unactuated_axes',
 ]

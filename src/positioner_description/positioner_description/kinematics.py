@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from positioner_description.stage import FloatArray, Stage
+from positioner_description.stage import AXIS_NAMES, FloatArray, Stage
 
 
 def rotation_matrix(angles: npt.ArrayLike) -> FloatArray:
@@ -110,6 +110,35 @@ def allocation_matrix() -> FloatArray:
             [0.0, 0.0, 0.25, 0.5, 0.0, 0.0],
         ]
     )
+
+
+def coil_wrench_matrix(stage: Stage) -> FloatArray:
+    """``T diag(k_u)`` at the operating point: the wrench of unit coil currents, (6, 8) [N/A,
+    N m/A] (eq. 5, 6)."""
+    gains = current_gains(stage, air_gaps(stage, stage.operating_pose))
+    result: FloatArray = force_kinematics_matrix(stage, stage.operating_pose) * gains
+    return result
+
+
+UNACTUATED_TOLERANCE = 1e-9
+"""Singular value of the remaining coils' wrench map, relative to its largest, below which a
+wrench direction counts as without actuation [1]."""
+
+
+def unactuated_axes(wrench_of_currents: FloatArray, excluded: npt.ArrayLike) -> tuple[str, ...]:
+    """The axes (names of ``AXIS_NAMES``) no combination of the coils not ``excluded`` moves.
+
+    Empty while the remaining columns of eq. 6 still span every wrench (one coil of the
+    horizontal and one of the vertical group may fail); otherwise the axes in the directions
+    left without actuation, e.g. ``('y',)`` without y1 and y2.
+    """
+    live = ~np.asarray(excluded, dtype=np.bool_)
+    columns = wrench_of_currents[:, live]
+    left, singular, _ = np.linalg.svd(columns, full_matrices=True)
+    top = float(singular[0]) if singular.size else 0.0
+    rank = int(np.sum(singular > UNACTUATED_TOLERANCE * top)) if top > 0.0 else 0
+    lost = np.max(np.abs(left[:, rank:]), axis=1) if rank < 6 else np.zeros(6)
+    return tuple(AXIS_NAMES[i] for i in np.flatnonzero(lost > 1e-6))
 
 
 def input_matrix(stage: Stage, pose: npt.ArrayLike | None = None) -> FloatArray:

@@ -17,13 +17,9 @@ import numpy as np
 
 from positioner_control.control.config import FloatArray
 from positioner_control.errors import AllocationError, CoilFailureError
-from positioner_description import AXIS_NAMES, COIL_NAMES
+from positioner_description import COIL_NAMES, unactuated_axes
 
 BoolArray = np.ndarray
-
-RANK_TOLERANCE = 1e-9
-"""Smallest singular value of the remaining coils' wrench map, relative to the largest, that
-still counts as actuating every DOF [1]."""
 
 
 def allocation_error(
@@ -84,17 +80,13 @@ def reduced_allocation(
         the excluded coils and the directions left without actuation.
     """
     live = np.flatnonzero(~np.asarray(excluded, dtype=np.bool_))
-    columns = wrench_of_currents[:, live]
-    u, singular, _ = np.linalg.svd(columns, full_matrices=True)
-    top = float(singular[0]) if singular.size else 0.0
-    rank = int(np.sum(singular > RANK_TOLERANCE * top)) if top > 0.0 else 0
-    if rank < wrench_of_currents.shape[0]:
-        lost = u[:, rank:]
-        axes = [AXIS_NAMES[i] for i in np.flatnonzero(np.max(np.abs(lost), axis=1) > 1e-6)]
+    axes = unactuated_axes(wrench_of_currents, excluded)
+    if axes:
         raise CoilFailureError(
             f'coils {excluded_names(np.asarray(excluded))} excluded: the other '
             f'{live.size} cannot actuate {", ".join(axes)} (a DOF uncontrollable)'
         )
+    columns = wrench_of_currents[:, live]
     allocation = np.zeros((wrench_of_currents.shape[1], input_matrix.shape[1]))
     allocation[live] = np.linalg.pinv(columns) @ input_matrix
     return allocation

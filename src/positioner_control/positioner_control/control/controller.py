@@ -34,7 +34,7 @@ from positioner_control.errors import CoilFailureError, ConfigError
 from positioner_description import (
     Stage,
     allocation_matrix,
-    current_gains,
+    coil_wrench_matrix,
     force_kinematics_matrix,
     gain_gap_slopes,
 )
@@ -100,9 +100,7 @@ class Controller:
         self.model = nominal_model(stage)
         self.shaper = SetpointShaper(shaper_limits or ShaperLimits.from_stage(stage), self.dt_s)
         self.adaptation = Adaptation(nominal_estimates(self.model), config, self.dt_s)
-        self._wrench_of_currents = force_kinematics_matrix(stage, self.model.operating_pose) * (
-            current_gains(stage, np.full(len(stage.actuators), stage.air_gap_m))
-        )
+        self._wrench_of_currents = coil_wrench_matrix(stage)
         self._integral = np.zeros(6)
         self._regressor = np.zeros(self.adaptation.packed.shape[1])
         self._regressor[-1] = 1.0

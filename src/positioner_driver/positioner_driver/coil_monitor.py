@@ -1,5 +1,9 @@
 """Open-coil detection from the coil-current read-back: commanded against measured currents.
 
+The driver runs it each cycle where the backend reads the coil currents back
+(:attr:`~positioner_driver.daq.DaqCapabilities.current_readback`); a batch loop of the cores
+runs it on the simulator's coil currents.
+
 A coil whose current does not follow its command (an open circuit, a dead amplifier channel)
 is flagged once the current it carries, over a short exponential window, falls below a
 fraction of the current it was asked for. Per coil, window ``w`` and sample ``n``::
@@ -31,10 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from positioner_control.control.config import FloatArray
-from positioner_control.control.controller import Controller
-from positioner_control.errors import CoilFailureError, ConfigError
+from positioner_driver.errors import ConfigError
 
+FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 Window = tuple[float, float]
@@ -147,47 +150,4 @@ class CoilMonitor:
         self._count = np.where(low, self._count + 1, np.where(ok, 0, self._count))
         new = (self._count >= self.config.confirm_samples) & ~self._failed
         self._failed |= new
-        return new
-
-
-class CoilFailover:
-    """The read-back test and the re-allocation together: what a loop calls once per sample.
-
-    Each sample's commanded and measured currents go through :class:`CoilMonitor`; a newly
-    flagged coil is excluded from the controller's allocation at once
-    (:meth:`~positioner_control.control.controller.Controller.exclude_coils`, together with the
-    coils ``always_excluded``). When the remaining coils can no longer actuate every DOF (a
-    second failure in the horizontal or the vertical group) the allocation is left as it was
-    and :attr:`land_reason` says why: the stage must land.
-    """
-
-    def __init__(
-        self,
-        controller: Controller,
-        config: CoilMonitorConfig | None = None,
-        always_excluded: BoolArray | None = None,
-    ) -> None:
-        self.controller = controller
-        self.monitor = CoilMonitor(config, coils=controller.excluded_coils.size)
-        self._always = (
-            np.zeros(self.monitor.failed.size, dtype=np.bool_)
-            if always_excluded is None
-            else np.asarray(always_excluded, dtype=np.bool_).copy()
-        )
-        self.land_reason = ''
-        self.detections: list[tuple[int, float]] = []
-        """(coil, time_s) of each flagged coil, in order."""
-
-    def update(self, commanded: FloatArray, measured: FloatArray, time_s: float) -> BoolArray:
-        """One sample (``time_s`` its time [s]); the coils flagged at this sample (8,)."""
-        new = self.monitor.update(commanded, measured)
-        if not new.any():
-            return new
-        self.detections += [(int(k), float(time_s)) for k in np.flatnonzero(new)]
-        if self.land_reason:
-            return new
-        try:
-            self.controller.exclude_coils(self.monitor.failed | self._always)
-        except CoilFailureError as error:
-            self.land_reason = f'coil failure at {time_s:.4f} s: {error}'
         return new
