@@ -16,7 +16,7 @@ from pathlib import Path
 from positioner_analysis.errors import AnalysisError
 from positioner_bag.cli import add_bag_arguments, run_bag
 from positioner_bag.errors import BagError
-from positioner_bringup import campaign_cli, run_cli
+from positioner_bringup import calibrate_cli, campaign_cli, run_cli
 from positioner_bringup.errors import BringupError
 from positioner_bringup.processes import NodeProcess
 from positioner_campaign.errors import CampaignError
@@ -113,6 +113,11 @@ COMMANDS: dict[str, Command] = {
         "search the controller gains minimising an objective over a campaign's envelope",
         campaign_cli.add_tune_arguments,
         campaign_cli.run_tune_command,
+    ),
+    'calibrate': (
+        'sensor calibration check: fit each sensor gain and offset to the dynamics (sim or bag)',
+        calibrate_cli.add_calibrate_arguments,
+        calibrate_cli.run_calibrate,
     ),
     'smoke': ('run a 3-process smoke graph over Fast DDS', _add_smoke_args, run_smoke),
     'bag': ('inspect (info) or reindex a rosbag2 MCAP bag', add_bag_arguments, run_bag),

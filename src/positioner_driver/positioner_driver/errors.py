@@ -23,3 +23,7 @@ class BackendUnavailableError(DaqError):
 
 class SafetyError(DriverError):
     """A safety rule refused a request (e.g. arming with a sensor out of range)."""
+
+
+class CalibrationCheckError(DriverError):
+    """A sensor calibration check cannot be made from the record it was given (says why)."""

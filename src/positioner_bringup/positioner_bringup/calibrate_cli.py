@@ -1,0 +1,216 @@
+"""``positioner calibrate``: the sensor calibration check, on the simulated stage or a bag.
+
+Without ``--bag`` it runs the check's excitation on the simulated stage in lockstep
+(:mod:`positioner_bringup.calibration_run`; ``--gain-error`` / ``--offset-error`` give the
+simulated sensors a calibration error); with ``--bag`` it fits a recorded excitation (the
+``/positioner/sensors`` readings and the ``/positioner/coil_currents`` commands answering
+them). It prints each sensor's gain and offset with their standard deviations and names the
+suspect sensors; ``--write`` corrects the suspects in the driver calibration file
+``--calibration`` and keeps the old file beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from positioner_bringup.calibration_run import (
+    ExcitationConfig,
+    hover_sim_config,
+    input_delay_s,
+    linear_plant,
+    run_excitation,
+)
+from positioner_bringup.errors import BringupError
+from positioner_description import AXIS_NAMES, load_stage
+from positioner_description.topics import COIL_CURRENTS, SENSORS
+from positioner_driver.calibration import load_calibration
+from positioner_driver.calibration_check import CheckConfig, CheckResult, check_calibration
+from positioner_driver.calibration_update import corrected_calibration, write_calibration
+from positioner_driver.errors import DriverError
+from positioner_sim.errors import SimError
+
+FloatArray = Any
+
+
+def _sensor_values(text: str, names: tuple[str, ...], what: str) -> tuple[float, ...]:
+    """``s6=0.05`` (or ``5=0.05``, sensor index 0..5) into six values."""
+    values = [0.0] * len(names)
+    for item in text.split(','):
+        name, sep, value = item.partition('=')
+        if not sep:
+            raise BringupError(f'{what}: expected NAME=VALUE (e.g. s6=0.05), got {item!r}')
+        name = name.strip()
+        index = names.index(name) if name in names else -1
+        if index < 0 and name.isdigit() and int(name) < len(names):
+            index = int(name)
+        if index < 0:
+            raise BringupError(f'{what}: unknown sensor {name!r}; sensors are {names}')
+        try:
+            values[index] = float(value)
+        except ValueError as error:
+            raise BringupError(f'{what}: {name}: expected a number, got {value!r}') from error
+    return tuple(values)
+
+
+def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``positioner calibrate``."""
+    parser.add_argument('--bag', type=Path, help='fit this recorded excitation (default: sim)')
+    parser.add_argument(
+        '--calibration',
+        type=Path,
+        help='driver calibration file to correct with --write (YAML, docs/driver.md)',
+    )
+    parser.add_argument(
+        '--write', action='store_true', help='correct the suspects in --calibration (backup)'
+    )
+    parser.add_argument(
+        '--gain-error', default='', help='sim: sensor gain errors, e.g. s6=0.05 [1]'
+    )
+    parser.add_argument(
+        '--offset-error', default='', help='sim: sensor offset errors, e.g. s3=20e-6 [m]'
+    )
+    parser.add_argument('--seed', type=int, default=0, help='sim: noise and excitation seed')
+    parser.add_argument(
+        '--plant', default='lab', choices=('lab', 'ideal'), help='sim: plant profile'
+    )
+    parser.add_argument(
+        '--duration', type=float, default=ExcitationConfig().duration_s, help='excitation [s]'
+    )
+    parser.add_argument(
+        '--input-delay',
+        type=float,
+        default=None,
+        help='bag: command -> force delay [s] (default: one period + half a period)',
+    )
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    """Run the check; print the table; write the corrected calibration on request."""
+    if args.write and args.calibration is None:
+        raise BringupError('--write needs --calibration FILE (the driver calibration to correct)')
+    try:
+        calibration = load_calibration(args.calibration) if args.calibration else None
+        stage = load_stage()
+        if calibration is not None:
+            calibration.validate_for_stage(stage)
+        names = tuple(s.name for s in stage.sensors)
+        plant = linear_plant(stage)
+        if args.bag is None:
+            result, note = _check_on_sim(args, stage, plant, names)
+        else:
+            result, note = _check_on_bag(args, plant, names)
+    except (DriverError, SimError) as error:
+        raise BringupError(str(error)) from error
+    print(note)
+    print(format_result(result))
+    print(f'suspect sensors: {", ".join(result.suspects) or "none"}')
+    if args.write:
+        assert calibration is not None and args.calibration is not None
+        if not result.suspects:
+            print(f'{args.calibration}: unchanged (no suspect sensor)')
+            return 0
+        fixed = corrected_calibration(calibration, result, plant.readings_m)
+        header = (
+            f'corrected by positioner calibrate: {", ".join(result.suspects)} '
+            f'(gain, offset fitted to the dynamics; docs/calibration.md)'
+        )
+        try:
+            backup = write_calibration(args.calibration, fixed, header)
+        except DriverError as error:
+            raise BringupError(str(error)) from error
+        print(f'wrote {args.calibration} (old file kept as {backup})')
+    return 0
+
+
+def _check_on_sim(
+    args: argparse.Namespace, stage: Any, plant: Any, names: tuple[str, ...]
+) -> tuple[CheckResult, str]:
+    gain = _sensor_values(args.gain_error, names, '--gain-error') if args.gain_error else None
+    offset = (
+        _sensor_values(args.offset_error, names, '--offset-error') if args.offset_error else None
+    )
+    sim_config = hover_sim_config(
+        stage,
+        seed=args.seed,
+        gain_error=gain or (0.0,) * 6,
+        offset_error_m=offset or (0.0,) * 6,
+        plant_profile=args.plant,
+    )
+    excitation = ExcitationConfig(duration_s=float(args.duration), seed=args.seed)
+    record = run_excitation(stage, sim_config, excitation)
+    config = CheckConfig(rate_hz=sim_config.rate_hz, input_delay_s=input_delay_s(sim_config))
+    result = check_calibration(plant, names, record.distances_m, record.currents_a, config)
+    span = ', '.join(
+        f'{axis} {value * 1e6:.0f} {unit}'
+        for axis, value, unit in zip(
+            AXIS_NAMES, record.excursion, ('um',) * 3 + ('urad',) * 3, strict=True
+        )
+    )
+    note = (
+        f'simulated stage ({args.plant} plant, seed {args.seed}): {excitation.duration_s:g} s '
+        f'excitation, coil currents up to {np.abs(record.currents_a).max():.3f} A, excursion '
+        f'{span}'
+    )
+    return result, note
+
+
+def _check_on_bag(
+    args: argparse.Namespace, plant: Any, names: tuple[str, ...]
+) -> tuple[CheckResult, str]:
+    from positioner_bag.arrays import topic_to_arrays
+    from positioner_bag.errors import BagError
+
+    try:
+        sensors = topic_to_arrays(args.bag, SENSORS.name, ('distance', 'sample_index'))
+        coils = topic_to_arrays(args.bag, COIL_CURRENTS.name, ('current', 'sample_index'))
+    except BagError as error:
+        raise BringupError(f'{args.bag}: {error}') from error
+    distances, currents, period = _aligned(sensors, coils, args.bag)
+    rate = 1.0 / period
+    delay = 1.5 * period if args.input_delay is None else float(args.input_delay)
+    config = CheckConfig(rate_hz=rate, input_delay_s=delay)
+    result = check_calibration(plant, names, distances, currents, config)
+    note = f'{args.bag}: {len(distances)} samples at {rate:g} Hz'
+    return result, note
+
+
+def _aligned(
+    sensors: dict[str, Any], coils: dict[str, Any], bag: Path
+) -> tuple[FloatArray, FloatArray, float]:
+    """Readings and the commands answering them, over the longest unbroken stretch."""
+    s_index = np.asarray(sensors['sample_index'], dtype=np.int64)
+    c_index = np.asarray(coils['sample_index'], dtype=np.int64)
+    common, s_at, c_at = np.intersect1d(s_index, c_index, return_indices=True)
+    if len(common) < 2:
+        raise BringupError(f'{bag}: no sample has both sensor readings and coil currents')
+    breaks = np.flatnonzero(np.diff(common) != 1)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(common)]])
+    longest = int(np.argmax(ends - starts))
+    keep = slice(int(starts[longest]), int(ends[longest]))
+    stamps = np.asarray(sensors['stamp_ns'], dtype=np.float64)[s_at[keep]] * 1e-9
+    period = float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
+    if not period > 0.0:
+        raise BringupError(f'{bag}: cannot tell the sample period from the sensor stamps')
+    distances = np.asarray(sensors['distance'], dtype=np.float64)[s_at[keep]]
+    currents = np.asarray(coils['current'], dtype=np.float64)[c_at[keep]]
+    return distances, currents, period
+
+
+def format_result(result: CheckResult) -> str:
+    """The per-sensor table: gain and offset (at the operating distance) with 1-sigma."""
+    lines = [
+        '| sensor | gain | +- | offset [um] | +- [um] | verdict |',
+        '|---|---|---|---|---|---|',
+    ]
+    for s in result.sensors:
+        verdict = 'SUSPECT' if s.suspect else 'ok'
+        lines.append(
+            f'| {s.name} | {s.gain:.4f} | {s.gain_sigma:.4f} | {s.offset_m * 1e6:+.2f} | '
+            f'{s.offset_sigma_m * 1e6:.2f} | {verdict} |'
+        )
+    return '\n'.join(lines)

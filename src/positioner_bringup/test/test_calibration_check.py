@@ -1,0 +1,134 @@
+"""The sensor calibration check finds, names and corrects one sensor's gain and offset error.
+
+Each case hovers the simulated stage (lab plant, lockstep) with the check's excitation and one
+sensor miscalibrated: a 5 % gain error about its operating distance (its hover reading
+unchanged) plus a 20 um offset. The fit must name that sensor and recover its gain within
+0.5 % and its offset within 2 um. An offset of s4 or s5 is half a yaw offset, which no force
+depends on (docs/calibration.md): the check names both and recovers their common part.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from positioner_bringup.calibration_run import (
+    ExcitationConfig,
+    hover_sim_config,
+    input_delay_s,
+    linear_plant,
+    run_excitation,
+)
+from positioner_bringup.cli import main
+from positioner_description import Stage, load_stage
+from positioner_driver.calibration import default_calibration_path, load_calibration
+from positioner_driver.calibration_check import (
+    CheckConfig,
+    CheckResult,
+    LinearPlant,
+    check_calibration,
+)
+
+GAIN_ERROR = 0.05
+OFFSET_ERROR_M = 20e-6
+YAW_PAIR = (3, 4)
+"""s4 and s5: the lateral sensors whose opposite offsets are a yaw (not observable)."""
+
+
+@pytest.fixture(scope='module')
+def stage() -> Stage:
+    return load_stage()
+
+
+@pytest.fixture(scope='module')
+def plant(stage: Stage) -> LinearPlant:
+    return linear_plant(stage)
+
+
+def _check(
+    stage: Stage, plant: LinearPlant, gain: np.ndarray, offset: np.ndarray, seed: int
+) -> CheckResult:
+    sim_config = hover_sim_config(stage, seed, gain, offset, 'lab')
+    record = run_excitation(stage, sim_config, ExcitationConfig(seed=seed))
+    config = CheckConfig(input_delay_s=input_delay_s(sim_config))
+    names = tuple(s.name for s in stage.sensors)
+    return check_calibration(plant, names, record.distances_m, record.currents_a, config)
+
+
+@pytest.mark.parametrize('sensor', range(6))
+def test_one_sensor_with_a_gain_and_an_offset_error_is_named_and_its_error_recovered(
+    stage: Stage, plant: LinearPlant, sensor: int
+) -> None:
+    gain, offset = np.zeros(6), np.zeros(6)
+    gain[sensor] = GAIN_ERROR
+    # the gain about the operating distance d0: the sim reads (1 + e) d + o
+    offset[sensor] = OFFSET_ERROR_M - GAIN_ERROR * plant.readings_m[sensor]
+    result = _check(stage, plant, gain, offset, seed=20 + sensor)
+    found = result.sensors[sensor]
+    name = stage.sensors[sensor].name
+    if sensor in YAW_PAIR:
+        # the yaw offset left out of the fit biases the lateral gains (docs/calibration.md)
+        assert abs(found.gain - (1.0 + GAIN_ERROR)) <= 0.01
+        assert set(result.suspects) == {stage.sensors[k].name for k in YAW_PAIR}
+        common = np.mean([result.sensors[k].offset_m for k in YAW_PAIR])
+        assert abs(common - OFFSET_ERROR_M / 2.0) <= 2e-6
+    else:
+        assert abs(found.gain - (1.0 + GAIN_ERROR)) <= 0.005
+        assert result.suspects == (name,)
+        assert abs(found.offset_m - OFFSET_ERROR_M) <= 2e-6
+
+
+def test_a_healthy_stage_names_no_sensor(stage: Stage, plant: LinearPlant) -> None:
+    result = _check(stage, plant, np.zeros(6), np.zeros(6), seed=7)
+    assert result.suspects == ()
+    for estimate in result.sensors:
+        assert abs(estimate.gain - 1.0) <= 0.005
+        assert abs(estimate.offset_m) <= 2e-6
+
+
+def test_the_cli_writes_the_corrected_calibration_and_keeps_the_old_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / 'calibration.yaml'
+    original = default_calibration_path().read_text(encoding='utf-8')
+    path.write_text(original, encoding='utf-8')
+    before = load_calibration(path)
+    code = main(
+        ['calibrate', '--offset-error', 's3=20e-6', '--seed', '3']
+        + ['--calibration', str(path), '--write']
+    )
+    out = capsys.readouterr().out
+    assert code == 0
+    assert 'suspect sensors: s3' in out
+    backups = list(tmp_path.glob('calibration.yaml.*.bak'))
+    assert len(backups) == 1
+    assert backups[0].read_text(encoding='utf-8') == original
+    after = load_calibration(path)
+    volts = before.metres_to_volts(np.full(6, 0.010))
+    change = after.volts_to_metres(volts) - before.volts_to_metres(volts)
+    assert abs(change[2] + OFFSET_ERROR_M) <= 2e-6
+    assert np.array_equal(np.delete(change, 2), np.zeros(5))
+    assert yaml.safe_load(path.read_text(encoding='utf-8'))['schema_version'] == 1
+
+
+@pytest.mark.parametrize(
+    ('argv', 'message'),
+    [
+        (['--write'], '--write needs --calibration'),
+        (['--gain-error', 's9=0.05'], "unknown sensor 's9'"),
+        (['--offset-error', 's1=big'], 'expected a number'),
+        (['--bag', 'no/such/bag'], 'no/such/bag'),
+        (['--calibration', 'no/such/calibration.yaml'], 'no/such/calibration.yaml'),
+    ],
+)
+def test_bad_input_gives_one_error_line_and_exit_code_two(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(['calibrate', *argv])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1
+    assert message in err
