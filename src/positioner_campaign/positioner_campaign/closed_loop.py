@@ -30,7 +30,9 @@ from positioner_control.estimation import (
 from positioner_control.trajectory import AXES, build_profile
 from positioner_description import Stage, load_stage
 from positioner_sim import (
+    SCHEDULE_PARAMETERS,
     Mismatch,
+    PlantChange,
     SimConfig,
     SimError,
     Simulator,
@@ -137,7 +139,9 @@ def controller_config(run: RunSpec) -> ControllerConfig:
 
 def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
     """The simulator of the run: levitated at the operating pose with the plant's equilibrium
-    currents, its mismatch, noise, latency, disturbance, plant profile and overrides."""
+    currents, its mismatch, noise, latency, disturbance, plant changes during the run
+    (``change_<parameter>_factor`` from ``change_start_s`` over ``change_ramp_s``), plant
+    profile and overrides."""
     mismatch = Mismatch(
         mass_scale=float(run.param('mass_scale', 1.0)),
         damping_scale=float(run.param('damping_scale', 1.0)),
@@ -150,6 +154,13 @@ def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
     lab = {
         name: float(dict(run.params)[name]) for name in LAB_OVERRIDES if name in dict(run.params)
     }
+    start_s = float(run.param('change_start_s', 0.0))
+    ramp_s = float(run.param('change_ramp_s', 0.0))
+    changes = tuple(
+        PlantChange(name, float(run.param(f'change_{name}_factor', 1.0)), start_s, ramp_s)
+        for name in SCHEDULE_PARAMETERS
+        if f'change_{name}_factor' in dict(run.params)
+    )
     return SimConfig(
         rate_hz=RATE_HZ,
         seed=run.sim_seed,
@@ -159,6 +170,7 @@ def sim_config(run: RunSpec, plant: Stage) -> SimConfig:
         initial_currents=tuple(equilibrium_currents(plant, pose, mismatch)),
         disturbances=disturbances,
         mismatch=mismatch,
+        plant_changes=changes,
         plant_profile=run.plant_profile,
         **lab,  # type: ignore[arg-type]
     )

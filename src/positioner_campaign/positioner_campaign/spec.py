@@ -44,6 +44,11 @@ PARAMETERS: Mapping[str, tuple[str, float, float]] = {
     'current_noise_rms_a': ('coil amplifier current noise [A RMS]', 0.0, 0.1),
     'force_ripple_fraction': ('coil force ripple [1 RMS]', 0.0, 0.2),
     'seed': ('sensor noise seed (default: drawn from the campaign seed) [1]', 0.0, 2.0**31),
+    'change_mass_factor': ('plant mass and inertia after the change / before [1]', 0.05, 20.0),
+    'change_k_u_factor': ('coil current gain after the change / before [1]', 0.05, 20.0),
+    'change_viscous_damping_factor': ('viscous damping after the change / before [1]', 0.05, 20.0),
+    'change_start_s': ('time the plant changes begin [s]', 0.0, 1e4),
+    'change_ramp_s': ('duration of the plant changes, 0: a step [s]', 0.0, 1e4),
     'filter_corner_hz': ('kinematic pose filter corner, every DOF; 0: default [Hz]', 0.0, 99.0),
     'model_corner_hz': (
         "input-aware pose filter ('model') at this corner, every DOF; 0: kinematic [Hz]",

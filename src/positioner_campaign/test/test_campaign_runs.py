@@ -25,6 +25,7 @@ from positioner_campaign.spec import Experiment, RunSpec, parse_spec
 from positioner_campaign.tune import params_yaml
 from positioner_control.control import ControllerConfig
 from positioner_control.parameters import check_value
+from positioner_sim import PlantChange
 
 HOLD = Experiment('hold', (('duration_s', 0.3), ('settle_s', 0.0)))
 SINE = Experiment(
@@ -89,6 +90,26 @@ def test_mismatch_and_disturbance_reach_the_simulator() -> None:
     config = sim_config(run(mass_scale=1.2, k_u_scale=0.9, disturbance_fy_n=0.5), stage())
     assert (config.mismatch.mass_scale, config.mismatch.k_u_scale) == (1.2, 0.9)
     assert config.disturbances[0].wrench[1] == 0.5
+
+
+@pytest.mark.parametrize(
+    ('params', 'expected'),
+    [
+        ({}, ()),
+        (
+            {'change_mass_factor': 1.3, 'change_start_s': 2.0},
+            (PlantChange('mass', 1.3, 2.0, 0.0),),
+        ),
+        (
+            {'change_k_u_factor': 0.8, 'change_viscous_damping_factor': 2.0, 'change_ramp_s': 60},
+            (PlantChange('k_u', 0.8, 0.0, 60.0), PlantChange('viscous_damping', 2.0, 0.0, 60.0)),
+        ),
+    ],
+)
+def test_plant_changes_during_the_run_reach_the_simulator(
+    params: dict[str, float], expected: tuple[PlantChange, ...]
+) -> None:
+    assert sim_config(run(**params), stage()).plant_changes == expected
 
 
 @pytest.mark.parametrize(
