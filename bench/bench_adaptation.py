@@ -62,7 +62,7 @@ SINE_FREQUENCY_HZ = 0.25
 RAISED_SCALES = (1.0e3, 1.0e2)
 """(Gamma_1 and Gamma_2, Gamma_3) of ``asmc_raised`` over the defaults: the largest of the
 sweep (:func:`sweep`, docs/control.md) that kept the hold stable (Gamma_1,2 x 3000 diverged)
-and did not worsen the payload's recovery (Gamma_3 x 1000 did)."""
+and did not worsen the payload's IAE (Gamma_3 x 1000 did)."""
 AXES = ('x', 'y', 'z', 'psi', 'phi', 'theta')
 UNITS = ('um', 'um', 'um', 'urad', 'urad', 'urad')
 FIXED_GAIN = ('pid_aw', 'lqg')
