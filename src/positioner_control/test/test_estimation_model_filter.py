@@ -241,3 +241,24 @@ def test_the_config_selects_the_filter(kind: str, cls: type | None) -> None:
     estimator = _estimator(EstimatorConfig(filter=kind))
     assert isinstance(estimator, cls or ModelPoseEstimator)
     assert EstimatorConfig().filter == 'kinematic'  # the default is unchanged
+
+
+@pytest.mark.parametrize('steps', [0, 50])
+def test_a_deep_copy_runs_as_the_original_and_apart_from_it(steps: int) -> None:
+    original = _model()
+    _, readings, currents = _sequence(seed=4, steps=steps + 50)
+    for k in range(steps):
+        original.update(readings[k], ALL_OK, k * DT_S)
+        original.apply(currents[k])
+    twin = copy.deepcopy(original)
+    for k in range(steps, steps + 50):
+        a = original.update(readings[k], ALL_OK, k * DT_S)
+        b = twin.update(readings[k], ALL_OK, k * DT_S)
+        assert np.array_equal(a.pose, b.pose) and np.array_equal(a.velocity, b.velocity)
+        original.apply(currents[k])
+        twin.apply(currents[k])
+    command, state = original.command, original.state
+    twin.apply(currents[0] + 0.01)  # a different input and sample move only the twin
+    twin.update(readings[0], ALL_OK, (steps + 50) * DT_S)
+    assert np.array_equal(original.command, command) and np.array_equal(original.state, state)
+    assert not np.array_equal(twin.command, command)

@@ -31,6 +31,8 @@ from positioner_control.estimation.estimator import Estimate, PoseEstimator
 from positioner_control.estimation.kalman import MAX_GAIN_PERIODS
 from positioner_control.estimation.model_filter import AXES, model_filter_design
 from positioner_control.estimation.model_step import (
+    M_COMMAND,
+    M_STATE,
     MODE_COAST,
     MODE_CORRECT,
     MODE_RESET,
@@ -40,6 +42,10 @@ from positioner_control.estimation.model_step import (
     O_POSE,
     O_VELOCITY,
     OUT_ROWS,
+    P_DELAY,
+    P_INERTIA,
+    P_POSE,
+    PAR_COLUMNS,
     command_of_currents,
     model_filter_step,
 )
@@ -74,20 +80,18 @@ class ModelPoseEstimator:
             np.array(cfg.model_corner_hz),
             cfg.model_delay_periods,
         )
-        self._phi = np.ascontiguousarray(design.phi)
-        self._gamma = np.ascontiguousarray(design.gamma)
-        self._gain = np.ascontiguousarray(design.gain)
-        self._dynamics = np.ascontiguousarray(design.continuous_f[AXES:])
+        n = design.phi.shape[0]
+        self._mat = np.ascontiguousarray(np.hstack([design.phi, design.gamma, design.gain]))
+        self._par = np.zeros((AXES, PAR_COLUMNS))
+        self._par[:, : 2 * AXES] = design.continuous_f[AXES:]
+        self._par[:, P_POSE] = design.operating_pose
+        self._par[:, P_INERTIA] = 1.0 / design.inverse_inertia
+        self._par[:, P_DELAY] = design.delay_periods
         self._wrench = np.ascontiguousarray(
             design.inverse_inertia[:, None] * design.wrench_of_currents
         )
         self._gravity = np.ascontiguousarray(design.gravity_acceleration)
-        self._inertia = 1.0 / design.inverse_inertia
-        self._x0 = np.ascontiguousarray(design.operating_pose)
-        self._state = np.zeros(design.phi.shape[0])
-        self._scratch = np.zeros(design.phi.shape[0])
-        self._command = np.zeros(AXES)
-        self._delay = design.delay_periods
+        self._mem = np.zeros((3, n))  # no views of it kept: a deep copy must stay one piece
         self._periods_per_s = 1.0 / cfg.dt_s
         self._time_s = math.nan
         self._started = False
@@ -101,13 +105,13 @@ class ModelPoseEstimator:
     @property
     def state(self) -> FloatArray:
         """A copy of the filter state ``[X - x0, dX, d, w history]`` (``model_filter``)."""
-        result: FloatArray = self._state.copy()
+        result: FloatArray = self._mem[M_STATE].copy()
         return result
 
     @property
     def command(self) -> FloatArray:
         """The acceleration per unit inertia of the currents last applied, (6,)."""
-        result: FloatArray = self._command.copy()
+        result: FloatArray = self._mem[M_COMMAND, :AXES].copy()
         return result
 
     def reset(self, pose: npt.ArrayLike | None = None) -> None:
@@ -130,28 +134,13 @@ class ModelPoseEstimator:
         if not (type(currents) is np.ndarray and currents.dtype is _FLOAT64):
             currents = np.asarray(currents, dtype=np.float64)
         if currents.shape != (COIL_COUNT,) or not command_of_currents(
-            self._wrench, self._gravity, currents, self._command
+            self._wrench, self._gravity, currents, self._mem[M_COMMAND]
         ):
             raise EstimationError(f'currents: expected {COIL_COUNT} finite values, got {currents}')
 
     def _step(self, measured_pose: FloatArray, periods: int, mode: int) -> FloatArray:
         out = np.empty((OUT_ROWS, AXES))
-        model_filter_step(
-            self._state,
-            self._scratch,
-            self._command,
-            self._phi,
-            self._gamma,
-            self._gain,
-            self._dynamics,
-            self._x0,
-            self._inertia,
-            measured_pose,
-            periods,
-            mode,
-            self._delay,
-            out,
-        )
+        model_filter_step(self._mem, self._mat, self._par, measured_pose, periods, mode, out)
         out.setflags(write=False)
         return out
 

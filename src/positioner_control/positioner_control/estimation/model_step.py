@@ -17,6 +17,11 @@ MODE_COAST, MODE_CORRECT, MODE_RESET = 0, 1, 2
 O_POSE, O_VELOCITY, O_ACCELERATION, O_INNOVATION, O_DISTURBANCE = range(5)
 OUT_ROWS = 5
 """Rows of the step's output (6 columns each)."""
+M_STATE, M_SCRATCH, M_COMMAND = range(3)
+"""Rows of the step's memory."""
+P_POSE, P_INERTIA, P_DELAY = 12, 13, 14
+"""Columns of the step's parameters after the 12 of the model's acceleration rows."""
+PAR_COLUMNS = 15
 
 
 @njit
@@ -39,35 +44,35 @@ def command_of_currents(
 
 @njit
 def model_filter_step(
-    state: FloatArray,
-    scratch: FloatArray,
-    command: FloatArray,
-    phi: FloatArray,
-    gamma: FloatArray,
-    gain: FloatArray,
-    dynamics: FloatArray,
-    operating_pose: FloatArray,
-    inertia: FloatArray,
+    mem: FloatArray,
+    mat: FloatArray,
+    par: FloatArray,
     measured_pose: FloatArray,
     periods: int,
     mode: int,
-    delay: int,
     out: FloatArray,
 ) -> None:
-    """Predict ``periods`` periods with the held ``command``, then coast, correct with
+    """Predict ``periods`` periods with the held command, then coast, correct with
     ``measured_pose`` or restart at it (``mode``); fill ``out`` (rows ``O_*``).
 
-    ``state`` (n,) is ``[X - x0, dX, d, w_{k-1} .. w_{k-delay}]``, ``scratch`` (n,) work space,
-    ``dynamics`` (6, 12) the continuous model's acceleration rows ``[K0, A0]``.
+    ``mem`` (3, n): rows ``M_STATE`` the state ``[X - x0, dX, d, w_{k-1} .. w_{k-delay}]``,
+    ``M_SCRATCH`` work space, ``M_COMMAND`` (first 6) the held command. ``mat`` (n, n + 12):
+    columns ``[phi | gamma | gain]``. ``par`` (6, 15): columns ``[K0 A0 | x0 | inertia |
+    delay]`` (the continuous model's acceleration rows, the operating pose, the inertia, the
+    delay in periods in every row).
     """
+    state = mem[M_STATE]
+    scratch = mem[M_SCRATCH]
+    command = mem[M_COMMAND]
     n = state.shape[0]
+    delay = int(par[0, P_DELAY])
     for _ in range(periods):
         for i in range(n):
             total = 0.0
             for j in range(n):
-                total += phi[i, j] * state[j]
+                total += mat[i, j] * state[j]
             for j in range(AXES):
-                total += gamma[i, j] * command[j]
+                total += mat[i, n + j] * command[j]
             scratch[i] = total
         for i in range(n):
             state[i] = scratch[i]
@@ -77,25 +82,25 @@ def model_filter_step(
         for i in range(n):
             state[i] = 0.0
         for i in range(AXES):
-            state[i] = measured_pose[i] - operating_pose[i]
+            state[i] = measured_pose[i] - par[i, P_POSE]
         for lag in range(delay):
             for i in range(AXES):
                 state[(3 + lag) * AXES + i] = command[i]
     elif mode == MODE_CORRECT:
         for i in range(AXES):
-            out[O_INNOVATION, i] = measured_pose[i] - operating_pose[i] - state[i]
+            out[O_INNOVATION, i] = measured_pose[i] - par[i, P_POSE] - state[i]
         for i in range(n):
             total = 0.0
             for j in range(AXES):
-                total += gain[i, j] * out[O_INNOVATION, j]
+                total += mat[i, n + AXES + j] * out[O_INNOVATION, j]
             state[i] += total
     oldest = (2 + delay) * AXES
     for i in range(AXES):
-        out[O_POSE, i] = state[i] + operating_pose[i]
+        out[O_POSE, i] = state[i] + par[i, P_POSE]
         out[O_VELOCITY, i] = state[AXES + i]
-        out[O_DISTURBANCE, i] = inertia[i] * state[2 * AXES + i]
+        out[O_DISTURBANCE, i] = par[i, P_INERTIA] * state[2 * AXES + i]
         acting = command[i] if delay == 0 else state[oldest + i]
         total = acting + state[2 * AXES + i]
         for j in range(2 * AXES):
-            total += dynamics[i, j] * state[j]
+            total += par[i, j] * state[j]
         out[O_ACCELERATION, i] = total
