@@ -6,7 +6,9 @@ on the paper's 0.25 Hz, 2 mm y sine with the description's sensor noise (2 um RM
 the compiled :class:`PoseEstimator` and the numpy oracle :class:`PoseEstimatorOracle`
 interleaved sample by sample in the same run (same load on both). The node's per-message
 overhead and the start-up costs (cold numba compile, warm import) are measured in fresh
-child interpreters (``bench/estimator_startup.py``).
+child interpreters (``bench/estimator_startup.py``). The kinematic and the input-aware
+('model') filter are timed side by side, and compared in the batch closed loop with the ASMC
+on the lab plant (``bench/estimator_closed_loop.py``).
 """
 
 from __future__ import annotations
@@ -22,8 +24,11 @@ import numpy as np
 
 from bench.estimator_startup import run_child
 from positioner_control.estimation import (
+    FILTER_KINDS,
+    EstimatorConfig,
     PoseEstimator,
     frequency_response,
+    make_estimator,
     solve_pose,
     warm_up,
 )
@@ -310,13 +315,49 @@ def _accuracy_rows(
     ]
 
 
+def _filter_timing_rows(stage: Stage, readings: np.ndarray) -> list[dict[str, Any]]:
+    """``update`` + ``apply`` of the kinematic and the input-aware ('model') filter, the two
+    interleaved sample by sample, thread CPU time (the currents: the bias)."""
+    from positioner_control.control.model import nominal_model
+
+    estimators = {k: make_estimator(stage, EstimatorConfig(filter=k)) for k in FILTER_KINDS}
+    bias = nominal_model(stage).bias_currents
+    status = np.zeros(6, dtype=np.uint8)
+    times: dict[str, list[int]] = {kind: [] for kind in estimators}
+    clock = time.thread_time_ns
+    for k, sample in enumerate(readings):
+        for kind, estimator in estimators.items():
+            start = clock()
+            estimator.update(sample, status, k * DT_S)
+            estimator.apply(bias)
+            times[kind].append(clock() - start)
+    return [
+        {
+            'name': f'{kind} filter: update + apply median',
+            'value': round(float(np.median(times[kind])) / 1e3, 2),
+            'unit': 'us',
+            'target': '',
+            'note': f'{len(readings)} samples of the y sine, the filters interleaved; the '
+            'model filter runs the kinematic measurement step plus its own compiled step',
+        }
+        for kind in estimators
+    ]
+
+
 def run() -> list[dict[str, Any]]:
     """Measure the estimator; see the module docstring."""
+    from bench.estimator_closed_loop import rows as closed_loop_rows
+
     stage = load_stage()
     count = int(os.environ.get('BENCH_ESTIMATOR_SAMPLES', '20000'))
     truth, readings = _sine_samples(stage, count, seed=1)
     rows, nominal = _timing_rows(stage, readings)
-    return rows + _accuracy_rows(stage, truth, nominal, PoseEstimator(stage))
+    return (
+        rows
+        + _filter_timing_rows(stage, readings)
+        + _accuracy_rows(stage, truth, nominal, PoseEstimator(stage))
+        + closed_loop_rows()
+    )
 
 
 if __name__ == '__main__':
