@@ -187,11 +187,22 @@ def _normal_scheduling(stage: str) -> dict[str, dict[str, Any]]:
     return {key: dict(off) for key in (stage, 'pose_estimator', 'controller')}
 
 
-def measure(topology: str, stage: str, hog: bool, fifo: bool = True) -> dict[str, Any]:
+def _overrides(stage: str, fifo: bool, spin_wait: bool) -> dict[str, dict[str, Any]] | None:
+    overrides = {} if fifo and not spin_wait else _normal_scheduling(stage)
+    if spin_wait:
+        overrides.setdefault(stage, {})['spin_wait'] = True
+    return overrides or None
+
+
+def measure(
+    topology: str, stage: str, hog: bool, fifo: bool = True, spin_wait: bool = False
+) -> dict[str, Any]:
     """One graph for :data:`LOOP_S` wall seconds; the figures of :func:`_figures`.
 
     ``fifo``: the runner's real-time default (SCHED_FIFO 50 on the loop and Fast DDS threads,
     ``graph.LOOP_PRIORITY``); False = normal scheduling, nothing that needs root.
+    ``spin_wait``: the sim's loop polls to each deadline instead of sleeping (one CPU busy;
+    normal scheduling, since a spinning SCHED_FIFO thread is refused).
     """
     from positioner_bringup.graph import plan_graph
     from positioner_bringup.graph_run import ProcessGraph
@@ -211,7 +222,7 @@ def measure(topology: str, stage: str, hog: bool, fifo: bool = True) -> dict[str
             clock='realtime',
             stage=stage,
             rate_hz=RATE_HZ if stage == 'driver' else None,
-            overrides=None if fifo else _normal_scheduling(stage),
+            overrides=_overrides(stage, fifo, spin_wait),
         )
         plan = dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
         setpoints = subprocess.Popen(
@@ -396,40 +407,52 @@ def _rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 CASES = (
-    ('loop host, sim, 1 kHz real time', 'composed', 'sim', False, True),
-    ('loop host, sim, 1 kHz real time, normal scheduling', 'composed', 'sim', False, False),
-    ('3 processes, sim, 1 kHz real time', 'processes', 'sim', False, True),
-    ('loop host, driver (sim backend), 1 kHz', 'composed', 'driver', False, True),
+    ('loop host, sim, 1 kHz real time', 'composed', 'sim', False, True, False),
+    ('loop host, sim, 1 kHz real time, normal scheduling', 'composed', 'sim', False, False, False),
+    (
+        'loop host, sim, 1 kHz real time, spin_wait (no root)',
+        'composed',
+        'sim',
+        False,
+        False,
+        True,
+    ),
+    ('3 processes, sim, 1 kHz real time', 'processes', 'sim', False, True, False),
+    ('loop host, driver (sim backend), 1 kHz', 'composed', 'driver', False, True, False),
     (
         'loop host, driver (sim backend), 1 kHz, normal scheduling',
         'composed',
         'driver',
         False,
         False,
+        False,
     ),
-    ('3 processes, driver (sim backend), 1 kHz', 'processes', 'driver', False, True),
-    ('loop host, sim, 1 kHz, CPU hog', 'composed', 'sim', True, True),
-    ('loop host, sim, 1 kHz, CPU hog, normal scheduling', 'composed', 'sim', True, False),
-    ('loop host, driver (sim backend), 1 kHz, CPU hog', 'composed', 'driver', True, True),
+    ('3 processes, driver (sim backend), 1 kHz', 'processes', 'driver', False, True, False),
+    ('loop host, sim, 1 kHz, CPU hog', 'composed', 'sim', True, True, False),
+    ('loop host, sim, 1 kHz, CPU hog, normal scheduling', 'composed', 'sim', True, False, False),
+    ('loop host, sim, 1 kHz, CPU hog, spin_wait (no root)', 'composed', 'sim', True, False, True),
+    ('loop host, driver (sim backend), 1 kHz, CPU hog', 'composed', 'driver', True, True, False),
     (
         'loop host, driver (sim backend), 1 kHz, CPU hog, normal scheduling',
         'composed',
         'driver',
         True,
         False,
+        False,
     ),
 )
-"""(row label, topology, stage, hog, SCHED_FIFO) of every measurement, in table order: the
-runner's real-time default (SCHED_FIFO 50, ``graph.LOOP_PRIORITY``; the machine must allow it)
-unless the label says normal scheduling."""
+"""(row label, topology, stage, hog, SCHED_FIFO, spin_wait) of every measurement, in table
+order: the runner's real-time default (SCHED_FIFO 50, ``graph.LOOP_PRIORITY``; the machine must
+allow it) unless the label says normal scheduling or spin_wait (the sim's loop polls to each
+deadline at normal scheduling: nothing that needs root, one CPU kept busy)."""
 
 
 def run() -> list[dict[str, Any]]:
     """Every case of :data:`CASES` with the recorder and a 500 Hz outside setpoint node."""
     rows: list[dict[str, Any]] = []
-    for label, topology, stage, hog, fifo in CASES:
+    for label, topology, stage, hog, fifo, spin_wait in CASES:
         try:
-            rows += _rows(label, measure(topology, stage, hog, fifo))
+            rows += _rows(label, measure(topology, stage, hog, fifo, spin_wait))
         except Exception as error:  # noqa: BLE001 - one case failing leaves the others
             note = f'{type(error).__name__}: {error}'[:200]
             rows.append({'name': label, 'value': 'FAILED', 'unit': '', 'target': '', 'note': note})
@@ -448,6 +471,6 @@ if __name__ == '__main__':
         for label, topology in TRACKING_CASES:
             print(label, measure_trajectory(topology), flush=True)
         sys.exit(0)
-    for label, topology, stage, hog, fifo in CASES:
+    for label, topology, stage, hog, fifo, spin_wait in CASES:
         if not only or topology in only:
-            print(label, measure(topology, stage, hog, fifo), flush=True)
+            print(label, measure(topology, stage, hog, fifo, spin_wait), flush=True)
