@@ -202,15 +202,16 @@ def _aligned(
 
 
 def format_result(result: CheckResult) -> str:
-    """The per-sensor table: gain and offset (at the operating distance) with 1-sigma."""
+    """The per-sensor table: each sensor fitted alone, gain and offset (at the operating
+    distance) with 1-sigma, the share of the residual its fit leaves, the verdict."""
     lines = [
-        '| sensor | gain | +- | offset [um] | +- [um] | verdict |',
-        '|---|---|---|---|---|---|',
+        '| sensor (fitted alone) | gain | +- | offset [um] | +- [um] | residual left | verdict |',
+        '|---|---|---|---|---|---|---|',
     ]
     for s in result.sensors:
         verdict = 'SUSPECT' if s.suspect else 'ok'
         lines.append(
             f'| {s.name} | {s.gain:.4f} | {s.gain_sigma:.4f} | {s.offset_m * 1e6:+.2f} | '
-            f'{s.offset_sigma_m * 1e6:.2f} | {verdict} |'
+            f'{s.offset_sigma_m * 1e6:.2f} | {s.residual_left:.4f} | {verdict} |'
         )
     return '\n'.join(lines)

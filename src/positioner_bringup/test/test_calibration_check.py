@@ -2,9 +2,8 @@
 
 Each case hovers the simulated stage (lab plant, lockstep) with the check's excitation and one
 sensor miscalibrated: a 5 % gain error about its operating distance (its hover reading
-unchanged) plus a 20 um offset. The fit must name that sensor and recover its gain within
-0.5 % and its offset within 2 um. An offset of s4 or s5 is half a yaw offset, which no force
-depends on (docs/calibration.md): the check names both and recovers their common part.
+unchanged) plus a 20 um offset. The check must name that sensor, and no other, and recover its
+gain within 0.5 % and its offset within 2 um (docs/calibration.md has each error alone).
 """
 
 from __future__ import annotations
@@ -34,8 +33,6 @@ from positioner_driver.calibration_check import (
 
 GAIN_ERROR = 0.05
 OFFSET_ERROR_M = 20e-6
-YAW_PAIR = (3, 4)
-"""s4 and s5: the lateral sensors whose opposite offsets are a yaw (not observable)."""
 
 
 @pytest.fixture(scope='module')
@@ -59,26 +56,19 @@ def _check(
 
 
 @pytest.mark.parametrize('sensor', range(6))
-def test_one_sensor_with_a_gain_and_an_offset_error_is_named_and_its_error_recovered(
+def test_one_miscalibrated_sensor_is_named_and_its_gain_and_offset_recovered(
     stage: Stage, plant: LinearPlant, sensor: int
 ) -> None:
+    gain_error, offset_error_m = GAIN_ERROR, OFFSET_ERROR_M
     gain, offset = np.zeros(6), np.zeros(6)
-    gain[sensor] = GAIN_ERROR
+    gain[sensor] = gain_error
     # the gain about the operating distance d0: the sim reads (1 + e) d + o
-    offset[sensor] = OFFSET_ERROR_M - GAIN_ERROR * plant.readings_m[sensor]
+    offset[sensor] = offset_error_m - gain_error * plant.readings_m[sensor]
     result = _check(stage, plant, gain, offset, seed=20 + sensor)
+    assert result.suspects == (stage.sensors[sensor].name,)
     found = result.sensors[sensor]
-    name = stage.sensors[sensor].name
-    if sensor in YAW_PAIR:
-        # the yaw offset left out of the fit biases the lateral gains (docs/calibration.md)
-        assert abs(found.gain - (1.0 + GAIN_ERROR)) <= 0.01
-        assert set(result.suspects) == {stage.sensors[k].name for k in YAW_PAIR}
-        common = np.mean([result.sensors[k].offset_m for k in YAW_PAIR])
-        assert abs(common - OFFSET_ERROR_M / 2.0) <= 2e-6
-    else:
-        assert abs(found.gain - (1.0 + GAIN_ERROR)) <= 0.005
-        assert result.suspects == (name,)
-        assert abs(found.offset_m - OFFSET_ERROR_M) <= 2e-6
+    assert abs(found.gain - (1.0 + gain_error)) <= 0.005
+    assert abs(found.offset_m - offset_error_m) <= 2e-6
 
 
 def test_a_healthy_stage_names_no_sensor(stage: Stage, plant: LinearPlant) -> None:

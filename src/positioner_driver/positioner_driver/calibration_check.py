@@ -10,24 +10,34 @@ by the applied coil currents (paper eq. 10 in plant terms, about the operating p
 
 ``x`` the pose deviation from the operating pose, ``i`` the eight coil currents (the
 controller's command and the excitation together: both are known inputs), ``K_j`` the change
-of stiffness per ampere of coil j (the air-gap slope of the current gain, eq. 5-6; a common
-current in an opposed pair makes the lateral axes stiff, so x, y and theta offsets show).
+of stiffness per ampere of coil j (the air-gap slope of the current gain, eq. 5-6: currents
+that make no wrench still make x and y stiff, so that offsets there show).
 
 Each sensor reads ``d_m = g d + o`` for the true distance ``d``; the pose the fit uses is the
 linear solution ``x = J^-1 (d - d0)`` of the corrected readings ``d = d0 + (d_m - d0) / g -
 o0 / g`` with ``o0 = o + (g - 1) d0`` the reading error at the operating distance ``d0``
 (the offset this module reports: it is the error that displaces the hovering platen). The
-equation is linear in the twelve unknowns ``(1 / g, o0 / g)``; both sides pass the same
-fourth-order low-pass (a state-variable filter: ``s^2 H``, ``s H``, ``H``) so that no raw
-derivative of the noisy readings is taken, and a linear least-squares solve gives the
-estimates. Their standard deviations come from a delete-one-block jackknife (the residuals are
-coloured by the filter and the controller, so the textbook covariance would be too small).
+equation is linear in ``(1 / g, o0 / g)``; both sides pass the same fourth-order low-pass (a
+state-variable filter: ``s^2 H``, ``s H``, ``H``) so that no raw derivative of the noisy
+readings is taken.
+
+One sensor at a time: for each sensor the least-squares fit of its two unknowns, the other
+five as calibrated, and the share of the healthy model's residual it leaves. All twelve at
+once cannot be told apart: no force depends on the yaw at the operating point while the coils
+make no wrench, so opposite offsets of s4 and s5 (a yaw) are nearly invisible and a joint fit
+turns the model's small errors into large errors there. A single sensor's offset moves the
+pose along its own column of ``J^-1`` (for s4 or s5: x and yaw together), and the x part
+pins it. The suspect is the sensor whose fit leaves the least residual, if its gain or offset
+lies beyond the tolerances by ``sigma_factor`` standard deviations. The standard deviations
+come from a delete-one-block jackknife (the residuals are coloured by the filter and the
+controller, so the textbook covariance would be too small). With errors on several sensors
+the check names the largest; correct it and run the check again.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -120,11 +130,6 @@ class CheckConfig:
         deviations in either case.
     sigma_factor
         Standard deviations an estimate must lie beyond the tolerance to name a sensor.
-    fixed_offset_axes
-        Pose axes (0..5 = x y z psi phi theta) whose offset the fit holds at zero: no force
-        depends on the pose there at the operating point, whatever wrench-free currents flow,
-        so the dynamics cannot see an offset (theta, the yaw: the lateral coils' torque about
-        z does not change with the yaw angle while they make no force).
     """
 
     rate_hz: float = 1000.0
@@ -135,13 +140,8 @@ class CheckConfig:
     gain_tolerance: float = 0.01
     offset_tolerance_m: float = 5e-6
     sigma_factor: float = 3.0
-    fixed_offset_axes: tuple[int, ...] = (5,)
 
     def __post_init__(self) -> None:
-        axes = tuple(self.fixed_offset_axes)
-        if not all(isinstance(a, int) and 0 <= a < 6 for a in axes) or len(set(axes)) != len(axes):
-            raise ConfigError(f'fixed_offset_axes: expected distinct axes 0..5, got {axes!r}')
-        object.__setattr__(self, 'fixed_offset_axes', axes)
         _positive(self.rate_hz, 'rate_hz', 1e5)
         _positive(self.filter_hz, 'filter_hz', 0.25 * self.rate_hz)
         for name in ('input_delay_s', 'discard_s'):
@@ -157,23 +157,27 @@ class CheckConfig:
 
 @dataclass(frozen=True)
 class SensorEstimate:
-    """One sensor's fitted calibration: it reads ``gain d + offset`` (offset at ``d0``)."""
+    """One sensor's fit alone: it reads ``gain d + offset`` (offset at ``d0``).
+
+    ``residual_left`` is the share of the healthy model's squared residual that the fit
+    leaves [1]; ``suspect`` marks the sensor the check names.
+    """
 
     name: str
     gain: float
     gain_sigma: float
     offset_m: float
     offset_sigma_m: float
+    residual_left: float
     suspect: bool
 
 
 @dataclass(frozen=True)
 class CheckResult:
-    """The fit of every sensor, the record's size and the fit's RMS wrench residual."""
+    """The fit of every sensor and the record's size (samples fitted)."""
 
     sensors: tuple[SensorEstimate, ...]
     samples: int
-    residual_rms: FloatArray
 
     @property
     def suspects(self) -> tuple[str, ...]:
@@ -210,12 +214,10 @@ def _regression(
     distances: FloatArray,
     currents: FloatArray,
     config: CheckConfig,
-    offset_axes: tuple[int, ...],
 ) -> tuple[FloatArray, FloatArray]:
-    """The filtered equation as ``rows (n, 6, 6 + m) @ theta = target (n, 6)``.
+    """The filtered equation as ``rows (n, 6, 12) @ theta = target (n, 6)``.
 
-    ``theta``: ``1 / g`` per sensor, then the pose offsets ``J^-1 (-o0 / g)`` of the ``m``
-    ``offset_axes`` (module docstring).
+    ``theta = (1 / g, -o0 / g)`` per sensor (module docstring).
     """
     b0, b1, b2, a = filter_bank(config)
     inverse = np.linalg.inv(plant.sensor_jacobian)
@@ -224,15 +226,16 @@ def _regression(
     # stiffness at each sample K(i) (n, 6, 6)
     stiffness = plant.stiffness + np.einsum('nj,jab->nab', du, plant.stiffness_per_ampere)
     n = len(distances)
-    rows = np.empty((n, 6, SENSOR_COUNT + len(offset_axes)))
+    rows = np.empty((n, 6, 2 * SENSOR_COUNT))
     for k in range(SENSOR_COUNT):
         pose = deviation[:, k, None] * inverse[None, :, k]  # (n, 6) pose of sensor k alone
         accel = signal.lfilter(b2, a, pose, axis=0)
         speed = signal.lfilter(b1, a, pose, axis=0)
         spring = signal.lfilter(b0, a, np.einsum('nab,nb->na', stiffness, pose), axis=0)
         rows[:, :, k] = accel @ plant.mass_matrix.T - speed @ plant.damping.T - spring
-    for m, axis in enumerate(offset_axes):
-        rows[:, :, SENSOR_COUNT + m] = -signal.lfilter(b0, a, stiffness[:, :, axis], axis=0)
+    for axis in range(6):  # a pose offset along each axis, then as sensor offsets
+        rows[:, :, SENSOR_COUNT + axis] = -signal.lfilter(b0, a, stiffness[:, :, axis], axis=0)
+    rows[:, :, SENSOR_COUNT:] = rows[:, :, SENSOR_COUNT:] @ inverse
     force = signal.lfilter(b0, a, du @ plant.current_matrix.T, axis=0)
     return rows, force
 
@@ -284,84 +287,75 @@ def check_calibration(
             f'{first + 20 * config.blocks} at {config.rate_hz:g} Hz'
         )
     applied = _delayed(currents, config.input_delay_s * config.rate_hz)
-    axes = tuple(a for a in range(6) if a not in config.fixed_offset_axes)
-    rows, target = _regression(plant, distances, applied, config, axes)
+    rows, target = _regression(plant, distances, applied, config)
     rows, target = rows[first:], target[first:]
     scale = 1.0 / np.maximum(np.sqrt(np.mean(target**2, axis=0)), 1e-12)
     rows = rows * scale[None, :, None]
-    target = target * scale[None, :]
-    theta, blocks = _solve_with_jackknife(rows, target, config.blocks)
-    residual = np.einsum('nai,i->na', rows, theta) - target
-
-    def expand(values: FloatArray) -> FloatArray:
-        """``(1 / g, -o0 / g)`` per sensor from ``(1 / g, pose offsets of axes)``."""
-        pose = np.zeros((*values.shape[:-1], 6))
-        pose[..., list(axes)] = values[..., SENSOR_COUNT:]
-        offsets = pose @ plant.sensor_jacobian.T
-        return np.concatenate([values[..., :SENSOR_COUNT], offsets], axis=-1)
-
-    return _result(names, expand(theta), expand(blocks), residual / scale, config)
+    nominal = np.concatenate([np.ones(SENSOR_COUNT), np.zeros(SENSOR_COUNT)])
+    target = target * scale[None, :] - np.einsum('nai,i->na', rows, nominal)
+    blocks = _block_normals(rows, target, config.blocks)
+    estimates = [_single_sensor(k, name, blocks) for k, name in enumerate(names)]
+    return CheckResult(_verdict(estimates, config), len(rows))
 
 
-def _solve_with_jackknife(
-    rows: FloatArray, target: FloatArray, count: int
-) -> tuple[FloatArray, FloatArray]:
-    """Least-squares ``theta`` and the ``count`` delete-one-block solutions (count, 12)."""
+Normals = list[tuple[FloatArray, FloatArray, float]]
+
+
+def _block_normals(rows: FloatArray, target: FloatArray, count: int) -> Normals:
+    """``(R^T R, R^T y, y^T y)`` of ``count`` consecutive blocks of the record."""
     edges = np.linspace(0, len(rows), count + 1).astype(int)
     normals = []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         r = rows[lo:hi].reshape(-1, rows.shape[2])
-        normals.append((r.T @ r, r.T @ target[lo:hi].reshape(-1)))
-    total_a = sum(n[0] for n in normals)
-    total_b = sum(n[1] for n in normals)
-    if np.linalg.cond(total_a) > 1e14:
+        y = target[lo:hi].reshape(-1)
+        normals.append((r.T @ r, r.T @ y, float(y @ y)))
+    return normals
+
+
+def _single_sensor(k: int, name: str, blocks: Normals) -> SensorEstimate:
+    """Sensor ``k`` fitted alone (its ``1 / g - 1`` and ``-o0 / g``), jackknife sigmas."""
+    index = np.array([k, SENSOR_COUNT + k])
+    parts = [(a[np.ix_(index, index)], b[index], c) for a, b, c in blocks]
+    total_a = sum(p[0] for p in parts)
+    total_b = sum(p[1] for p in parts)
+    total_c = sum(p[2] for p in parts)
+    if np.linalg.cond(total_a) > 1e12:
         raise CalibrationCheckError(
-            'the record does not excite every sensor (the fit is singular): record an '
+            f'sensor {name}: the record does not excite it (the fit is singular): record an '
             'excitation (positioner calibrate) rather than a plain hold'
         )
-    theta = np.linalg.solve(total_a, total_b)
-    left_out = np.array([np.linalg.solve(total_a - a, total_b - b) for a, b in normals])
-    return np.asarray(theta, dtype=np.float64), left_out
+    delta = np.linalg.solve(total_a, total_b)
+    left = (total_c - float(delta @ total_b)) / total_c if total_c > 0.0 else 1.0
+    jack = np.array([np.linalg.solve(total_a - a, total_b - b) for a, b, _ in parts])
+    gain, offset = 1.0 / (1.0 + delta[0]), -delta[1] / (1.0 + delta[0])
+    gains, offsets = 1.0 / (1.0 + jack[:, 0]), -jack[:, 1] / (1.0 + jack[:, 0])
+    count = len(parts)
+
+    def spread(values: FloatArray) -> float:
+        return math.sqrt((count - 1) / count * float(((values - values.mean()) ** 2).sum()))
+
+    return SensorEstimate(
+        name=name,
+        gain=float(gain),
+        gain_sigma=spread(gains),
+        offset_m=float(offset),
+        offset_sigma_m=spread(offsets),
+        residual_left=float(left),
+        suspect=False,
+    )
 
 
-def _gains_offsets(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-    gain = 1.0 / theta[..., :SENSOR_COUNT]
-    offset = -theta[..., SENSOR_COUNT:] * gain
-    return gain, offset
+def _verdict(estimates: list[SensorEstimate], config: CheckConfig) -> tuple[SensorEstimate, ...]:
+    """Mark the suspect: of the sensors off beyond the tolerances, the best fit alone."""
 
-
-def _result(
-    names: tuple[str, ...],
-    theta: FloatArray,
-    left_out: FloatArray,
-    residual: FloatArray,
-    config: CheckConfig,
-) -> CheckResult:
-    gain, offset = _gains_offsets(theta)
-    gains, offsets = _gains_offsets(left_out)
-    count = len(left_out)
-    factor = (count - 1) / count
-
-    def spread(values: FloatArray) -> FloatArray:
-        mean = values.mean(axis=0)
-        result: FloatArray = np.sqrt(factor * ((values - mean) ** 2).sum(axis=0))
-        return result
-
-    gain_sigma, offset_sigma = spread(gains), spread(offsets)
-    estimates = []
-    for k, name in enumerate(names):
+    def off(s: SensorEstimate) -> bool:
         margin = config.sigma_factor
-        gain_off = abs(gain[k] - 1.0) > config.gain_tolerance + margin * gain_sigma[k]
-        offset_off = abs(offset[k]) > config.offset_tolerance_m + margin * offset_sigma[k]
-        estimates.append(
-            SensorEstimate(
-                name=name,
-                gain=float(gain[k]),
-                gain_sigma=float(gain_sigma[k]),
-                offset_m=float(offset[k]),
-                offset_sigma_m=float(offset_sigma[k]),
-                suspect=bool(gain_off or offset_off),
-            )
-        )
-    rms = np.asarray(np.sqrt(np.mean(residual**2, axis=0)), dtype=np.float64)
-    return CheckResult(tuple(estimates), len(residual), rms)
+        gain_off = abs(s.gain - 1.0) > config.gain_tolerance + margin * s.gain_sigma
+        offset_off = abs(s.offset_m) > config.offset_tolerance_m + margin * s.offset_sigma_m
+        return gain_off or offset_off
+
+    candidates = [s for s in estimates if off(s)]
+    if not candidates:
+        return tuple(estimates)
+    worst = min(candidates, key=lambda s: s.residual_left)
+    return tuple(replace(s, suspect=s is worst) for s in estimates)
