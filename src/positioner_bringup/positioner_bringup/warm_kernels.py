@@ -71,8 +71,17 @@ def _warmers() -> list[tuple[str, Callable[[], object]]]:
     return [
         ('positioner_sim', warm_sim),
         ('positioner_control.estimation', warm_estimator),
+        ('positioner_control.estimation (model filter)', _warm_model_filter),
         ('positioner_control.control', warm_controller),
     ]
+
+
+def _warm_model_filter() -> None:
+    from positioner_control.estimation import EstimatorConfig, ModelPoseEstimator
+    from positioner_control.estimation.model_estimator import warm_up_model
+    from positioner_description import load_stage
+
+    warm_up_model(ModelPoseEstimator(load_stage(), EstimatorConfig(filter='model')))
 
 
 def main() -> int:
