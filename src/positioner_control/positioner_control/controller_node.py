@@ -44,10 +44,13 @@ from positioner_control.control import (
     extrapolate_setpoint,
     make_controller,
 )
+from positioner_control.control.allocation import parse_coils
+from positioner_control.control.coil_failover import CoilExclusion
 from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
 from positioner_control.errors import ControlError
 from positioner_control.graph_watch_node import GraphWatch
 from positioner_control.parameters import (
+    COIL_PARAMETER,
     CONTROLLER_PARAMETERS,
     EXTRAPOLATION_PARAMETER,
     GAIN_NAMES,
@@ -114,6 +117,11 @@ class ControllerNode(Node):
         self._controller = make_controller(
             self._kind, self._stage, self._config, self._dt_s, self._shaper_limits
         )
+        # the coils left out: the excluded_coils parameter and the driver's failed coils
+        self._coils = CoilExclusion(self._controller)
+        self._coils.set_listed(str(self._param(COIL_PARAMETER)))
+        self._coil_excluded = self._coils.excluded.tolist()
+        self._coil_reason = self._coils.reason
         # (setpoint, clamped) by stamp; the activation hold until the first one is due
         self._setpoints: SetpointBuffer[tuple[SetpointSample, bool]] = SetpointBuffer(
             SETPOINT_BUFFER_SIZE
@@ -157,21 +165,23 @@ class ControllerNode(Node):
                 event_callbacks=subscription_match_events(self, STATE.name),
             )
         self._create_services()
-        self._applied = not bool(self.get_parameter('wait_for_driver_armed').value)
-        if not self._applied:  # see set_commands_applied
-            self.create_subscription(
-                DriverStatus,
-                DRIVER_STATUS.name,
-                self._on_driver_status,
-                qos_from_spec(DRIVER_STATUS),
-                event_callbacks=subscription_match_events(self, DRIVER_STATUS.name),
-            )
+        self._wait_for_armed = bool(self.get_parameter('wait_for_driver_armed').value)
+        self._applied = not self._wait_for_armed
+        # ARMED (see set_commands_applied) and the coils the driver's read-back found failed
+        self.create_subscription(
+            DriverStatus,
+            DRIVER_STATUS.name,
+            self._on_driver_status,
+            qos_from_spec(DRIVER_STATUS),
+            event_callbacks=subscription_match_events(self, DRIVER_STATUS.name),
+        )
         self._currents_msg = CoilCurrents()
         self._status_msg = ControllerStatus()
         self._status_checked_at = -math.inf
         self._status_subscribed = True
         self._setpoint_rejected = False
         self._graph = GraphWatch(self)
+        self._report_coils()
         stamps = 'the states (sim time)' if self._stamp_from_state else 'now'
         self.get_logger().info(
             f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}'
@@ -204,18 +214,29 @@ class ControllerNode(Node):
             if param.name == 'controller':
                 kind = str(value)
             changes[param.name] = value
+        coils = self._coils
         try:
             config = config_with_changes(self._config, changes)
+            controller = self._controller
             if kind != self._kind:
                 controller = make_controller(
                     kind, self._stage, config, self._dt_s, self._shaper_limits
                 )
+            listed = coils.listed
+            if COIL_PARAMETER in changes:
+                listed = parse_coils(str(changes[COIL_PARAMETER]))
+            if kind != self._kind or COIL_PARAMETER in changes:
+                controller.exclude_coils(listed | coils.failed)  # refused: nothing changed
         except ControlError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if kind != self._kind:
             controller.shaper = self._controller.shaper  # the shaped setpoint goes on
             self._controller, self._kind = controller, kind
+            coils.controller = controller
             self.get_logger().info(f'controller switched to {kind}')
+        if COIL_PARAMETER in changes:
+            coils.listed = listed
+            self._report_coils()
         self._config = config
         self._controller.configure(config)
         if EXTRAPOLATION_PARAMETER in changes:
@@ -282,8 +303,34 @@ class ControllerNode(Node):
             self.get_logger().info(f'commands {text}' + (f' ({reason})' if reason else ''))
 
     def _on_driver_status(self, msg: DriverStatus) -> None:
-        name = DRIVER_STATE_NAMES.get(msg.state, str(msg.state))
-        self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
+        if self._wait_for_armed:
+            name = DRIVER_STATE_NAMES.get(msg.state, str(msg.state))
+            self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
+        failed = np.array(msg.coil_failed, dtype=np.bool_)
+        if failed.any() or self._coils.failed.any():
+            self.set_failed_coils(failed, msg.coil_reason)
+
+    def set_failed_coils(self, failed: Any, reason: str = '') -> None:
+        """Leave the coils ``failed`` (8,) out of the allocation from the next state on.
+
+        The driver's status reports them (its current read-back, ``reason`` its words); the
+        allocation is solved again over the other coils (eq. 6, 9). A set that leaves a DOF
+        without actuation keeps the allocation and reports why the stage must land (the driver
+        lands on its own test). Logged and reported on ``/diagnostics`` on a change.
+        """
+        if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason):
+            self.get_logger().warning(f'coils re-allocated: {self._coils.reason}')
+        elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
+            self.get_logger().error(self._coils.land_reason)
+        self._report_coils()
+
+    def _report_coils(self) -> None:
+        """Cache the exclusions for the status and publish them on ``/diagnostics``."""
+        coils = self._coils
+        self._coil_excluded, self._coil_reason = coils.excluded.tolist(), coils.reason
+        self._graph.report_coils(
+            2 if coils.land_reason else 1 if coils.excluded.any() else 0, coils.reason
+        )
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
         """The setpoint before the first one is due: the valid pose at activation, else the
@@ -329,6 +376,8 @@ class ControllerNode(Node):
         status.adaptation_frozen = out.adaptation_frozen
         status.coil_power = out.coil_power_w
         # the applied setpoint is not the requested one: clamped, shaped, or the last rejected
+        status.coil_excluded = self._coil_excluded
+        status.coil_reason = self._coil_reason
         status.setpoint_clamped = (
             self._setpoint_clamped or out.setpoint_limited or self._setpoint_rejected
         )

@@ -6,8 +6,11 @@ loops: every controller then sees more than one publisher of ``/positioner/senso
 controller every few hundred milliseconds (never per sample), counts them; on a change it logs
 an error line naming the topic and the count (``2 publishers on /positioner/coil_currents ...``)
 and publishes a ``diagnostic_msgs/DiagnosticArray`` with the status ``controller: graph``
-(ERROR while a second publisher is seen, OK otherwise) and ``controller: setpoint`` (WARN with
-the last rejection or clamping reason of an arriving setpoint, OK while none).
+(ERROR while a second publisher is seen, OK otherwise), ``controller: setpoint`` (WARN with
+the last rejection or clamping reason of an arriving setpoint, OK while none) and
+``controller: coils`` (OK on eight coils, WARN with the reason while coils are left out of the
+allocation, ERROR when the failed coils leave a DOF without actuation; published at once on
+a change, :meth:`GraphWatch.report_coils`).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ WATCHED = (SENSORS.name, COIL_CURRENTS.name)
 currents."""
 GRAPH_STATUS = 'controller: graph'
 SETPOINT_STATUS = 'controller: setpoint'
+COILS_STATUS = 'controller: coils'
 
 
 def conflict_line(topic: str, count: int) -> str:
@@ -44,6 +48,8 @@ class GraphWatch:
         self._counts = dict.fromkeys(WATCHED, 1)
         self._setpoint_reason = ''
         self._reported_reason = ''
+        self._coils_level = 0
+        self._coils_reason = ''
         self.conflict = False
         """True while a watched topic has more than one publisher."""
 
@@ -51,6 +57,12 @@ class GraphWatch:
         """Remember why an arriving setpoint was rejected or clamped (published at the next
         :meth:`check`)."""
         self._setpoint_reason = reason
+
+    def report_coils(self, level: int, reason: str) -> None:
+        """Publish the coils' status at once: ``level`` 0 OK (eight coils), 1 WARN (coils left
+        out), 2 ERROR (a DOF without actuation); ``reason`` why."""
+        self._coils_level, self._coils_reason = level, reason
+        self._publish()
 
     def check(self) -> None:
         """Count the publishers; log a change and publish the diagnostics on any change."""
@@ -78,6 +90,11 @@ class GraphWatch:
         setpoint = DiagnosticStatus(name=SETPOINT_STATUS, hardware_id='positioner')
         setpoint.level = DiagnosticStatus.WARN if self._setpoint_reason else DiagnosticStatus.OK
         setpoint.message = self._setpoint_reason or 'setpoints accepted'
-        array = DiagnosticArray(status=[graph, setpoint])
+        coils = DiagnosticStatus(name=COILS_STATUS, hardware_id='positioner')
+        coils.level = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)[
+            self._coils_level
+        ]
+        coils.message = self._coils_reason or 'all eight coils in the allocation'
+        array = DiagnosticArray(status=[graph, setpoint, coils])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._publisher.publish(array)

@@ -33,6 +33,9 @@ LIVE = False
 
 _DEFAULTS = ControllerConfig()
 
+COIL_PARAMETER = 'excluded_coils'
+"""The coils the controller's allocation leaves out (live; names, comma separated)."""
+
 _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
     ('lambda_gain', 'sliding-surface slope Lambda, eq. 17 [1/s]', 1e-3, 1e4),
     ('k_gain', 'reaching gain K, eq. 19 [1/s]', 1e-3, 1e4),
@@ -178,6 +181,15 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'sides, per axis [m | rad]',
         0.0,
         1.0,
+    ),
+    ParameterSpec(
+        COIL_PARAMETER,
+        '',
+        "coils the allocation leaves out, by name: 'y1' or 'y1, z3' (paper eq. 6, 9 solved "
+        'again over the others, least power); at most one of x1 x2 y1 y2 and one of z1..z4 '
+        '(else refused with the reason); coils the driver reports failed are left out too; '
+        "'' = all eight [names]",
+        read_only=LIVE,
     ),
     *PROCESS_PARAMETERS,
 )

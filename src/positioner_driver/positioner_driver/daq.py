@@ -41,6 +41,9 @@ class DaqCapabilities:
     ao_resolution_bits: int
     rate_hz: float
     description: str = ''
+    current_readback: bool = False
+    """True if the backend reads the coil currents back (``read_currents()``, eight currents of
+    the period that just ended [A]); the driver then runs its open-coil test on them."""
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,13 @@
     currents = safety.step(sensors_ok)       # latest command through the safety rules
     backend.write_coils(amps -> volts)       # eight AO voltages
 
+Where the backend reads the coil currents back (``DaqCapabilities.current_readback``) each
+cycle compares them with the currents written the cycle before
+(:class:`~positioner_driver.coil_monitor.CoilMonitor`): a coil that stops carrying its
+current is reported in :attr:`Driver.coil_failed`, and when the failed coils leave an axis
+without actuation (two of one group: x1 x2 y1 y2 or z1..z4) the stage lands and latches FAULT
+with the reason.
+
 Commands arrive asynchronously through :meth:`Driver.submit_command` (thread-safe); the one
 applied in cycle k is the newest accepted before it (one period of transport latency). Any
 exception of the backend zeroes the outputs at once and latches FAULT.
@@ -23,8 +30,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from positioner_description import SensorStatus, Stage
+from positioner_description import (
+    COIL_NAMES,
+    SensorStatus,
+    Stage,
+    coil_wrench_matrix,
+    unactuated_axes,
+)
 from positioner_driver.calibration import Calibration
+from positioner_driver.coil_monitor import CoilMonitor, CoilMonitorConfig
 from positioner_driver.daq import DaqBackend, DaqCapabilities, FloatArray, SampleTick
 from positioner_driver.errors import ConfigError, DaqError
 from positioner_driver.safety import DriverState, SafetyConfig, SafetySupervisor
@@ -137,6 +151,13 @@ class Driver:
         self._last_volts: FloatArray | None = None
         self._same_count = np.zeros(6, dtype=np.int64)
         self._range = tuple(float(x) for x in stage.sensor_range_m)
+        self.coil_monitor = CoilMonitor(CoilMonitorConfig(dt_s=self.config.period_s))
+        self.coil_failed = np.zeros(len(COIL_NAMES), dtype=np.bool_)
+        """Per coil: flagged by the current read-back (stays until the driver is rebuilt)."""
+        self.coil_reason = ''
+        """Which coils failed and when, and the landing reason if an axis was lost."""
+        self._coil_wrench = coil_wrench_matrix(stage)
+        self._written = np.zeros(len(COIL_NAMES))
 
     # -- life cycle --------------------------------------------------------------------------
     def open(self) -> DaqCapabilities:
@@ -236,6 +257,12 @@ class Driver:
         except Exception as error:  # noqa: BLE001 - any backend failure must make outputs safe
             return self._fail(f'{type(error).__name__}: {error}')
         self._record_timing(tick, wake)
+        if self.capabilities is not None and self.capabilities.current_readback:
+            try:
+                measured = np.asarray(self.backend.read_currents(), dtype=np.float64)  # type: ignore[attr-defined]
+            except Exception as error:  # noqa: BLE001
+                return self._fail(f'{type(error).__name__}: {error}', tick, volts)
+            self._check_coils(measured, tick.time_s)
         distance = self.calibration.volts_to_metres(volts)
         status = self.sensor_status(volts, distance)
         bad = (
@@ -254,7 +281,27 @@ class Driver:
             self.backend.write_coils(self.calibration.amps_to_volts(currents))
         except Exception as error:  # noqa: BLE001
             return self._fail(f'{type(error).__name__}: {error}', tick, volts, distance, status)
+        self._written = currents
         return CycleResult(tick, volts, distance, status, currents, state)
+
+    def _check_coils(self, measured: FloatArray, time_s: float) -> None:
+        """The open-coil test of the read-back against the currents held over the period."""
+        new = self.coil_monitor.update(self._written, measured)
+        if not new.any():
+            return
+        self.coil_failed |= new
+        names = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(new))
+        failed = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(self.coil_failed))
+        self.coil_reason = (
+            f'coil {names} open at t = {time_s:.4f} s (current read-back); failed: {failed}'
+        )
+        axes = unactuated_axes(self._coil_wrench, self.coil_failed)
+        if axes:
+            self.coil_reason += f'; {", ".join(axes)} without actuation: landing'
+            with self._lock:
+                self.safety.fault(
+                    f'coils {failed} failed: {", ".join(axes)} without actuation', land=True
+                )
 
     def sensor_status(self, volts: FloatArray, distance: FloatArray) -> StatusArray:
         """Per-sensor status: OUT_OF_RANGE (range, rail, non-finite), STALE (stuck), else OK."""

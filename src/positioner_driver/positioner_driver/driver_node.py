@@ -27,7 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_srvs.srv import Trigger
 
-from positioner_description import DescriptionError, load_stage
+from positioner_description import COIL_NAMES, DescriptionError, load_stage
 from positioner_description.topics import (
     COIL_CURRENTS,
     DIAGNOSTICS,
@@ -89,6 +89,7 @@ class DriverNode(LifecycleNode):
         self._last_error_logged = ''
         self._last_status: DriverStatus | None = None
         self._logged_state = DriverState.UNCONFIGURED
+        self._coil_reason = ''
         self.finished = False
         """True once the lifecycle shutdown ran: ``main()`` then ends (status 0)."""
         self.create_timer(LIFECYCLE_FOLLOW_PERIOD_S, self._follow_safety)
@@ -312,6 +313,10 @@ class DriverNode(LifecycleNode):
         if result.state != self._logged_state:
             self._log_state_change(driver, result.state)
             status = True  # at once: the controller waits for ARMED to apply its commands
+        if driver.coil_reason != self._coil_reason:
+            self._coil_reason = driver.coil_reason
+            self.get_logger().error(driver.coil_reason)
+            status = diagnostics = True  # at once: the controller re-allocates on it
         if status:
             self._publish_status(driver)
         if diagnostics:
@@ -402,6 +407,8 @@ class DriverNode(LifecycleNode):
         age = driver.command_age_s()
         msg.command_age = float(age) if math.isfinite(age) else -1.0
         msg.coil_power = float(self._last_power)
+        msg.coil_failed = driver.coil_failed.tolist()  # bool[N] wants Python bools
+        msg.coil_reason = driver.coil_reason
         self._pubs['status'].publish(msg)
         self._last_status = msg
 
@@ -421,6 +428,9 @@ class DriverNode(LifecycleNode):
         status.message = state.name + (
             f': {driver.safety.fault_reason}' if driver.safety.fault_reason else ''
         )
+        if driver.coil_failed.any() and status.level == DiagnosticStatus.OK:
+            status.level = DiagnosticStatus.WARN  # running on seven coils
+            status.message += f'; {driver.coil_reason}'
         caps = driver.capabilities
         commands = driver.take_command_window()
         values = {
@@ -442,6 +452,11 @@ class DriverNode(LifecycleNode):
             'command_lag_max_periods': str(commands.lag_max_periods),
             'coil_power_w': f'{self._last_power:.6g}',
             'landing_reason': driver.safety.landing_reason,
+            'current_readback': str(caps.current_readback if caps else False),
+            'coil_failed': ' '.join(
+                name for name, bad in zip(COIL_NAMES, driver.coil_failed, strict=True) if bad
+            ),
+            'coil_reason': driver.coil_reason,
             'daq_errors': str(driver.errors),
             'last_error': driver.last_error,
         }

@@ -16,6 +16,8 @@ It behaves like the lab's DAQ card plus amplifiers plus sensors, so the whole dr
   it to the rail, ``raise`` makes a read raise :class:`DaqError` (once, or on every read with
   ``repeat``), ``open`` makes :meth:`open` fail. Simulator faults (dropouts, coil faults,
   disturbances) come through ``options['sim_config']``.
+* Current read-back: :meth:`read_currents` gives the simulator's coil currents of the period
+  that just ended (``DaqCapabilities.current_readback``), for the driver's open-coil test.
 * Actuation delay: the driver's read -> write already applies each command one tick after the
   sample it came from, so the plant gets ``actuation_delay_s = 0`` unless ``sim_config`` sets it
   (the other effects of its plant profile stay).
@@ -175,6 +177,7 @@ class SimDaqBackend:
             ao_resolution_bits=self.options.dac_bits,
             rate_hz=self.config.rate_hz,
             description=f'simulated DAQ around positioner_sim ({mode})',
+            current_readback=True,
         )
 
     def close(self) -> None:
@@ -232,6 +235,11 @@ class SimDaqBackend:
             elif fault.kind == 'out_of_range':
                 volts[fault.sensor] = rail
         return quantize(volts, cal.sensor_voltage_range_v, self.options.adc_bits)
+
+    def read_currents(self) -> FloatArray:
+        """The coil currents of the period that just ended [A], as a shunt read-back gives them:
+        the amplifiers' outputs in the simulator (an open coil carries 0 A)."""
+        return self._require_open().applied_currents
 
     def write_coils(self, volts: FloatArray) -> None:
         """Latch eight AO voltages [V] (DAC-quantized, clipped); held until the next write."""

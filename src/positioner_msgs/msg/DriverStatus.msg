@@ -25,3 +25,9 @@ uint64 rejected_commands
 float64 command_age
 # Total resistive coil power [W].
 float64 coil_power
+# Coils the current read-back found open (a coil that stopped carrying its command), coil order
+# (x1, x2, y1, y2, z1, z2, z3, z4); all false where the DAQ reads no currents back [1].
+bool[8] coil_failed
+# Which coils failed and when, and 'landing' when they leave an axis without actuation; ''
+# while none failed.
+string coil_reason

@@ -43,6 +43,25 @@ def coil_mask(excluded: Sequence[int], coils: int = len(COIL_NAMES)) -> BoolArra
     return mask
 
 
+def parse_coils(text: str) -> BoolArray:
+    """The per-coil flags of a list of coil names, e.g. ``'y1'`` or ``'y1, z3'`` ('' = none).
+
+    Names (``COIL_NAMES``) or indices 0..7 (coil order), separated by commas or spaces.
+    """
+    mask = np.zeros(len(COIL_NAMES), dtype=np.bool_)
+    for item in text.replace(',', ' ').split():
+        name = item.strip().lower()
+        if name in COIL_NAMES:
+            mask[COIL_NAMES.index(name)] = True
+        elif name.isdigit() and int(name) < len(COIL_NAMES):
+            mask[int(name)] = True
+        else:
+            raise CoilFailureError(
+                f'unknown coil {item!r}: give names of {", ".join(COIL_NAMES)} (or 0..7)'
+            )
+    return mask
+
+
 def excluded_names(mask: BoolArray) -> str:
     """The names of the excluded coils, e.g. ``'y1, z3'`` (``'none'`` for none)."""
     names = [COIL_NAMES[k] for k in np.flatnonzero(mask)]

@@ -14,7 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
-from positioner_control.control.allocation import BoolArray
+from positioner_control.control.allocation import BoolArray, excluded_names, parse_coils
 from positioner_control.control.config import FloatArray
 from positioner_control.control.controller import Controller
 from positioner_control.errors import CoilFailureError
@@ -73,3 +73,66 @@ class CoilFailover:
         except CoilFailureError as error:
             self.land_reason = f'coil failure at {time_s:.4f} s: {error}'
         return new
+
+
+class CoilExclusion:
+    """The coils a controller leaves out: the ones listed on purpose and the ones failed.
+
+    The controller node keeps one: ``set_listed`` takes the ``excluded_coils`` parameter
+    (refused with the reason when the other coils could not actuate every DOF; nothing
+    changes then), ``set_failed`` the failed coils the driver reports. A failure that leaves a
+    DOF without actuation keeps the allocation as it was and sets :attr:`land_reason` (the
+    driver lands on its own test). :attr:`reason` says what is excluded and why.
+    """
+
+    def __init__(self, controller: Controller) -> None:
+        self.controller = controller
+        coils = controller.excluded_coils.size
+        self.listed = np.zeros(coils, dtype=np.bool_)
+        self.failed = np.zeros(coils, dtype=np.bool_)
+        self.land_reason = ''
+        self.failure_reason = ''
+
+    @property
+    def excluded(self) -> BoolArray:
+        """Per coil: left out of the allocation now."""
+        return self.controller.excluded_coils
+
+    @property
+    def reason(self) -> str:
+        """Why coils are excluded, or why the stage must land; '' while all are in use."""
+        if self.land_reason:
+            return self.land_reason
+        parts = []
+        if self.listed.any():
+            parts.append(f'coils {excluded_names(self.listed)} excluded by excluded_coils')
+        if self.failed.any():
+            parts.append(self.failure_reason or f'coils {excluded_names(self.failed)} failed')
+        return '; '.join(parts)
+
+    def set_listed(self, text: str) -> None:
+        """Exclude the coils named in ``text`` (:func:`~.allocation.parse_coils`) besides the
+        failed ones; raises CoilFailureError with the reason (and changes nothing) if refused."""
+        listed = parse_coils(text)
+        self.controller.exclude_coils(listed | self.failed)
+        self.listed = listed
+
+    def set_failed(self, failed: BoolArray, reason: str = '') -> bool:
+        """Take the failed coils (``reason``: the reporter's words); True if the allocation
+        changed. A set that leaves a DOF without actuation sets :attr:`land_reason`."""
+        failed = np.asarray(failed, dtype=np.bool_)
+        if np.array_equal(failed, self.failed):
+            return False
+        self.failed = failed.copy()
+        self.failure_reason = reason
+        try:
+            self.controller.exclude_coils(self.listed | failed)
+        except CoilFailureError as error:
+            self.land_reason = f'{error}: the stage must land'
+            return False
+        return True
+
+    def attach(self, controller: Controller) -> None:
+        """Carry the exclusions over to ``controller`` (a switch of the control law)."""
+        controller.exclude_coils(self.excluded)
+        self.controller = controller
