@@ -21,7 +21,7 @@ from positioner_control.estimation import (
 )
 from positioner_control.estimation.estimator import pose_noise_std
 from positioner_control.estimation.model_filter import disturbance_observer_gain
-from positioner_description import load_stage, sensor_readings
+from positioner_description import SensorStatus, load_stage, sensor_readings
 from positioner_sim import SimConfig, Simulator, WrenchDisturbance
 
 STAGE = load_stage()
@@ -262,3 +262,38 @@ def test_a_deep_copy_runs_as_the_original_and_apart_from_it(steps: int) -> None:
     twin.update(readings[0], ALL_OK, (steps + 50) * DT_S)
     assert np.array_equal(original.command, command) and np.array_equal(original.state, state)
     assert not np.array_equal(twin.command, command)
+
+
+@pytest.mark.parametrize('gap', [2, 3, 5])
+def test_lost_samples_are_predicted_over_the_whole_gap(gap: int) -> None:
+    estimator = _model()
+    oracle = ModelFilter(estimator.design)
+    _, readings, currents = _sequence(seed=6, steps=60)
+    times = [k * DT_S for k in range(30)] + [(29 + gap + k) * DT_S for k in range(30)]
+    for k, time_s in enumerate(times):
+        estimate = estimator.update(readings[k], ALL_OK, time_s)
+        if k == 0:
+            oracle.reset(estimate.measured_pose)
+        else:
+            oracle.predict(gap if k == 30 else 1)
+            oracle.correct(estimate.measured_pose)
+        assert np.max(np.abs(estimate.pose - oracle.pose)) < 1e-12
+        estimator.apply(currents[k])
+        oracle.apply(currents[k])
+
+
+@pytest.mark.parametrize('sensor', [0, 3, 5])
+def test_a_flagged_sensor_coasts_without_a_jump_and_goes_invalid_on_time(sensor: int) -> None:
+    estimator = _model()
+    _, readings, _ = _sequence(seed=sensor, steps=100)
+    for k in range(50):
+        previous = estimator.update(readings[k], ALL_OK, k * DT_S)
+    flagged = ALL_OK.copy()
+    flagged[sensor] = SensorStatus.FAULT
+    invalid_after = round(estimator.config.invalid_after_s / DT_S)
+    for k in range(50, 100):
+        estimate = estimator.update(readings[k], flagged, k * DT_S)
+        assert not estimate.accepted and np.all(estimate.innovation == 0.0)
+        assert np.max(np.abs(estimate.pose[:3] - previous.pose[:3])) < 5e-6  # no jump (50 um gate)
+        assert estimate.valid == (k - 49 <= invalid_after)
+        previous = estimate

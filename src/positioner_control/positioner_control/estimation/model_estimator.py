@@ -13,7 +13,8 @@ with the dynamic model and the applied coil currents (``estimation.model_filter`
    innovation (solved minus predicted pose) is returned on the Estimate;
 3. an accepted sample it reports invalid (the first one, or after ``invalid_after_s`` without
    an accepted one) restarts the filter at the solved pose, at rest, with no disturbance;
-4. a rejected or flagged sample coasts: the prediction alone.
+4. a rejected or flagged sample coasts: the prediction alone (the model with the held command
+   and the disturbance estimate; the kinematic filter instead drops its acceleration).
 
 Call order per sample: ``update(readings)`` -> control -> ``apply(currents)``.
 """
