@@ -159,7 +159,7 @@ def run() -> list[dict[str, Any]]:
     t = step_times()
     rows: list[dict[str, Any]] = [
         {
-            'name': 'controller step asmc, seven coils (y1 excluded) median',
+            'name': 'controller step asmc on seven coils (y1 excluded) median',
             'value': round(t['seven'], 1),
             'unit': 'us CPU',
             'target': 'as eight coils',
@@ -177,25 +177,25 @@ def run() -> list[dict[str, Any]]:
         worst['detect'] = max(worst['detect'], r['detect_ms'])
     rows += [
         {
-            'name': 'coil failure: worst x/y/z RMS over healthy (8 coils, y sine, lab)',
+            'name': 'worst x/y/z RMS error over healthy, one coil open mid y sine (8 coils, lab)',
             'value': round(worst['ratio'], 2),
             'unit': 'x',
             'target': '<= 2',
             'note': 'read-back detection + seven-coil allocation; per coil in docs/control.md',
         },
         {
-            'name': 'coil failure: worst switch step (8 coils)',
+            'name': 'worst step at the switch (8 coils)',
             'value': round(worst['step'], 2),
             'unit': 'um',
             'target': '<= 10',
-            'note': 'max |e_failed - e_healthy| in x, y, z over 0.5 s after the onset',
+            'note': 'largest x, y, z error beyond the healthy run in the 0.5 s after the onset',
         },
         {
-            'name': 'coil failure: slowest read-back detection (8 coils)',
+            'name': 'slowest read-back detection (8 coils)',
             'value': round(worst['detect'], 1),
             'unit': 'ms',
             'target': '',
-            'note': 'vertical coils (55 mA bias) in 1-2 ms; horizontal ones carry mA only',
+            'note': 'vertical coils (55 mA bias) 1 ms; horizontal ones (a few mA) 5-7 ms',
         },
     ]
     return rows
