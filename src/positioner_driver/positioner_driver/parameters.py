@@ -95,6 +95,15 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "sim backend: fault 'raise' on every read after the start, not once [bool]",
     ),
     ParameterSpec(
+        'sim.coil_fault_index',
+        -1,
+        'sim backend: coil 0..7 (coil order) that opens (the plant carries no current in it, '
+        'the read-back shows it); -1 = none [1]',
+        -1,
+        7,
+    ),
+    ParameterSpec('sim.coil_fault_start_s', 0.0, 'sim backend: coil opening time [s]', 0.0, 1e7),
+    ParameterSpec(
         'nidaqmx.timing',
         'auto',
         'nidaqmx backend: sample timing',
@@ -153,6 +162,9 @@ def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
                 'repeat': bool(values['sim.fault_repeat']),
             },
         )
+    coil = int(values['sim.coil_fault_index'])
+    if coil >= 0:
+        options['coil_faults'] = ((coil, float(values['sim.coil_fault_start_s'])),)
     return options
 
 

@@ -70,6 +70,8 @@ class SimDaqOptions:
     seed: int = 0
     max_catch_up_ticks: int = 50
     faults: tuple[SimDaqFault, ...] = ()
+    coil_faults: tuple[tuple[int, float], ...] = ()
+    """(coil 0..7, opening time [s]) added to the simulator's coil faults."""
 
     def __post_init__(self) -> None:
         for name in ('adc_bits', 'dac_bits'):
@@ -91,6 +93,7 @@ class SimDaqOptions:
             'seed',
             'max_catch_up_ticks',
             'faults',
+            'coil_faults',
             'sim_config',
         }
         unknown = set(options) - known
@@ -102,8 +105,11 @@ class SimDaqOptions:
             f if isinstance(f, SimDaqFault) else SimDaqFault(**f)
             for f in options.get('faults', ())
         )
-        kwargs = {k: v for k, v in options.items() if k not in ('faults', 'sim_config')}
-        return cls(faults=faults, **kwargs)
+        coil_faults = tuple((int(c), float(t)) for c, t in options.get('coil_faults', ()))
+        kwargs = {
+            k: v for k, v in options.items() if k not in ('faults', 'coil_faults', 'sim_config')
+        }
+        return cls(faults=faults, coil_faults=coil_faults, **kwargs)
 
 
 class SimDaqBackend:
@@ -134,7 +140,7 @@ class SimDaqBackend:
             if fault.kind == 'open':
                 raise DaqError('simulated DAQ: open failed (injected fault "open")')
         try:
-            from positioner_sim import SimConfig, Simulator
+            from positioner_sim import CoilFault, SimConfig, Simulator
         except ImportError as error:
             raise BackendUnavailableError(
                 'the sim backend needs the positioner_sim package (build the workspace and '
@@ -143,6 +149,9 @@ class SimDaqBackend:
         sim_config = self._sim_config or SimConfig(
             rate_hz=self.config.rate_hz, seed=self.options.seed
         )
+        if self.options.coil_faults:
+            opened = tuple(CoilFault(c, t) for c, t in self.options.coil_faults)
+            sim_config = replace(sim_config, coil_faults=sim_config.coil_faults + opened)
         if sim_config.actuation_delay_s is None:
             # the plant profile's actuation delay models a DAQ's read-compute-write; here the
             # driver's own read -> write already applies each command one tick later, so the

@@ -72,3 +72,19 @@ def test_a_second_open_coil_of_the_group_lands_the_stage_with_the_lost_axis(
     _run(driver, stage, 1.0)  # the landing ramp, then FAULT latched with the reason
     assert driver.state == DriverState.FAULT
     assert f'{axis} without actuation' in driver.safety.fault_reason
+
+
+def test_the_coil_fault_option_of_the_simulated_daq_opens_the_coil(
+    stage: Stage, calibration: Calibration
+) -> None:
+    options = {'realtime': False, 'coil_faults': ((6, 0.02),)}
+    backend = create_backend('sim', DaqConfig(stage, calibration, RATE_HZ, options))
+    backend.open()
+    hover = equilibrium_currents(stage, np.array(stage.operating_pose))
+    volts = calibration.amps_to_volts(hover)
+    read = []
+    for _ in range(40):
+        backend.write_coils(volts)
+        backend.wait_for_sample()
+        read.append(backend.read_currents()[6])  # type: ignore[attr-defined]
+    assert min(read[:15]) > 0.04 and max(abs(r) for r in read[25:]) < 1e-3
