@@ -53,7 +53,6 @@ from positioner_control.estimation.model_step import (
 from positioner_control.estimation.sensor_model import FloatArray
 from positioner_description import Stage
 
-COIL_COUNT = 8
 _FLOAT64 = np.dtype(np.float64)
 
 
@@ -92,6 +91,7 @@ class ModelPoseEstimator:
             design.inverse_inertia[:, None] * design.wrench_of_currents
         )
         self._gravity = np.ascontiguousarray(design.gravity_acceleration)
+        self._coils = (len(stage.actuators),)
         self._mem = np.zeros((3, n))  # no views of it kept: a deep copy must stay one piece
         self._periods_per_s = 1.0 / cfg.dt_s
         self._time_s = math.nan
@@ -134,10 +134,12 @@ class ModelPoseEstimator:
         """
         if not (type(currents) is np.ndarray and currents.dtype is _FLOAT64):
             currents = np.asarray(currents, dtype=np.float64)
-        if currents.shape != (COIL_COUNT,) or not command_of_currents(
+        if currents.shape != self._coils or not command_of_currents(
             self._wrench, self._gravity, currents, self._mem[M_COMMAND]
         ):
-            raise EstimationError(f'currents: expected {COIL_COUNT} finite values, got {currents}')
+            raise EstimationError(
+                f'currents: expected {self._coils[0]} finite values, got {currents}'
+            )
 
     def _step(self, measured_pose: FloatArray, periods: int, mode: int) -> FloatArray:
         out = np.empty((OUT_ROWS, AXES))
@@ -207,5 +209,5 @@ def warm_up_model(estimator: ModelPoseEstimator) -> None:
     estimator.reset(pose)
     for k in range(2):
         estimator.update(readings, status, k * estimator.config.dt_s)
-        estimator.apply(np.zeros(COIL_COUNT))
+        estimator.apply(np.zeros(len(estimator.stage.actuators)))
     estimator.reset()
