@@ -108,6 +108,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     print(note)
     print(format_result(result))
     print(f'suspect sensors: {", ".join(result.suspects) or "none"}')
+    close = yaw_pair_note(result)
+    if close:
+        print(close)
     if args.write:
         assert calibration is not None and args.calibration is not None
         if not result.suspects:
@@ -215,3 +218,26 @@ def format_result(result: CheckResult) -> str:
             f'{s.offset_sigma_m * 1e6:.2f} | {s.residual_left:.4f} | {verdict} |'
         )
     return '\n'.join(lines)
+
+
+YAW_PAIR = ('s4', 's5')
+"""The lateral sensors whose opposite offsets are a yaw, which the dynamics barely see."""
+YAW_MARGIN = 0.05
+"""Relative residual margin below which the verdict between s4 and s5 is called close."""
+
+
+def yaw_pair_note(result: CheckResult) -> str:
+    """A note when s4 or s5 is the suspect and the other's fit leaves nearly as little."""
+    fits = {s.name: s for s in result.sensors}
+    if not set(YAW_PAIR) <= set(fits) or not set(result.suspects) & set(YAW_PAIR):
+        return ''
+    named = fits[result.suspects[0]]
+    other = fits[YAW_PAIR[1] if named.name == YAW_PAIR[0] else YAW_PAIR[0]]
+    margin = (other.residual_left - named.residual_left) / max(1.0 - named.residual_left, 1e-12)
+    if margin >= YAW_MARGIN:
+        return ''
+    return (
+        f'note: the fit of {other.name} alone leaves nearly as little residual '
+        f'({other.residual_left:.4f} against {named.residual_left:.4f}): offsets of s4 and s5 '
+        'differ by a yaw, which the dynamics barely see; confirm with another --seed'
+    )

@@ -64,7 +64,7 @@ class ExcitationConfig:
 
     duration_s: float = 8.0
     settle_s: float = 1.0
-    amplitude_a: tuple[float, ...] = (0.05, 0.05, 0.03, 0.002, 0.002, 0.01)
+    amplitude_a: tuple[float, ...] = (0.05, 0.05, 0.03, 0.002, 0.002, 0.03)
     pulse_s: float = 0.05
     null_current_a: tuple[float, float] = (0.15, 0.0)
     seed: int = 0

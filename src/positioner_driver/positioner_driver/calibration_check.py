@@ -160,7 +160,9 @@ class SensorEstimate:
     """One sensor's fit alone: it reads ``gain d + offset`` (offset at ``d0``).
 
     ``residual_left`` is the share of the healthy model's squared residual that the fit
-    leaves [1]; ``suspect`` marks the sensor the check names.
+    leaves [1]; ``gain_off`` / ``offset_off`` say that the gain / offset lies beyond its
+    tolerance by ``sigma_factor`` standard deviations; ``suspect`` marks the sensor the check
+    names.
     """
 
     name: str
@@ -169,7 +171,9 @@ class SensorEstimate:
     offset_m: float
     offset_sigma_m: float
     residual_left: float
-    suspect: bool
+    gain_off: bool = False
+    offset_off: bool = False
+    suspect: bool = False
 
 
 @dataclass(frozen=True)
@@ -341,21 +345,25 @@ def _single_sensor(k: int, name: str, blocks: Normals) -> SensorEstimate:
         offset_m=float(offset),
         offset_sigma_m=spread(offsets),
         residual_left=float(left),
-        suspect=False,
     )
 
 
 def _verdict(estimates: list[SensorEstimate], config: CheckConfig) -> tuple[SensorEstimate, ...]:
     """Mark the suspect: of the sensors off beyond the tolerances, the best fit alone."""
 
-    def off(s: SensorEstimate) -> bool:
-        margin = config.sigma_factor
-        gain_off = abs(s.gain - 1.0) > config.gain_tolerance + margin * s.gain_sigma
-        offset_off = abs(s.offset_m) > config.offset_tolerance_m + margin * s.offset_sigma_m
-        return gain_off or offset_off
-
-    candidates = [s for s in estimates if off(s)]
+    margin = config.sigma_factor
+    marked = [
+        replace(
+            s,
+            gain_off=bool(abs(s.gain - 1.0) > config.gain_tolerance + margin * s.gain_sigma),
+            offset_off=bool(
+                abs(s.offset_m) > config.offset_tolerance_m + margin * s.offset_sigma_m
+            ),
+        )
+        for s in estimates
+    ]
+    candidates = [s for s in marked if s.gain_off or s.offset_off]
     if not candidates:
-        return tuple(estimates)
+        return tuple(marked)
     worst = min(candidates, key=lambda s: s.residual_left)
-    return tuple(replace(s, suspect=s is worst) for s in estimates)
+    return tuple(replace(s, suspect=s is worst) for s in marked)

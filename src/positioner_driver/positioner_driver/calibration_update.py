@@ -32,7 +32,9 @@ def corrected_calibration(
 
     A sensor that reads ``g d + o`` (``o = o0 - (g - 1) d0``, ``d0`` its reading at the
     operating pose, ``readings_m``) is corrected by ``d = (d_m - o) / g``: every polynomial
-    coefficient (or the gain) divided by ``g``, the constant term first reduced by ``o``.
+    coefficient (or the gain) divided by ``g``, the constant term first reduced by ``o``. A
+    gain or offset the check did not find off (within its tolerance) is left as it is
+    (``g = 1``, ``o0 = 0``): its estimate is noise.
     """
     chosen = result.suspects if sensors is None else sensors
     d0 = np.asarray(readings_m, dtype=np.float64)
@@ -45,9 +47,12 @@ def corrected_calibration(
         if channel.name not in estimates:
             raise CalibrationCheckError(f'sensor {channel.name}: not in the check result')
         k, estimate = estimates[channel.name]
-        offset = estimate.offset_m - (estimate.gain - 1.0) * float(d0[k])
-        coefficients = [c / estimate.gain for c in channel.coefficients]
-        coefficients[0] = (channel.coefficients[0] - offset) / estimate.gain
+        # only what the check found off: a gain or offset within its tolerance stays
+        gain = estimate.gain if estimate.gain_off else 1.0
+        offset = estimate.offset_m if estimate.offset_off else 0.0
+        offset -= (gain - 1.0) * float(d0[k])
+        coefficients = [c / gain for c in channel.coefficients]
+        coefficients[0] = (channel.coefficients[0] - offset) / gain
         if channel.polynomial_m:
             channels.append(replace(channel, polynomial_m=tuple(coefficients)))
         else:
