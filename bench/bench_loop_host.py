@@ -11,9 +11,11 @@ under SCHED_FIFO 50 (an rtprio limit or root); the cases marked normal schedulin
 
 All figures come from the recorded bag, the same way for both topologies: a sample is
 *answered* when a command with its ``sample_index`` is stamped less than one period after the
-sample's own stamp (both wall clock); the latency is that stamp difference (p50 / p99); the
-hold error is the largest true x / y deviation (``sim/true_state``) from the setpoint over the
-second half of the run, and the run says whether the platen was kept (driver ARMED to the end,
+sample's own stamp (both wall clock), out of every index from the first command's to the last
+sample's (a sample lost before the bag counts as not answered);
+the latency is that stamp difference (p50 / p99); the hold error is the largest true x / y
+deviation (``sim/true_state``) from the setpoint over the second half of the run, and the run
+says whether the platen was kept (driver ARMED to the end,
 or the sim's truth within 0.1 mm of the setpoint) or landed by the driver.
 
 The tracking cases (:data:`TRACKING_CASES`) replace the hold by an outside node's own
@@ -154,11 +156,13 @@ def _figures(bag_dir: Path, stage: str, period_s: float) -> dict[str, Any]:
         ]
     )
     first = int(currents['sample_index'].min()) if len(latency) else 0
-    wanted = [i for i in sample_ns if i >= first]
+    # every index from the first answered one to the last sample (a sample the loop dropped,
+    # due while it was busy, has no command; one lost before the bag was not answered either)
+    wanted = max(sample_ns) - first + 1 if sample_ns else 0
     answered = int(np.sum(latency <= period_s))
     out: dict[str, Any] = {
-        'samples': len(wanted),
-        'answered': answered / len(wanted) if wanted else 0.0,
+        'samples': wanted,
+        'answered': answered / wanted if wanted else 0.0,
         'p50_ms': float(np.percentile(latency, 50) * 1e3) if len(latency) else float('nan'),
         'p99_ms': float(np.percentile(latency, 99) * 1e3) if len(latency) else float('nan'),
     }

@@ -22,7 +22,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from positioner_bringup.graph import NODES
+from positioner_bringup.graph import LOOP_PRIORITY, NODES
 from positioner_bringup.processes import NodeProcess
 from positioner_description import load_stage
 from positioner_description.topics import SETPOINT, SIM_TRUE_STATE
@@ -87,11 +87,14 @@ def test_the_loop_host_holds_the_platen_at_1_khz_on_an_outside_default_qos_setpo
         qos_from_spec(SIM_TRUE_STATE),
     )
     publisher = probe.create_publisher(Setpoint, SETPOINT.name, 10)  # default QoS
+    # the runner's real-time scheduling (SCHED_FIFO LOOP_PRIORITY on the loop and DDS threads,
+    # where the OS allows it): the plant does not wait for a late loop
+    realtime = {'realtime_priority': LOOP_PRIORITY, 'dds_priority': LOOP_PRIORITY}
     host = _start_host(
         start_node,
         tmp_path,
         'sim',
-        {'sim': {'clock_mode': 'realtime', 'duration_s': 0.0, 'rate_hz': 1000.0}},
+        {'sim': {'clock_mode': 'realtime', 'duration_s': 0.0, 'rate_hz': 1000.0, **realtime}},
     )
     executor = make_executor()
     executor.add_node(probe)

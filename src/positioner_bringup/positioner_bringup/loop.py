@@ -42,10 +42,22 @@ class DeadlineSchedule:
         """When sample ``k`` is due [s]."""
         return self.start_s + k * self.period_s
 
+    def last_due_before(self, t_s: float) -> int:
+        """The last sample due before ``t_s`` [s]: the largest ``k`` with ``due(k) < t_s``."""
+        k = math.ceil((t_s - self.start_s) / self.period_s) - 1
+        while self.due(k + 1) < t_s:  # float rounding of the division
+            k += 1
+        while k > -1 and self.due(k) >= t_s:
+            k -= 1
+        return k
+
 
 @dataclass
 class LoopStats:
-    """Samples, late samples and read -> write latencies of the loop.
+    """Samples, late samples, dropped samples and read -> write latencies of the loop.
+
+    ``dropped`` counts the samples a real-time loop never answered: they fell due while it
+    was still answering an earlier one (the plant ran on through them, on the held command).
 
     Parameters
     ----------
@@ -60,6 +72,7 @@ class LoopStats:
     capacity: int = LATENCY_CAPACITY
     samples: int = 0
     late: int = 0
+    dropped: int = 0
     latency_max_s: float = 0.0
     _latencies: npt.NDArray[np.float64] = field(init=False, repr=False)
 
@@ -85,8 +98,10 @@ class LoopStats:
 
     @property
     def answered_fraction(self) -> float:
-        """Samples answered within their period, over all samples (1 before any)."""
-        return 1.0 - self.late / self.samples if self.samples else 1.0
+        """Samples answered within their period, over all samples, dropped ones included (1
+        before any)."""
+        total = self.samples + self.dropped
+        return (self.samples - self.late) / total if total else 1.0
 
     def latency_percentile_s(self, q: float, last: int | None = None) -> float:
         """The ``q``-th percentile (0..100) of the read -> write latency [s] over every kept
@@ -104,6 +119,7 @@ class LoopStats:
         """One line: samples, late ones, answered %, latency p50 / p99 / max [ms]."""
         return (
             f'{self.samples} samples, {self.late} late (command after the period), '
+            f'{self.dropped} dropped (due while the loop was busy), '
             f'{self.answered_fraction * 100.0:.3f} % answered, read -> write latency '
             f'p50 {self.latency_percentile_s(50) * 1e3:.3f} ms, '
             f'p99 {self.latency_percentile_s(99) * 1e3:.3f} ms, '
@@ -116,6 +132,7 @@ class LoopStats:
         return {
             'loop_samples': str(self.samples),
             'loop_late_samples': str(self.late),
+            'loop_dropped_samples': str(self.dropped),
             'loop_answered_fraction': f'{self.answered_fraction:.6f}',
             'loop_latency_p50_s': f'{self.latency_percentile_s(50, last):.6g}',
             'loop_latency_p99_s': f'{self.latency_percentile_s(99, last):.6g}',

@@ -21,7 +21,10 @@ Clocks (the stage's parameters):
 * sim, ``clock_mode: realtime``: sample ``k`` is taken at ``start + k / rate_hz`` (drift-free
   monotonic schedule) and stamped with that time; between samples the executor is drained
   (setpoints, parameters, services) and the thread sleeps to the deadline (``spin_wait``:
-  polls instead).
+  polls instead). The plant does not wait for a late loop: the periods that end before a
+  command is written run on the command held until then, and the samples taken in them are
+  published but not answered (dropped and counted: gaps in the states and commands), so a late
+  loop costs the platen what it would on the stage.
 * sim, ``clock_mode: lockstep``: as fast as the setpoints allow, publishing /clock; with
   ``lockstep_wait_for_setpoint`` each sample waits for the setpoint of its time.
 * driver: the driver's own sample-clock thread reads, estimates, controls, submits the command
@@ -243,11 +246,20 @@ class LoopHost(Node):
         while _running(executor) and not sim_node.finished():
             read = time.monotonic()
             sensors = sim_node.publish(sample, wall0_ns + round(k * period_ns))
+            held = self.command
             self.answer(sensors, schedule.due(k), read)
+            # the plant does not wait for a late loop: each period that ended before this
+            # command was written ran on the command held until then; the samples taken in
+            # it are published (sensors, truth: the stage measured them) but not answered
+            # (dropped: the loop goes on with the newest one, as on a DAQ)
+            for _ in range(schedule.last_due_before(time.monotonic()) - k):
+                sample = sim_node.sim.step(held)
+                k += 1
+                sim_node.publish(sample, wall0_ns + round(k * period_ns))
+                self.stats.dropped += 1
             self.tick(sample.time_s)
             k += 1
-            deadline = schedule.due(k)
-            self._wait(executor, deadline)
+            self._wait(executor, schedule.due(k))
             sample = sim_node.sim.step(self.command)
         sim_node.max_lateness_s = self.stats.latency_max_s
 

@@ -18,6 +18,28 @@ def test_sample_k_is_due_at_start_plus_k_periods(k: int, due: float) -> None:
 
 
 @pytest.mark.parametrize(
+    ('t_s', 'last'),
+    [(5.0, -1), (5.0005, 0), (5.001, 0), (5.0010001, 1), (5.0347, 34), (6.0, 999)],
+)
+def test_the_last_sample_due_before_a_time_is_the_one_strictly_before_it(
+    t_s: float, last: int
+) -> None:
+    schedule = DeadlineSchedule(5.0, PERIOD_S)
+    assert schedule.last_due_before(t_s) == last
+    assert schedule.due(last) < t_s <= schedule.due(last + 1)
+
+
+def test_dropped_samples_count_as_not_answered() -> None:
+    stats = LoopStats(PERIOD_S, capacity=8)
+    for _ in range(3):
+        stats.record(10.0, 10.0, 10.0002)  # three answered in time
+    stats.dropped = 1  # one never read: due while the loop was busy
+    assert stats.answered_fraction == pytest.approx(0.75)
+    assert '1 dropped' in stats.summary()
+    assert stats.values()['loop_dropped_samples'] == '1'
+
+
+@pytest.mark.parametrize(
     ('written_after_due_s', 'in_time'), [(0.0002, True), (0.001, True), (0.0011, False)]
 )
 def test_a_sample_is_late_when_its_command_is_written_after_the_period(
