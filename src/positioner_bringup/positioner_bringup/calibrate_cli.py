@@ -19,6 +19,7 @@ import numpy as np
 
 from positioner_bringup.calibration_run import (
     ExcitationConfig,
+    ExcitationRecord,
     hover_sim_config,
     input_delay_s,
     linear_plant,
@@ -79,6 +80,9 @@ def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         '--duration', type=float, default=ExcitationConfig().duration_s, help='excitation [s]'
+    )
+    parser.add_argument(
+        '--record', type=Path, help='sim: also write the excitation as a bag (for --bag)'
     )
     parser.add_argument(
         '--input-delay',
@@ -145,6 +149,8 @@ def _check_on_sim(
     )
     excitation = ExcitationConfig(duration_s=float(args.duration), seed=args.seed)
     record = run_excitation(stage, sim_config, excitation)
+    if args.record is not None:
+        write_record_bag(args.record, record)
     config = CheckConfig(rate_hz=sim_config.rate_hz, input_delay_s=input_delay_s(sim_config))
     result = check_calibration(plant, names, record.distances_m, record.currents_a, config)
     span = ', '.join(
@@ -156,7 +162,7 @@ def _check_on_sim(
     note = (
         f'simulated stage ({args.plant} plant, seed {args.seed}): {excitation.duration_s:g} s '
         f'excitation, coil currents up to {np.abs(record.currents_a).max():.3f} A, excursion '
-        f'{span}'
+        f'{span}' + (f'; recorded to {args.record}' if args.record is not None else '')
     )
     return result, note
 
@@ -241,3 +247,36 @@ def yaw_pair_note(result: CheckResult) -> str:
         f'({other.residual_left:.4f} against {named.residual_left:.4f}): offsets of s4 and s5 '
         'differ by a yaw, which the dynamics barely see; confirm with another --seed'
     )
+
+
+def write_record_bag(path: Path, record: ExcitationRecord) -> None:
+    """The record as a bag: each sample's readings and the command answering it, on the
+    topics and in the messages the driver and controller use (log time = sample time)."""
+    from positioner_bag.errors import BagError
+    from positioner_bag.writer import BagWriter
+
+    period_ns = int(round(1e9 / record.rate_hz))
+    status = np.zeros(6, dtype=np.uint8)
+    try:
+        with BagWriter(path, description='sensor calibration check excitation') as bag:
+            types = bag.typestore.types
+            bag.add_topic(SENSORS.name, SENSORS.msg_type)
+            bag.add_topic(COIL_CURRENTS.name, COIL_CURRENTS.msg_type)
+            for k, (distance, current) in enumerate(
+                zip(record.distances_m, record.currents_a, strict=True)
+            ):
+                stamp_ns = k * period_ns
+                time = types['builtin_interfaces/msg/Time'](
+                    sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+                )
+                header = types['std_msgs/msg/Header'](stamp=time, frame_id='stator')
+                sensors = types[SENSORS.msg_type](
+                    header=header, distance=distance, status=status, sample_index=k
+                )
+                coils = types[COIL_CURRENTS.msg_type](
+                    header=header, current=current, sample_index=k
+                )
+                bag.write(SENSORS.name, sensors, stamp_ns)
+                bag.write(COIL_CURRENTS.name, coils, stamp_ns)
+    except BagError as error:
+        raise BringupError(f'--record: {error}') from error

@@ -122,3 +122,16 @@ def test_bad_input_gives_one_error_line_and_exit_code_two(
     assert code == 2
     assert len(err.splitlines()) == 1
     assert message in err
+
+
+def test_a_recorded_excitation_bag_gives_the_same_verdict_as_the_run_that_recorded_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = tmp_path / 'excitation'
+    common = ['calibrate', '--offset-error', 's2=20e-6', '--seed', '4']
+    assert main([*common, '--record', str(bag)]) == 0
+    from_sim = capsys.readouterr().out.splitlines()
+    assert main(['calibrate', '--bag', str(bag)]) == 0
+    from_bag = capsys.readouterr().out.splitlines()
+    assert from_bag[-1] == from_sim[-1] == 'suspect sensors: s2'
+    assert from_bag[1:-1] == from_sim[1:-1]  # the same table
