@@ -11,9 +11,12 @@
 Where the backend reads the coil currents back (``DaqCapabilities.current_readback``) each
 cycle compares them with the currents written the cycle before
 (:class:`~positioner_driver.coil_monitor.CoilMonitor`): a coil that stops carrying its
-current is reported in :attr:`Driver.coil_failed`, and when the failed coils leave an axis
-without actuation (two of one group: x1 x2 y1 y2 or z1..z4) the stage lands and latches FAULT
-with the reason.
+current is reported in :attr:`Driver.coil_failed`. From the next cycle on every command is
+carried over to the other coils before it is written (the least-norm currents of the same
+wrench, eq. 6: ``i' = pinv(W_r) W i``), so the platen holds until the controller has solved
+its own allocation again (a command that already leaves the failed coils out passes
+unchanged). When the failed coils leave an axis without actuation (two of one group: x1 x2 y1
+y2 or z1..z4) the stage lands and latches FAULT with the reason.
 
 Commands arrive asynchronously through :meth:`Driver.submit_command` (thread-safe); the one
 applied in cycle k is the newest accepted before it (one period of transport latency). Any
@@ -158,6 +161,7 @@ class Driver:
         """Which coils failed and when, and the landing reason if an axis was lost."""
         self._coil_wrench = coil_wrench_matrix(stage)
         self._written = np.zeros(len(COIL_NAMES))
+        self._carry_over: FloatArray | None = None
 
     # -- life cycle --------------------------------------------------------------------------
     def open(self) -> DaqCapabilities:
@@ -277,12 +281,27 @@ class Driver:
         with self._lock:
             currents = self.safety.step(not bad, ', '.join(bad))
             state = self.safety.state
+        if self._carry_over is not None:
+            currents = self._carried_over(currents)
         try:
             self.backend.write_coils(self.calibration.amps_to_volts(currents))
         except Exception as error:  # noqa: BLE001
             return self._fail(f'{type(error).__name__}: {error}', tick, volts, distance, status)
         self._written = currents
         return CycleResult(tick, volts, distance, status, currents, state)
+
+    def _carried_over(self, currents: FloatArray) -> FloatArray:
+        """``currents`` on the coils that work: the same wrench (eq. 6), within the per-coil
+        and total power limits (scaled down as a whole if the power limit is exceeded)."""
+        assert self._carry_over is not None
+        config = self.safety.config
+        limit = self.stage.coils.current_limit_a
+        result = np.clip(self._carry_over @ currents, -limit, limit)
+        power = config.power_w(result)
+        budget = self.stage.coils.total_power_limit_w
+        if power > budget:
+            result *= math.sqrt(budget / power)
+        return result
 
     def _check_coils(self, measured: FloatArray, time_s: float) -> None:
         """The open-coil test of the read-back against the currents held over the period."""
@@ -296,7 +315,12 @@ class Driver:
             f'coil {names} open at t = {time_s:.4f} s (current read-back); failed: {failed}'
         )
         axes = unactuated_axes(self._coil_wrench, self.coil_failed)
-        if axes:
+        if not axes:
+            live = ~self.coil_failed
+            carry = np.zeros((live.size, live.size))
+            carry[live] = np.linalg.pinv(self._coil_wrench[:, live]) @ self._coil_wrench
+            self._carry_over = carry
+        else:
             self.coil_reason += f'; {", ".join(axes)} without actuation: landing'
             with self._lock:
                 self.safety.fault(

@@ -34,9 +34,13 @@ def _hovering_driver(
     return driver
 
 
-def _run(driver: Driver, stage: Stage, seconds: float) -> list[tuple[float, list[bool]]]:
-    """Hover currents each cycle; (time, failed flags) after each."""
+def _run(
+    driver: Driver, stage: Stage, seconds: float, torque_a: float = 0.0
+) -> list[tuple[float, list[bool]]]:
+    """Hover currents (plus ``torque_a`` of psi and phi torque on the vertical coils) each
+    cycle; (time, failed flags) after each."""
     hover = equilibrium_currents(stage, np.array(stage.operating_pose))
+    hover[4:] += torque_a * np.array([-1.0, 1.0, -1.0, 1.0])
     out = []
     for _ in range(round(seconds * RATE_HZ)):
         driver.submit_command(hover)
@@ -65,7 +69,8 @@ def test_a_second_open_coil_of_the_group_lands_the_stage_with_the_lost_axis(
 ) -> None:
     faults = (CoilFault(first, 0.05), CoilFault(second, 0.08))
     driver = _hovering_driver(stage, calibration, faults)
-    _run(driver, stage, 0.085)
+    # a tilt torque: after the first failure the pair's other coil carries only that
+    _run(driver, stage, 0.1, torque_a=5e-3)
     assert driver.state in (DriverState.LANDING, DriverState.FAULT)
     assert f'{axis} without actuation' in driver.safety.landing_reason
     assert 'landing' in driver.coil_reason
@@ -88,3 +93,19 @@ def test_the_coil_fault_option_of_the_simulated_daq_opens_the_coil(
         backend.wait_for_sample()
         read.append(backend.read_currents()[6])  # type: ignore[attr-defined]
     assert min(read[:15]) > 0.04 and max(abs(r) for r in read[25:]) < 1e-3
+
+
+def test_the_commands_are_carried_over_to_the_other_coils_from_the_cycle_after_detection(
+    stage: Stage, calibration: Calibration
+) -> None:
+    """The eight-coil hover command after z1 opens: z3 and z4 carry the weight (same wrench,
+    least norm), z1 and z2 none; open loop the platen stays within 1 mrad of level and at
+    its height within 0.1 mm for 0.1 s, as a healthy open-loop hover (without the carry-over
+    it tips onto its stops: 18 mrad, 0.5 mm)."""
+    driver = _hovering_driver(stage, calibration, (CoilFault(4, 0.05),))
+    _run(driver, stage, 0.052)
+    held = driver.calibration.volts_to_amps(driver.backend.held_volts)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(held, [0, 0, 0, 0, 0, 0, 0.11, 0.11], atol=2e-3)
+    _run(driver, stage, 0.1)
+    pose = driver.backend.true_state()[1]  # type: ignore[attr-defined]
+    assert abs(pose[4]) < 1e-3 and abs(pose[2] - stage.operating_pose[2]) < 100e-6
