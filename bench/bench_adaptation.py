@@ -14,8 +14,9 @@ controller keeps the nominal model. The cases (:data:`CASES`):
 
 The laws (:data:`LAWS`), each with the defaults tuned to the same hold noise
 (docs/control.md, Baselines): ``asmc`` (defaults), ``asmc_no_laws`` (the same with
-Gamma_1 = Gamma_2 = Gamma_3 = 0: only W_c adapts), ``asmc_raised`` (Gamma_1..3 raised by
-:data:`RAISED_SCALES`, picked by ``python -m bench.bench_adaptation sweep``), ``pid_aw`` and
+Gamma_1 = Gamma_2 = Gamma_3 = 0: only W_c adapts), ``asmc_raised`` (Gamma_1..3 raised and
+the Sigmas lowered by :data:`RAISED_SCALES`, picked by ``python -m bench.bench_adaptation
+sweep``), ``pid_aw`` and
 ``lqg`` (its model with the lab plant's one period of actuation delay).
 
 Metrics from the true pose minus the setpoint, per axis (x, y, z [um], psi, phi, theta
@@ -59,10 +60,11 @@ RECOVERY_BAND = 10.0
 stops: 2 mm)."""
 SINE_AMPLITUDE_M = 1e-3
 SINE_FREQUENCY_HZ = 0.25
-RAISED_SCALES = (1.0e3, 1.0e2)
-"""(Gamma_1 and Gamma_2, Gamma_3) of ``asmc_raised`` over the defaults: the largest of the
-sweep (:func:`sweep`, docs/control.md) that kept the hold stable (Gamma_1,2 x 3000 diverged)
-and did not worsen the payload's IAE (Gamma_3 x 1000 did)."""
+RAISED_SCALES = (1.0e2, 1.0e2)
+"""(Gamma_1 and Gamma_2, Gamma_3) of ``asmc_raised`` over the defaults, each Sigma divided
+alike (:func:`_scaled_gammas`): from the sweep (:func:`sweep`, docs/control.md), a factor 20
+below the Gamma_1,2 that diverge while holding (2000x) and 3 below the Gamma_3 that leaves the
+payload's platen on its stops (300x)."""
 AXES = ('x', 'y', 'z', 'psi', 'phi', 'theta')
 UNITS = ('um', 'um', 'um', 'urad', 'urad', 'urad')
 FIXED_GAIN = ('pid_aw', 'lqg')
@@ -99,12 +101,18 @@ Scales = tuple[float, float]
 
 
 def _scaled_gammas(scales: Scales) -> ControllerConfig:
+    """Gamma_1, Gamma_2 x ``scales[0]``, Gamma_3 x ``scales[1]``, each Sigma divided by its
+    scale: the leak's rate Gamma Sigma stays the default's, and so does explicit Euler's keep
+    factor ``1 - dt Gamma Sigma`` (with the default Sigma it leaves (-1, 1) beyond 1000x)."""
     d = ControllerConfig()
     a_bd, bu = scales
     return d.replaced(
         gamma_a=tuple(a_bd * v for v in d.gamma_a),
         gamma_bd=tuple(a_bd * v for v in d.gamma_bd),
         gamma_bu=tuple(bu * v for v in d.gamma_bu),
+        sigma_a=tuple(v / a_bd if a_bd else v for v in d.sigma_a),
+        sigma_bd=tuple(v / a_bd if a_bd else v for v in d.sigma_bd),
+        sigma_bu=tuple(v / bu if bu else v for v in d.sigma_bu),
     )
 
 
@@ -341,10 +349,12 @@ SWEEP: tuple[Scales, ...] = (
     (1.0, 1.0),
     (1e2, 1e2),
     (1e3, 1.0),
+    (2e3, 1.0),
     (3e3, 1.0),
     (1.0, 1e2),
+    (1.0, 2e2),
+    (1.0, 3e2),
     (1.0, 1e3),
-    (1e3, 1e2),
 )
 """(Gamma_1 and Gamma_2, Gamma_3) scales of :func:`sweep`."""
 
