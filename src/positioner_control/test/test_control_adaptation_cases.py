@@ -3,8 +3,10 @@
 Closed loop at 1 kHz, simulator (default lab plant, plant schedule) + pose estimator, as
 ``python -m bench adaptation``, shortened. What the bench claims and these runs check:
 
-* the adaptive laws of A0, B_d0 and B_u0 (Gamma_1..3) leave the transient after a change as
-  it is without them (only W_c0 acts, as an integrator);
+* the adaptive laws of A0, B_d0 and B_u0 (Gamma_1..3) at their defaults leave the transient
+  after a change as it is without them (only W_c0 acts, as an integrator);
+* the B_u0 law raised 100x with its leak lowered alike learns the loaded platen's gain and
+  shortens the payload's transient;
 * a +30 % payload drops the platen onto its stops whatever the law (the peak is the fall),
   and the ASMC lifts it back sooner than the pole-placed PID at the same hold noise.
 """
@@ -26,6 +28,10 @@ CHANGE_S = 3.0
 SETTLE_S = 1.0
 DEFAULTS = ControllerConfig()
 WITHOUT_LAWS = DEFAULTS.replaced(gamma_a=(0.0,) * 6, gamma_bd=(0.0,) * 6, gamma_bu=(0.0,) * 6)
+RAISED_BU = DEFAULTS.replaced(
+    gamma_bu=tuple(100.0 * v for v in DEFAULTS.gamma_bu),
+    sigma_bu=tuple(v / 100.0 for v in DEFAULTS.sigma_bu),
+)
 
 
 @pytest.fixture(scope='module')
@@ -47,8 +53,9 @@ def _errors(
     sine: bool,
     after_s: float,
     seed: int = 1,
+    keep: list[object] | None = None,
 ) -> np.ndarray:
-    """True pose - setpoint (n, 6) [m, rad] from CHANGE_S on."""
+    """True pose - setpoint (n, 6) [m, rad] from CHANGE_S on; the controller into ``keep``."""
     pose = np.array(stage.operating_pose)
     sim = Simulator(
         stage,
@@ -61,6 +68,8 @@ def _errors(
     )
     estimate = copy.deepcopy(estimator)
     controller = make_controller(kind, stage, config)
+    if keep is not None:
+        keep.append(controller)
     omega = 2.0 * math.pi * 0.25
     steps = int(round((CHANGE_S + after_s) * 1000))
     errors = np.empty((steps, 6))
@@ -115,3 +124,17 @@ def test_a_payload_lands_the_platen_under_any_law_and_the_asmc_lifts_it_back_soo
     assert peaks['asmc'] == pytest.approx(peaks['pid_aw'], rel=0.01)
     assert peaks['asmc'] > 0.95 * low  # down on the stops (z = 0), not caught in the air
     assert recovery['asmc'] < 0.6 * recovery['pid_aw']
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_a_raised_bu_law_learns_the_loaded_platens_gain_and_shortens_its_transient(
+    stage: Stage, estimator: PoseEstimator, seed: int
+) -> None:
+    change = PlantChange('mass', 1.3, CHANGE_S)
+    kept: list[object] = []
+    raised = _errors(stage, estimator, 'asmc', RAISED_BU, change, False, 1.5, seed, kept)[:, 2]
+    default = _errors(stage, estimator, 'asmc', DEFAULTS, change, False, 1.5, seed)[:, 2]
+    adaptation = kept[0].adaptation  # type: ignore[attr-defined]
+    learnt = adaptation.estimates.bu0[2] / adaptation.nominal.bu0[2]
+    assert learnt == pytest.approx(1.0 / 1.3, rel=0.08)
+    assert np.sum(np.abs(raised)) < 0.9 * np.sum(np.abs(default))
