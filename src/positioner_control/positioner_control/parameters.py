@@ -392,6 +392,15 @@ TRAJECTORY_PARAMETERS: tuple[ParameterSpec, ...] = (
         0,
         MAX_LEAD_TICKS,
     ),
+    ParameterSpec(
+        'wall_lead_ticks',
+        20,
+        'with wall time: each setpoint is published this many ticks (of rate_hz) before its '
+        'stamp; the controller buffers it until due, so a stall of this node shorter than the '
+        'lead costs nothing [1]',
+        0,
+        MAX_LEAD_TICKS,
+    ),
     ParameterSpec('stage_path', '', "stage description YAML [path]; '' = the shipped one"),
     ParameterSpec(
         'start_from_state',

@@ -6,8 +6,10 @@ moves; a rejected profile logs the reason and exits with status 2.
 
 Every setpoint is stamped with the time it is *for* (the controller applies the newest
 setpoint not later than each state's stamp). Wall clock (default): an absolute schedule
-``t0 + k / rate_hz`` on the monotonic clock (no drift; a tick more than one period late is
-skipped and counted), each setpoint published at and stamped with its tick time. Simulated
+``t0 + k / rate_hz`` on the monotonic clock (no drift), each setpoint stamped with its tick
+time and published ``wall_lead_ticks`` ticks before it (the controller buffers it until due,
+so a stall of this node shorter than the lead leaves no gap; a tick whose stamp has passed
+when it could be published is skipped and counted). Simulated
 time (``use_sim_time: true``, a lockstep simulator publishing /clock): published ahead; when
 /clock reaches ``t`` the node publishes every not yet published tick of ``rate_hz`` up to
 ``t + sim_lead_ticks / rate_hz`` (at 1 kHz: the setpoint for the next sample ``t + 1 ms``;
@@ -181,6 +183,11 @@ class TrajectoryNode(Node):
                 f'sim_lead_ticks must be in [0, {MAX_LEAD_TICKS}], got {lead_ticks}'
             )
         self._lead_ns = lead_ticks * self._period_ns
+        self._wall_lead_ticks = int(self._value('wall_lead_ticks'))
+        if not 0 <= self._wall_lead_ticks <= MAX_LEAD_TICKS:
+            raise TrajectoryError(
+                f'wall_lead_ticks must be in [0, {MAX_LEAD_TICKS}], got {self._wall_lead_ticks}'
+            )
         self._on_finish = str(self._value('on_finish'))
         if self._on_finish not in ON_FINISH:
             raise TrajectoryError(f'on_finish must be one of {ON_FINISH}, got {self._on_finish!r}')
@@ -362,16 +369,17 @@ class TrajectoryNode(Node):
         self.get_logger().info(
             f'start: tick 0 at stamp {start_ros} ns, period {self._period_ns} ns'
         )
-        tick = 0
+        tick, lead = 0, self._wall_lead_ticks
         while rclpy.ok() and not self.done:
-            wait_ns = start_mono + tick * self._period_ns - time.monotonic_ns()
+            # tick ``k`` is stamped start + k periods and published ``lead`` periods earlier
+            wait_ns = start_mono + (tick - lead) * self._period_ns - time.monotonic_ns()
             if wait_ns > 2_000_000:
                 executor.spin_once(timeout_sec=(wait_ns - 1_000_000) * 1e-9)
                 continue
             if wait_ns > 0:
                 time.sleep(wait_ns * 1e-9)
-            elif wait_ns < -self._period_ns:  # late: skip to the current tick
-                skipped = -wait_ns // self._period_ns
+            elif wait_ns < -(lead + 1) * self._period_ns:  # its stamp passed: skip to now
+                skipped = -wait_ns // self._period_ns - lead
                 tick += skipped
                 self.missed += skipped
             offset_ns = tick * self._period_ns

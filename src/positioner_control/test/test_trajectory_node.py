@@ -86,6 +86,35 @@ def test_the_node_publishes_a_sine_at_its_rate_on_a_drift_free_schedule(
     assert np.abs(fd[both] - velocity[1:-1, 1][both]).max() < 2e-3 * peak
 
 
+@pytest.mark.parametrize('lead_ticks', [0, 10])
+def test_with_wall_time_each_setpoint_is_published_its_lead_before_its_stamp(
+    start_node: Any, probe: Node, lead_ticks: int
+) -> None:
+    rate_hz, period_s = 500.0, 2e-3
+    arrivals: list[tuple[int, int]] = []  # (stamp, arrival on the system clock) [ns]
+    spec = topic_by_name('/positioner/setpoint')
+    probe.create_subscription(
+        Setpoint,
+        '/positioner/setpoint',
+        lambda msg: arrivals.append((_stamp_ns(msg), time.time_ns())),
+        qos_from_spec(replace(spec, depth=500)),
+    )
+    parameters = {**NO_STATE, 'profile': 'sine', 'params': json.dumps(SINE), 'rate_hz': rate_hz}
+    node = start_node(
+        'positioner_control',
+        'trajectory',
+        parameters={**parameters, 'wall_lead_ticks': lead_ticks},
+    )
+    node.wait_for_log('start: tick 0', timeout_s=20.0)
+    assert _spin_until(probe, lambda: len(arrivals) > 0, 10.0)
+    arrivals.clear()
+    _spin_until(probe, lambda: False, 1.0)
+    ahead_s = np.median([stamp - arrival for stamp, arrival in arrivals]) * 1e-9
+    lead_s = lead_ticks * period_s
+    # published ``lead`` ticks before its stamp, received after a transport delay (< 5 ms)
+    assert lead_s - 5e-3 < ahead_s <= lead_s + 0.5e-3, (ahead_s, lead_s)
+
+
 def test_under_sim_time_each_clock_advance_publishes_the_setpoint_for_the_next_tick(
     start_node: Any, probe: Node
 ) -> None:
