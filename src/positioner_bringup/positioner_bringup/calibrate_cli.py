@@ -20,6 +20,7 @@ import numpy as np
 from positioner_bringup.calibration_run import (
     ExcitationConfig,
     ExcitationRecord,
+    check_at_hover,
     hover_sim_config,
     input_delay_s,
     linear_plant,
@@ -29,7 +30,7 @@ from positioner_bringup.errors import BringupError
 from positioner_description import AXIS_NAMES, load_stage
 from positioner_description.topics import COIL_CURRENTS, SENSORS
 from positioner_driver.calibration import load_calibration
-from positioner_driver.calibration_check import CheckConfig, CheckResult, check_calibration
+from positioner_driver.calibration_check import CheckConfig, CheckResult
 from positioner_driver.calibration_update import corrected_calibration, write_calibration
 from positioner_driver.errors import DriverError
 from positioner_sim.errors import SimError
@@ -152,7 +153,7 @@ def _check_on_sim(
     if args.record is not None:
         write_record_bag(args.record, record)
     config = CheckConfig(rate_hz=sim_config.rate_hz, input_delay_s=input_delay_s(sim_config))
-    result = check_calibration(plant, names, record.distances_m, record.currents_a, config)
+    result = check_at_hover(stage, plant, names, record.distances_m, record.currents_a, config)
     span = ', '.join(
         f'{axis} {value * 1e6:.0f} {unit}'
         for axis, value, unit in zip(
@@ -182,7 +183,7 @@ def _check_on_bag(
     rate = 1.0 / period
     delay = 1.5 * period if args.input_delay is None else float(args.input_delay)
     config = CheckConfig(rate_hz=rate, input_delay_s=delay)
-    result = check_calibration(plant, names, distances, currents, config)
+    result = check_at_hover(load_stage(), plant, names, distances, currents, config)
     note = f'{args.bag}: {len(distances)} samples at {rate:g} Hz'
     return result, note
 

@@ -22,7 +22,7 @@ check_calibration` fits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -30,8 +30,14 @@ import numpy.typing as npt
 from positioner_bringup.errors import BringupError
 from positioner_control.control import SetpointSample, make_controller
 from positioner_control.estimation import PoseEstimator
+from positioner_control.estimation.solver import solve_pose
 from positioner_description import Stage, allocation_matrix, sensor_jacobian, sensor_readings
-from positioner_driver.calibration_check import LinearPlant
+from positioner_driver.calibration_check import (
+    CheckConfig,
+    CheckResult,
+    LinearPlant,
+    check_calibration,
+)
 from positioner_sim import SimConfig, Simulator, equilibrium_currents
 from positioner_sim.plant import linearize
 
@@ -120,14 +126,15 @@ def excitation_currents(config: ExcitationConfig, rate_hz: float) -> FloatArray:
     return result
 
 
-def linear_plant(stage: Stage) -> LinearPlant:
-    """The plant model of the check at the operating pose, from the simulator's plant model.
+def linear_plant(stage: Stage, pose: npt.ArrayLike | None = None) -> LinearPlant:
+    """The plant model of the check at ``pose`` (default the operating pose), from the
+    simulator's plant model, about the equilibrium currents there.
 
     The stiffness per coil ampere is the central difference of the plant's linearization at
     the equilibrium currents +- ``_STIFFNESS_STEP_A`` in that coil (the force is linear in the
     current, so the difference is exact up to rounding).
     """
-    pose = np.array(stage.operating_pose, dtype=np.float64)
+    pose = np.array(stage.operating_pose if pose is None else pose, dtype=np.float64)
     currents = equilibrium_currents(stage, pose)
     base = linearize(stage, pose, currents)
     per_ampere = np.empty((8, 6, 6))
@@ -248,3 +255,41 @@ def is_finite_record(record: ExcitationRecord) -> bool:
     return bool(
         np.all(np.isfinite(record.distances_m)) and np.all(np.isfinite(record.currents_a))
     ) and math.isfinite(record.rate_hz)
+
+
+def check_at_hover(
+    stage: Stage,
+    plant: LinearPlant,
+    names: tuple[str, ...],
+    distances_m: FloatArray,
+    currents_a: FloatArray,
+    config: CheckConfig,
+) -> CheckResult:
+    """The check, refitted about the pose the platen really hovered at when a sensor is off.
+
+    A large error (a gain error about the sensor's zero shifts its hover reading by the gain
+    error times 10 mm) makes the platen hover far from the operating pose, where ``plant``
+    is linearised. The first fit names the sensor; its correction gives the true mean pose;
+    the second fit uses the plant model about that pose. Offsets are reported at the
+    operating distances, as by :func:`check_calibration`.
+    """
+    first = check_calibration(plant, names, distances_m, currents_a, config)
+    if not first.suspects:
+        return first
+    k = names.index(first.suspects[0])
+    found = first.sensors[k]
+    gain = found.gain if found.gain_off else 1.0
+    offset = (found.offset_m if found.offset_off else 0.0) - (gain - 1.0) * plant.readings_m[k]
+    mean = np.asarray(distances_m, dtype=np.float64).mean(axis=0)
+    mean[k] = (mean[k] - offset) / gain
+    pose, _, _ = solve_pose(stage, mean)
+    hover = linear_plant(stage, pose)
+    second = check_calibration(hover, names, distances_m, currents_a, config)
+    shift = plant.readings_m - hover.readings_m  # o0 = o0' + (g - 1) (d0 - d0')
+    return replace(
+        second,
+        sensors=tuple(
+            replace(s, offset_m=s.offset_m + (s.gain - 1.0) * float(shift[i]))
+            for i, s in enumerate(second.sensors)
+        ),
+    )

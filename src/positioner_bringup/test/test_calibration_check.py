@@ -3,7 +3,8 @@
 Each case hovers the simulated stage (lab plant, lockstep) with the check's excitation and one
 sensor miscalibrated: a 5 % gain error about its operating distance (its hover reading
 unchanged) plus a 20 um offset. The check must name that sensor, and no other, and recover its
-gain within 0.5 % and its offset within 2 um (docs/calibration.md has each error alone).
+gain within 0.5 % and its offset within 2 um (docs/calibration.md has each error alone); so
+must a 5 % gain error about the sensor's zero (500 um at the operating distance).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import yaml
 
 from positioner_bringup.calibration_run import (
     ExcitationConfig,
+    check_at_hover,
     hover_sim_config,
     input_delay_s,
     linear_plant,
@@ -24,12 +26,7 @@ from positioner_bringup.calibration_run import (
 from positioner_bringup.cli import main
 from positioner_description import Stage, load_stage
 from positioner_driver.calibration import default_calibration_path, load_calibration
-from positioner_driver.calibration_check import (
-    CheckConfig,
-    CheckResult,
-    LinearPlant,
-    check_calibration,
-)
+from positioner_driver.calibration_check import CheckConfig, CheckResult, LinearPlant
 
 GAIN_ERROR = 0.05
 OFFSET_ERROR_M = 20e-6
@@ -52,7 +49,7 @@ def _check(
     record = run_excitation(stage, sim_config, ExcitationConfig(seed=seed))
     config = CheckConfig(input_delay_s=input_delay_s(sim_config))
     names = tuple(s.name for s in stage.sensors)
-    return check_calibration(plant, names, record.distances_m, record.currents_a, config)
+    return check_at_hover(stage, plant, names, record.distances_m, record.currents_a, config)
 
 
 @pytest.mark.parametrize('sensor', range(6))
@@ -69,6 +66,20 @@ def test_one_miscalibrated_sensor_is_named_and_its_gain_and_offset_recovered(
     found = result.sensors[sensor]
     assert abs(found.gain - (1.0 + gain_error)) <= 0.005
     assert abs(found.offset_m - offset_error_m) <= 2e-6
+
+
+@pytest.mark.parametrize('sensor', [0, 5])
+def test_a_gain_error_about_the_sensor_zero_is_recovered_about_where_the_platen_hovers(
+    stage: Stage, plant: LinearPlant, sensor: int
+) -> None:
+    # reads 1.05 d: 500 um off at the operating distance, the platen hovers ~0.48 mm away
+    gain = np.zeros(6)
+    gain[sensor] = GAIN_ERROR
+    result = _check(stage, plant, gain, np.zeros(6), seed=40 + sensor)
+    assert result.suspects == (stage.sensors[sensor].name,)
+    found = result.sensors[sensor]
+    assert abs(found.gain - (1.0 + GAIN_ERROR)) <= 0.005
+    assert abs(found.offset_m - GAIN_ERROR * plant.readings_m[sensor]) <= 2e-6
 
 
 def test_a_healthy_stage_names_no_sensor(stage: Stage, plant: LinearPlant) -> None:
