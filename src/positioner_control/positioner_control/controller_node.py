@@ -44,7 +44,6 @@ from positioner_control.control import (
     extrapolate_setpoint,
     make_controller,
 )
-from positioner_control.control.allocation import parse_coils
 from positioner_control.control.coil_failover import CoilExclusion
 from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
 from positioner_control.errors import ControlError
@@ -222,11 +221,9 @@ class ControllerNode(Node):
                 controller = make_controller(
                     kind, self._stage, config, self._dt_s, self._shaper_limits
                 )
-            listed = coils.listed
-            if COIL_PARAMETER in changes:
-                listed = parse_coils(str(changes[COIL_PARAMETER]))
-            if kind != self._kind or COIL_PARAMETER in changes:
-                controller.exclude_coils(listed | coils.failed)  # refused: nothing changed
+            if kind != self._kind or COIL_PARAMETER in changes:  # refused: nothing changed
+                text = changes.get(COIL_PARAMETER)
+                listed = coils.check_on(controller, None if text is None else str(text))
         except ControlError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if kind != self._kind:

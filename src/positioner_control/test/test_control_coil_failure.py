@@ -17,7 +17,7 @@ import pytest
 
 from positioner_control.control import ControllerConfig, SetpointSample, make_controller
 from positioner_control.control.allocation import coil_mask, reduced_allocation
-from positioner_control.control.coil_failover import CoilFailover
+from positioner_control.control.coil_failover import CoilExclusion, CoilFailover
 from positioner_control.errors import CoilFailureError
 from positioner_control.estimation import PoseEstimator
 from positioner_control.reference import ControllerOracle
@@ -219,3 +219,19 @@ def test_a_second_failure_in_the_same_group_asks_to_land_with_the_lost_axis(
     assert COIL_NAMES[first] in failover.land_reason and COIL_NAMES[second] in failover.land_reason
     # the allocation stays the seven-coil one until the stage lands
     assert failover.controller.excluded_coils.tolist() == coil_mask([first]).tolist()
+
+
+def test_coil_exclusion_keeps_the_listed_and_the_failed_coils_and_refuses_a_lost_dof(
+    stage: Stage,
+) -> None:
+    exclusion = CoilExclusion(make_controller('asmc', stage))
+    exclusion.set_listed('x1')
+    with pytest.raises(CoilFailureError, match='cannot actuate'):
+        exclusion.set_listed('x1, x2')
+    assert exclusion.excluded.tolist() == coil_mask([0]).tolist()
+    assert exclusion.set_failed(coil_mask([6]), 'coil z3 open at t = 2.0 s')
+    assert exclusion.excluded.tolist() == coil_mask([0, 6]).tolist()
+    assert 'x1' in exclusion.reason and 'z3 open' in exclusion.reason
+    assert not exclusion.set_failed(coil_mask([6, 7]))  # z3 and z4: psi lost
+    assert exclusion.excluded.tolist() == coil_mask([0, 6]).tolist()
+    assert 'psi' in exclusion.reason and 'must land' in exclusion.reason

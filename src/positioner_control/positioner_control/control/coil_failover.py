@@ -117,6 +117,15 @@ class CoilExclusion:
         self.controller.exclude_coils(listed | self.failed)
         self.listed = listed
 
+    def check_on(self, controller: Controller, text: str | None = None) -> BoolArray:
+        """Apply the coils listed in ``text`` (None: the present list) and the failed ones to
+        ``controller`` (the running one, or a law being switched to) and return the list;
+        raises CoilFailureError with the reason, nothing changed, if refused. The caller
+        keeps the list (:attr:`listed`) once everything else it changes has passed."""
+        listed = self.listed if text is None else parse_coils(text)
+        controller.exclude_coils(listed | self.failed)
+        return listed
+
     def set_failed(self, failed: BoolArray, reason: str = '') -> bool:
         """Take the failed coils (``reason``: the reporter's words); True if the allocation
         changed. A set that leaves a DOF without actuation sets :attr:`land_reason`."""
@@ -131,8 +140,3 @@ class CoilExclusion:
             self.land_reason = f'{error}: the stage must land'
             return False
         return True
-
-    def attach(self, controller: Controller) -> None:
-        """Carry the exclusions over to ``controller`` (a switch of the control law)."""
-        controller.exclude_coils(self.excluded)
-        self.controller = controller
