@@ -135,6 +135,8 @@ def messages(k: int) -> Iterator[tuple[str, Any, int]]:
             adaptation_frozen=False,
             coil_power=0.0477,
             setpoint_clamped=False,
+            coil_excluded=np.zeros(8, dtype=bool),
+            coil_reason='',
         ),
         cmd_ns,
     )
