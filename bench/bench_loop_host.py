@@ -198,6 +198,34 @@ def _overrides(stage: str, fifo: bool, spin_wait: bool) -> dict[str, dict[str, A
     return overrides or None
 
 
+def _plan(
+    root: Path,
+    topology: str,
+    stage: str,
+    duration_s: float,
+    overrides: dict[str, dict[str, Any]] | None,
+) -> tuple[dict[str, str], Any]:
+    """The environment (a private domain, LOCALHOST discovery; also set here) and the runner's
+    real-time plan without its trajectory node, for one measurement in ``root``."""
+    from positioner_bringup.graph import plan_graph
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.update(env)
+    plan = plan_graph(
+        trajectory={},
+        duration_s=duration_s,
+        bag_dir=root / 'bag',
+        log_dir=root / 'logs',
+        topology=topology,
+        clock='realtime',
+        stage=stage,
+        rate_hz=RATE_HZ if stage == 'driver' else None,
+        overrides=overrides,
+    )
+    return env, dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
+
+
 def measure(
     topology: str, stage: str, hog: bool, fifo: bool = True, spin_wait: bool = False
 ) -> dict[str, Any]:
@@ -208,27 +236,12 @@ def measure(
     ``spin_wait``: the sim's loop polls to each deadline instead of sleeping (one CPU busy;
     normal scheduling, since a spinning SCHED_FIFO thread is refused).
     """
-    from positioner_bringup.graph import plan_graph
     from positioner_bringup.graph_run import ProcessGraph
 
     hogs: list[subprocess.Popen[bytes]] = []
     with tempfile.TemporaryDirectory(prefix='bench-loop-') as tmp:
         root = Path(tmp)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40))
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.update(env)
-        plan = plan_graph(
-            trajectory={},
-            duration_s=LOOP_S,
-            bag_dir=root / 'bag',
-            log_dir=root / 'logs',
-            topology=topology,
-            clock='realtime',
-            stage=stage,
-            rate_hz=RATE_HZ if stage == 'driver' else None,
-            overrides=_overrides(stage, fifo, spin_wait),
-        )
-        plan = dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
+        env, plan = _plan(root, topology, stage, LOOP_S, _overrides(stage, fifo, spin_wait))
         setpoints = subprocess.Popen(
             [sys.executable, '-c', _SETPOINT_NODE, str(SETPOINT_HZ)],
             env=env,
@@ -295,25 +308,12 @@ def _tracking_figures(bag_dir: Path) -> dict[str, Any]:
 
 def measure_trajectory(topology: str) -> dict[str, Any]:
     """The sim stage at 1 kHz real time tracking an outside node's own default-QoS y sine."""
-    from positioner_bringup.graph import plan_graph
     from positioner_bringup.graph_run import ProcessGraph
 
     duration_s = 6.0 + 2.0 * TRAJECTORY_FADE_S + TRAJECTORY_FULL_S + TRAJECTORY_LEAD_S
     with tempfile.TemporaryDirectory(prefix='bench-track-') as tmp:
         root = Path(tmp)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(170 + os.getpid() % 40))
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.update(env)
-        plan = plan_graph(
-            trajectory={},
-            duration_s=duration_s,
-            bag_dir=root / 'bag',
-            log_dir=root / 'logs',
-            topology=topology,
-            clock='realtime',
-            stage='sim',
-        )
-        plan = dataclasses.replace(plan, nodes=tuple(k for k in plan.nodes if k != 'trajectory'))
+        env, plan = _plan(root, topology, 'sim', duration_s, None)
         args = (
             TRAJECTORY_AMPLITUDE_M,
             TRAJECTORY_FREQUENCY_HZ,
