@@ -81,6 +81,12 @@ def variant(
     if reverse_every:  # swap neighbours every n messages: stamps go backwards in the file
         for i in range(0, len(items) - 1, reverse_every):
             items[i], items[i + 1] = items[i + 1], items[i]
+    schemas = {
+        ch.topic: scan.schemas[ch.schema_id].text
+        for scan in source.scans
+        for ch in scan.channels.values()
+        if ch.schema_id in scan.schemas
+    }
     target = tmp_path / name
     with BagWriter(
         target,
@@ -89,8 +95,14 @@ def variant(
         custom_data={k: v for k, v in source.custom_data.items() if k != 'description'},
     ) as out:
         for topic, info in source.topics.items():
-            if topic not in drop:
-                out.add_topic(topic, info.msgtype, info.qos_profiles)
+            if topic not in drop:  # the golden bag's own definitions: the raw data is theirs
+                out.add_topic(
+                    topic,
+                    info.msgtype,
+                    info.qos_profiles,
+                    msgdef=schemas.get(topic),
+                    type_hash=info.type_hash or None,
+                )
         if extra:
             out.add_topic('/chatter', 'std_msgs/msg/String')
         for i, m in enumerate(items):
