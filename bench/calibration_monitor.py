@@ -1,0 +1,163 @@
+"""The online calibration monitor in the batch closed loop: detection of each sensor's error.
+
+Each case is one batch closed loop (no ROS), as ``bench.estimator_closed_loop``: the simulator
+on its default plant profile ('lab'), seed fixed, 1 kHz, from the operating pose; the 'model'
+estimator at its default corner; the ASMC with its default gains; the paper's 2 mm p-p,
+0.25 Hz y sine (or the hold). The simulator's sensor calibration error
+(``SimConfig.sensor_gain_error`` / ``sensor_offset_error_m``: the sensor reads ``(1 + g) d +
+b``) is on one sensor from t = 0. The monitor (``estimation.calibration_monitor``, default
+config) takes every corrected sample; a case reports the first warning (time, named sensor,
+kind, estimate) and, at the end, the named sensor's statistics.
+
+``python -m bench.calibration_monitor [--seconds S] [--seed N]`` prints the Markdown table of
+docs/estimation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bench.estimator_closed_loop import _sine_setpoint
+from positioner_control.control import ControllerConfig, SetpointSample, make_controller
+from positioner_control.estimation import EstimatorConfig, ModelPoseEstimator
+from positioner_control.estimation.calibration_monitor import (
+    CalibrationMonitor,
+    CalibrationMonitorConfig,
+)
+from positioner_description import Stage, load_stage
+
+SEED = 1
+SECONDS = 60.0
+GAIN_ERROR = 0.05
+OFFSET_ERROR_M = 20e-6
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One sensor's calibration error (index 0..5; gain [1], offset [m])."""
+
+    sensor: int | None = None
+    gain: float = 0.0
+    offset_m: float = 0.0
+
+    @property
+    def label(self) -> str:
+        if self.sensor is None:
+            return 'healthy'
+        name = f's{self.sensor + 1}'
+        if self.gain:
+            return f'{name} gain {self.gain:+.0%}'
+        return f'{name} offset {1e6 * self.offset_m:+.0f} um'
+
+
+def run(
+    stage: Stage,
+    fault: Fault,
+    sine: bool = True,
+    seconds: float = SECONDS,
+    seed: int = SEED,
+    config: CalibrationMonitorConfig | None = None,
+) -> dict[str, Any]:
+    """One closed loop with the monitor; the first warning and the final report."""
+    from positioner_sim import SimConfig, Simulator
+
+    gains, offsets = [0.0] * 6, [0.0] * 6
+    if fault.sensor is not None:
+        gains[fault.sensor], offsets[fault.sensor] = fault.gain, fault.offset_m
+    sim = Simulator(
+        stage,
+        SimConfig(
+            seed=seed,
+            initial_pose=tuple(stage.operating_pose),
+            sensor_gain_error=tuple(gains),
+            sensor_offset_error_m=tuple(offsets),
+        ),
+    )
+    estimator = ModelPoseEstimator(stage, EstimatorConfig(filter='model'))
+    monitor = CalibrationMonitor(stage, estimator.design.innovation_covariance, config)
+    controller = make_controller('asmc', stage, ControllerConfig())
+    rest = SetpointSample.at_rest(stage.operating_pose)
+    first: dict[str, Any] | None = None
+    warned_blocks = blocks = 0
+    sample = sim.sample()
+    disturbance = []
+    for _ in range(int(round(seconds * 1000.0))):
+        setpoint = _sine_setpoint(stage, sample.time_s) if sine else rest
+        est = estimator.update(sample.distance, sample.status, sample.time_s)
+        out = controller.step(est.pose, est.velocity, setpoint, est.valid)
+        estimator.apply(out.currents)
+        if est.valid and est.accepted:
+            disturbance.append(est.disturbance)
+            if monitor.update(est.innovation, est.disturbance, est.pose) and monitor.report.ready:
+                blocks += 1
+                report = monitor.report
+                if report.suspect is not None:
+                    warned_blocks += 1
+                    if first is None:
+                        first = {'time_s': sample.time_s, 'report': report}
+        sample = sim.step(out.currents)
+    return {
+        'fault': fault,
+        'first': first,
+        'final': monitor.report,
+        'warned_fraction': warned_blocks / max(blocks, 1),
+        'disturbance_mean': np.mean(disturbance[2000:], axis=0),
+    }
+
+
+def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
+    """The detection table of docs/estimation.md."""
+    lines = [
+        '| error | motion | first warning [s] | named | estimate | final g, t of the sensor '
+        '| final z, bias of the sensor | windows warning | mean disturbance change '
+        '[mN, uN m] |',
+        '|---|---|---|---|---|---|---|---|---|',
+    ]
+    for r in results:
+        fault, final = r['fault'], r['final']
+        i = fault.sensor if fault.sensor is not None else 0
+        first = r['first']
+        when = f'{first["time_s"]:.1f}' if first else 'none'
+        named = f'{first["report"].suspect} ({first["report"].kind})' if first else '-'
+        estimate = first['report'].message.split(': ', 1)[-1] if first else '-'
+        change = 1e3 * (r['disturbance_mean'] - healthy['disturbance_mean'])
+        lines.append(
+            f'| {fault.label} | {r["motion"]} | {when} | {named} | {estimate} | '
+            f'{final.gain_error[i]:+.3f}, {final.gain_t[i]:.1f} | '
+            f'{final.offset_z[i]:+.1f}, {1e6 * final.bias_m[i]:+.3f} um | '
+            f'{100 * r["warned_fraction"]:.0f} % | '
+            f'{", ".join(f"{v:+.2f}" for v in change)} |'
+        )
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m bench.calibration_monitor')
+    parser.add_argument('--seconds', type=float, default=SECONDS, help='run length [s]')
+    parser.add_argument('--seed', type=int, default=SEED, help='simulator seed')
+    parser.add_argument('--hold', action='store_true', help='hold the pose (no y sine)')
+    parser.add_argument('--only', default='all', choices=('all', 'gain', 'offset', 'healthy'))
+    args = parser.parse_args(argv)
+    stage = load_stage()
+    motion = 'hold' if args.hold else 'y sine'
+    faults = [Fault()]
+    if args.only in ('all', 'gain'):
+        faults += [Fault(i, gain=GAIN_ERROR) for i in range(6)]
+    if args.only in ('all', 'offset'):
+        faults += [Fault(i, offset_m=OFFSET_ERROR_M) for i in range(6)]
+    results = []
+    for fault in faults:
+        result = run(stage, fault, not args.hold, args.seconds, args.seed)
+        result['motion'] = motion
+        results.append(result)
+        print(markdown([result], results[0]).splitlines()[-1], flush=True)
+    print(markdown(results, results[0]))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

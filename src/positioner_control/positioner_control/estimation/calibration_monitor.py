@@ -1,0 +1,310 @@
+"""Online sensor-calibration monitor on the input-aware filter (``filter = 'model'``).
+
+Six sensors for six DOF leave no redundancy: a sensor's gain or offset error moves the solved
+pose and nothing in one sample shows it. Only the dynamics can (the model of paper eq. 5-13,
+``estimation.model_filter``): the monitor compares, per sensor, what the model filter saw
+with what the model explains. Everything is mapped to sensor space through the sensors'
+Jacobian ``J = dd/dX`` at the operating pose (``SensorModel``), so that a flaw of sensor ``i``
+shows in row ``i`` alone.
+
+Two tests, each per sensor, over a sliding window of ``window_s`` of corrected samples, in
+blocks of ``block_s`` (the statistics are recomputed at each block's end):
+
+* offset (innovation bias). ``e = J nu`` with ``nu`` the filter's innovation (solved minus
+  predicted pose), normalised by its expected standard deviation ``sigma_i = sqrt((J S J')
+  _ii)`` (``S`` the design's innovation covariance). Statistic ``z_i = sum(e_i) / (sigma_i
+  sqrt(N))`` over the window's ``N`` samples: standard normal for white innovations, so
+  ``|z_i| > threshold`` has the false-alarm probability ``2 Phi(-threshold)`` per sensor and
+  evaluation (5.7e-7 at 5). Estimated bias ``mean(e_i)`` [m]. An offset that stays is NOT
+  seen by it: the filter's disturbance state (a random walk per DOF) absorbs a constant pose
+  error within a few ``1 / corner`` and the innovation returns to zero mean; the test sees
+  only a change of a sensor's offset, during the first tens of milliseconds after it.
+* gain (motion the forces do not explain). A gain error ``g`` on sensor ``i`` scales the
+  sensor's reading change ``u_i = J_i (X - x0)``: the solved pose carries the extra motion
+  ``J^-1 e_i g u_i``, which the disturbance state absorbs as the acceleration
+  ``J^-1 e_i g d2u_i/dt2``. So in sensor space ``r = J M^-1 D`` (``D`` the disturbance
+  estimate [N, N m]) is, in row ``i`` alone, ``g`` times the sensor's reading acceleration
+  ``a_i``. Per block the means of ``r`` and of ``u`` (its second difference over the blocks
+  gives ``a``); over the window the least-squares ``g_i = sum(r_i a_i) / sum(a_i^2)`` and its
+  t statistic (residual of the fit). A warning needs ``|t_i| > gain_threshold``, ``|g_i| >
+  gain_tolerance`` and the sensor moving (RMS of ``a_i`` above ``min_excitation_m_s2``): a
+  sensor that does not move (``s1..s5`` in a y sine) cannot show its gain. What it measures is
+  the ratio of the motion a sensor sees to the motion the model predicts: a coil force gain
+  or mass error along the same direction looks the same (docs/estimation.md gives the
+  measured floor of the lab plant).
+
+A constant offset, and a gain error on a sensor at rest (an offset ``g d0`` at the operating
+reading ``d0``), move the true pose until the disturbance balances the stiffness there: the
+disturbance changes by the stiffness times the pose error, which cannot be told from a real
+steady force (a payload); the monitor does not try.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_control.errors import ConfigError, EstimationError
+from positioner_control.estimation.sensor_model import FloatArray, SensorModel
+from positioner_description import Stage
+
+AXES = 6
+CALIBRATION_KINDS = ('offset', 'gain')
+"""What a warning names: an offset change (innovation bias) or a gain error."""
+
+
+@dataclass(frozen=True)
+class CalibrationMonitorConfig:
+    """Tuning of :class:`CalibrationMonitor` (module docstring).
+
+    Attributes
+    ----------
+    window_s
+        Sliding window of both tests [s].
+    threshold
+        ``|z|`` of the offset test that warns [1] (false alarms ``2 Phi(-threshold)`` per
+        sensor and evaluation with white innovations).
+    gain_threshold
+        ``|t|`` of the gain test that warns [1] (the fit's t is conservative: its residual
+        is not white over the blocks; docs/estimation.md gives the measured spread).
+    gain_tolerance
+        Smallest ``|gain error|`` reported [1] (the model's own floor is below it).
+    min_excitation_m_s2
+        RMS of a sensor's reading acceleration over the window below which its gain is not
+        judged [m/s^2].
+    block_s
+        Block of the gain test's means [s] (whitens the force noise; the second difference
+        of the block means is the reading acceleration).
+    dt_s
+        Sample period [s].
+    """
+
+    window_s: float = 20.0
+    threshold: float = 5.0
+    gain_threshold: float = 3.0
+    gain_tolerance: float = 0.03
+    min_excitation_m_s2: float = 5e-4
+    block_s: float = 0.1
+    dt_s: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name, low, high in (
+            ('dt_s', 1e-5, 0.1),
+            ('block_s', 1e-3, 10.0),
+            ('window_s', 0.01, 3600.0),
+            ('threshold', 0.5, 100.0),
+            ('gain_threshold', 0.5, 100.0),
+            ('gain_tolerance', 0.0, 0.5),
+            ('min_excitation_m_s2', 0.0, 100.0),
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and low <= value <= high):
+                raise ConfigError(
+                    f'calibration monitor {name}: must be in [{low}, {high}], got {value!r}'
+                )
+        if self.block_s < self.dt_s or self.window_s < 4.0 * self.block_s:
+            raise ConfigError(
+                'calibration monitor: needs dt_s <= block_s <= window_s / 4, got '
+                f'dt_s={self.dt_s}, block_s={self.block_s}, window_s={self.window_s}'
+            )
+
+    @property
+    def block_samples(self) -> int:
+        """Samples per block."""
+        return max(1, int(round(self.block_s / self.dt_s)))
+
+    @property
+    def window_blocks(self) -> int:
+        """Blocks per window."""
+        return max(4, int(round(self.window_s / (self.block_samples * self.dt_s))))
+
+
+@dataclass(frozen=True)
+class CalibrationReport:
+    """The monitor's latest judgement (every array per sensor s1..s6).
+
+    Attributes
+    ----------
+    ready
+        True once a whole window has been seen.
+    suspect
+        Name of the sensor warned about (the largest statistic of the warning kind), or None.
+    kind
+        ``'offset'`` or ``'gain'`` (:data:`CALIBRATION_KINDS`) with a suspect, else None.
+    offset_z, bias_m
+        Offset test statistic [1] and the window's mean sensor-space innovation [m].
+    gain_t, gain_error
+        Gain test t statistic [1] and the estimated gain error [1] (0 where not excited).
+    excitation_m_s2
+        RMS reading acceleration over the window [m/s^2].
+    """
+
+    ready: bool
+    suspect: str | None
+    kind: str | None
+    offset_z: FloatArray
+    bias_m: FloatArray
+    gain_t: FloatArray
+    gain_error: FloatArray
+    excitation_m_s2: FloatArray
+
+    @property
+    def message(self) -> str:
+        """One line: the suspect and its estimate, or what the window saw."""
+        if not self.ready:
+            return 'window not full'
+        if self.suspect is None:
+            return 'no calibration error seen'
+        i = int(self.suspect[1:]) - 1 if self.suspect[1:].isdigit() else 0
+        if self.kind == 'gain':
+            return (
+                f'{self.suspect}: gain error {self.gain_error[i]:+.3f} (t = {self.gain_t[i]:.1f})'
+            )
+        bias_um = 1e6 * self.bias_m[i]
+        return f'{self.suspect}: offset change {bias_um:+.2f} um (z = {self.offset_z[i]:.1f})'
+
+
+class CalibrationMonitor:
+    """Per-sensor offset and gain tests on the model filter's output (module docstring).
+
+    Parameters
+    ----------
+    stage
+        Stage description (sensor geometry, names, the platen's inertia, operating pose).
+    innovation_covariance
+        The innovations' covariance the filter's design expects (6, 6) [m^2, rad^2]
+        (``ModelFilterDesign.innovation_covariance``).
+    config
+        Window, threshold and the rest (:class:`CalibrationMonitorConfig`).
+    """
+
+    def __init__(
+        self,
+        stage: Stage,
+        innovation_covariance: npt.ArrayLike,
+        config: CalibrationMonitorConfig | None = None,
+    ) -> None:
+        self.config = cfg = config if config is not None else CalibrationMonitorConfig()
+        covariance = np.asarray(innovation_covariance, dtype=np.float64)
+        if covariance.shape != (AXES, AXES) or not np.all(np.isfinite(covariance)):
+            raise ConfigError(
+                f'calibration monitor: expected a finite 6x6 covariance, got {covariance}'
+            )
+        self.names = tuple(s.name for s in stage.sensors)
+        self.operating_pose: FloatArray = np.array(stage.operating_pose, dtype=np.float64)
+        _, self.jacobian = SensorModel(stage).readings_and_jacobian(self.operating_pose)
+        sensor_variance = np.diag(self.jacobian @ covariance @ self.jacobian.T)
+        if np.any(sensor_variance <= 0.0):
+            raise ConfigError('calibration monitor: the innovation covariance is not positive')
+        self.sensor_std: FloatArray = np.sqrt(sensor_variance)
+        """Expected standard deviation of each sensor's innovation ``(J nu)_i`` [m]."""
+        inertia = np.diag(np.asarray(stage.mass_matrix, dtype=np.float64))
+        self._force_to_sensor: FloatArray = self.jacobian / inertia[None, :]
+        self._block = cfg.block_samples
+        self._blocks = cfg.window_blocks
+        # per block: [innovation sum (6) | disturbance mean (6) | pose mean (6)], per DOF
+        self._history: FloatArray = np.zeros((self._blocks + 2, 3 * AXES))
+        self._sums: FloatArray = np.zeros(3 * AXES)
+        self._report = self._empty()
+        self.reset()
+
+    def _empty(self) -> CalibrationReport:
+        zeros = np.zeros(AXES)
+        return CalibrationReport(False, None, None, zeros, zeros, zeros, zeros, zeros)
+
+    def reset(self) -> None:
+        """Forget the window (after a filter restart: its disturbance starts again at 0)."""
+        self._history[:] = 0.0
+        self._sums[:] = 0.0
+        self._count = 0
+        self._filled = 0
+        self._report = self._empty()
+
+    @property
+    def report(self) -> CalibrationReport:
+        """The judgement at the latest block's end."""
+        return self._report
+
+    def update(
+        self, innovation: npt.ArrayLike, disturbance: npt.ArrayLike, pose: npt.ArrayLike
+    ) -> bool:
+        """Take one corrected sample of the model filter: its innovation [m, rad], disturbance
+        estimate [N, N m] and pose [m, rad], each (6,). Returns True when a block ended (the
+        report is new).
+
+        Raises
+        ------
+        EstimationError
+            When an argument is not six finite numbers.
+        """
+        sums = self._sums
+        for k, value in enumerate((innovation, disturbance, pose)):
+            array = np.asarray(value, dtype=np.float64)
+            if array.shape != (AXES,) or not np.all(np.isfinite(array)):
+                raise EstimationError(
+                    f'calibration monitor: expected six finite values, got {array}'
+                )
+            sums[k * AXES : (k + 1) * AXES] += array
+        self._count += 1
+        if self._count < self._block:
+            return False
+        history = self._history
+        history[:-1] = history[1:]
+        history[-1, :AXES] = sums[:AXES]
+        history[-1, AXES:] = sums[AXES:] / self._count
+        sums[:] = 0.0
+        self._count = 0
+        self._filled = min(self._filled + 1, history.shape[0])
+        if self._filled == history.shape[0]:
+            self._report = self._judge()
+        return True
+
+    def _judge(self) -> CalibrationReport:
+        cfg = self.config
+        history = self._history
+        jac = self.jacobian
+        window = history[2:]
+        samples = window.shape[0] * self._block
+        innovation_sum = window[:, :AXES].sum(axis=0) @ jac.T
+        offset_z = innovation_sum / (self.sensor_std * math.sqrt(samples))
+        bias_m = innovation_sum / samples
+        force = history[1:-1, AXES : 2 * AXES] @ self._force_to_sensor.T
+        reading = history[:, 2 * AXES :] @ jac.T
+        block_period_s = self._block * cfg.dt_s
+        accel = (reading[2:] - 2.0 * reading[1:-1] + reading[:-2]) / block_period_s**2
+        gain_error, gain_t, excitation = _regression(force, accel)
+        excited = excitation >= cfg.min_excitation_m_s2
+        gain_error = np.where(excited, gain_error, 0.0)
+        gain_t = np.where(excited, gain_t, 0.0)
+        gain_flag = (np.abs(gain_t) > cfg.gain_threshold) & (
+            np.abs(gain_error) > cfg.gain_tolerance
+        )
+        offset_flag = np.abs(offset_z) > cfg.threshold
+        suspect: str | None = None
+        kind: str | None = None
+        if np.any(gain_flag):
+            suspect = self.names[int(np.argmax(np.where(gain_flag, np.abs(gain_t), 0.0)))]
+            kind = 'gain'
+        elif np.any(offset_flag):
+            suspect = self.names[int(np.argmax(np.abs(offset_z)))]
+            kind = 'offset'
+        return CalibrationReport(
+            True, suspect, kind, offset_z, bias_m, gain_t, gain_error, excitation
+        )
+
+
+def _regression(force: FloatArray, accel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per column the slope of ``force`` on ``accel`` through zero, its t statistic and the
+    RMS of ``accel`` (blocks in rows)."""
+    blocks = accel.shape[0]
+    power = np.sum(accel**2, axis=0)
+    safe = np.where(power > 0.0, power, 1.0)
+    slope = np.sum(force * accel, axis=0) / safe
+    residual = force - slope * accel
+    variance = np.sum(residual**2, axis=0) / max(blocks - 1, 1)
+    spread = np.sqrt(variance / safe)
+    t = np.where(spread > 0.0, slope / np.where(spread > 0.0, spread, 1.0), 0.0)
+    return slope, t, np.sqrt(power / blocks)
