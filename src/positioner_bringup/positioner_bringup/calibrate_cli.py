@@ -27,6 +27,7 @@ from positioner_bringup.calibration_run import (
     run_excitation,
 )
 from positioner_bringup.errors import BringupError
+from positioner_control.errors import ControlError
 from positioner_description import AXIS_NAMES, load_stage
 from positioner_description.topics import COIL_CURRENTS, SENSORS
 from positioner_driver.calibration import load_calibration
@@ -108,7 +109,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
             result, note = _check_on_sim(args, stage, plant, names)
         else:
             result, note = _check_on_bag(args, plant, names)
-    except (DriverError, SimError) as error:
+    except (ControlError, DriverError, SimError) as error:
         raise BringupError(str(error)) from error
     print(note)
     print(format_result(result))

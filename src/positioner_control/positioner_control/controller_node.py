@@ -45,6 +45,7 @@ from positioner_control.control import (
     make_controller,
 )
 from positioner_control.control.coil_failover import CoilExclusion
+from positioner_control.control.excitation import ExcitationConfig, excitation_currents
 from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
 from positioner_control.errors import ControlError
 from positioner_control.graph_watch_node import GraphWatch
@@ -163,6 +164,10 @@ class ControllerNode(Node):
                 qos_from_spec(STATE, 'subscriber' if self._stamp_from_state else 'newest'),
                 event_callbacks=subscription_match_events(self, STATE.name),
             )
+        # the calibration check's excitation (~/start_excitation): rows by sample_index
+        self._excitation: np.ndarray | None = None
+        self._excitation_from = 0
+        self._last_state: tuple[int, bool] | None = None  # (sample_index, valid)
         self._create_services()
         self._wait_for_armed = bool(self.get_parameter('wait_for_driver_armed').value)
         self._applied = not self._wait_for_armed
@@ -197,6 +202,7 @@ class ControllerNode(Node):
         self.create_service(SetBool, '~/freeze_adaptation', self._on_freeze)
         self.create_service(SaveAdaptation, '~/save_adaptation', self._on_save)
         self.create_service(LoadAdaptation, '~/load_adaptation', self._on_load)
+        self.create_service(Trigger, '~/start_excitation', self._on_start_excitation)
 
     @property
     def controller_kind(self) -> str:
@@ -273,7 +279,11 @@ class ControllerNode(Node):
         if given_ns != UNSTAMPED_NS and chosen is self._setpoints.current:
             dt_s = (state_ns - given_ns) * 1e-9
             setpoint = extrapolate_setpoint(setpoint, dt_s, self._extrapolation_max_s)
-        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
+        added = None if self._excitation is None else self._excitation_row(msg)
+        out = self._controller.step(
+            msg.pose, msg.velocity, setpoint, msg.valid, self._applied, added
+        )
+        self._last_state = (msg.sample_index, bool(msg.valid))
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
         currents.header.stamp = stamp
@@ -379,6 +389,60 @@ class ControllerNode(Node):
             self._setpoint_clamped or out.setpoint_limited or self._setpoint_rejected
         )
         self._status_pub.publish(status)
+
+    def _on_start_excitation(
+        self, _: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        """Start the calibration check's excitation from the next state on (docs/calibration.md).
+
+        Refused with the reason unless the platen hovers under control: a valid state, the
+        commands applied (the driver ARMED), no excitation running. The message names the
+        first and the number of samples, by ``sample_index``.
+        """
+        reason = ''
+        if self._excitation is not None:
+            reason = 'an excitation is running'
+        elif not self._applied:
+            reason = 'the commands are not applied (driver not ARMED): the platen is not hovering'
+        elif self._last_state is None or not self._last_state[1]:
+            reason = 'no valid state: the platen is not under control'
+        if reason:
+            response.success, response.message = False, f'excitation refused: {reason}'
+            self.get_logger().warning(response.message)
+            return response
+        assert self._last_state is not None
+        config = ExcitationConfig(
+            duration_s=float(self._param('excitation_duration_s')),
+            seed=int(self._param('excitation_seed')),
+        )
+        rows = excitation_currents(config, 1.0 / self._dt_s)
+        self._excitation, self._excitation_from = rows, self._last_state[0] + 1
+        response.success = True
+        response.message = (
+            f'excitation started: {len(rows)} samples from sample_index {self._excitation_from}'
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _excitation_row(self, msg: PlatenState) -> np.ndarray | None:
+        """The excitation's currents for this state; ends it after its last row, or early when
+        the platen is no longer under control."""
+        assert self._excitation is not None
+        k = msg.sample_index - self._excitation_from
+        if k < 0:
+            return None
+        if k < len(self._excitation) and self._applied and msg.valid:
+            row: np.ndarray = self._excitation[k]
+            return row
+        if k >= len(self._excitation):
+            self.get_logger().info(f'excitation done at sample_index {msg.sample_index}')
+        else:
+            self.get_logger().error(
+                f'excitation stopped at sample_index {msg.sample_index}: the platen is no '
+                'longer under control (commands not applied or state invalid)'
+            )
+        self._excitation = None
+        return None
 
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._controller.reset()

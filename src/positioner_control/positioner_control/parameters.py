@@ -17,6 +17,7 @@ from positioner_control.control.config import (
     MIN_LQG_BANDWIDTH_RAD_S,
     ControllerConfig,
 )
+from positioner_control.control.excitation import ExcitationConfig
 from positioner_control.errors import ConfigError
 from positioner_control.estimation.config import FILTER_KINDS, EstimatorConfig
 from positioner_control.trajectory import experiment_presets, profile_names
@@ -32,6 +33,7 @@ LIVE = False
 :func:`config_with_changes`)."""
 
 _DEFAULTS = ControllerConfig()
+_EXCITATION = ExcitationConfig()
 
 COIL_PARAMETER = 'excluded_coils'
 """The coils the controller's allocation leaves out (live; names, comma separated)."""
@@ -181,6 +183,22 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'sides, per axis [m | rad]',
         0.0,
         1.0,
+    ),
+    ParameterSpec(
+        'excitation_duration_s',
+        _EXCITATION.duration_s,
+        "length of the sensor calibration check's excitation that ~/start_excitation adds to "
+        'the coil currents (docs/calibration.md) [s]',
+        0.5,
+        600.0,
+    ),
+    ParameterSpec(
+        'excitation_seed',
+        _EXCITATION.seed,
+        "seed of the excitation's random telegraph (the same seed, rate and duration give "
+        'the same currents) [1]',
+        0,
+        2**31 - 1,
     ),
     ParameterSpec(
         COIL_PARAMETER,

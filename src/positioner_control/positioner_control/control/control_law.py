@@ -114,6 +114,10 @@ def _limit(
     return OK, scale
 
 
+limit_step = _limit
+"""Eq. 13 limiting of ``bias + s control_currents`` (compiled; see ``_limit``)."""
+
+
 @njit
 def _adapt(
     surface: FloatArray,

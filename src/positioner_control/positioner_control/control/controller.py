@@ -274,6 +274,7 @@ class Controller:
         setpoint: SetpointSample,
         valid: bool = True,
         applied: bool = True,
+        added_currents: FloatArray | None = None,
     ) -> ControlOutput:
         """One control period: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
@@ -288,6 +289,11 @@ class Controller:
         The law follows ``setpoint`` as :attr:`shaper` shapes it (velocity, acceleration and
         travel limits; it starts at rest at the first valid pose whose commands are applied, and
         passes setpoints unchanged before).
+
+        ``added_currents`` (8,) [A], while the commands are applied: a known excitation
+        (:mod:`~.excitation`) added to the law's currents before the limits: their sum is
+        limited as the law's command alone (eq. 13, the common factor about the bias), and the
+        currents returned are the ones commanded. Adaptation sees the law's command only.
         """
         state = self._state
         state[0] = pose
@@ -319,6 +325,13 @@ class Controller:
                 self.stage.coils.current_limit_a,
                 self.stage.coils.total_power_limit_w,
             )
+        if added_currents is not None and applied:
+            currents = out[law.O_CURRENTS : law.O_VIRTUAL]
+            demand = currents - self._bias + np.asarray(added_currents, dtype=np.float64)
+            _, added_scale = law.limit_step(
+                self._bias, demand, self._scalars, currents, coil_saturated
+            )
+            scale = min(scale, added_scale)
         return _control_output(
             currents=out[law.O_CURRENTS : law.O_VIRTUAL],
             virtual_control=out[law.O_VIRTUAL : law.O_WRENCH],
