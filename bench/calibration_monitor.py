@@ -114,7 +114,7 @@ def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
     lines = [
         '| error | motion | first warning [s] | named | estimate | final g, t of the sensor '
         '| final z, bias of the sensor | windows warning | mean disturbance change '
-        '[mN, uN m] |',
+        '[mN, mN m] |',
         '|---|---|---|---|---|---|---|---|---|',
     ]
     for r in results:

@@ -19,6 +19,7 @@ from positioner_control.control.config import (
 )
 from positioner_control.control.excitation import ExcitationConfig
 from positioner_control.errors import ConfigError
+from positioner_control.estimation.calibration_monitor import CalibrationMonitorConfig
 from positioner_control.estimation.config import FILTER_KINDS, EstimatorConfig
 from positioner_control.trajectory import experiment_presets, profile_names
 from positioner_runtime.affinity import AFFINITY_SPEC
@@ -280,6 +281,7 @@ def config_with_changes(
 
 
 _ESTIMATOR = EstimatorConfig()
+_CALIBRATION = CalibrationMonitorConfig()
 
 POSE_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
@@ -361,9 +363,38 @@ POSE_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
         0,
         4,
     ),
+    ParameterSpec(
+        'calibration_window_s',
+        _CALIBRATION.window_s,
+        "'model' filter: sliding window of the sensor-calibration monitor's tests [s]",
+        1.0,
+        3600.0,
+    ),
+    ParameterSpec(
+        'calibration_threshold',
+        _CALIBRATION.threshold,
+        "'model' filter: |z| of the monitor's offset test that warns (innovation mean) [1]",
+        0.5,
+        100.0,
+    ),
+    ParameterSpec(
+        'calibration_gain_threshold',
+        _CALIBRATION.gain_threshold,
+        "'model' filter: |t| of the monitor's gain test that warns [1]",
+        0.5,
+        100.0,
+    ),
+    ParameterSpec(
+        'calibration_gain_tolerance',
+        _CALIBRATION.gain_tolerance,
+        "'model' filter: smallest |gain error| of a sensor the monitor warns about [1]",
+        0.0,
+        0.5,
+    ),
     *PROCESS_PARAMETERS,
 )
-"""The pose estimator's parameters (all read-only); EstimatorConfig validates their values."""
+"""The pose estimator's parameters (all read-only); EstimatorConfig validates their values,
+CalibrationMonitorConfig the ``calibration_*`` ones."""
 
 MAX_LEAD_TICKS = 32
 """Most ticks the trajectory publishes ahead of /clock (below the controller's 64-setpoint

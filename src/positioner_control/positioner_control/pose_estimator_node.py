@@ -15,6 +15,12 @@ the coil currents commanded after each sample. The node subscribes to /positione
 for them (subscribed before /positioner/sensors; a command not yet received when the next
 sample arrives leaves the previous one held for that prediction); the loop host, which runs no
 subscriptions, calls :meth:`PoseEstimatorNode.on_currents` right after the controller.
+
+With ``filter: model`` the node also runs the sensor-calibration monitor
+(``estimation.calibration_monitor``) on each corrected sample and publishes its judgement on
+``/diagnostics`` as the status ``pose_estimator: calibration``: WARN with the suspect sensor
+and its estimated gain error or offset change, OK otherwise; at once on a change, else once
+per second of samples (the ``calibration_*`` parameters).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import sys
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -34,10 +41,14 @@ from positioner_control.estimation import (
     make_estimator,
     warm_up,
 )
+from positioner_control.estimation.calibration_monitor import (
+    CalibrationMonitor,
+    CalibrationMonitorConfig,
+)
 from positioner_control.estimation.model_estimator import warm_up_model
 from positioner_control.parameters import POSE_ESTIMATOR_PARAMETERS
 from positioner_description import DescriptionError, load_stage
-from positioner_description.topics import COIL_CURRENTS, SENSORS, STATE
+from positioner_description.topics import COIL_CURRENTS, DIAGNOSTICS, SENSORS, STATE
 from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
@@ -50,6 +61,8 @@ from positioner_runtime.ros_node import (
 )
 
 NANOSECONDS = 1_000_000_000
+CALIBRATION_STATUS = 'pose_estimator: calibration'
+CALIBRATION_PREFIX = 'calibration_'
 
 
 class PoseEstimatorNode(Node):
@@ -71,8 +84,22 @@ class PoseEstimatorNode(Node):
         warm_up(self._estimator.stage)
         self.input_aware = isinstance(self._estimator, ModelPoseEstimator)
         """True for the 'model' filter: it needs :meth:`on_currents` after each command."""
+        self._monitor: CalibrationMonitor | None = None
         if isinstance(self._estimator, ModelPoseEstimator):
             warm_up_model(self._estimator)
+            self._monitor = CalibrationMonitor(
+                self._estimator.stage,
+                self._estimator.design.innovation_covariance,
+                self._calibration_config(),
+            )
+            self._diagnostics_pub = self.create_publisher(
+                DiagnosticArray, DIAGNOSTICS.name, qos_from_spec(DIAGNOSTICS, 'publisher')
+            )
+            blocks_per_s = 1.0 / (self._monitor.config.block_samples * self._estimator.config.dt_s)
+            self._blocks_per_report = max(1, int(round(blocks_per_s)))
+            self._blocks_since_report = 0
+            self._reported: tuple[bool, str | None, str | None] | None = None
+            self._monitor_empty = True
         self._epoch_ns: int | None = None
         self._state_msg = PlatenState()
         self._state_pub = self.create_publisher(
@@ -112,7 +139,7 @@ class PoseEstimatorNode(Node):
         values = {
             p.name: float(self.get_parameter(p.name).value)
             for p in POSE_ESTIMATOR_PARAMETERS
-            if isinstance(p.default, float)
+            if isinstance(p.default, float) and not p.name.startswith(CALIBRATION_PREFIX)
         }
         noise = values.pop('measurement_noise_rms_m')
         return EstimatorConfig(
@@ -124,6 +151,54 @@ class PoseEstimatorNode(Node):
             model_corner_hz=tuple(float(v) for v in self.get_parameter('model_corner_hz').value),
             model_delay_periods=int(self.get_parameter('model_delay_periods').value),
         )
+
+    def _calibration_config(self) -> CalibrationMonitorConfig:
+        values = {
+            p.name.removeprefix(CALIBRATION_PREFIX): float(self.get_parameter(p.name).value)
+            for p in POSE_ESTIMATOR_PARAMETERS
+            if p.name.startswith(CALIBRATION_PREFIX)
+        }
+        return CalibrationMonitorConfig(**values, dt_s=self._estimator.config.dt_s)
+
+    def _monitor_sample(self, estimate: Any, stamp: Any) -> None:
+        """Feed a corrected sample to the calibration monitor (a restart of the filter
+        restarts its window); publish the judgement on a change or once per second."""
+        monitor = self._monitor
+        assert monitor is not None
+        if not (estimate.valid and estimate.accepted):
+            if not self._monitor_empty:
+                monitor.reset()
+                self._monitor_empty = True
+            return
+        self._monitor_empty = False
+        if not monitor.update(estimate.innovation, estimate.disturbance, estimate.pose):
+            return
+        report = monitor.report
+        key = (report.ready, report.suspect, report.kind)
+        self._blocks_since_report += 1
+        if key != self._reported or self._blocks_since_report >= self._blocks_per_report:
+            if key != self._reported and report.suspect is not None:
+                self.get_logger().warning(f'sensor calibration: {report.message}')
+            self._reported = key
+            self._blocks_since_report = 0
+            self._publish_calibration(report, stamp)
+
+    def _publish_calibration(self, report: Any, stamp: Any) -> None:
+        status = DiagnosticStatus(name=CALIBRATION_STATUS, hardware_id='positioner')
+        status.level = DiagnosticStatus.WARN if report.suspect else DiagnosticStatus.OK
+        status.message = report.message
+        names = self._monitor.names if self._monitor is not None else ()
+        status.values = [KeyValue(key='suspect', value=report.suspect or '')] + [
+            KeyValue(
+                key=name,
+                value=f'gain {report.gain_error[i]:+.4f} (t {report.gain_t[i]:.1f}), '
+                f'offset {1e6 * report.bias_m[i]:+.3f} um (z {report.offset_z[i]:.1f})',
+            )
+            for i, name in enumerate(names)
+        ]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp
+        self._diagnostics_pub.publish(array)
 
     def on_currents(self, msg: CoilCurrents) -> None:
         """The commanded coil currents (the controller's answer to the latest sample): the
@@ -164,6 +239,8 @@ class PoseEstimatorNode(Node):
         state.sample_index = msg.sample_index
         state.sensor_status = estimate.sensor_status
         self._publish(state)
+        if self._monitor is not None:
+            self._monitor_sample(estimate, stamp)
         return state
 
     on_sensors = _on_sensors
@@ -172,6 +249,9 @@ class PoseEstimatorNode(Node):
     def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._estimator.reset()
         self._epoch_ns = None
+        if self._monitor is not None:
+            self._monitor.reset()
+            self._monitor_empty = True
         response.success, response.message = True, 'pose estimator reset'
         self.get_logger().info(response.message)
         return response

@@ -82,12 +82,12 @@ class CalibrationMonitorConfig:
         Sample period [s].
     """
 
-    window_s: float = 20.0
+    window_s: float = 40.0
     threshold: float = 5.0
     gain_threshold: float = 3.0
     gain_tolerance: float = 0.03
     min_excitation_m_s2: float = 5e-4
-    block_s: float = 0.1
+    block_s: float = 0.25
     dt_s: float = 1e-3
 
     def __post_init__(self) -> None:

@@ -1,0 +1,216 @@
+"""The online sensor-calibration monitor: its statistics on synthetic inputs, and in the batch
+closed loop on the lab plant (healthy: no warning; a gain error on s6 during the y sine: named).
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from positioner_control.errors import ConfigError, EstimationError
+from positioner_control.estimation import EstimatorConfig, ModelPoseEstimator
+from positioner_control.estimation.calibration_monitor import (
+    CalibrationMonitor,
+    CalibrationMonitorConfig,
+)
+from positioner_description import load_stage
+
+STAGE = load_stage()
+DESIGN = ModelPoseEstimator(STAGE, EstimatorConfig(filter='model')).design
+COVARIANCE = DESIGN.innovation_covariance
+INERTIA = np.diag(np.asarray(STAGE.mass_matrix))
+NAMES = [s.name for s in STAGE.sensors]
+SHORT = CalibrationMonitorConfig(window_s=4.0, block_s=0.1)
+
+
+def _monitor(config: CalibrationMonitorConfig = SHORT) -> CalibrationMonitor:
+    return CalibrationMonitor(STAGE, COVARIANCE, config)
+
+
+def _feed(
+    monitor: CalibrationMonitor,
+    seconds: float,
+    seed: int,
+    sensor_bias_m: np.ndarray | None = None,
+    motion_m: np.ndarray | None = None,
+    gains: np.ndarray | None = None,
+    noise_m_s2: float = 1e-3,
+) -> None:
+    """White innovations of the design's covariance (plus a sensor-space bias), a disturbance
+    of white noise (``noise_m_s2`` per sensor, plus the acceleration a gain error leaves in it)
+    and a pose whose sensor readings move as ``motion_m`` (amplitudes of sines of 0.5..1 Hz)."""
+    rng = np.random.default_rng(seed)
+    chol = np.linalg.cholesky(COVARIANCE)
+    jac = monitor.jacobian
+    inverse = np.linalg.inv(jac)
+    bias = inverse @ (sensor_bias_m if sensor_bias_m is not None else np.zeros(6))
+    amplitude = motion_m if motion_m is not None else np.zeros(6)
+    gain = gains if gains is not None else np.zeros(6)
+    omega = 2.0 * math.pi * np.linspace(0.5, 1.0, 6)
+    phase = np.arange(6.0)
+    x0 = np.array(STAGE.operating_pose)
+    for k in range(int(round(seconds * 1000.0))):
+        t = k * 1e-3
+        reading = amplitude * np.sin(omega * t + phase)
+        accel = -(omega**2) * reading
+        pose = x0 + inverse @ reading
+        unexplained = gain * accel + noise_m_s2 * rng.standard_normal(6)
+        disturbance = INERTIA * (inverse @ unexplained)
+        monitor.update(chol @ rng.standard_normal(6) + bias, disturbance, pose)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_white_innovations_and_no_motion_raise_no_warning(seed: int) -> None:
+    monitor = _monitor()
+    _feed(monitor, 4.5, seed)
+    report = monitor.report
+    assert report.ready
+    assert report.suspect is None, report.message
+    assert np.all(np.abs(report.offset_z) < 4.0)
+    assert np.all(report.gain_error == 0.0)  # nothing moves: no gain is judged
+
+
+def test_the_report_is_not_ready_before_a_whole_window() -> None:
+    monitor = _monitor()
+    _feed(monitor, 3.5, 0)
+    assert not monitor.report.ready
+    assert monitor.report.message == 'window not full'
+
+
+@pytest.mark.parametrize('sensor', range(6))
+def test_an_innovation_bias_on_a_sensor_is_named_with_its_size(sensor: int) -> None:
+    monitor = _monitor()
+    bias = np.zeros(6)
+    bias[sensor] = 0.2 * monitor.sensor_std[sensor]  # z = 0.2 sqrt(4000) = 12.6
+    _feed(monitor, 4.5, sensor, sensor_bias_m=bias)
+    report = monitor.report
+    assert (report.suspect, report.kind) == (NAMES[sensor], 'offset'), report.message
+    assert report.bias_m[sensor] == pytest.approx(bias[sensor], rel=0.3)
+    others = np.delete(np.abs(report.offset_z), sensor)
+    assert np.all(others < 5.0)
+
+
+@pytest.mark.parametrize('sensor', range(6))
+@pytest.mark.parametrize('gain', [0.05, -0.05])
+def test_a_gain_error_of_a_moving_sensor_is_named_with_its_size(sensor: int, gain: float) -> None:
+    monitor = _monitor()
+    gains = np.zeros(6)
+    gains[sensor] = gain
+    _feed(monitor, 4.5, 10 + sensor, motion_m=np.full(6, 1e-3), gains=gains)
+    report = monitor.report
+    assert (report.suspect, report.kind) == (NAMES[sensor], 'gain'), report.message
+    assert report.gain_error[sensor] == pytest.approx(gain, abs=0.01)
+    assert np.all(np.abs(np.delete(report.gain_error, sensor)) < 0.01)
+
+
+@pytest.mark.parametrize('sensor', range(6))
+def test_a_gain_error_of_a_sensor_at_rest_is_not_judged(sensor: int) -> None:
+    monitor = _monitor()
+    motion, gains = np.full(6, 1e-3), np.zeros(6)
+    motion[sensor], gains[sensor] = 0.0, 0.05
+    _feed(monitor, 4.5, 20 + sensor, motion_m=motion, gains=gains)
+    report = monitor.report
+    assert report.suspect is None, report.message
+    assert report.gain_error[sensor] == 0.0
+    assert report.excitation_m_s2[sensor] < SHORT.min_excitation_m_s2
+
+
+def test_reset_forgets_the_window() -> None:
+    monitor = _monitor()
+    _feed(monitor, 4.5, 0)
+    assert monitor.report.ready
+    monitor.reset()
+    assert not monitor.report.ready
+
+
+@pytest.mark.parametrize(
+    ('field', 'value'),
+    [
+        ('window_s', 0.0),
+        ('threshold', -1.0),
+        ('gain_threshold', math.nan),
+        ('gain_tolerance', 0.9),
+        ('min_excitation_m_s2', -1.0),
+        ('block_s', 0.0),
+    ],
+)
+def test_a_config_value_out_of_range_is_refused_with_its_name(field: str, value: float) -> None:
+    with pytest.raises(ConfigError, match=field):
+        CalibrationMonitorConfig(**{field: value})
+
+
+def test_a_window_shorter_than_four_blocks_is_refused() -> None:
+    with pytest.raises(ConfigError, match='block_s'):
+        CalibrationMonitorConfig(window_s=0.3, block_s=0.1)
+
+
+@pytest.mark.parametrize('bad', [np.zeros(5), np.array([0.0, 0.0, math.nan, 0.0, 0.0, 0.0])])
+def test_a_sample_that_is_not_six_finite_values_is_refused(bad: np.ndarray) -> None:
+    with pytest.raises(EstimationError, match='six finite'):
+        _monitor().update(bad, np.zeros(6), np.array(STAGE.operating_pose))
+
+
+def test_the_monitor_imports_without_rclpy() -> None:
+    code = (
+        'import sys; import positioner_control.estimation.calibration_monitor; '
+        "assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    )
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def _closed_loop(sensor: int | None, gain: float, seconds: float) -> list[tuple[float, object]]:
+    """The batch closed loop of bench.calibration_monitor (lab plant, ASMC, model filter, y
+    sine, seed 1); every report after the first whole window."""
+    from positioner_control.control import ControllerConfig, SetpointSample, make_controller
+    from positioner_sim import SimConfig, Simulator
+
+    gains = [0.0] * 6
+    if sensor is not None:
+        gains[sensor] = gain
+    sim = Simulator(
+        STAGE,
+        SimConfig(seed=1, initial_pose=tuple(STAGE.operating_pose), sensor_gain_error=gains),
+    )
+    estimator = ModelPoseEstimator(STAGE, EstimatorConfig(filter='model'))
+    monitor = CalibrationMonitor(STAGE, estimator.design.innovation_covariance, LOOP)
+    controller = make_controller('asmc', STAGE, ControllerConfig())
+    omega, x0 = 2.0 * math.pi * 0.25, np.array(STAGE.operating_pose)
+    reports = []
+    sample = sim.sample()
+    for _ in range(int(seconds * 1000.0)):
+        t = sample.time_s
+        pose, velocity, accel = x0.copy(), np.zeros(6), np.zeros(6)
+        pose[1] += 1e-3 * math.sin(omega * t)
+        velocity[1] = 1e-3 * omega * math.cos(omega * t)
+        accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
+        est = estimator.update(sample.distance, sample.status, t)
+        out = controller.step(est.pose, est.velocity, SetpointSample(pose, velocity, accel), True)
+        estimator.apply(out.currents)
+        if est.valid and est.accepted:
+            if monitor.update(est.innovation, est.disturbance, est.pose) and monitor.report.ready:
+                reports.append((t, monitor.report))
+        sample = sim.step(out.currents)
+    return reports
+
+
+LOOP = CalibrationMonitorConfig(window_s=40.0)
+"""The default window and thresholds (bench.calibration_monitor measures the same)."""
+
+
+@pytest.mark.parametrize(('sensor', 'gain'), [(None, 0.0), (5, 0.05), (5, -0.05)])
+def test_in_the_y_sine_a_healthy_run_is_quiet_and_an_s6_gain_error_is_named(
+    sensor: int | None, gain: float
+) -> None:
+    reports = _closed_loop(sensor, gain, 44.0)
+    assert reports, 'no whole window'
+    for _, report in reports:
+        if sensor is None:
+            assert report.suspect is None, report.message
+        else:
+            assert (report.suspect, report.kind) == ('s6', 'gain'), report.message
+            assert report.gain_error[5] == pytest.approx(gain, abs=0.015)
