@@ -38,11 +38,14 @@ OFFSET_ERROR_M = 20e-6
 
 @dataclass(frozen=True)
 class Fault:
-    """One sensor's calibration error (index 0..5; gain [1], offset [m])."""
+    """One sensor's calibration error (index 0..5; gain [1], offset [m]); with ``step_at_s``
+    the offset is added to the sensor's readings from then on (a sensor knocked during the
+    run), else the simulator's calibration error holds from t = 0."""
 
     sensor: int | None = None
     gain: float = 0.0
     offset_m: float = 0.0
+    step_at_s: float = 0.0
 
     @property
     def label(self) -> str:
@@ -51,7 +54,8 @@ class Fault:
         name = f's{self.sensor + 1}'
         if self.gain:
             return f'{name} gain {self.gain:+.0%}'
-        return f'{name} offset {1e6 * self.offset_m:+.0f} um'
+        when = f' from {self.step_at_s:g} s' if self.step_at_s else ''
+        return f'{name} offset {1e6 * self.offset_m:+.0f} um{when}'
 
 
 def run(
@@ -66,7 +70,10 @@ def run(
     from positioner_sim import SimConfig, Simulator
 
     gains, offsets = [0.0] * 6, [0.0] * 6
-    if fault.sensor is not None:
+    step = np.zeros(6)
+    if fault.sensor is not None and fault.step_at_s:
+        step[fault.sensor] = fault.offset_m
+    elif fault.sensor is not None:
         gains[fault.sensor], offsets[fault.sensor] = fault.gain, fault.offset_m
     sim = Simulator(
         stage,
@@ -85,9 +92,13 @@ def run(
     warned_blocks = blocks = 0
     sample = sim.sample()
     disturbance = []
+    peak = np.zeros(2)
     for _ in range(int(round(seconds * 1000.0))):
         setpoint = _sine_setpoint(stage, sample.time_s) if sine else rest
-        est = estimator.update(sample.distance, sample.status, sample.time_s)
+        distance = sample.distance
+        if fault.step_at_s and sample.time_s >= fault.step_at_s:
+            distance = distance + step
+        est = estimator.update(distance, sample.status, sample.time_s)
         out = controller.step(est.pose, est.velocity, setpoint, est.valid)
         estimator.apply(out.currents)
         if est.valid and est.accepted:
@@ -95,6 +106,9 @@ def run(
             if monitor.update(est.innovation, est.disturbance, est.pose) and monitor.report.ready:
                 blocks += 1
                 report = monitor.report
+                peak = np.maximum(
+                    peak, [np.max(np.abs(report.offset_z)), np.max(np.abs(report.gain_t))]
+                )
                 if report.suspect is not None:
                     warned_blocks += 1
                     if first is None:
@@ -105,6 +119,7 @@ def run(
         'first': first,
         'final': monitor.report,
         'warned_fraction': warned_blocks / max(blocks, 1),
+        'peak': peak,
         'disturbance_mean': np.mean(disturbance[2000:], axis=0),
     }
 
@@ -113,9 +128,9 @@ def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
     """The detection table of docs/estimation.md."""
     lines = [
         '| error | motion | first warning [s] | named | estimate | final g, t of the sensor '
-        '| final z, bias of the sensor | windows warning | mean disturbance change '
-        '[mN, mN m] |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '| final z, bias of the sensor | peak z, t (all) | windows warning '
+        '| mean disturbance change [mN, mN m] |',
+        '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in results:
         fault, final = r['fault'], r['final']
@@ -129,8 +144,9 @@ def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
             f'| {fault.label} | {r["motion"]} | {when} | {named} | {estimate} | '
             f'{final.gain_error[i]:+.3f}, {final.gain_t[i]:.1f} | '
             f'{final.offset_z[i]:+.1f}, {1e6 * final.bias_m[i]:+.3f} um | '
+            f'{r["peak"][0]:.1f}, {r["peak"][1]:.1f} | '
             f'{100 * r["warned_fraction"]:.0f} % | '
-            f'{", ".join(f"{v:+.2f}" for v in change)} |'
+            f'{", ".join(f"{v:+.3f}" for v in change)} |'
         )
     return '\n'.join(lines)
 
@@ -140,7 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seconds', type=float, default=SECONDS, help='run length [s]')
     parser.add_argument('--seed', type=int, default=SEED, help='simulator seed')
     parser.add_argument('--hold', action='store_true', help='hold the pose (no y sine)')
-    parser.add_argument('--only', default='all', choices=('all', 'gain', 'offset', 'healthy'))
+    parser.add_argument(
+        '--only', default='all', choices=('all', 'gain', 'offset', 'step', 'healthy')
+    )
+    parser.add_argument('--step-at', type=float, default=45.0, help="'step': offset from [s]")
     args = parser.parse_args(argv)
     stage = load_stage()
     motion = 'hold' if args.hold else 'y sine'
@@ -149,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         faults += [Fault(i, gain=GAIN_ERROR) for i in range(6)]
     if args.only in ('all', 'offset'):
         faults += [Fault(i, offset_m=OFFSET_ERROR_M) for i in range(6)]
+    if args.only == 'step':
+        faults += [Fault(i, offset_m=OFFSET_ERROR_M, step_at_s=args.step_at) for i in range(6)]
     results = []
     for fault in faults:
         result = run(stage, fault, not args.hold, args.seconds, args.seed)

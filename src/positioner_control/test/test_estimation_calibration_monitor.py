@@ -148,10 +148,25 @@ def test_a_window_shorter_than_four_blocks_is_refused() -> None:
         CalibrationMonitorConfig(window_s=0.3, block_s=0.1)
 
 
-@pytest.mark.parametrize('bad', [np.zeros(5), np.array([0.0, 0.0, math.nan, 0.0, 0.0, 0.0])])
-def test_a_sample_that_is_not_six_finite_values_is_refused(bad: np.ndarray) -> None:
-    with pytest.raises(EstimationError, match='six finite'):
+@pytest.mark.parametrize('bad', [np.zeros(5), np.zeros((6, 1)), 0.0])
+def test_a_sample_that_is_not_six_values_is_refused(bad: np.ndarray) -> None:
+    with pytest.raises(EstimationError, match='six values'):
         _monitor().update(bad, np.zeros(6), np.array(STAGE.operating_pose))
+
+
+@pytest.mark.parametrize('argument', range(3))
+def test_a_block_with_a_sample_that_is_not_finite_is_left_out(argument: int) -> None:
+    monitor = _monitor()
+    pose = np.array(STAGE.operating_pose)
+    values = [np.zeros(6), np.zeros(6), pose.copy()]
+    values[argument][2] = math.nan
+    ended = [monitor.update(*values)]
+    ended += [monitor.update(np.zeros(6), np.zeros(6), pose) for _ in range(99)]
+    assert not any(ended)
+    assert monitor.dropped_blocks == 1
+    ended = [monitor.update(np.zeros(6), np.zeros(6), pose) for _ in range(100)]
+    assert ended == [False] * 99 + [True]
+    assert monitor.dropped_blocks == 1
 
 
 def test_the_monitor_imports_without_rclpy() -> None:

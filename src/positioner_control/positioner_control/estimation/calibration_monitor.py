@@ -208,6 +208,9 @@ class CalibrationMonitor:
         # per block: [innovation sum (6) | disturbance mean (6) | pose mean (6)], per DOF
         self._history: FloatArray = np.zeros((self._blocks + 2, 3 * AXES))
         self._sums: FloatArray = np.zeros(3 * AXES)
+        self._parts = (self._sums[:AXES], self._sums[AXES : 2 * AXES], self._sums[2 * AXES :])
+        self.dropped_blocks = 0
+        """Blocks left out because a sample in them was not finite."""
         self._report = self._empty()
         self.reset()
 
@@ -228,28 +231,31 @@ class CalibrationMonitor:
         """The judgement at the latest block's end."""
         return self._report
 
-    def update(
-        self, innovation: npt.ArrayLike, disturbance: npt.ArrayLike, pose: npt.ArrayLike
-    ) -> bool:
+    def update(self, innovation: FloatArray, disturbance: FloatArray, pose: FloatArray) -> bool:
         """Take one corrected sample of the model filter: its innovation [m, rad], disturbance
         estimate [N, N m] and pose [m, rad], each (6,). Returns True when a block ended (the
-        report is new).
+        report is new). A block with a sample that is not finite is left out (counted in
+        :attr:`dropped_blocks`): the check is once per block, on its sums.
 
         Raises
         ------
         EstimationError
-            When an argument is not six finite numbers.
+            When an argument is not six numbers.
         """
-        sums = self._sums
-        for k, value in enumerate((innovation, disturbance, pose)):
-            array = np.asarray(value, dtype=np.float64)
-            if array.shape != (AXES,) or not np.all(np.isfinite(array)):
+        for part, value in zip(self._parts, (innovation, disturbance, pose), strict=True):
+            if np.shape(value) != (AXES,):
                 raise EstimationError(
-                    f'calibration monitor: expected six finite values, got {array}'
+                    f'calibration monitor: expected six values, got {np.shape(value)}'
                 )
-            sums[k * AXES : (k + 1) * AXES] += array
+            part += value
         self._count += 1
         if self._count < self._block:
+            return False
+        sums = self._sums
+        if not np.all(np.isfinite(sums)):
+            sums[:] = 0.0
+            self._count = 0
+            self.dropped_blocks += 1
             return False
         history = self._history
         history[:-1] = history[1:]
