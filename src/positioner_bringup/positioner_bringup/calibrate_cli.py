@@ -63,6 +63,23 @@ def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``positioner calibrate``."""
     parser.add_argument('--bag', type=Path, help='fit this recorded excitation (default: sim)')
     parser.add_argument(
+        '--stage',
+        choices=('sim', 'driver'),
+        default=None,
+        help='run the check through the graph on this stage (default: the batch sim loop)',
+    )
+    parser.add_argument(
+        '--clock',
+        choices=('lockstep', 'realtime'),
+        default=None,
+        help='--stage: the clock (default lockstep on sim, realtime on driver)',
+    )
+    parser.add_argument(
+        '--topology', choices=('processes', 'composed'), default=None, help='--stage: topology'
+    )
+    parser.add_argument('--backend', default='sim', help='--stage driver: the DAQ backend')
+    parser.add_argument('--runs-dir', type=Path, default=Path('runs'), help='--stage: runs')
+    parser.add_argument(
         '--calibration',
         type=Path,
         help='driver calibration file to correct with --write (YAML, docs/driver.md)',
@@ -105,7 +122,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
             calibration.validate_for_stage(stage)
         names = tuple(s.name for s in stage.sensors)
         plant = linear_plant(stage)
-        if args.bag is None:
+        if args.stage is not None and args.bag is not None:
+            raise BringupError('--stage runs and records the check; --bag fits a recorded one')
+        if args.stage is not None:
+            result, note = _check_on_graph(args, plant, names)
+        elif args.bag is None:
             result, note = _check_on_sim(args, stage, plant, names)
         else:
             result, note = _check_on_bag(args, plant, names)
@@ -169,33 +190,70 @@ def _check_on_sim(
     return result, note
 
 
-def _check_on_bag(
+def _check_on_graph(
     args: argparse.Namespace, plant: Any, names: tuple[str, ...]
 ) -> tuple[CheckResult, str]:
+    from positioner_bringup.calibrate_graph import record_on_graph
+
+    gain = _sensor_values(args.gain_error, names, '--gain-error') if args.gain_error else None
+    offset = (
+        _sensor_values(args.offset_error, names, '--offset-error') if args.offset_error else None
+    )
+    record = record_on_graph(args, gain, offset)
+    window = (record.first_sample, record.first_sample + record.samples)
+    result, note = _check_on_bag(args, plant, names, record.bag, window)
+    return result, f'{record.note}\n{note}'
+
+
+def _check_on_bag(
+    args: argparse.Namespace,
+    plant: Any,
+    names: tuple[str, ...],
+    bag: Path | None = None,
+    window: tuple[int, int] | None = None,
+) -> tuple[CheckResult, str]:
+    """Fit ``bag`` (default ``--bag``); ``window``: only its samples [first, end) by index."""
     from positioner_bag.arrays import topic_to_arrays
     from positioner_bag.errors import BagError
 
+    bag = bag or args.bag
     try:
-        sensors = topic_to_arrays(args.bag, SENSORS.name, ('distance', 'sample_index'))
-        coils = topic_to_arrays(args.bag, COIL_CURRENTS.name, ('current', 'sample_index'))
+        sensors = topic_to_arrays(
+            bag,
+            SENSORS.name,
+            ('distance', 'sample_index', 'header.stamp.sec', 'header.stamp.nanosec'),
+        )
+        coils = topic_to_arrays(bag, COIL_CURRENTS.name, ('current', 'sample_index'))
     except BagError as error:
-        raise BringupError(f'{args.bag}: {error}') from error
-    distances, currents, period = _aligned(sensors, coils, args.bag)
+        raise BringupError(f'{bag}: {error}') from error
+    distances, currents, period = _aligned(sensors, coils, bag, window)
+    if window is not None and len(distances) < window[1] - window[0]:
+        raise BringupError(
+            f"{bag}: {len(distances)} of the excitation's {window[1] - window[0]} samples "
+            'recorded unbroken (the run ended early, or samples were lost)'
+        )
     rate = 1.0 / period
     delay = 1.5 * period if args.input_delay is None else float(args.input_delay)
     config = CheckConfig(rate_hz=rate, input_delay_s=delay)
     result = check_at_hover(load_stage(), plant, names, distances, currents, config)
-    note = f'{args.bag}: {len(distances)} samples at {rate:g} Hz'
+    note = f'{bag}: {len(distances)} samples at {rate:g} Hz'
     return result, note
 
 
 def _aligned(
-    sensors: dict[str, Any], coils: dict[str, Any], bag: Path
+    sensors: dict[str, Any],
+    coils: dict[str, Any],
+    bag: Path,
+    window: tuple[int, int] | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
-    """Readings and the commands answering them, over the longest unbroken stretch."""
+    """Readings and the commands answering them, over the longest unbroken stretch (within
+    the ``sample_index`` range ``window`` [first, end) when given)."""
     s_index = np.asarray(sensors['sample_index'], dtype=np.int64)
     c_index = np.asarray(coils['sample_index'], dtype=np.int64)
     common, s_at, c_at = np.intersect1d(s_index, c_index, return_indices=True)
+    if window is not None:
+        inside = (common >= window[0]) & (common < window[1])
+        common, s_at, c_at = common[inside], s_at[inside], c_at[inside]
     if len(common) < 2:
         raise BringupError(f'{bag}: no sample has both sensor readings and coil currents')
     breaks = np.flatnonzero(np.diff(common) != 1)
@@ -203,7 +261,11 @@ def _aligned(
     ends = np.concatenate([breaks + 1, [len(common)]])
     longest = int(np.argmax(ends - starts))
     keep = slice(int(starts[longest]), int(ends[longest]))
-    stamps = np.asarray(sensors['stamp_ns'], dtype=np.float64)[s_at[keep]] * 1e-9
+    # the samples' own stamps (sim time in lockstep), not the recorder's log time
+    stamps = (
+        np.asarray(sensors['header.stamp.sec'], dtype=np.float64)
+        + np.asarray(sensors['header.stamp.nanosec'], dtype=np.float64) * 1e-9
+    )[s_at[keep]]
     period = float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
     if not period > 0.0:
         raise BringupError(f'{bag}: cannot tell the sample period from the sensor stamps')
