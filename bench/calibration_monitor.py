@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     motion = 'hold' if args.hold else 'y sine'
     faults = [Fault()]
     if args.only in ('all', 'gain'):
-        faults += [Fault(i, gain=GAIN_ERROR) for i in range(6)]
+        faults += [Fault(i, gain=GAIN_ERROR) for i in range(6)] + [Fault(5, gain=-GAIN_ERROR)]
     if args.only in ('all', 'offset'):
         faults += [Fault(i, offset_m=OFFSET_ERROR_M) for i in range(6)]
     if args.only == 'step':
