@@ -226,8 +226,8 @@ def _check_on_bag(
         coils = topic_to_arrays(bag, COIL_CURRENTS.name, ('current', 'sample_index'))
     except BagError as error:
         raise BringupError(f'{bag}: {error}') from error
-    distances, currents, period = _aligned(sensors, coils, bag, window)
-    if window is not None and len(distances) < window[1] - window[0]:
+    distances, currents, period, filled = _aligned(sensors, coils, bag, window)
+    if window is not None and len(distances) < MIN_RECORDED * (window[1] - window[0]):
         raise BringupError(
             f"{bag}: {len(distances)} of the excitation's {window[1] - window[0]} samples "
             'recorded unbroken (the run ended early, or samples were lost)'
@@ -236,8 +236,18 @@ def _check_on_bag(
     delay = 1.5 * period if args.input_delay is None else float(args.input_delay)
     config = CheckConfig(rate_hz=rate, input_delay_s=delay)
     result = check_at_hover(load_stage(), plant, names, distances, currents, config)
-    note = f'{bag}: {len(distances)} samples at {rate:g} Hz'
+    note = f'{bag}: {len(distances)} samples at {rate:g} Hz' + (
+        f' ({filled} missing, interpolated)' if filled else ''
+    )
     return result, note
+
+
+MIN_RECORDED = 0.9
+"""Share of the excitation's samples a graph run's bag must hold in one stretch [1]."""
+MAX_FILLED_GAP_S = 0.025
+"""Longest run of samples missing from a bag (lost by the recorder in real time, or overruns)
+that the fit bridges, by linear interpolation in ``sample_index`` (half a telegraph level, a
+fifth of the fit filter's 8 Hz period); a longer gap breaks the record [s]."""
 
 
 def _aligned(
@@ -245,9 +255,10 @@ def _aligned(
     coils: dict[str, Any],
     bag: Path,
     window: tuple[int, int] | None = None,
-) -> tuple[FloatArray, FloatArray, float]:
-    """Readings and the commands answering them, over the longest unbroken stretch (within
-    the ``sample_index`` range ``window`` [first, end) when given)."""
+) -> tuple[FloatArray, FloatArray, float, int]:
+    """Readings and the commands answering them, over the longest stretch without a gap of
+    more than :data:`MAX_FILLED_GAP_S` (within the ``sample_index`` range ``window``
+    [first, end) when given), the shorter gaps filled; the period and the samples filled."""
     s_index = np.asarray(sensors['sample_index'], dtype=np.int64)
     c_index = np.asarray(coils['sample_index'], dtype=np.int64)
     common, s_at, c_at = np.intersect1d(s_index, c_index, return_indices=True)
@@ -256,22 +267,29 @@ def _aligned(
         common, s_at, c_at = common[inside], s_at[inside], c_at[inside]
     if len(common) < 2:
         raise BringupError(f'{bag}: no sample has both sensor readings and coil currents')
-    breaks = np.flatnonzero(np.diff(common) != 1)
-    starts = np.concatenate([[0], breaks + 1])
-    ends = np.concatenate([breaks + 1, [len(common)]])
-    longest = int(np.argmax(ends - starts))
-    keep = slice(int(starts[longest]), int(ends[longest]))
     # the samples' own stamps (sim time in lockstep), not the recorder's log time
     stamps = (
         np.asarray(sensors['header.stamp.sec'], dtype=np.float64)
         + np.asarray(sensors['header.stamp.nanosec'], dtype=np.float64) * 1e-9
-    )[s_at[keep]]
-    period = float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
+    )[s_at]
+    period = float(np.median(np.diff(stamps) / np.diff(common)))
     if not period > 0.0:
         raise BringupError(f'{bag}: cannot tell the sample period from the sensor stamps')
+    gap = max(0, int(MAX_FILLED_GAP_S / period))
+    breaks = np.flatnonzero(np.diff(common) > 1 + gap)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(common)]])
+    longest = int(np.argmax(common[ends - 1] - common[starts]))
+    keep = slice(int(starts[longest]), int(ends[longest]))
+    kept = common[keep].astype(np.float64)
+    full = np.arange(kept[0], kept[-1] + 1.0)
     distances = np.asarray(sensors['distance'], dtype=np.float64)[s_at[keep]]
     currents = np.asarray(coils['current'], dtype=np.float64)[c_at[keep]]
-    return distances, currents, period
+    filled = len(full) - len(kept)
+    if filled:
+        distances = np.stack([np.interp(full, kept, d) for d in distances.T], axis=1)
+        currents = np.stack([np.interp(full, kept, c) for c in currents.T], axis=1)
+    return distances, currents, period, filled
 
 
 def format_result(result: CheckResult) -> str:
