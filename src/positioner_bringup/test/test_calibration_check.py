@@ -123,6 +123,9 @@ def test_the_cli_writes_the_corrected_calibration_and_keeps_the_old_file(
         (['--offset-error', 's1=big'], 'expected a number'),
         (['--bag', 'no/such/bag'], 'no/such/bag'),
         (['--calibration', 'no/such/calibration.yaml'], 'no/such/calibration.yaml'),
+        (['--stage', 'sim', '--bag', 'some/bag'], '--stage runs and records the check'),
+        (['--stage', 'driver', '--gain-error', 's6=0.05'], 'the simulated stage only'),
+        (['--duration', '0.1'], 'excitation duration_s'),
     ],
 )
 def test_bad_input_gives_one_error_line_and_exit_code_two(
