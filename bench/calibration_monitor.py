@@ -85,14 +85,14 @@ def run(
         ),
     )
     estimator = ModelPoseEstimator(stage, EstimatorConfig(filter='model'))
-    monitor = CalibrationMonitor(stage, estimator.design.innovation_covariance, config)
+    monitor = CalibrationMonitor(stage, estimator.design, config)
     controller = make_controller('asmc', stage, ControllerConfig())
     rest = SetpointSample.at_rest(stage.operating_pose)
     first: dict[str, Any] | None = None
     warned_blocks = blocks = 0
     sample = sim.sample()
     disturbance = []
-    peak = np.zeros(2)
+    peak = np.zeros(3)
     for _ in range(int(round(seconds * 1000.0))):
         setpoint = _sine_setpoint(stage, sample.time_s) if sine else rest
         distance = sample.distance
@@ -103,11 +103,16 @@ def run(
         estimator.apply(out.currents)
         if est.valid and est.accepted:
             disturbance.append(est.disturbance)
-            if monitor.update(est.innovation, est.disturbance, est.pose) and monitor.report.ready:
-                blocks += 1
+            if monitor.update(est.innovation, est.disturbance, est.pose):
                 report = monitor.report
+                blocks += report.ready
                 peak = np.maximum(
-                    peak, [np.max(np.abs(report.offset_z)), np.max(np.abs(report.gain_t))]
+                    peak,
+                    [
+                        np.max(np.abs(report.offset_z)),
+                        np.max(np.abs(report.gain_t)),
+                        np.max(report.offset_cusum),
+                    ],
                 )
                 if report.suspect is not None:
                     warned_blocks += 1
@@ -128,7 +133,7 @@ def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
     """The detection table of docs/estimation.md."""
     lines = [
         '| error | motion | first warning [s] | named | estimate | final g, t of the sensor '
-        '| final z, bias of the sensor | peak z, t (all) | windows warning '
+        '| final z, bias of the sensor | peak z, t, CUSUM (all) | windows warning '
         '| mean disturbance change [mN, mN m] |',
         '|---|---|---|---|---|---|---|---|---|---|',
     ]
@@ -144,7 +149,7 @@ def markdown(results: list[dict[str, Any]], healthy: dict[str, Any]) -> str:
             f'| {fault.label} | {r["motion"]} | {when} | {named} | {estimate} | '
             f'{final.gain_error[i]:+.3f}, {final.gain_t[i]:.1f} | '
             f'{final.offset_z[i]:+.1f}, {1e6 * final.bias_m[i]:+.3f} um | '
-            f'{r["peak"][0]:.1f}, {r["peak"][1]:.1f} | '
+            f'{r["peak"][0]:.1f}, {r["peak"][1]:.1f}, {r["peak"][2]:.1f} | '
             f'{100 * r["warned_fraction"]:.0f} % | '
             f'{", ".join(f"{v:+.3f}" for v in change)} |'
         )

@@ -373,9 +373,17 @@ POSE_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'calibration_threshold',
         _CALIBRATION.threshold,
-        "'model' filter: |z| of the monitor's offset test that warns (innovation mean) [1]",
+        "'model' filter: |z| of the monitor's windowed innovation-mean test that warns [1]",
         0.5,
         100.0,
+    ),
+    ParameterSpec(
+        'calibration_cusum_threshold',
+        _CALIBRATION.cusum_threshold,
+        "'model' filter: CUSUM of the monitor's offset-change test that warns, in innovation "
+        'standard deviations [1]',
+        1.0,
+        1000.0,
     ),
     ParameterSpec(
         'calibration_gain_threshold',

@@ -89,7 +89,7 @@ class PoseEstimatorNode(Node):
             warm_up_model(self._estimator)
             self._monitor = CalibrationMonitor(
                 self._estimator.stage,
-                self._estimator.design.innovation_covariance,
+                self._estimator.design,
                 self._calibration_config(),
             )
             self._diagnostics_pub = self.create_publisher(
@@ -192,7 +192,9 @@ class PoseEstimatorNode(Node):
             KeyValue(
                 key=name,
                 value=f'gain {report.gain_error[i]:+.4f} (t {report.gain_t[i]:.1f}), '
-                f'offset {1e6 * report.bias_m[i]:+.3f} um (z {report.offset_z[i]:.1f})',
+                f'offset {1e6 * report.bias_m[i]:+.3f} um (z {report.offset_z[i]:.1f}), '
+                f'offset change {1e6 * report.offset_step_m[i]:+.3f} um '
+                f'(CUSUM {report.offset_cusum[i]:.1f})',
             )
             for i, name in enumerate(names)
         ]

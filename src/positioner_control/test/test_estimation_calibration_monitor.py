@@ -22,13 +22,16 @@ from positioner_description import load_stage
 STAGE = load_stage()
 DESIGN = ModelPoseEstimator(STAGE, EstimatorConfig(filter='model')).design
 COVARIANCE = DESIGN.innovation_covariance
+COVARIANCE_R = np.diag(
+    ModelPoseEstimator(STAGE, EstimatorConfig(filter='model')).pose_noise_std ** 2
+)
 INERTIA = np.diag(np.asarray(STAGE.mass_matrix))
 NAMES = [s.name for s in STAGE.sensors]
 SHORT = CalibrationMonitorConfig(window_s=4.0, block_s=0.1)
 
 
 def _monitor(config: CalibrationMonitorConfig = SHORT) -> CalibrationMonitor:
-    return CalibrationMonitor(STAGE, COVARIANCE, config)
+    return CalibrationMonitor(STAGE, DESIGN, config)
 
 
 def _feed(
@@ -72,6 +75,7 @@ def test_white_innovations_and_no_motion_raise_no_warning(seed: int) -> None:
     assert report.suspect is None, report.message
     assert np.all(np.abs(report.offset_z) < 4.0)
     assert np.all(report.gain_error == 0.0)  # nothing moves: no gain is judged
+    assert np.all(report.offset_step_m == 0.0)
 
 
 def test_the_report_is_not_ready_before_a_whole_window() -> None:
@@ -117,6 +121,56 @@ def test_a_gain_error_of_a_sensor_at_rest_is_not_judged(sensor: int) -> None:
     assert report.suspect is None, report.message
     assert report.gain_error[sensor] == 0.0
     assert report.excitation_m_s2[sensor] < SHORT.min_excitation_m_s2
+
+
+def _filtered_run(
+    monitor: CalibrationMonitor, seconds: float, seed: int, step_m: np.ndarray, step_at_s: float
+) -> list[bool]:
+    """The numpy model filter at rest on noisy solved poses (the design's pose noise), the
+    sensor-space offset ``step_m`` added from ``step_at_s``; per sample whether an offset
+    change has been detected."""
+    from positioner_control.estimation import ModelFilter
+
+    rng = np.random.default_rng(seed)
+    noise = np.sqrt(np.diag(COVARIANCE_R))
+    model = ModelFilter(DESIGN)
+    x0 = np.array(STAGE.operating_pose)
+    model.reset(x0)
+    offset = np.linalg.solve(monitor.jacobian, step_m)
+    detected = []
+    for k in range(int(round(seconds * 1000.0))):
+        model.predict(1)
+        measured = x0 + noise * rng.standard_normal(6) + (offset if k * 1e-3 >= step_at_s else 0)
+        innovation = model.correct(measured)
+        disturbance = INERTIA * model.disturbance_acceleration
+        monitor.update(innovation, disturbance, model.pose)
+        detected.append(bool(np.any(monitor.report.offset_step_m != 0.0)))
+    return detected
+
+
+@pytest.mark.parametrize('sensor', range(6))
+def test_an_offset_appearing_on_a_sensor_is_named_at_once_with_its_size(sensor: int) -> None:
+    monitor = _monitor()
+    step = np.zeros(6)
+    step[sensor] = 20e-6
+    detected = _filtered_run(monitor, 1.0, 30 + sensor, step, 0.5)
+    assert not any(detected[:500])  # quiet before the change
+    assert detected[520]  # detected within 20 ms
+    report = monitor.report
+    assert (report.suspect, report.kind) == (NAMES[sensor], 'offset'), report.message
+    assert report.offset_step_m[sensor] == pytest.approx(20e-6, rel=0.35)
+    assert np.all(np.delete(report.offset_step_m, sensor) == 0.0)
+    monitor.reset()
+    assert monitor.report.suspect is None
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_the_filter_at_rest_on_white_noise_raises_no_offset_change(seed: int) -> None:
+    monitor = _monitor()
+    _filtered_run(monitor, 5.0, seed, np.zeros(6), math.inf)
+    report = monitor.report
+    assert report.suspect is None, report.message
+    assert np.all(report.offset_step_m == 0.0)
 
 
 def test_reset_forgets_the_window() -> None:
@@ -192,7 +246,7 @@ def _closed_loop(sensor: int | None, gain: float, seconds: float) -> list[tuple[
         SimConfig(seed=1, initial_pose=tuple(STAGE.operating_pose), sensor_gain_error=gains),
     )
     estimator = ModelPoseEstimator(STAGE, EstimatorConfig(filter='model'))
-    monitor = CalibrationMonitor(STAGE, estimator.design.innovation_covariance, LOOP)
+    monitor = CalibrationMonitor(STAGE, estimator.design, LOOP)
     controller = make_controller('asmc', STAGE, ControllerConfig())
     omega, x0 = 2.0 * math.pi * 0.25, np.array(STAGE.operating_pose)
     reports = []

@@ -10,10 +10,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 
 from positioner_bringup.pytest_plugin import spin_until as _spin_until
+from positioner_control.control.model import nominal_model
 from positioner_control.pose_estimator_node import CALIBRATION_STATUS, qos_from_spec
 from positioner_description import load_stage, sensor_readings
-from positioner_description.topics import DIAGNOSTICS, SENSORS, STATE
-from positioner_msgs.msg import PlatenState, SensorReadings
+from positioner_description.topics import COIL_CURRENTS, DIAGNOSTICS, SENSORS, STATE
+from positioner_msgs.msg import CoilCurrents, PlatenState, SensorReadings
 
 pytestmark = pytest.mark.ros
 
@@ -58,6 +59,17 @@ def test_the_model_filter_node_reports_its_calibration_status_and_the_kinematic_
     node.wait_for_matches(STATE.name, 'subscriber', 1, timeout_s=15.0)
     if filter_kind == 'model':
         assert _spin_until(probe, lambda: probe.count_publishers(DIAGNOSTICS.name) > 0, 15.0)
+        # the bias currents, held: the model then predicts the platen at rest (without them it
+        # predicts a fall, which the monitor rightly reports as offsets of s1..s3)
+        commands = probe.create_publisher(
+            CoilCurrents, COIL_CURRENTS.name, qos_from_spec(COIL_CURRENTS, 'publisher')
+        )
+        assert _spin_until(probe, lambda: commands.get_subscription_count() > 0, 15.0)
+        command = CoilCurrents()
+        command.current = nominal_model(STAGE).bias_currents.tolist()
+        commands.publish(command)
+        for _ in range(20):
+            _spin_until(probe, lambda: False, 0.01)
     pose = np.array(STAGE.operating_pose)
     for index in range(SAMPLES):
         publisher.publish(_reading(index, pose))

@@ -7,18 +7,31 @@ with what the model explains. Everything is mapped to sensor space through the s
 Jacobian ``J = dd/dX`` at the operating pose (``SensorModel``), so that a flaw of sensor ``i``
 shows in row ``i`` alone.
 
-Two tests, each per sensor, over a sliding window of ``window_s`` of corrected samples, in
-blocks of ``block_s`` (the statistics are recomputed at each block's end):
+Three tests, each per sensor; the window tests over a sliding window of ``window_s`` of
+corrected samples, in blocks of ``block_s`` (recomputed at each block's end):
 
-* offset (innovation bias). ``e = J nu`` with ``nu`` the filter's innovation (solved minus
+* offset change (CUSUM, per sample). ``e_i = (J nu)_i / sigma_i`` (below) feeds Page's
+  two-sided CUSUM ``S+ = max(0, S+ + e - k)``, ``S- = max(0, S- - e - k)`` with the drift
+  ``k = cusum_drift``; ``S > cusum_threshold`` warns at once and the warning stays until
+  :meth:`CalibrationMonitor.reset` (the filter absorbs the offset within a few ``1 / corner``
+  and nothing shows it afterwards). An offset ``b`` appearing on sensor ``i`` is an
+  innovation of exactly ``b`` on that sensor alone, decaying as the filter's response ``r``
+  (the design's innovations after a unit step, computed once); the estimate is ``sigma_i
+  (S + k n) / sum(r[:n])`` over the ``n`` samples of the excursion; the sensor's CUSUM then
+  ignores the rest of that response (200 samples, the filter's innovation after the change
+  turns negative before it settles). For white innovations
+  the average run between false alarms of one side is about ``(exp(2 k h') - 2 k h' - 1) /
+  (2 k^2)`` samples, ``h' = h + 1.166`` (Siegmund): 5e13 at ``k = 1``, ``h = 15``.
+* offset (innovation bias, window). ``e = J nu`` with ``nu`` the filter's innovation (solved minus
   predicted pose), normalised by its expected standard deviation ``sigma_i = sqrt((J S J')
   _ii)`` (``S`` the design's innovation covariance). Statistic ``z_i = sum(e_i) / (sigma_i
   sqrt(N))`` over the window's ``N`` samples: standard normal for white innovations, so
   ``|z_i| > threshold`` has the false-alarm probability ``2 Phi(-threshold)`` per sensor and
   evaluation (5.7e-7 at 5). Estimated bias ``mean(e_i)`` [m]. An offset that stays is NOT
   seen by it: the filter's disturbance state (a random walk per DOF) absorbs a constant pose
-  error within a few ``1 / corner`` and the innovation returns to zero mean; the test sees
-  only a change of a sensor's offset, during the first tens of milliseconds after it.
+  error within a few ``1 / corner`` and the innovation returns to zero mean; nor is a change:
+  the filter has integral action on the pose error, so the innovations after a step sum to
+  zero (the CUSUM above sees the change, before it is absorbed).
 * gain (motion the forces do not explain). A gain error ``g`` on sensor ``i`` scales the
   sensor's reading change ``u_i = J_i (X - x0)``: the solved pose carries the extra motion
   ``J^-1 e_i g u_i``, which the disturbance state absorbs as the acceleration
@@ -45,9 +58,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from positioner_control.errors import ConfigError, EstimationError
+from positioner_control.estimation.model_filter import ModelFilter, ModelFilterDesign
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage
 
@@ -78,6 +91,8 @@ class CalibrationMonitorConfig:
     block_s
         Block of the gain test's means [s] (whitens the force noise; the second difference
         of the block means is the reading acceleration).
+    cusum_drift, cusum_threshold
+        ``k`` and ``h`` of the offset-change CUSUM, in innovation standard deviations [1].
     dt_s
         Sample period [s].
     """
@@ -88,6 +103,8 @@ class CalibrationMonitorConfig:
     gain_tolerance: float = 0.03
     min_excitation_m_s2: float = 5e-4
     block_s: float = 0.25
+    cusum_drift: float = 1.0
+    cusum_threshold: float = 15.0
     dt_s: float = 1e-3
 
     def __post_init__(self) -> None:
@@ -99,6 +116,8 @@ class CalibrationMonitorConfig:
             ('gain_threshold', 0.5, 100.0),
             ('gain_tolerance', 0.0, 0.5),
             ('min_excitation_m_s2', 0.0, 100.0),
+            ('cusum_drift', 0.1, 10.0),
+            ('cusum_threshold', 1.0, 1000.0),
         ):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and low <= value <= high):
@@ -134,6 +153,9 @@ class CalibrationReport:
         Name of the sensor warned about (the largest statistic of the warning kind), or None.
     kind
         ``'offset'`` or ``'gain'`` (:data:`CALIBRATION_KINDS`) with a suspect, else None.
+    offset_cusum, offset_step_m
+        The CUSUM now (larger side) [1] and the offset change it detected [m] (0 where none:
+        a detection stays until the monitor is reset).
     offset_z, bias_m
         Offset test statistic [1] and the window's mean sensor-space innovation [m].
     gain_t, gain_error
@@ -150,15 +172,18 @@ class CalibrationReport:
     gain_t: FloatArray
     gain_error: FloatArray
     excitation_m_s2: FloatArray
+    offset_cusum: FloatArray
+    offset_step_m: FloatArray
 
     @property
     def message(self) -> str:
         """One line: the suspect and its estimate, or what the window saw."""
-        if not self.ready:
-            return 'window not full'
         if self.suspect is None:
-            return 'no calibration error seen'
+            return 'no calibration error seen' if self.ready else 'window not full'
         i = int(self.suspect[1:]) - 1 if self.suspect[1:].isdigit() else 0
+        if self.offset_step_m[i] != 0.0 and self.kind == 'offset':
+            step_um = 1e6 * self.offset_step_m[i]
+            return f'{self.suspect}: offset changed by {step_um:+.2f} um (CUSUM)'
         if self.kind == 'gain':
             return (
                 f'{self.suspect}: gain error {self.gain_error[i]:+.3f} (t = {self.gain_t[i]:.1f})'
@@ -174,9 +199,9 @@ class CalibrationMonitor:
     ----------
     stage
         Stage description (sensor geometry, names, the platen's inertia, operating pose).
-    innovation_covariance
-        The innovations' covariance the filter's design expects (6, 6) [m^2, rad^2]
-        (``ModelFilterDesign.innovation_covariance``).
+    design
+        The model filter's design (``ModelPoseEstimator.design``): the innovations'
+        covariance it expects and its response to an offset step.
     config
         Window, threshold and the rest (:class:`CalibrationMonitorConfig`).
     """
@@ -184,11 +209,11 @@ class CalibrationMonitor:
     def __init__(
         self,
         stage: Stage,
-        innovation_covariance: npt.ArrayLike,
+        design: ModelFilterDesign,
         config: CalibrationMonitorConfig | None = None,
     ) -> None:
         self.config = cfg = config if config is not None else CalibrationMonitorConfig()
-        covariance = np.asarray(innovation_covariance, dtype=np.float64)
+        covariance = np.asarray(design.innovation_covariance, dtype=np.float64)
         if covariance.shape != (AXES, AXES) or not np.all(np.isfinite(covariance)):
             raise ConfigError(
                 f'calibration monitor: expected a finite 6x6 covariance, got {covariance}'
@@ -211,20 +236,83 @@ class CalibrationMonitor:
         self._parts = (self._sums[:AXES], self._sums[AXES : 2 * AXES], self._sums[2 * AXES :])
         self.dropped_blocks = 0
         """Blocks left out because a sample in them was not finite."""
+        normalise = self.jacobian / self.sensor_std[:, None]
+        self._normalise: FloatArray = np.vstack([normalise, -normalise])
+        self._step_response = _step_response_sums(design, self.jacobian, self.operating_pose)
+        # rows: [S+ | S-] and the samples of each excursion
+        self._cusum: FloatArray = np.zeros((2, 2 * AXES))
+        self._offset_step: FloatArray = np.zeros(AXES)
         self._report = self._empty()
         self.reset()
 
     def _empty(self) -> CalibrationReport:
         zeros = np.zeros(AXES)
-        return CalibrationReport(False, None, None, zeros, zeros, zeros, zeros, zeros)
+        return CalibrationReport(
+            False, None, None, zeros, zeros, zeros, zeros, zeros, zeros, zeros
+        )
 
     def reset(self) -> None:
-        """Forget the window (after a filter restart: its disturbance starts again at 0)."""
+        """Forget the window and any offset change detected (after a filter restart: its
+        disturbance starts again at 0)."""
         self._history[:] = 0.0
         self._sums[:] = 0.0
+        self._cusum[:] = 0.0
+        self._offset_step = np.zeros(AXES)
+        self._samples = 0
+        self._quiet_until = np.zeros(AXES, dtype=np.int64)
         self._count = 0
         self._filled = 0
         self._report = self._empty()
+
+    def _cusum_step(self, innovation: FloatArray) -> bool:
+        """One sample of the two-sided CUSUM; True when it detected an offset change."""
+        cfg = self.config
+        stat, count = self._cusum  # S+ then S- (12,), the samples of each excursion (12,)
+        stat += self._normalise @ innovation
+        stat -= cfg.cusum_drift
+        np.maximum(stat, 0.0, out=stat)
+        count += 1.0
+        count *= stat > 0.0
+        self._samples += 1
+        if stat.max() <= cfg.cusum_threshold:
+            return False
+        side = int(np.argmax(stat))
+        i, sign = side % AXES, 1.0 if side < AXES else -1.0
+        n = int(count[side])
+        if self._samples < self._quiet_until[i]:  # the response to the change just detected
+            stat[side] = count[side] = 0.0
+            return False
+        self._quiet_until[i] = self._samples + self._step_response.shape[1]
+        response = self._step_response[i, min(n, self._step_response.shape[1]) - 1]
+        step = np.array(self._offset_step)
+        total = stat[side] + cfg.cusum_drift * n
+        step[i] = sign * self.sensor_std[i] * total / max(response, 1e-12)
+        self._offset_step = step
+        stat[[i, i + AXES]] = 0.0
+        count[[i, i + AXES]] = 0.0
+        self._report = self._with_cusum(self._report)
+        return True
+
+    def _with_cusum(self, report: CalibrationReport) -> CalibrationReport:
+        """``report`` with the CUSUM's state and, when no gain is warned about, the latest
+        offset change detected as the suspect."""
+        cusum = np.maximum(self._cusum[0, :AXES], self._cusum[0, AXES:])
+        suspect, kind = report.suspect, report.kind
+        if kind != 'gain' and np.any(self._offset_step != 0.0):
+            suspect = self.names[int(np.argmax(np.abs(self._offset_step)))]
+            kind = 'offset'
+        return CalibrationReport(
+            report.ready,
+            suspect,
+            kind,
+            report.offset_z,
+            report.bias_m,
+            report.gain_t,
+            report.gain_error,
+            report.excitation_m_s2,
+            cusum,
+            self._offset_step,
+        )
 
     @property
     def report(self) -> CalibrationReport:
@@ -248,15 +336,16 @@ class CalibrationMonitor:
                     f'calibration monitor: expected six values, got {np.shape(value)}'
                 )
             part += value
+        detected = self._cusum_step(innovation) if np.isfinite(innovation).all() else False
         self._count += 1
         if self._count < self._block:
-            return False
+            return detected
         sums = self._sums
         if not np.all(np.isfinite(sums)):
             sums[:] = 0.0
             self._count = 0
             self.dropped_blocks += 1
-            return False
+            return detected
         history = self._history
         history[:-1] = history[1:]
         history[-1, :AXES] = sums[:AXES]
@@ -265,7 +354,7 @@ class CalibrationMonitor:
         self._count = 0
         self._filled = min(self._filled + 1, history.shape[0])
         if self._filled == history.shape[0]:
-            self._report = self._judge()
+            self._report = self._with_cusum(self._judge())
         return True
 
     def _judge(self) -> CalibrationReport:
@@ -297,8 +386,9 @@ class CalibrationMonitor:
         elif np.any(offset_flag):
             suspect = self.names[int(np.argmax(np.abs(offset_z)))]
             kind = 'offset'
+        zeros = np.zeros(AXES)
         return CalibrationReport(
-            True, suspect, kind, offset_z, bias_m, gain_t, gain_error, excitation
+            True, suspect, kind, offset_z, bias_m, gain_t, gain_error, excitation, zeros, zeros
         )
 
 
@@ -314,3 +404,22 @@ def _regression(force: FloatArray, accel: FloatArray) -> tuple[FloatArray, Float
     spread = np.sqrt(variance / safe)
     t = np.where(spread > 0.0, slope / np.where(spread > 0.0, spread, 1.0), 0.0)
     return slope, t, np.sqrt(power / blocks)
+
+
+def _step_response_sums(
+    design: ModelFilterDesign, jacobian: FloatArray, pose: FloatArray, samples: int = 200
+) -> FloatArray:
+    """Per sensor ``i`` the cumulative sums (6, samples) of its normalised innovation after a
+    unit offset step on it (``sum(r[:n])`` of the module docstring), from the numpy filter."""
+    sensor_std = np.sqrt(np.diag(jacobian @ design.innovation_covariance @ jacobian.T))
+    sums = np.empty((AXES, samples))
+    for i in range(AXES):
+        model = ModelFilter(design)
+        model.reset(pose)
+        step = np.linalg.solve(jacobian, np.eye(AXES)[i] * sensor_std[i])
+        response = np.empty(samples)
+        for k in range(samples):
+            model.predict(1)
+            response[k] = (jacobian[i] @ model.correct(pose + step)) / sensor_std[i]
+        sums[i] = np.cumsum(response)
+    return sums
