@@ -280,9 +280,9 @@ class ControllerNode(Node):
             dt_s = (state_ns - given_ns) * 1e-9
             setpoint = extrapolate_setpoint(setpoint, dt_s, self._extrapolation_max_s)
         added = None if self._excitation is None else self._excitation_row(msg)
-        out = self._controller.step(
-            msg.pose, msg.velocity, setpoint, msg.valid, self._applied, added
-        )
+        out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
+        if added is not None:
+            out = self._controller.with_added_currents(out, added)
         self._last_state = (msg.sample_index, bool(msg.valid))
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg

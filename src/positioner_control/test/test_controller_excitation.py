@@ -28,19 +28,20 @@ DURATION_S = 0.5
 RATE_HZ = 1000.0
 
 
+@pytest.mark.parametrize('kind', ['asmc', 'pid_aw', 'lqg'])
 @pytest.mark.parametrize('scale', [1.0, 30.0, -80.0])
 def test_the_excitation_added_before_the_limits_keeps_every_coil_within_them(
-    scale: float,
+    kind: str, scale: float
 ) -> None:
     stage = load_stage()
     limit = stage.coils.current_limit_a
-    controller = make_controller('asmc', stage, dt_s=1.0 / RATE_HZ)
+    controller = make_controller(kind, stage, dt_s=1.0 / RATE_HZ)
     hold = SetpointSample.at_rest(stage.operating_pose)
     pose = np.array(stage.operating_pose)
     rows = excitation_currents(ExcitationConfig(duration_s=DURATION_S, seed=3), RATE_HZ)
     for row in rows[:50]:
         plain = controller.step(pose, np.zeros(6), hold).currents.copy()
-        out = controller.step(pose, np.zeros(6), hold, added_currents=scale * row)
+        out = controller.with_added_currents(controller.step(pose, np.zeros(6), hold), scale * row)
         currents = np.asarray(out.currents)
         power_w = float(currents @ currents) * stage.coils.resistance_ohm
         assert np.abs(currents).max() <= limit + 1e-12

@@ -9,7 +9,7 @@ numpy oracle it is tested against is
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -274,7 +274,6 @@ class Controller:
         setpoint: SetpointSample,
         valid: bool = True,
         applied: bool = True,
-        added_currents: FloatArray | None = None,
     ) -> ControlOutput:
         """One control period: law, allocation (eq. 9), limiting and (ASMC) adaptation (eq. 24).
 
@@ -289,11 +288,6 @@ class Controller:
         The law follows ``setpoint`` as :attr:`shaper` shapes it (velocity, acceleration and
         travel limits; it starts at rest at the first valid pose whose commands are applied, and
         passes setpoints unchanged before).
-
-        ``added_currents`` (8,) [A], while the commands are applied: a known excitation
-        (:mod:`~.excitation`) added to the law's currents before the limits: their sum is
-        limited as the law's command alone (eq. 13, the common factor about the bias), and the
-        currents returned are the ones commanded. Adaptation sees the law's command only.
         """
         state = self._state
         state[0] = pose
@@ -325,13 +319,6 @@ class Controller:
                 self.stage.coils.current_limit_a,
                 self.stage.coils.total_power_limit_w,
             )
-        if added_currents is not None and applied:
-            currents = out[law.O_CURRENTS : law.O_VIRTUAL]
-            demand = currents - self._bias + np.asarray(added_currents, dtype=np.float64)
-            _, added_scale = law.limit_step(
-                self._bias, demand, self._scalars, currents, coil_saturated
-            )
-            scale = min(scale, added_scale)
         return _control_output(
             currents=out[law.O_CURRENTS : law.O_VIRTUAL],
             virtual_control=out[law.O_VIRTUAL : law.O_WRENCH],
@@ -345,6 +332,27 @@ class Controller:
             adaptation_frozen=not adapted,
             coil_power_w=power_w,
             setpoint_limited=limited,
+        )
+
+    def with_added_currents(self, out: ControlOutput, added_currents: FloatArray) -> ControlOutput:
+        """``out`` of :meth:`step` with known currents (8,) [A] added before the limits.
+
+        The calibration check's excitation (:mod:`~.excitation`): the law's currents plus
+        ``added_currents`` are limited as the law's command alone (eq. 13: the common factor
+        about the bias), so the currents returned are the ones commanded. ``virtual_control``,
+        ``wrench_command`` and the adaptation stay the law's.
+        """
+        currents = np.array(out.currents, dtype=np.float64)
+        demand = currents - self._bias + np.asarray(added_currents, dtype=np.float64)
+        coil_saturated = np.empty(currents.shape[0], dtype=np.bool_)
+        _, scale = law.limit_step(self._bias, demand, self._scalars, currents, coil_saturated)
+        return replace(
+            out,
+            currents=currents,
+            saturated=out.saturated or scale < 1.0,
+            coil_saturated=coil_saturated | out.coil_saturated,
+            saturation_scale=min(out.saturation_scale, scale),
+            coil_power_w=float(currents @ currents) * self._scalars[law.S_RESISTANCE],
         )
 
 
