@@ -17,9 +17,12 @@ corrected samples, in blocks of ``block_s`` (recomputed at each block's end):
   and nothing shows it afterwards). An offset ``b`` appearing on sensor ``i`` is an
   innovation of exactly ``b`` on that sensor alone, decaying as the filter's response ``r``
   (the design's innovations after a unit step, computed once); the estimate is ``sigma_i
-  (S + k n) / sum(r[:n])`` over the ``n`` samples of the excursion; the sensor's CUSUM then
-  ignores the rest of that response (200 samples, the filter's innovation after the change
-  turns negative before it settles). For white innovations
+  (S + k n) / sum(r[:n])`` over the ``n`` samples of the excursion. A crossing counts only
+  with the shape of a step: within the response's positive lobe (``n`` at most the samples
+  to the peak of ``sum(r[:n])``, 6-7 at 20 Hz; a longer excursion is a model error, e.g. at
+  take-off) and not within the 200 samples after a (re)start or after a change detected on
+  that sensor (the filter's innovation turns negative before it settles). For white
+  innovations
   the average run between false alarms of one side is about ``(exp(2 k h') - 2 k h' - 1) /
   (2 k^2)`` samples, ``h' = h + 1.166`` (Siegmund): 5e13 at ``k = 1``, ``h = 15``.
 * offset (innovation bias, window). ``e = J nu`` with ``nu`` the filter's innovation (solved minus
@@ -239,6 +242,8 @@ class CalibrationMonitor:
         normalise = self.jacobian / self.sensor_std[:, None]
         self._normalise: FloatArray = np.vstack([normalise, -normalise])
         self._step_response = _step_response_sums(design, self.jacobian, self.operating_pose)
+        self._lobe = np.argmax(self._step_response, axis=1) + 1
+        """Samples of the positive lobe of each sensor's step response (its sum's peak)."""
         # rows: [S+ | S-] and the samples of each excursion
         self._cusum: FloatArray = np.zeros((2, 2 * AXES))
         self._offset_step: FloatArray = np.zeros(AXES)
@@ -259,7 +264,7 @@ class CalibrationMonitor:
         self._cusum[:] = 0.0
         self._offset_step = np.zeros(AXES)
         self._samples = 0
-        self._quiet_until = np.zeros(AXES, dtype=np.int64)
+        self._quiet_until = np.full(AXES, self._step_response.shape[1], dtype=np.int64)
         self._count = 0
         self._filled = 0
         self._report = self._empty()
@@ -279,7 +284,10 @@ class CalibrationMonitor:
         side = int(np.argmax(stat))
         i, sign = side % AXES, 1.0 if side < AXES else -1.0
         n = int(count[side])
-        if self._samples < self._quiet_until[i]:  # the response to the change just detected
+        if self._samples < self._quiet_until[i] or n > self._lobe[i]:
+            # the response to a change just detected, the filter settling after a (re)start,
+            # or a slow excursion (longer than a step's positive lobe: a model error, not an
+            # offset change)
             stat[side] = count[side] = 0.0
             return False
         self._quiet_until[i] = self._samples + self._step_response.shape[1]
