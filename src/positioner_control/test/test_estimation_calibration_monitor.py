@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from typing import Any
 
 import numpy as np
 import pytest
@@ -232,9 +233,17 @@ def test_the_monitor_imports_without_rclpy() -> None:
     assert result.returncode == 0, result.stderr
 
 
-def _closed_loop(sensor: int | None, gain: float, seconds: float) -> list[tuple[float, object]]:
+def _closed_loop(
+    sensor: int | None,
+    gain: float,
+    seconds: float,
+    offset_m: float = 0.0,
+    offset_at_s: float = math.inf,
+) -> list[tuple[float, Any]]:
     """The batch closed loop of bench.calibration_monitor (lab plant, ASMC, model filter, y
-    sine, seed 1); every report after the first whole window."""
+    sine, seed 1), the simulator's gain error on ``sensor`` or ``offset_m`` added to its
+    readings from ``offset_at_s``; every report after the first whole window, or (with an
+    offset) every report that names a sensor."""
     from positioner_control.control import ControllerConfig, SetpointSample, make_controller
     from positioner_sim import SimConfig, Simulator
 
@@ -257,11 +266,16 @@ def _closed_loop(sensor: int | None, gain: float, seconds: float) -> list[tuple[
         pose[1] += 1e-3 * math.sin(omega * t)
         velocity[1] = 1e-3 * omega * math.cos(omega * t)
         accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
-        est = estimator.update(sample.distance, sample.status, t)
+        distance = sample.distance
+        if sensor is not None and t >= offset_at_s:
+            distance = distance + offset_m * np.eye(6)[sensor]
+        est = estimator.update(distance, sample.status, t)
         out = controller.step(est.pose, est.velocity, SetpointSample(pose, velocity, accel), True)
         estimator.apply(out.currents)
         if est.valid and est.accepted:
-            if monitor.update(est.innovation, est.disturbance, est.pose) and monitor.report.ready:
+            if monitor.update(est.innovation, est.disturbance, est.pose) and (
+                monitor.report.ready or monitor.report.suspect is not None
+            ):
                 reports.append((t, monitor.report))
         sample = sim.step(out.currents)
     return reports
@@ -283,3 +297,15 @@ def test_in_the_y_sine_a_healthy_run_is_quiet_and_an_s6_gain_error_is_named(
         else:
             assert (report.suspect, report.kind) == ('s6', 'gain'), report.message
             assert report.gain_error[5] == pytest.approx(gain, abs=0.015)
+
+
+@pytest.mark.parametrize('sensor', range(6))
+def test_in_the_y_sine_a_20_um_offset_appearing_on_a_sensor_is_named_at_once(
+    sensor: int,
+) -> None:
+    reports = _closed_loop(sensor, 0.0, 2.5, offset_m=20e-6, offset_at_s=2.0)
+    assert reports, 'no warning'
+    when, report = reports[0]
+    assert 2.0 <= when < 2.02
+    assert (report.suspect, report.kind) == (NAMES[sensor], 'offset'), report.message
+    assert report.offset_step_m[sensor] == pytest.approx(20e-6, rel=0.2)
