@@ -63,7 +63,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from positioner_control.errors import ConfigError, EstimationError
-from positioner_control.estimation.model_filter import ModelFilter, ModelFilterDesign
+from positioner_control.estimation.calibration_statistics import (
+    gain_regression,
+    step_response_sums,
+)
+from positioner_control.estimation.model_filter import ModelFilterDesign
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage
 
@@ -241,7 +245,7 @@ class CalibrationMonitor:
         """Blocks left out because a sample in them was not finite."""
         normalise = self.jacobian / self.sensor_std[:, None]
         self._normalise: FloatArray = np.vstack([normalise, -normalise])
-        self._step_response = _step_response_sums(design, self.jacobian, self.operating_pose)
+        self._step_response = step_response_sums(design, self.jacobian, self.operating_pose)
         self._lobe = np.argmax(self._step_response, axis=1) + 1
         """Samples of the positive lobe of each sensor's step response (its sum's peak)."""
         # rows: [S+ | S-] and the samples of each excursion
@@ -378,7 +382,7 @@ class CalibrationMonitor:
         reading = history[:, 2 * AXES :] @ jac.T
         block_period_s = self._block * cfg.dt_s
         accel = (reading[2:] - 2.0 * reading[1:-1] + reading[:-2]) / block_period_s**2
-        gain_error, gain_t, excitation = _regression(force, accel)
+        gain_error, gain_t, excitation = gain_regression(force, accel)
         excited = excitation >= cfg.min_excitation_m_s2
         gain_error = np.where(excited, gain_error, 0.0)
         gain_t = np.where(excited, gain_t, 0.0)
@@ -398,36 +402,3 @@ class CalibrationMonitor:
         return CalibrationReport(
             True, suspect, kind, offset_z, bias_m, gain_t, gain_error, excitation, zeros, zeros
         )
-
-
-def _regression(force: FloatArray, accel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Per column the slope of ``force`` on ``accel`` through zero, its t statistic and the
-    RMS of ``accel`` (blocks in rows)."""
-    blocks = accel.shape[0]
-    power = np.sum(accel**2, axis=0)
-    safe = np.where(power > 0.0, power, 1.0)
-    slope = np.sum(force * accel, axis=0) / safe
-    residual = force - slope * accel
-    variance = np.sum(residual**2, axis=0) / max(blocks - 1, 1)
-    spread = np.sqrt(variance / safe)
-    t = np.where(spread > 0.0, slope / np.where(spread > 0.0, spread, 1.0), 0.0)
-    return slope, t, np.sqrt(power / blocks)
-
-
-def _step_response_sums(
-    design: ModelFilterDesign, jacobian: FloatArray, pose: FloatArray, samples: int = 200
-) -> FloatArray:
-    """Per sensor ``i`` the cumulative sums (6, samples) of its normalised innovation after a
-    unit offset step on it (``sum(r[:n])`` of the module docstring), from the numpy filter."""
-    sensor_std = np.sqrt(np.diag(jacobian @ design.innovation_covariance @ jacobian.T))
-    sums = np.empty((AXES, samples))
-    for i in range(AXES):
-        model = ModelFilter(design)
-        model.reset(pose)
-        step = np.linalg.solve(jacobian, np.eye(AXES)[i] * sensor_std[i])
-        response = np.empty(samples)
-        for k in range(samples):
-            model.predict(1)
-            response[k] = (jacobian[i] @ model.correct(pose + step)) / sensor_std[i]
-        sums[i] = np.cumsum(response)
-    return sums
