@@ -138,3 +138,41 @@ class LoopStats:
             'loop_latency_p99_s': f'{self.latency_percentile_s(99, last):.6g}',
             'loop_latency_max_s': f'{self.latency_max_s:.6g}',
         }
+
+
+@dataclass
+class AnsweredWindow:
+    """Which of the last ``size`` samples were answered in time: the loop's overrun guard.
+
+    Each sample the loop answered (in time or not) is recorded, and so are the samples it
+    never saw (``missed``: sample indices the stage produced while the loop was busy, which
+    count as not answered).
+    """
+
+    size: int
+    _ring: npt.NDArray[np.bool_] = field(init=False, repr=False)
+    _count: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        if self.size < 1:
+            raise ConfigError(f'size: must be >= 1 sample, got {self.size}')
+        self._ring = np.zeros(self.size, dtype=np.bool_)
+
+    def record(self, answered: bool, missed: int = 0) -> None:
+        """One sample, ``answered`` in time or not, after ``missed`` samples never seen."""
+        for _ in range(min(max(missed, 0), self.size)):
+            self._ring[self._count % self.size] = False
+            self._count += 1
+        self._ring[self._count % self.size] = answered
+        self._count += 1
+
+    @property
+    def full(self) -> bool:
+        """At least ``size`` samples recorded."""
+        return self._count >= self.size
+
+    @property
+    def fraction(self) -> float:
+        """Answered in time over the last ``size`` samples (or over those recorded so far)."""
+        kept = min(self._count, self.size)
+        return float(np.count_nonzero(self._ring[:kept]) / kept) if kept else 1.0

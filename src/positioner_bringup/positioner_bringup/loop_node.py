@@ -59,7 +59,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from positioner_bringup.errors import BringupError
-from positioner_bringup.loop import DeadlineSchedule, LoopStats
+from positioner_bringup.loop import AnsweredWindow, DeadlineSchedule, LoopStats
 from positioner_bringup.parameters import LOOP_PARAMETERS
 from positioner_control.controller_node import ControllerNode
 from positioner_control.errors import ControlError
@@ -122,6 +122,10 @@ class LoopHost(Node):
         self._started = time.monotonic()
         self._core_lock = threading.Lock()
         self.skipped = 0
+        self._min_answered = float(self.get_parameter('min_answered_fraction').value)
+        window_s = float(self.get_parameter('overrun_window_s').value)
+        self._answered = AnsweredWindow(max(1, round(window_s / self.period_s)))
+        self._last_index: int | None = None
         self._wait_topics = [str(t) for t in self.get_parameter('wait_for_topics').value if t]
         self.recorder = RecorderReady(self, String) if self._wait_topics else None
 
@@ -327,15 +331,38 @@ class LoopHost(Node):
         read = time.monotonic()
         if driver is None:
             return
+        index = int(sensors.sample_index)
+        missed = 0 if self._last_index is None else index - self._last_index - 1
+        self._last_index = index
         if not self._core_lock.acquire(timeout=0.5 * self.period_s):
             self.skipped += 1  # a setpoint / parameter / service callback holds the cores
+            self._guard_overrun(driver, False, missed)
             return
         try:
-            self.answer(sensors, read, read)
-            driver.submit_command(self.command, int(sensors.sample_index), 0.0)
+            in_time = self.answer(sensors, read, read)
+            driver.submit_command(self.command, index, 0.0)
         finally:
             self._core_lock.release()
+        self._guard_overrun(driver, in_time, missed)
         self.tick(read - self._started)
+
+    def _guard_overrun(self, driver: Any, answered: bool, missed: int) -> None:
+        """Land an armed platen when the loop answers too few samples in time: a loop that
+        cannot keep up must land the platen, not let it drift (``min_answered_fraction``)."""
+        from positioner_driver.safety import DriverState
+
+        window = self._answered
+        window.record(answered, missed)
+        if not window.full or window.fraction >= self._min_answered:
+            return
+        if driver.state != DriverState.ARMED:
+            return
+        reason = (
+            f'loop overrun: {window.fraction * 100.0:.1f} % of the last {window.size} samples '
+            f'answered in time (min_answered_fraction {self._min_answered})'
+        )
+        self.get_logger().error(f'{reason}: landing')
+        driver.land(reason)
 
     # -- end -------------------------------------------------------------------------------
     def land(self) -> None:

@@ -129,6 +129,22 @@ LOOP_PARAMETERS: tuple[ParameterSpec, ...] = (
         0.01,
         3600.0,
     ),
+    ParameterSpec(
+        'min_answered_fraction',
+        0.5,
+        'driver stage: the loop lands an armed platen when fewer of the samples of the last '
+        'overrun_window_s were answered within their period (samples it skipped or never '
+        'saw count as not answered); 0 = never [1]',
+        0.0,
+        1.0,
+    ),
+    ParameterSpec(
+        'overrun_window_s',
+        1.0,
+        'driver stage: the window of min_answered_fraction [s] (of samples at rate_hz)',
+        0.01,
+        60.0,
+    ),
 )
 """The loop host's own parameters (node loop, read-only); its components' parameters are
 those of nodes sim or driver, pose_estimator and controller."""

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from positioner_bringup.errors import ConfigError
-from positioner_bringup.loop import DeadlineSchedule, LoopStats
+from positioner_bringup.loop import AnsweredWindow, DeadlineSchedule, LoopStats
 
 PERIOD_S = 1e-3
 
@@ -87,3 +87,26 @@ def test_no_samples_give_nan_percentiles_and_a_full_answered_fraction() -> None:
 def test_bad_timing_settings_raise_one_config_error(make: object, needle: str) -> None:
     with pytest.raises(ConfigError, match=needle):
         make()  # type: ignore[operator]
+
+
+def test_the_answered_window_counts_the_last_samples_and_missed_ones_as_not_answered() -> None:
+    window = AnsweredWindow(4)
+    window.record(True)
+    window.record(True)
+    assert not window.full
+    assert window.fraction == 1.0
+    window.record(True, missed=2)  # two samples the loop never saw, then one answered
+    assert window.full
+    assert window.fraction == pytest.approx(0.5)  # of the last 4 (T, F, F, T): 2
+    window.record(False)
+    assert window.fraction == pytest.approx(0.25)
+    for _ in range(4):
+        window.record(True)
+    assert window.fraction == 1.0
+
+
+def test_a_burst_of_missed_samples_longer_than_the_window_fills_it_with_misses() -> None:
+    window = AnsweredWindow(3)
+    window.record(False, missed=100)
+    assert window.full
+    assert window.fraction == 0.0

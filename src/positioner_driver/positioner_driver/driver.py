@@ -222,10 +222,10 @@ class Driver:
         with self._lock:
             self.safety.disarm()
 
-    def land(self) -> None:
-        """Controlled landing ramp."""
+    def land(self, reason: str = 'land requested') -> None:
+        """Controlled landing ramp, for ``reason`` (logged and on the status)."""
         with self._lock:
-            self.safety.land('land requested')
+            self.safety.land(reason)
 
     @property
     def state(self) -> DriverState:
