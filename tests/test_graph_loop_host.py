@@ -211,3 +211,24 @@ def test_the_host_applies_the_scheduling_its_components_ask_for(
     while not any(line in host.log_text() for line in lines) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert any(line in host.log_text() for line in lines), host.log_tail(20)
+
+
+def test_a_driver_stage_loop_that_cannot_keep_up_lands_the_platen_with_the_reason(
+    start_node: Callable[..., NodeProcess], tmp_path: Path
+) -> None:
+    # 5 kHz: a 0.2 ms period, shorter than the loop's read -> write on any machine here
+    extra = {
+        'driver': {'autostart': True, 'rate_hz': 5000.0},
+        'loop': {'min_answered_fraction': 0.5, 'overrun_window_s': 0.5},
+    }
+    host = _start_host(start_node, tmp_path, 'driver', extra)
+    deadline = time.monotonic() + 60.0
+    while 'loop overrun' not in host.log_text() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)  # the landing ramp
+    os.kill(host.pid, signal.SIGINT)
+    code = host.wait(timeout_s=30.0)
+    text = host.log_text()
+    assert code == 0, text[-2000:]
+    assert 'samples answered in time (min_answered_fraction 0.5): landing' in text, text[-3000:]
+    assert 'LANDING' in text and 'loop overrun' in text, text[-3000:]
