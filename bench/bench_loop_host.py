@@ -398,13 +398,16 @@ def _rows(label: str, r: dict[str, Any]) -> list[dict[str, Any]]:
         },
     ]
     if 'hold_xy_um' in r:
+        hold_note = 'max abs(xy - setpoint) of sim/true_state, second half of the run'
+        if r.get('landed'):
+            hold_note += ' (the driver landed the platen: its landed pose, not a hold)'
         rows.append(
             {
                 'name': f'{label}: hold xy error (true)',
                 'value': r['hold_xy_um'],
                 'unit': 'um',
                 'target': '<= 2',
-                'note': 'max abs(xy - setpoint) of sim/true_state, second half of the run',
+                'note': hold_note,
             }
         )
     return rows
