@@ -5,7 +5,7 @@
 std_msgs/Header header
 # sample_index of the SensorReadings sample this step answers [1].
 uint64 sample_index
-# Active control law: 'asmc' | 'pid' | 'smc'.
+# Active control law: 'asmc' | 'smc' | 'pid' | 'pid_aw' | 'lqg'.
 string controller
 # Tracking error pose - setpoint ([m] x3, [rad] x3).
 float64[6] tracking_error
