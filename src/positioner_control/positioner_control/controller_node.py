@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,7 +30,6 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_srvs.srv import SetBool, Trigger
 
 from positioner_control.control import (
     ControllerConfig,
@@ -45,8 +43,8 @@ from positioner_control.control import (
     make_controller,
 )
 from positioner_control.control.coil_failover import CoilExclusion
-from positioner_control.control.excitation import ExcitationConfig, excitation_currents
 from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
+from positioner_control.controller_services_node import ControllerServices
 from positioner_control.errors import ControlError
 from positioner_control.graph_watch_node import GraphWatch
 from positioner_control.parameters import (
@@ -66,7 +64,6 @@ from positioner_description.topics import (
     STATE,
 )
 from positioner_msgs.msg import CoilCurrents, ControllerStatus, DriverStatus, PlatenState, Setpoint
-from positioner_msgs.srv import LoadAdaptation, SaveAdaptation
 from positioner_runtime.affinity import AFFINITY_PARAMETER, cpus_from_value
 from positioner_runtime.build_node import START_FAILED_STATUS, build_node
 from positioner_runtime.parameter_node import declare_parameters
@@ -93,8 +90,9 @@ DRIVER_STATE_NAMES = {
 """DriverStatus.state values by name (for the log)."""
 
 
-class ControllerNode(Node):
-    """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``)."""
+class ControllerNode(ControllerServices, Node):
+    """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``); its
+    services are :class:`~positioner_control.controller_services_node.ControllerServices`'."""
 
     def __init__(self, *, hosted: bool = False, **kwargs: Any) -> None:
         """``hosted``: no state subscription; the loop host calls :meth:`on_state`."""
@@ -196,13 +194,6 @@ class ControllerNode(Node):
         return (
             tuple(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
         )
-
-    def _create_services(self) -> None:
-        self.create_service(Trigger, '~/reset_adaptation', self._on_reset)
-        self.create_service(SetBool, '~/freeze_adaptation', self._on_freeze)
-        self.create_service(SaveAdaptation, '~/save_adaptation', self._on_save)
-        self.create_service(LoadAdaptation, '~/load_adaptation', self._on_load)
-        self.create_service(Trigger, '~/start_excitation', self._on_start_excitation)
 
     @property
     def controller_kind(self) -> str:
@@ -389,97 +380,6 @@ class ControllerNode(Node):
             self._setpoint_clamped or out.setpoint_limited or self._setpoint_rejected
         )
         self._status_pub.publish(status)
-
-    def _on_start_excitation(
-        self, _: Trigger.Request, response: Trigger.Response
-    ) -> Trigger.Response:
-        """Start the calibration check's excitation from the next state on (docs/calibration.md).
-
-        Refused with the reason unless the platen hovers under control: a valid state, the
-        commands applied (the driver ARMED), no excitation running. The message names the
-        first and the number of samples, by ``sample_index``.
-        """
-        reason = ''
-        if self._excitation is not None:
-            reason = 'an excitation is running'
-        elif not self._applied:
-            reason = 'the commands are not applied (driver not ARMED): the platen is not hovering'
-        elif self._last_state is None or not self._last_state[1]:
-            reason = 'no valid state: the platen is not under control'
-        if reason:
-            response.success, response.message = False, f'excitation refused: {reason}'
-            self.get_logger().warning(response.message)
-            return response
-        assert self._last_state is not None
-        config = ExcitationConfig(
-            duration_s=float(self._param('excitation_duration_s')),
-            seed=int(self._param('excitation_seed')),
-        )
-        rows = excitation_currents(config, 1.0 / self._dt_s)
-        self._excitation, self._excitation_from = rows, self._last_state[0] + 1
-        response.success = True
-        response.message = (
-            f'excitation started: {len(rows)} samples from sample_index {self._excitation_from}'
-        )
-        self.get_logger().info(response.message)
-        return response
-
-    def _excitation_row(self, msg: PlatenState) -> np.ndarray | None:
-        """The excitation's currents for this state; ends it after its last row, or early when
-        the platen is no longer under control."""
-        assert self._excitation is not None
-        k = msg.sample_index - self._excitation_from
-        if k < 0:
-            return None
-        if k < len(self._excitation) and self._applied and msg.valid:
-            row: np.ndarray = self._excitation[k]
-            return row
-        if k >= len(self._excitation):
-            self.get_logger().info(f'excitation done at sample_index {msg.sample_index}')
-        else:
-            self.get_logger().error(
-                f'excitation stopped at sample_index {msg.sample_index}: the platen is no '
-                'longer under control (commands not applied or state invalid)'
-            )
-        self._excitation = None
-        return None
-
-    def _on_reset(self, _: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._controller.reset()
-        response.success, response.message = True, 'adaptive estimates reset to nominal'
-        self.get_logger().info(response.message)
-        return response
-
-    def _on_freeze(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        self._controller.freeze(bool(request.data))
-        response.success = True
-        response.message = 'adaptation frozen' if request.data else 'adaptation released'
-        return response
-
-    def _file(self, path: str) -> Path:
-        return Path(path or str(self.get_parameter('adaptation_path').value))
-
-    def _on_save(
-        self, request: SaveAdaptation.Request, response: SaveAdaptation.Response
-    ) -> SaveAdaptation.Response:
-        path = self._file(request.path)
-        try:
-            self._controller.save(path)
-            response.success, response.message = True, f'saved to {path}'
-        except (OSError, ControlError) as error:
-            response.success, response.message = False, f'cannot save to {path}: {error}'
-        return response
-
-    def _on_load(
-        self, request: LoadAdaptation.Request, response: LoadAdaptation.Response
-    ) -> LoadAdaptation.Response:
-        path = self._file(request.path)
-        try:
-            self._controller.load(path)
-            response.success, response.message = True, f'loaded from {path}'
-        except ControlError as error:
-            response.success, response.message = False, str(error)
-        return response
 
 
 def main(argv: list[str] | None = None) -> int:
