@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ import numpy.typing as npt
 from positioner_control.control import SetpointSample, make_controller
 from positioner_control.control.coil_failover import CoilFailover
 from positioner_control.estimation import PoseEstimator
+from positioner_control.trajectory import steady_sine
 from positioner_description import COIL_NAMES, Stage, load_stage
 from positioner_driver.coil_monitor import CoilMonitor
 from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
@@ -35,15 +37,6 @@ RUN_S = 8.0
 SETTLED_S = 1.0
 SEED = 1
 MODES = ('healthy', 'without', 'with')
-
-
-def _y_sine(stage: Stage, t: float) -> SetpointSample:
-    omega = 2.0 * math.pi * 0.25
-    pose, velocity, accel = np.array(stage.operating_pose), np.zeros(6), np.zeros(6)
-    pose[1] += 1e-3 * math.sin(omega * t)
-    velocity[1] = 1e-3 * omega * math.cos(omega * t)
-    accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
-    return SetpointSample(pose, velocity, accel)
 
 
 def closed_loop(
@@ -68,14 +61,18 @@ def closed_loop(
     steps = int(round(RUN_S * 1000))
     errors = np.empty((steps, 6))
     sample = sim.sample()
+    wave = partial(steady_sine, stage.operating_pose, 1, 1e-3, 0.25)  # y sine
     for k in range(steps):
         state = est.update(sample.distance, sample.status, sample.time_s)
         out = controller.step(
-            state.pose, state.velocity, _y_sine(stage, sample.time_s), state.valid
+            state.pose,
+            state.velocity,
+            wave(sample.time_s),
+            state.valid,
         )
         commanded = out.currents.copy()
         sample = sim.step(commanded)
-        errors[k] = sim.true_pose - _y_sine(stage, sample.time_s).pose
+        errors[k] = sim.true_pose - wave(sample.time_s).pose
         if reallocate:
             failover.update(commanded, sim.applied_currents, sample.time_s)
     detected = failover.detections[0][1] - FAULT_S if failover.detections else math.nan

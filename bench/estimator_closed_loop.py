@@ -24,12 +24,14 @@ import argparse
 import math
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from positioner_control.control import ControllerConfig, SetpointSample, make_controller
 from positioner_control.estimation import EstimatorConfig, make_estimator
+from positioner_control.trajectory import steady_sine
 from positioner_description import Stage, load_stage
 
 SETTLE_S = 1.0
@@ -97,15 +99,6 @@ SEEDS = (0, 1, 2)
 """The simulator seeds of every case (the table's figures: seed 1; the rows: the range)."""
 
 
-def _sine_setpoint(stage: Stage, time_s: float) -> SetpointSample:
-    omega = 2.0 * math.pi * SINE_HZ
-    pose, velocity, accel = np.array(stage.operating_pose), np.zeros(6), np.zeros(6)
-    pose[1] += SINE_AMPLITUDE_M * math.sin(omega * time_s)
-    velocity[1] = SINE_AMPLITUDE_M * omega * math.cos(omega * time_s)
-    accel[1] = -SINE_AMPLITUDE_M * omega**2 * math.sin(omega * time_s)
-    return SetpointSample(pose, velocity, accel)
-
-
 def loop(
     stage: Stage,
     case: Case,
@@ -133,8 +126,9 @@ def loop(
     truth, raw, cpu = np.empty((steps, 6)), np.empty((steps, 6)), np.empty(steps)
     sample = sim.sample()
     clock = time.thread_time
+    wave = partial(steady_sine, stage.operating_pose, 1, SINE_AMPLITUDE_M, SINE_HZ)  # y sine
     for k in range(steps):
-        setpoint = _sine_setpoint(stage, sample.time_s) if sine else rest
+        setpoint = wave(sample.time_s) if sine else rest
         start = clock()
         est = estimator.update(sample.distance, sample.status, sample.time_s)
         out = controller.step(est.pose, est.velocity, setpoint, est.valid)
@@ -142,7 +136,7 @@ def loop(
         cpu[k] = clock() - start
         raw[k] = est.measured_pose - setpoint.pose
         sample = sim.step(out.currents)
-        truth[k] = sim.true_pose - (_sine_setpoint(stage, sample.time_s) if sine else rest).pose
+        truth[k] = sim.true_pose - (wave(sample.time_s) if sine else rest).pose
     return {'truth': truth, 'raw': raw, 'cpu_s': cpu}
 
 

@@ -349,12 +349,12 @@ class LoopHost(Node):
     def _guard_overrun(self, driver: Any, answered: bool, missed: int) -> None:
         """Land an armed platen when the loop answers too few samples in time: a loop that
         cannot keep up must land the platen, not let it drift (``min_answered_fraction``)."""
-        from positioner_driver.safety import DriverState
-
         window = self._answered
         window.record(answered, missed)
         if not window.full or window.fraction >= self._min_answered:
             return
+        from positioner_driver.safety import DriverState  # only once the loop falls behind
+
         if driver.state != DriverState.ARMED:
             return
         reason = (

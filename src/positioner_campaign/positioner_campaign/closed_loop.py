@@ -27,7 +27,7 @@ from positioner_control.estimation import (
     PoseEstimator,
     make_estimator,
 )
-from positioner_control.trajectory import AXES, build_profile
+from positioner_control.trajectory import AXES, build_profile, steady_sine
 from positioner_description import Stage, load_stage
 from positioner_sim import (
     SCHEDULE_PARAMETERS,
@@ -197,16 +197,9 @@ def setpoints(run: RunSpec, plant: Stage) -> list[SetpointSample]:
             fade_s=fade,
         )
         return [wave.sample(float(t)) for t in times]
-    omega = 2.0 * math.pi * frequency
     amplitude = run.experiment.option('amplitude_m')
-    result = []
-    for t in times:
-        pose, velocity, accel = np.array(plant.operating_pose), np.zeros(6), np.zeros(6)
-        pose[1] += amplitude * math.sin(omega * t)
-        velocity[1] = amplitude * omega * math.cos(omega * t)
-        accel[1] = -amplitude * omega**2 * math.sin(omega * t)
-        result.append(SetpointSample(pose, velocity, accel))
-    return result
+    center = plant.operating_pose
+    return [steady_sine(center, 1, amplitude, frequency, float(t)) for t in times]
 
 
 def closed_loop(run: RunSpec) -> dict[str, float]:

@@ -9,7 +9,7 @@ compared with the healthy run of the same seed (the same sensor and plant noise)
 from __future__ import annotations
 
 import copy
-import math
+from functools import partial
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +21,7 @@ from positioner_control.control.coil_failover import CoilExclusion, CoilFailover
 from positioner_control.errors import CoilFailureError
 from positioner_control.estimation import PoseEstimator
 from positioner_control.reference import ControllerOracle
+from positioner_control.trajectory import steady_sine
 from positioner_description import COIL_NAMES, Stage, load_stage
 from positioner_driver.coil_monitor import CoilMonitor
 from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
@@ -41,15 +42,6 @@ def stage() -> Stage:
 @pytest.fixture(scope='module')
 def estimator(stage: Stage) -> PoseEstimator:
     return PoseEstimator(stage)
-
-
-def _y_sine(stage: Stage, t: float) -> SetpointSample:
-    omega = 2.0 * math.pi * 0.25
-    pose, velocity, accel = np.array(stage.operating_pose), np.zeros(6), np.zeros(6)
-    pose[1] += 1e-3 * math.sin(omega * t)
-    velocity[1] = 1e-3 * omega * math.cos(omega * t)
-    accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
-    return SetpointSample(pose, velocity, accel)
 
 
 def _run(
@@ -75,14 +67,18 @@ def _run(
     steps = int(round(seconds * 1000))
     errors = np.full((steps, 6), np.nan)
     sample = sim.sample()
+    wave = partial(steady_sine, stage.operating_pose, 1, 1e-3, 0.25)  # y sine
     for k in range(steps):
         state = est.update(sample.distance, sample.status, sample.time_s)
         out = failover.controller.step(
-            state.pose, state.velocity, _y_sine(stage, sample.time_s), state.valid
+            state.pose,
+            state.velocity,
+            wave(sample.time_s),
+            state.valid,
         )
         commanded = out.currents.copy()
         sample = sim.step(commanded)
-        errors[k] = sim.true_pose - _y_sine(stage, sample.time_s).pose
+        errors[k] = sim.true_pose - wave(sample.time_s).pose
         failover.update(commanded, sim.applied_currents, sample.time_s)
         if failover.land_reason:
             break

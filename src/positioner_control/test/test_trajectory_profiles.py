@@ -199,3 +199,18 @@ def test_setpoint_samples_are_read_only_copies() -> None:
     assert sample.pose[0] == 1.0
     with pytest.raises(ValueError, match='read-only'):
         sample.pose[0] = 2.0
+
+
+@pytest.mark.parametrize('t_s', [0.0, 0.3, 1.7])
+def test_the_steady_sine_is_the_analytic_wave_and_its_rates_on_one_axis(t_s: float) -> None:
+    from positioner_control.trajectory import steady_sine
+
+    center = np.array([1e-4, 2e-4, 2e-3, 0.0, 0.0, 0.0])
+    out = steady_sine(center, 1, 1e-3, 0.25, t_s)
+    omega = 2.0 * np.pi * 0.25
+    expected = center.copy()
+    expected[1] += 1e-3 * np.sin(omega * t_s)
+    np.testing.assert_allclose(out.pose, expected, rtol=0, atol=1e-15)
+    assert out.velocity[1] == pytest.approx(1e-3 * omega * np.cos(omega * t_s), abs=1e-15)
+    assert out.acceleration[1] == pytest.approx(-1e-3 * omega**2 * np.sin(omega * t_s), abs=1e-15)
+    assert not np.any(np.delete(out.velocity, 1)) and not np.any(np.delete(out.acceleration, 1))

@@ -18,6 +18,7 @@ from positioner_control.trajectory.profiles import (
     Quintic,
     SpiralGrowth,
     chain,
+    steady_sine,
 )
 from positioner_control.trajectory.registry import (
     build_profile,
@@ -60,6 +61,7 @@ __all__ = [
     'profile_parameters',
     'read_waypoints',
     'stage_rest_pose',
+    'steady_sine',
     'validate_trajectory',
     'waypoint_trajectory',
 ]

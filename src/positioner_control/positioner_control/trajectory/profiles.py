@@ -296,3 +296,20 @@ def rest_pose(operating_pose: npt.ArrayLike, rest_height_m: float) -> FloatArray
     pose = np.array(operating_pose, dtype=np.float64)
     pose[2] = rest_height_m
     return pose
+
+
+def steady_sine(
+    center: npt.ArrayLike, axis: int, amplitude_m: float, frequency_hz: float, t_s: float
+) -> SetpointSample:
+    """``center + A sin(2 pi f t)`` on one axis, with its rates, at time ``t_s`` [s].
+
+    The steady wave without :class:`Harmonic`'s fades: it starts at full speed, so it is for
+    batch closed loops that start on it (a run begins in motion), not for a profile sent to a
+    stage at rest.
+    """
+    omega = 2.0 * math.pi * frequency_hz
+    pose, velocity, acceleration = np.array(center, dtype=np.float64), np.zeros(6), np.zeros(6)
+    pose[axis] += amplitude_m * math.sin(omega * t_s)
+    velocity[axis] = amplitude_m * omega * math.cos(omega * t_s)
+    acceleration[axis] = -amplitude_m * omega**2 * math.sin(omega * t_s)
+    return SetpointSample(pose, velocity, acceleration)
