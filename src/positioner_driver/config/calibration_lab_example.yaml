@@ -8,6 +8,8 @@
 #            d = offset_m + gain_m_per_v * v (or a polynomial d = c0 + c1 v + c2 v^2 ...).
 #   coils:   command known voltages with the platen removed, measure the coil current with a
 #            calibrated shunt / clamp meter, fit v = offset_v + gain_v_per_a * i.
+#   current monitors (optional): in the same runs, record each amplifier's current-monitor
+#            voltage against the measured current, fit i = offset_a + scale_a_per_v * v.
 schema_version: 1
 # Channels written without a '/' get this device prefix (NI MAX device name).
 device: Dev1
@@ -40,3 +42,19 @@ coils:
     - {name: z2, channel: Dev2/ao1, gain_v_per_a: 10.0, offset_v: 0.0}
     - {name: z3, channel: Dev2/ao2, gain_v_per_a: 10.0, offset_v: 0.0}
     - {name: z4, channel: Dev2/ao3, gain_v_per_a: 10.0, offset_v: 0.0}
+# Optional: the amplifiers' current-monitor outputs, read in the sensors' AI task (same sample,
+# same terminal configuration), so the driver reads the coil currents back and flags an open
+# coil (docs/driver.md, safety rule 11). All eight coils or none (delete the section: no
+# read-back); no channel may be a sensor's. x1 x2 y1 y2 z1 z2 z3 z4.
+current_monitors:
+  # AI range of these channels [V] (default: the sensors' range).
+  voltage_range_v: [-10.0, 10.0]
+  channels:
+    - {name: x1, channel: ai8, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: x2, channel: ai9, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: y1, channel: ai10, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: y2, channel: ai11, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: z1, channel: ai12, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: z2, channel: ai13, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: z3, channel: ai14, scale_a_per_v: 0.1, offset_a: 0.0}
+    - {name: z4, channel: ai15, scale_a_per_v: 0.1, offset_a: 0.0}

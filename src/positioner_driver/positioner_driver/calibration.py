@@ -20,7 +20,10 @@ function, plus the analogue input / output voltage ranges::
 
 Sensor model: ``d = offset_m + gain_m_per_v * v`` or, with ``polynomial_m`` given,
 ``d = sum_k c_k v^k`` (must be strictly monotonic over the AI range, so it is invertible).
-Amplifier model (transconductance): ``v = offset_v + gain_v_per_a * i``.
+Amplifier model (transconductance): ``v = offset_v + gain_v_per_a * i``. An optional
+``current_monitors`` section maps the amplifiers' current-monitor outputs to AI channels, all
+eight coils or none (:mod:`positioner_driver.amplifier_channels`); none of its channels may be
+a sensor's or another monitor's.
 """
 
 from __future__ import annotations
@@ -36,6 +39,10 @@ import yaml
 
 from positioner_description import COIL_NAMES, Stage
 from positioner_description.errors import config_message, yaml_reason
+from positioner_driver.amplifier_channels import CurrentMonitors, current_monitors_from_dict
+from positioner_driver.calibration_values import finite as _finite
+from positioner_driver.calibration_values import nonzero as _nonzero
+from positioner_driver.calibration_values import voltage_range as _voltage_range
 from positioner_driver.errors import CalibrationError
 
 FloatArray = npt.NDArray[np.float64]
@@ -44,34 +51,6 @@ COIL_COUNT = len(COIL_NAMES)
 TERMINAL_CONFIGS = ('differential', 'rse', 'nrse', 'pseudo_differential', 'default')
 _MONOTONIC_CHECK_POINTS = 201
 _INVERSE_ITERATIONS = 60
-
-
-def _finite(value: Any, where: str) -> float:
-    if isinstance(value, bool):
-        raise CalibrationError(f'{where}: expected a number, got {value!r}')
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as error:
-        raise CalibrationError(f'{where}: expected a number, got {value!r}') from error
-    if not math.isfinite(number):
-        raise CalibrationError(f'{where}: must be finite, got {value!r}')
-    return number
-
-
-def _nonzero(value: Any, where: str) -> float:
-    number = _finite(value, where)
-    if number == 0.0:
-        raise CalibrationError(f'{where}: must be nonzero')
-    return number
-
-
-def _voltage_range(value: Any, where: str) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise CalibrationError(f'{where}: expected [min_v, max_v], got {value!r}')
-    low, high = _finite(value[0], f'{where}[0]'), _finite(value[1], f'{where}[1]')
-    if not low < high:
-        raise CalibrationError(f'{where}: min must be below max, got {value!r}')
-    return low, high
 
 
 @dataclass(frozen=True)
@@ -141,6 +120,8 @@ class Calibration:
     device: str = ''
     terminal_config: str = 'differential'
     source: str = ''
+    current_monitors: CurrentMonitors | None = None
+    """The amplifiers' current-monitor inputs (None: the coil currents are not read back)."""
 
     def __post_init__(self) -> None:
         if len(self.sensors) != SENSOR_COUNT:
@@ -160,6 +141,7 @@ class Calibration:
             physical = [self.physical_channel(c.channel) for c in channels]
             if len(set(physical)) != len(physical):
                 raise CalibrationError(f'{kind} channels must be distinct, got {physical}')
+        self._check_monitor_channels()
         grid = np.linspace(*self.sensor_voltage_range_v, _MONOTONIC_CHECK_POINTS)
         for sensor in self.sensors:
             slope = sensor.slope(grid)
@@ -168,6 +150,29 @@ class Calibration:
                     f'sensor {sensor.name}: transfer function must be '
                     'strictly monotonic over sensors.voltage_range_v'
                 )
+
+    def _check_monitor_channels(self) -> None:
+        if self.current_monitors is None:
+            return
+        taken = {self.physical_channel(s.channel): f'sensor {s.name}' for s in self.sensors}
+        for k, monitor in enumerate(self.current_monitors.channels):
+            physical = self.physical_channel(monitor.channel)
+            if physical in taken:
+                raise CalibrationError(
+                    f'current_monitors.channels[{k}].channel: {physical} is already the '
+                    f'channel of {taken[physical]}'
+                )
+            taken[physical] = f'current monitor {monitor.name}'
+
+    @property
+    def monitor_physical_channels(self) -> tuple[str, ...]:
+        """Physical AI channels of the current monitors x1..z4 (empty without them)."""
+        monitors = self.current_monitors
+        return (
+            ()
+            if monitors is None
+            else tuple(self.physical_channel(c.channel) for c in monitors.channels)
+        )
 
     def physical_channel(self, channel: str) -> str:
         """Full DAQ channel name: ``channel`` as is if it names a device, else ``device/ch``."""
@@ -351,6 +356,10 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
         )
     sensors = _section(raw, 'sensors', source)
     coils = _section(raw, 'coils', source)
+    sensor_range_v = _voltage_range(
+        sensors.get('voltage_range_v', [-10.0, 10.0]), f'{source}: sensors.voltage_range_v'
+    )
+    monitors = current_monitors_from_dict(raw, sensor_range_v, source)
     try:
         return Calibration(
             sensors=tuple(
@@ -361,15 +370,14 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
                 _build_coil(e, f'{source}: coils.channels[{k}]')
                 for k, e in enumerate(_channels(coils, f'{source}: coils'))
             ),
-            sensor_voltage_range_v=_voltage_range(
-                sensors.get('voltage_range_v', [-10.0, 10.0]), f'{source}: sensors.voltage_range_v'
-            ),
+            sensor_voltage_range_v=sensor_range_v,
             coil_voltage_range_v=_voltage_range(
                 coils.get('voltage_range_v', [-10.0, 10.0]), f'{source}: coils.voltage_range_v'
             ),
             device=str(raw.get('device', '')),
             terminal_config=str(sensors.get('terminal_config', 'differential')),
             source=source,
+            current_monitors=monitors,
         )
     except CalibrationError as error:
         if str(error).startswith(source):

@@ -74,7 +74,7 @@ def calibration_to_dict(calibration: Calibration) -> dict[str, Any]:
             entry['offset_m'] = float(channel.offset_m)
         return entry
 
-    return {
+    content: dict[str, Any] = {
         'schema_version': 1,
         'device': calibration.device,
         'sensors': {
@@ -95,6 +95,9 @@ def calibration_to_dict(calibration: Calibration) -> dict[str, Any]:
             ],
         },
     }
+    if calibration.current_monitors is not None:
+        content['current_monitors'] = calibration.current_monitors.to_dict()
+    return content
 
 
 def write_calibration(

@@ -44,6 +44,16 @@ class DaqCapabilities:
     current_readback: bool = False
     """True if the backend reads the coil currents back (``read_currents()``, eight currents of
     the period that just ended [A]); the driver then runs its open-coil test on them."""
+    readback_lag_samples: int = 0
+    """Whole periods by which the read-back trails the last command written: 0 where the
+    current of the period that just ended is the last command's (the command is output when
+    written), 1 where a written command is output on the next sample clock, the edge the
+    read-back is sampled on (hardware-timed single point) [1]."""
+
+    def __post_init__(self) -> None:
+        lag = self.readback_lag_samples
+        if isinstance(lag, bool) or not isinstance(lag, int) or not 0 <= lag <= 10:
+            raise ConfigError(f'readback_lag_samples must be an int in 0..10, got {lag!r}')
 
 
 @dataclass(frozen=True)
@@ -112,6 +122,18 @@ class DaqBackend(Protocol):
 
     def zero_volts(self) -> FloatArray:
         """The eight voltages that command zero coil current [V] (calibration offsets)."""
+        ...
+
+
+@runtime_checkable
+class CurrentReadback(Protocol):
+    """A backend that reads the coil currents back (``DaqCapabilities.current_readback``)."""
+
+    def read_currents(self) -> FloatArray:
+        """The eight coil currents [A] of the tick's sample, coil order x1..z4: the current of
+        the period that just ended, driven by the command written ``readback_lag_samples``
+        cycles before the last one (0: the last command itself). Called after
+        :meth:`DaqBackend.read_sensors`, it reads nothing more from the device."""
         ...
 
 

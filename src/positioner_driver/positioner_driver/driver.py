@@ -9,7 +9,8 @@
     backend.write_coils(amps -> volts)       # eight AO voltages
 
 Where the backend reads the coil currents back (``DaqCapabilities.current_readback``) each
-cycle compares them with the currents written the cycle before
+cycle compares them with the currents written the cycle before (``readback_lag_samples``
+cycles earlier where the backend's read-back trails its output)
 (:class:`~positioner_driver.coil_monitor.CoilMonitor`): a coil that stops carrying its
 current is reported in :attr:`Driver.coil_failed`. From the next cycle on every command is
 carried over to the other coils before it is written (the least-norm currents of the same
@@ -28,6 +29,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +44,13 @@ from positioner_description import (
 )
 from positioner_driver.calibration import Calibration
 from positioner_driver.coil_monitor import CoilMonitor, CoilMonitorConfig
-from positioner_driver.daq import DaqBackend, DaqCapabilities, FloatArray, SampleTick
+from positioner_driver.daq import (
+    CurrentReadback,
+    DaqBackend,
+    DaqCapabilities,
+    FloatArray,
+    SampleTick,
+)
 from positioner_driver.errors import ConfigError, DaqError
 from positioner_driver.safety import DriverState, SafetyConfig, SafetySupervisor
 
@@ -160,13 +168,26 @@ class Driver:
         self.coil_reason = ''
         """Which coils failed and when, and the landing reason if an axis was lost."""
         self._coil_wrench = coil_wrench_matrix(stage)
-        self._written = np.zeros(len(COIL_NAMES))
+        self._written: deque[FloatArray] = deque([np.zeros(len(COIL_NAMES))], maxlen=1)
+        """The last ``1 + readback_lag_samples`` commands written, oldest first."""
         self._carry_over: FloatArray | None = None
+        self._readback: CurrentReadback | None = None
 
     # -- life cycle --------------------------------------------------------------------------
     def open(self) -> DaqCapabilities:
         """Open the backend and drive zero current."""
         self.capabilities = self.backend.open()
+        lag = self.capabilities.readback_lag_samples
+        self._written = deque([np.zeros(len(COIL_NAMES))] * (lag + 1), maxlen=lag + 1)
+        self._readback = None
+        if self.capabilities.current_readback:
+            if not isinstance(self.backend, CurrentReadback):
+                self.backend.close()
+                raise DaqError(
+                    f'backend {self.capabilities.backend!r} reports current_readback but has '
+                    'no read_currents()'
+                )
+            self._readback = self.backend
         self.backend.write_coils(self.backend.zero_volts())
         return self.capabilities
 
@@ -261,9 +282,9 @@ class Driver:
         except Exception as error:  # noqa: BLE001 - any backend failure must make outputs safe
             return self._fail(f'{type(error).__name__}: {error}')
         self._record_timing(tick, wake)
-        if self.capabilities is not None and self.capabilities.current_readback:
+        if self._readback is not None:
             try:
-                measured = np.asarray(self.backend.read_currents(), dtype=np.float64)  # type: ignore[attr-defined]
+                measured = np.asarray(self._readback.read_currents(), dtype=np.float64)
             except Exception as error:  # noqa: BLE001
                 return self._fail(f'{type(error).__name__}: {error}', tick, volts)
             self._check_coils(measured, tick.time_s)
@@ -287,7 +308,7 @@ class Driver:
             self.backend.write_coils(self.calibration.amps_to_volts(currents))
         except Exception as error:  # noqa: BLE001
             return self._fail(f'{type(error).__name__}: {error}', tick, volts, distance, status)
-        self._written = currents
+        self._written.append(currents)
         return CycleResult(tick, volts, distance, status, currents, state)
 
     def _carried_over(self, currents: FloatArray) -> FloatArray:
@@ -304,8 +325,9 @@ class Driver:
         return result
 
     def _check_coils(self, measured: FloatArray, time_s: float) -> None:
-        """The open-coil test of the read-back against the currents held over the period."""
-        new = self.coil_monitor.update(self._written, measured)
+        """The open-coil test of the read-back against the currents held over the period: the
+        command written ``readback_lag_samples`` cycles before the last one."""
+        new = self.coil_monitor.update(self._written[0], measured)
         if not new.any():
             return
         self.coil_failed |= new

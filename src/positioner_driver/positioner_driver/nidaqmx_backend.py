@@ -2,7 +2,10 @@
 
 Two tasks: an AI voltage task with the six sensor channels and an AO voltage task with the
 eight amplifier channels (channel map, ranges and AI terminal configuration from the
-calibration file). Timing:
+calibration file). Where the calibration file names the amplifiers' current monitors, their
+eight AI channels follow the sensors' in the same task: one read per tick gives the sensors
+and the coil currents of the same sample (``DaqCapabilities.current_readback``,
+:meth:`NidaqmxBackend.read_currents`). Timing:
 
 * ``hw_single_point`` -- hardware-timed single point (the NI mode for control loops): the AI
   task runs on its own sample clock, the AO task on the AI sample clock
@@ -12,6 +15,13 @@ calibration file). Timing:
   e.g. most USB cards).
 * ``auto`` (default) -- try ``hw_single_point``, fall back to ``software`` if the device
   refuses it.
+
+Current read-back and timing: on demand, a command is output when it is written, so the
+sample of the next tick reads the current it drove over the period that just ended. In
+hardware-timed single point the AO task puts a written command out on the next sample clock,
+the same edge the AI task samples on: the current it drives is read one tick later
+(``DaqCapabilities.readback_lag_samples = 1``), and the driver pairs each read-back with the
+command it belongs to.
 
 The vendor package is imported in :meth:`NidaqmxBackend.open` only, so the driver imports and
 tests without it; a missing package or NI driver raises :class:`BackendUnavailableError`
@@ -89,7 +99,8 @@ def import_nidaqmx() -> ModuleType:
 
 
 class NidaqmxBackend:
-    """NI-DAQmx AI (6 sensors) + AO (8 amplifiers) tasks; see the module docstring."""
+    """NI-DAQmx AI (6 sensors, 8 current monitors if calibrated) + AO (8 amplifiers) tasks; see
+    the module docstring."""
 
     def __init__(self, config: DaqConfig, options: NidaqmxOptions) -> None:
         self.config = config
@@ -98,6 +109,14 @@ class NidaqmxBackend:
         device = options.device or cal.device
         self.ai_channels = tuple(_physical(c.channel, device) for c in cal.sensors)
         self.ao_channels = tuple(_physical(c.channel, device) for c in cal.coils)
+        monitors = cal.current_monitors
+        self.monitor_channels = (
+            ()
+            if monitors is None
+            else tuple(_physical(c.channel, device) for c in monitors.channels)
+        )
+        """The current monitors' AI channels x1..z4 (after the sensors' in the AI task)."""
+        self._monitor_volts = np.full(len(self.monitor_channels), np.nan)
         self._zero = np.clip(cal.amps_to_volts(np.zeros(8)), *cal.coil_voltage_range_v)
         self._ni: ModuleType | None = None
         self._ai: Any = None
@@ -129,6 +148,7 @@ class NidaqmxBackend:
         if not self.hardware_timed:
             self._clock.start()
         self._index = -1
+        self._monitor_volts[:] = np.nan
         self._capabilities = self._report()
         return self._capabilities
 
@@ -171,18 +191,39 @@ class NidaqmxBackend:
         )
 
     def read_sensors(self) -> FloatArray:
-        """One sample of the six AI channels [V]."""
+        """One sample of the AI task [V]: the six sensors returned, the current monitors kept
+        for :meth:`read_currents`."""
         ai = self._require_ai()
         try:
             data = ai.read(timeout=self.options.timeout_s)
         except Exception as error:
             raise DaqError(
-                f'NI-DAQmx: AI read of {list(self.ai_channels)} failed: {error}'
+                f'NI-DAQmx: AI read of {list(self.ai_channels + self.monitor_channels)} '
+                f'failed: {error}'
             ) from error
         volts = np.asarray(data, dtype=np.float64).reshape(-1)
-        if volts.shape != (6,):
-            raise DaqError(f'NI-DAQmx: AI read returned {volts.shape} values, expected 6')
-        return volts
+        count = len(self.ai_channels) + len(self.monitor_channels)
+        if volts.shape != (count,):
+            raise DaqError(f'NI-DAQmx: AI read returned {volts.shape} values, expected {count}')
+        self._monitor_volts = volts[len(self.ai_channels) :]
+        return volts[: len(self.ai_channels)]
+
+    def read_currents(self) -> FloatArray:
+        """The eight coil currents [A] of the last AI sample (coil order x1..z4), from the
+        amplifiers' current monitors (``i = offset_a + scale_a_per_v * v``); NaN before the
+        first sample.
+
+        Raises
+        ------
+        DaqError
+            The calibration names no current monitors (``current_readback`` is false).
+        """
+        monitors = self.config.calibration.current_monitors
+        if monitors is None:
+            raise DaqError(
+                'NI-DAQmx: no current read-back: the calibration file has no current_monitors'
+            )
+        return monitors.volts_to_amps(self._monitor_volts)
 
     def write_coils(self, volts: FloatArray) -> None:
         """One sample to the eight AO channels [V] (clipped to the AO range)."""
@@ -222,6 +263,12 @@ class NidaqmxBackend:
             self._ai.ai_channels.add_ai_voltage_chan(
                 channel, min_val=low, max_val=high, terminal_config=terminal
             )
+        if cal.current_monitors is not None:
+            low, high = cal.current_monitors.voltage_range_v
+            for channel in self.monitor_channels:
+                self._ai.ai_channels.add_ai_voltage_chan(
+                    channel, min_val=low, max_val=high, terminal_config=terminal
+                )
         low, high = cal.coil_voltage_range_v
         for channel in self.ao_channels:
             self._ao.ao_channels.add_ao_voltage_chan(channel, min_val=low, max_val=high)
@@ -263,6 +310,8 @@ class NidaqmxBackend:
                 return 0
 
         timing = 'hardware-timed single point' if self.hardware_timed else 'software-timed'
+        readback = bool(self.monitor_channels)
+        monitors = f'; current monitors {list(self.monitor_channels)}' if readback else ''
         return DaqCapabilities(
             backend='nidaqmx',
             hardware_timed=self.hardware_timed,
@@ -272,7 +321,9 @@ class NidaqmxBackend:
             ao_resolution_bits=bits(self._ao.ao_channels, 'ao_resolution'),
             rate_hz=self.config.rate_hz,
             description=f'NI-DAQmx {timing}; AI {list(self.ai_channels)}; '
-            f'AO {list(self.ao_channels)}',
+            f'AO {list(self.ao_channels)}{monitors}',
+            current_readback=readback,
+            readback_lag_samples=1 if readback and self.hardware_timed else 0,
         )
 
     def _require_ai(self) -> Any:

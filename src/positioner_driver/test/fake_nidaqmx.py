@@ -4,12 +4,20 @@ Implements the part of the API the backend uses: ``Task`` with ``ai_channels`` /
 ``ao_channels`` (``add_ai_voltage_chan`` / ``add_ao_voltage_chan``), ``timing
 .cfg_samp_clk_timing``, ``control``, ``start``/``stop``/``close``, ``read``, ``write``,
 ``wait_for_next_sample_clock``; ``constants`` and ``errors.DaqError``. Every call is recorded.
+
+The device behind it: the AI task's channels read ``ai_volts`` in the order they were added;
+channels past its end read ``monitor(ao_output)`` (a test's model of amplifiers with a
+current-monitor output, fed the AO voltages held over the period that just ended), or 0 V. As
+on NI hardware, an on-demand AO write is output at once; a write to an AO task in hardware-
+timed single point is output on the next sample clock, the edge the AI task samples on (the
+AI sample of that tick still sees the output held before it).
 """
 
 from __future__ import annotations
 
 import enum
 import types
+from collections.abc import Callable
 from typing import Any
 
 
@@ -62,6 +70,13 @@ class Timing:
             raise DaqError('-200077: Requested value is not a supported value (HWTSP)')
         self.calls.append((rate, kwargs))
 
+    @property
+    def hw_timed(self) -> bool:
+        return any(
+            kwargs.get('sample_mode') == AcquisitionType.HW_TIMED_SINGLE_POINT
+            for _, kwargs in self.calls
+        )
+
 
 class Task:
     def __init__(self, name: str = '') -> None:
@@ -75,6 +90,8 @@ class Task:
         self.started = self.closed = False
         self.writes: list[tuple[list[float], dict[str, Any]]] = []
         self.controls: list[TaskMode] = []
+        self.reads = 0
+        self._sampled: list[float] | None = None
         MODULE.tasks.append(self)
 
     def control(self, action: TaskMode) -> None:
@@ -92,15 +109,53 @@ class Task:
     def read(self, timeout: float = 10.0) -> list[float]:
         if MODULE.read_error:
             raise DaqError('-200279: The application is not able to keep up')
-        return list(MODULE.ai_volts)
+        self.reads += 1
+        if self.timing.hw_timed and self._sampled is not None:
+            return list(self._sampled)
+        return self._sample()
 
     def write(self, data: list[float], **kwargs: Any) -> int:
         self.writes.append((list(data), kwargs))
+        if self.timing.hw_timed:
+            MODULE.ao_pending = list(data)
+        else:
+            MODULE.ao_output = list(data)
         return 1
 
     def wait_for_next_sample_clock(self, timeout: float = 10.0) -> bool:
         MODULE.waits += 1
+        self._sampled = self._sample()
+        if MODULE.ao_pending is not None:
+            MODULE.ao_output, MODULE.ao_pending = MODULE.ao_pending, None
         return MODULE.waits in MODULE.late_on
+
+    def _sample(self) -> list[float]:
+        count = len(self.ai_channels)
+        values = [float(v) for v in MODULE.ai_volts][:count]
+        if len(values) < count:
+            extra = MODULE.monitor(list(MODULE.ao_output)) if MODULE.monitor else []
+            values += [float(v) for v in extra][: count - len(values)]
+            values += [0.0] * (count - len(values))
+        return values
+
+
+def amplifiers(
+    command_amps: Callable[[list[float]], Any],
+    monitor_volts: Callable[[Any], Any],
+    open_coils: set[int] | None = None,
+) -> Callable[[list[float]], list[float]]:
+    """A ``monitor`` model: amplifiers that drive ``command_amps(ao_volts)`` through their coils
+    and output ``monitor_volts(amps)``; a coil in ``open_coils`` (changeable later) carries
+    0 A."""
+    opened = set() if open_coils is None else open_coils
+
+    def monitor(ao_volts: list[float]) -> list[float]:
+        amps = [float(a) for a in command_amps(ao_volts)]
+        for coil in opened:
+            amps[coil] = 0.0
+        return [float(v) for v in monitor_volts(amps)]
+
+    return monitor
 
 
 def install(monkeypatch: Any) -> types.SimpleNamespace:
@@ -115,6 +170,9 @@ def install(monkeypatch: Any) -> types.SimpleNamespace:
         read_error=False,
         waits=0,
         late_on=set(),
+        monitor=None,
+        ao_output=[0.0] * 8,
+        ao_pending=None,
     )
     MODULE = state
     module.Task = Task  # type: ignore[attr-defined]

@@ -55,7 +55,8 @@ def test_channels_ranges_and_terminal_configuration_follow_the_calibration(
     backend(stage, lab, device=device).open()
     ai, ao = fake.tasks
     prefix = device or 'Dev1'
-    assert [c.name for c in ai.ai_channels] == [f'{prefix}/ai{k}' for k in range(6)]
+    assert [c.name for c in ai.ai_channels][:6] == [f'{prefix}/ai{k}' for k in range(6)]
+    assert [c.name for c in ai.ai_channels][6:] == [f'{prefix}/ai{k}' for k in range(8, 16)]
     assert [c.name for c in ao.ao_channels][:4] == [f'{prefix}/ao{k}' for k in range(4)]
     assert [c.name for c in ao.ao_channels][4:] == [f'Dev2/ao{k}' for k in range(4)]
     assert all(
@@ -114,6 +115,8 @@ def test_the_driver_path_converts_ai_volts_to_metres_and_amps_to_ao_volts(
     stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, seed: int
 ) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
+    assert lab.current_monitors is not None
+    fake.monitor = fake_nidaqmx.amplifiers(lab.volts_to_amps, lab.current_monitors.amps_to_volts)
     rng = np.random.default_rng(seed)
     distances = rng.uniform(5e-3, 15e-3, 6)
     fake.ai_volts = list(lab.metres_to_volts(distances))
@@ -128,6 +131,7 @@ def test_the_driver_path_converts_ai_volts_to_metres_and_amps_to_ao_volts(
         driver.cycle()
     ao = fake.tasks[1]
     assert np.allclose(ao.writes[-1][0], lab.amps_to_volts(command))
+    assert not driver.coil_failed.any()
     driver.close()
     assert np.allclose(ao.writes[-1][0], lab.amps_to_volts(np.zeros(8)))
     assert all(t.closed for t in fake.tasks)

@@ -1,0 +1,149 @@
+"""The amplifiers' optional read-back channels of a calibration file: current monitors.
+
+Many coil amplifiers output a voltage proportional to the coil current they drive (a current
+monitor). Wired to eight analogue inputs of the DAQ, they let a backend read the coil currents
+back (:attr:`~positioner_driver.daq.DaqCapabilities.current_readback`), so the driver's
+open-coil test (:mod:`positioner_driver.coil_monitor`) runs on the real stage. The section of
+the calibration file, all eight coils or none::
+
+    current_monitors:
+      voltage_range_v: [-10.0, 10.0]   # AI range of these channels (default: the sensors')
+      channels:                        # x1 x2 y1 y2 z1 z2 z3 z4 (paper eq. 6)
+        - {name: x1, channel: ai8, scale_a_per_v: 0.1, offset_a: 0.0}
+
+Monitor model: ``i = offset_a + scale_a_per_v * v``. The channels are read in the sensors'
+AI task with the sensors' terminal configuration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from positioner_description import COIL_NAMES
+from positioner_driver.calibration_values import finite, nonzero, voltage_range
+from positioner_driver.errors import CalibrationError
+
+FloatArray = npt.NDArray[np.float64]
+SECTION = 'current_monitors'
+
+
+@dataclass(frozen=True)
+class CurrentMonitorChannel:
+    """One amplifier's current-monitor output: its AI channel and volts -> amperes scale."""
+
+    name: str
+    channel: str
+    scale_a_per_v: float
+    offset_a: float = 0.0
+
+    def __post_init__(self) -> None:
+        where = f'current monitor {self.name}'
+        if not self.channel:
+            raise CalibrationError(f'{where}.channel: must be a non-empty string')
+        nonzero(self.scale_a_per_v, f'{where}.scale_a_per_v')
+        finite(self.offset_a, f'{where}.offset_a')
+
+
+@dataclass(frozen=True)
+class CurrentMonitors:
+    """The eight current monitors, coil order x1..z4, and the AI range they are read with."""
+
+    channels: tuple[CurrentMonitorChannel, ...]
+    voltage_range_v: tuple[float, float] = (-10.0, 10.0)
+
+    def __post_init__(self) -> None:
+        names = tuple(c.name for c in self.channels)
+        if names != COIL_NAMES:
+            raise CalibrationError(
+                f'{SECTION}.channels: names must be {COIL_NAMES} in that order (all eight '
+                f'coils or no {SECTION} section), got {names}'
+            )
+        voltage_range(list(self.voltage_range_v), f'{SECTION}.voltage_range_v')
+
+    def volts_to_amps(self, volts: npt.ArrayLike) -> FloatArray:
+        """Coil currents [A], shape (8,), from the eight monitor voltages [V]."""
+        v = np.asarray(volts, dtype=np.float64)
+        scale = np.array([c.scale_a_per_v for c in self.channels])
+        offset = np.array([c.offset_a for c in self.channels])
+        result: FloatArray = offset + scale * v
+        return result
+
+    def amps_to_volts(self, amps: npt.ArrayLike) -> FloatArray:
+        """The monitor voltages [V] of coil currents [A] (inverse of :meth:`volts_to_amps`)."""
+        a = np.asarray(amps, dtype=np.float64)
+        scale = np.array([c.scale_a_per_v for c in self.channels])
+        offset = np.array([c.offset_a for c in self.channels])
+        result: FloatArray = (a - offset) / scale
+        return result
+
+    def to_dict(self) -> dict[str, Any]:
+        """The section's YAML content (:func:`current_monitors_from_dict` reads it back)."""
+        return {
+            'voltage_range_v': list(self.voltage_range_v),
+            'channels': [
+                {
+                    'name': c.name,
+                    'channel': c.channel,
+                    'scale_a_per_v': float(c.scale_a_per_v),
+                    'offset_a': float(c.offset_a),
+                }
+                for c in self.channels
+            ],
+        }
+
+
+def current_monitors_from_dict(
+    raw: dict[str, Any], default_range_v: tuple[float, float], source: str
+) -> CurrentMonitors | None:
+    """The ``current_monitors`` section of a parsed calibration file; None where it is absent.
+
+    Errors name ``source`` and the entry (``current_monitors.channels[3].scale_a_per_v``).
+    """
+    if raw.get(SECTION) is None:
+        return None
+    where = f'{source}: {SECTION}'
+    section = raw[SECTION]
+    if not isinstance(section, dict):
+        raise CalibrationError(f'{where}: expected a mapping, got {section!r}')
+    known = {'voltage_range_v', 'channels'}
+    unknown = set(section) - known
+    if unknown:
+        raise CalibrationError(f'{where}: unknown keys {sorted(unknown)}; known {sorted(known)}')
+    entries = section.get('channels')
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        raise CalibrationError(f'{where}.channels: expected a list of mappings')
+    if len(entries) != len(COIL_NAMES):
+        raise CalibrationError(
+            f'{where}.channels: expected {len(COIL_NAMES)} channels ({", ".join(COIL_NAMES)}: '
+            f'all eight coils or no {SECTION} section), got {len(entries)}'
+        )
+    range_v = default_range_v
+    if 'voltage_range_v' in section:
+        range_v = voltage_range(section['voltage_range_v'], f'{where}.voltage_range_v')
+    channels = tuple(_channel(e, f'{where}.channels[{k}]') for k, e in enumerate(entries))
+    try:
+        return CurrentMonitors(channels, range_v)
+    except CalibrationError as error:
+        raise CalibrationError(f'{source}: {error}') from error
+
+
+def _channel(entry: dict[str, Any], where: str) -> CurrentMonitorChannel:
+    known = {'name', 'channel', 'scale_a_per_v', 'offset_a'}
+    unknown = set(entry) - known
+    if unknown:
+        raise CalibrationError(f'{where}: unknown keys {sorted(unknown)}; known {sorted(known)}')
+    if 'scale_a_per_v' not in entry:
+        raise CalibrationError(f'{where}: key scale_a_per_v is missing')
+    channel = entry.get('channel')
+    if not isinstance(channel, str) or not channel:
+        raise CalibrationError(f'{where}.channel: expected a non-empty string, got {channel!r}')
+    return CurrentMonitorChannel(
+        name=str(entry.get('name', '')),
+        channel=channel,
+        scale_a_per_v=nonzero(entry['scale_a_per_v'], f'{where}.scale_a_per_v'),
+        offset_a=finite(entry.get('offset_a', 0.0), f'{where}.offset_a'),
+    )
