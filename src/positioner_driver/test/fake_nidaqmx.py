@@ -143,14 +143,18 @@ def amplifiers(
     command_amps: Callable[[list[float]], Any],
     monitor_volts: Callable[[Any], Any],
     open_coils: set[int] | None = None,
+    lag_samples: int = 0,
 ) -> Callable[[list[float]], list[float]]:
     """A ``monitor`` model: amplifiers that drive ``command_amps(ao_volts)`` through their coils
-    and output ``monitor_volts(amps)``; a coil in ``open_coils`` (changeable later) carries
-    0 A."""
+    ``lag_samples`` samples late and output ``monitor_volts(amps)``; a coil in ``open_coils``
+    (changeable later) carries 0 A."""
     opened = set() if open_coils is None else open_coils
+    held: list[list[float]] = []
 
     def monitor(ao_volts: list[float]) -> list[float]:
-        amps = [float(a) for a in command_amps(ao_volts)]
+        held.append(list(ao_volts))
+        del held[: -1 - lag_samples]
+        amps = [float(a) for a in command_amps(held[0])]
         for coil in opened:
             amps[coil] = 0.0
         return [float(v) for v in monitor_volts(amps)]
