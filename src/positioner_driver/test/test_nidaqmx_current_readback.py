@@ -213,9 +213,7 @@ def test_the_driver_flags_a_coil_whose_monitor_reads_no_current_and_stays_armed(
     assert not any(any(f) for f in rig.run(50, lambda k: command))
     rig.opened.add(coil)
     flags = rig.run(10, lambda k: command)
-    first = next(k for k, f in enumerate(flags) if f[coil])
-    lag = rig.driver.capabilities.readback_lag_samples  # type: ignore[union-attr]
-    assert first <= 1 + lag
+    assert flags[0][coil]  # the first sample after it opened
     assert sum(flags[-1]) == 1
     assert f'coil {COIL_NAMES[coil]} open' in rig.driver.coil_reason
     assert rig.driver.state == DriverState.ARMED
