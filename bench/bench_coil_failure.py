@@ -5,7 +5,8 @@ paper's Y sine (1 mm amplitude, 0.25 Hz) for ``RUN_S``; one coil opens at ``FAUL
 runs per coil on the same seed: healthy, failed without re-allocation (the controller keeps
 commanding the dead coil) and failed with :class:`CoilFailover` (read-back detection, then
 eq. 6 / 9 over the seven coils). True errors over ``[SETTLED_S, RUN_S]``; the switch step is
-the largest ``|e_failed - e_healthy|`` in x, y, z over the half second after the onset. The
+the largest ``|e_failed - e_healthy|`` in x, y, z over the half second after the onset; the
+tilt RMS is given again over ``[FAULT_S + SWITCH_S, RUN_S]``, without that half second. The
 step-time rows time the compiled step on eight and on seven coils, interleaved.
 
 ``python -m bench coil_failure`` writes the rows to BENCHMARKS.md; ``python -m
@@ -35,6 +36,7 @@ FloatArray = npt.NDArray[np.float64]
 FAULT_S = 2.0
 RUN_S = 8.0
 SETTLED_S = 1.0
+SWITCH_S = 0.5
 SEED = 1
 MODES = ('healthy', 'without', 'with')
 
@@ -80,13 +82,16 @@ def closed_loop(
 
 
 def figures(errors: FloatArray, healthy: FloatArray) -> dict[str, Any]:
-    """RMS and max of x, y, z [um], psi, phi, theta RMS [urad], the switch step [um]."""
+    """RMS and max of x, y, z [um], psi, phi, theta RMS [urad] (also after the switch's half
+    second), the switch step [um]."""
     settled = errors[int(SETTLED_S * 1000) :]
-    switch = slice(int(FAULT_S * 1000), int((FAULT_S + 0.5) * 1000))
+    after = errors[int((FAULT_S + SWITCH_S) * 1000) :]
+    switch = slice(int(FAULT_S * 1000), int((FAULT_S + SWITCH_S) * 1000))
     return {
         'rms_um': np.sqrt(np.mean(settled[:, :3] ** 2, axis=0)) * 1e6,
         'max_um': np.max(np.abs(settled[:, :3]), axis=0) * 1e6,
         'rms_urad': np.sqrt(np.mean(settled[:, 3:] ** 2, axis=0)) * 1e6,
+        'after_urad': np.sqrt(np.mean(after[:, 3:] ** 2, axis=0)) * 1e6,
         'step_um': float(np.max(np.abs(errors[switch, :3] - healthy[switch, :3]))) * 1e6,
     }
 
@@ -119,15 +124,17 @@ def markdown(records: list[dict[str, Any]]) -> str:
     """The per-coil table."""
     lines = [
         '| coil | allocation | detected after | x / y / z RMS [um] | x / y / z max [um] '
-        '| switch step [um] | psi / phi / theta RMS [urad] |',
-        '|---|---|---|---|---|---|---|',
+        '| switch step [um] | psi / phi / theta RMS [urad] '
+        f'| same from {FAULT_S + SWITCH_S:g} s [urad] |',
+        '|---|---|---|---|---|---|---|---|',
     ]
     label = {'healthy': 'healthy, 8 coils', 'without': 'eq. 9 (8 coils)', 'with': 'seven coils'}
     for r in records:
         detect = '-' if math.isnan(r['detect_ms']) else f'{r["detect_ms"]:.0f} ms'
         lines.append(
             f'| {r["coil"]} | {label[r["mode"]]} | {detect} | {_cell(r["rms_um"])} '
-            f'| {_cell(r["max_um"])} | {r["step_um"]:.3g} | {_cell(r["rms_urad"])} |'
+            f'| {_cell(r["max_um"])} | {r["step_um"]:.3g} | {_cell(r["rms_urad"])} '
+            f'| {_cell(r["after_urad"])} |'
         )
     return '\n'.join(lines)
 

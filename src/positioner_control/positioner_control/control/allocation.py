@@ -7,6 +7,8 @@ The allocation and limiting that run every control period are compiled into
 With coils excluded (open or shorted, or switched off on purpose) eq. 9 is solved again once,
 over the remaining columns of eq. 6: :func:`reduced_allocation` gives the new ``P`` (its rows
 of excluded coils zero) and the control law runs on it unchanged, so a step costs the same.
+The bias moves with it onto fewer coils, and with it the force noise that scales with a coil's
+force: :func:`bandwidth_scale` gives the per-axis factor on the sliding-mode gains that follows.
 """
 
 from __future__ import annotations
@@ -109,3 +111,44 @@ def reduced_allocation(
     allocation = np.zeros((wrench_of_currents.shape[1], input_matrix.shape[1]))
     allocation[live] = np.linalg.pinv(columns) @ input_matrix
     return allocation
+
+
+TILT_AXES = (3, 4)
+"""psi, phi: the axes whose gains follow their bias torque's ripple (:func:`bandwidth_scale`)."""
+
+
+def bandwidth_scale(
+    wrench_of_currents: FloatArray, bias_currents: FloatArray, reference_bias: FloatArray
+) -> FloatArray:
+    """Per-axis factor (6,) on Lambda and K (eq. 17, 19) for the bias ``bias_currents``.
+
+    Force noise that scales with a coil's force (force-constant ripple, a factor ``1 + r`` on
+    ``k_u i``, eq. 5) drives axis ``a`` with the RMS wrench ``||W[a] * i_bias||`` (eq. 6) about
+    the bias. A loop of bandwidth ``w`` has ``S_d / w^3`` of error from a white wrench noise of
+    PSD ``S_d`` and ``S_n w`` from the sensor noise, least at ``w ~ S_d^(1/4)``: on the tilt
+    axes (``TILT_AXES``), whose error that ripple dominates, the bandwidth follows the square
+    root of the ratio of those RMS wrenches to the ``reference_bias``'s (the eight coils').
+    z1 open: z3 and z4 carry twice the bias, psi's ripple torque doubles, psi's gains scale by
+    ``sqrt(2)``. An axis whose bias wrench fell keeps its gains (1): its sensor noise is the
+    same. x, y, theta carry no bias; in z the sensor noise dominates the error, so a higher
+    bandwidth there costs more than it gains (docs/control.md): 1 on those.
+
+    Parameters
+    ----------
+    wrench_of_currents
+        ``W = T diag(k_u)`` (6, coils) [N/A, N m/A] (eq. 6).
+    bias_currents, reference_bias
+        The bias currents (coils,) [A] in use and those the gains were set for (eq. 12).
+
+    Returns
+    -------
+    FloatArray
+        (6,) >= 1 [1].
+    """
+    rows = wrench_of_currents[list(TILT_AXES)]
+    now = np.sqrt(np.sum((rows * bias_currents) ** 2, axis=1))
+    then = np.sqrt(np.sum((rows * reference_bias) ** 2, axis=1))
+    ratio = np.divide(now, then, out=np.ones_like(now), where=then > 0.0)
+    result: FloatArray = np.ones(wrench_of_currents.shape[0])
+    result[list(TILT_AXES)] = np.sqrt(np.maximum(ratio, 1.0))
+    return result

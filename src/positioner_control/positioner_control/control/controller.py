@@ -21,6 +21,7 @@ from positioner_control.control.adaptation import Adaptation, AdaptiveEstimates
 from positioner_control.control.allocation import (
     BoolArray,
     allocation_error,
+    bandwidth_scale,
     coil_mask,
     excluded_names,
     reduced_allocation,
@@ -116,6 +117,7 @@ class Controller:
         self._maps[law.M_ALLOCATION] = allocation_matrix()
         self._maps[law.M_WRENCH_T] = self._wrench_of_currents.T
         self._excluded = np.zeros(len(stage.actuators), dtype=np.bool_)
+        self._gain_scale, self._reference_bias = np.ones(6), self._bias.copy()
         # B_d0 per unit bias current: M^-1 T diag(dk_u/dg) (eq. 5's k_d = dk_u/dg i_bias)
         self._gap_per_bias = self.model.inverse_inertia[:, None] * (
             force_kinematics_matrix(stage, self.model.operating_pose)
@@ -162,6 +164,12 @@ class Controller:
         return view
 
     @property
+    def gain_scale(self) -> FloatArray:
+        """Per-axis factor (6,) on Lambda and K in use (:func:`~.allocation.bandwidth_scale`;
+        ones on eight coils): the law runs ``config`` Lambda, K times this."""
+        return self._gain_scale.copy()
+
+    @property
     def bias_currents(self) -> FloatArray:
         """The bias currents ``P U_bias`` (eq. 12) of the allocation in use (8,) [A]."""
         return self._bias.copy()
@@ -176,7 +184,8 @@ class Controller:
         on from the estimates, gains and integrator as they are. An empty set restores eq. 9.
         The gap stiffness follows the bias (eq. 5: ``k_d = dk_u/dg i_bias``): the nominal
         B_d0 and the B_d0 estimate shift by the change of ``M^-1 T diag(k_d)``, so the model
-        term of eq. 19 stays what it was for the coils that carry the weight now. The per-step
+        term of eq. 19 stays what it was for the coils that carry the weight now. Lambda and K of
+        an axis whose bias wrench grew (its force ripple) follow :attr:`gain_scale`. The per-step
         cost does not change (the law reads ``P``, the bias and the estimates from its arrays).
 
         Raises
@@ -205,12 +214,14 @@ class Controller:
         self._maps[law.M_ALLOCATION] = allocation
         self._bias[:] = bias
         self._excluded[:] = mask
+        self._gain_scale[:] = bandwidth_scale(self._wrench_of_currents, bias, self._reference_bias)
         self.adaptation.nominal.bd0[...] += shift
         self.adaptation.estimates.bd0[...] += shift
         self.configure(self._config)  # the leak of eq. 24 towards the new nominal
 
     def configure(self, config: ControllerConfig) -> None:
-        """Take new gains live; estimates and the PID integrator are kept."""
+        """Take new gains live (Lambda, K times :attr:`gain_scale`); estimates and the PID
+        integrator are kept."""
         self._config = config
         self.adaptation.configure(config)
         names = (
@@ -224,6 +235,8 @@ class Controller:
             'pid_integral_limit',
         )
         self._gains = {name: config.array(name) for name in names}
+        self._gains['lambda_gain'] *= self._gain_scale
+        self._gains['k_gain'] *= self._gain_scale
         self._inverse_epsilon = 1.0 / self._gains['epsilon']
         rows, g = self._packed_gains, self._gains
         for row, name in (
