@@ -1,6 +1,7 @@
 """Simulator of the 6-DOF fluid-floated, magnetically actuated positioner (plant and sensors)."""
 
 from positioner_sim.config import (
+    COIL_FAULT_KINDS,
     PLANT_PROFILES,
     PROFILES,
     CoilFault,
@@ -19,6 +20,7 @@ __all__ = [
     'PLANT_PROFILES',
     'PROFILES',
     'SCHEDULE_PARAMETERS',
+    'COIL_FAULT_KINDS',
     'BatchResult',
     'CoilFault',
     'ConfigError',

@@ -109,17 +109,30 @@ class SensorFault:
             raise ConfigError('spikes fault.amplitude_m: must be positive')
 
 
+COIL_FAULT_KINDS = ('open', 'short')
+
+
 @dataclass(frozen=True)
 class CoilFault:
-    """Open circuit of one coil (index 0..7, coil order) from ``start_s`` on: current 0."""
+    """A failed coil (index 0..7, coil order) from ``start_s`` on.
+
+    ``kind`` ``'open'``: an open circuit, the coil carries no current (a read-back shows 0).
+    ``'short'``: a short across the winding; the amplifier's current flows as commanded (a
+    read-back shows it) but the coil makes no force.
+    """
 
     coil: int
     start_s: float = 0.0
+    kind: str = 'open'
 
     def __post_init__(self) -> None:
         if not (isinstance(self.coil, int) and 0 <= self.coil < COIL_COUNT):
             raise ConfigError(f'coil fault.coil: must be 0..7, got {self.coil!r}')
         _finite(self.start_s, 'coil fault.start_s', 0.0)
+        if self.kind not in COIL_FAULT_KINDS:
+            raise ConfigError(
+                f'coil fault.kind: must be one of {", ".join(COIL_FAULT_KINDS)}, got {self.kind!r}'
+            )
 
 
 @dataclass(frozen=True)

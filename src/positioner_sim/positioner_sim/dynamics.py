@@ -476,7 +476,7 @@ def period(
     tau: float,
     substeps: int,
     contact_substeps: int,
-    open_after: FloatArray,
+    fault_after: FloatArray,
     act: FloatArray,
     cyl: FloatArray,
     pads: FloatArray,
@@ -495,17 +495,20 @@ def period(
     ``vib``, ``env``, ``gain``: the lab plant's vibration table, settings and per-coil force
     factors (:func:`step`).
 
-    A coil whose ``open_after`` time has been reached at ``t0`` carries no current (open
-    circuit) from then on. A period in which a stop pad may make or break contact uses
-    ``contact_substeps`` sub-steps: the contact force is stiff and switches on abruptly, which
-    RK4 resolves only with short steps (see :func:`near_contact`). Scratch: ``work``
-    (WORK_ROWS, 12), ``rot`` (3, 3), ``cmd`` and ``mean`` (coils,).
+    ``fault_after`` (2, coils): a coil whose open-circuit time (row 0) has been reached at
+    ``t0`` carries no current from then on; one whose short time (row 1) has been reached
+    carries its current but makes no force (force factor 0). A period in which a stop pad may
+    make or break contact uses ``contact_substeps`` sub-steps: the contact force is stiff and
+    switches on abruptly, which RK4 resolves only with short steps (see :func:`near_contact`).
+    Scratch: ``work`` (WORK_ROWS, 12), ``rot`` (3, 3), ``cmd`` and ``mean`` (coils,).
     """
     for c in range(cur.shape[0]):
-        if t0 >= open_after[c]:
+        if t0 >= fault_after[0, c]:
             cmd[c] = 0.0
             cur[c] = 0.0
         else:
             cmd[c] = held[c]
+        if t0 >= fault_after[1, c]:
+            gain[c] = 0.0
     n = contact_substeps if near_contact(s, pads, par, dt, rot, work[5, 6:9]) else substeps
     step(s, cur, cmd, t0, dt, tau, n, act, cyl, pads, par, dist, vib, env, gain, work, rot, mean)

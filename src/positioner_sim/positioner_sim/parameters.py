@@ -19,6 +19,7 @@ from positioner_runtime.scheduling import (
     PRIORITY_SPEC,
 )
 from positioner_sim.config import (
+    COIL_FAULT_KINDS,
     DEFAULT_PLANT_PROFILE,
     PLANT_PROFILES,
     CoilFault,
@@ -231,10 +232,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         1.0,
     ),
     ParameterSpec('sensor_fault_amplitude_m', 50e-6, 'spike amplitude [m]', 0.0, 1e-2),
+    ParameterSpec('coil_fault_index', -1, 'failed coil 0..7 (coil order); -1 = none [1]', -1, 7),
+    ParameterSpec('coil_fault_start_s', 0.0, 'coil failure onset [s]', 0.0, 1e7),
     ParameterSpec(
-        'coil_fault_index', -1, 'open-circuit coil 0..7 (coil order); -1 = none [1]', -1, 7
+        'coil_fault_kind',
+        'open',
+        "coil failure: 'open' (no current) | 'short' (current flows, no force)",
+        choices=COIL_FAULT_KINDS,
     ),
-    ParameterSpec('coil_fault_start_s', 0.0, 'open-circuit onset [s]', 0.0, 1e7),
     *PROFILE_PARAMETERS,
 )
 
@@ -281,7 +286,11 @@ def config_from_parameters(values: Mapping[str, Any]) -> SimConfig:
             ),
         )
     coil = int(v['coil_fault_index'])
-    coil_faults = (CoilFault(coil, float(v['coil_fault_start_s'])),) if coil >= 0 else ()
+    coil_faults = (
+        (CoilFault(coil, float(v['coil_fault_start_s']), str(v['coil_fault_kind'])),)
+        if coil >= 0
+        else ()
+    )
     noise, quant = float(v['noise_rms_m']), float(v['quantization_m'])
     overrides = {
         spec.name: float(v[spec.name])

@@ -59,10 +59,12 @@ class BatchResult:
     sample_index: npt.NDArray[np.int64]
 
 
-def _open_after(config: SimConfig) -> FloatArray:
-    times = np.full(8, np.inf)
+def _fault_after(config: SimConfig) -> FloatArray:
+    """(2, 8): per coil the onset of its open circuit (row 0) and of its short (row 1) [s]."""
+    times = np.full((2, 8), np.inf)
     for fault in config.coil_faults:
-        times[fault.coil] = min(times[fault.coil], fault.start_s)
+        row = 0 if fault.kind == 'open' else 1
+        times[row, fault.coil] = min(times[row, fault.coil], fault.start_s)
     return times
 
 
@@ -101,7 +103,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
         contact_substeps: int,
         s: FloatArray,
         cur: FloatArray,
-        open_after: FloatArray,
+        fault_after: FloatArray,
         act: FloatArray,
         cyl: FloatArray,
         pads: FloatArray,
@@ -159,7 +161,7 @@ def _advance_kernel(sources: int) -> Callable[..., int]:
                 contact_substeps,
                 s,
                 cur,
-                open_after,
+                fault_after,
                 act,
                 cyl,
                 pads,
@@ -227,7 +229,7 @@ class Simulator:
             self.config.stop_damping_n_s_m,
             disturbance_table(rows),
         )
-        self._open_after = _open_after(self.config)
+        self._fault_after = _fault_after(self.config)
         self._inertia = self.params.par[dyn.P_MASS : dyn.P_IZZ + 1].copy()  # the schedule's 1
         self._dt = self.config.period_s
         self.current_limit_a = stage.coils.current_limit_a
@@ -278,7 +280,7 @@ class Simulator:
             self.config.contact_substeps,
             self._state,
             self._currents,
-            self._open_after,
+            self._fault_after,
             *self.params.kernel_args(),
         )
         return self._sample

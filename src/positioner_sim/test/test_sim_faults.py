@@ -12,6 +12,7 @@ import pytest
 from positioner_description import SensorStatus, Stage
 from positioner_sim import (
     CoilFault,
+    ConfigError,
     Mismatch,
     SensorFault,
     SimConfig,
@@ -69,6 +70,23 @@ def test_open_coil_carries_no_current_and_the_platen_tips_toward_it(
     assert np.all(result.applied_currents[:99, 4] == pytest.approx(0.055))
     assert np.all(result.true_pose[:100, 4] == 0.0)
     assert result.true_pose[-1, 4] > 1e-4  # +phi lowers the +x side
+
+
+def test_shorted_coil_carries_its_current_but_the_platen_moves_as_with_an_open_one(
+    hover_currents: FloatArray, hovering: Hover
+) -> None:
+    opened = hovering(coil_faults=(CoilFault(coil=4, start_s=0.1),))
+    shorted = hovering(coil_faults=(CoilFault(coil=4, start_s=0.1, kind='short'),))
+    commands = np.tile(hover_currents, (200, 1))
+    open_run, short_run = opened.run(commands), shorted.run(commands)
+    assert np.all(short_run.applied_currents[:, 4] == pytest.approx(0.055))
+    assert short_run.true_pose[-1, 4] > 1e-4
+    np.testing.assert_allclose(short_run.true_pose, open_run.true_pose, atol=1e-12)
+
+
+def test_coil_fault_of_an_unknown_kind_is_refused_with_the_kinds() -> None:
+    with pytest.raises(ConfigError, match='open, short'):
+        CoilFault(coil=0, kind='melted')
 
 
 @pytest.mark.parametrize(
