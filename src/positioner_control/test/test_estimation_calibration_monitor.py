@@ -1,5 +1,6 @@
 """The online sensor-calibration monitor: its statistics on synthetic inputs, and in the batch
-closed loop on the lab plant (healthy: no warning; a gain error on s6 during the y sine: named).
+closed loop on the lab plant (healthy: no warning; a gain error on s4, s5 or s6 during the y
+sine: named, s4 and s5 together; s1..s3: not excited).
 """
 
 from __future__ import annotations
@@ -43,27 +44,33 @@ def _feed(
     motion_m: np.ndarray | None = None,
     gains: np.ndarray | None = None,
     noise_m_s2: float = 1e-3,
+    pose_motion: np.ndarray | None = None,
 ) -> None:
     """White innovations of the design's covariance (plus a sensor-space bias), a disturbance
-    of white noise (``noise_m_s2`` per sensor, plus the acceleration a gain error leaves in it)
-    and a pose whose sensor readings move as ``motion_m`` (amplitudes of sines of 0.5..1 Hz)."""
+    of white noise (``noise_m_s2`` per sensor, plus what each gain error leaves in it: its
+    signature times the pose acceleration) and a pose whose sensor readings move as
+    ``motion_m`` (amplitudes of sines of 0.5..1 Hz), or whose axes move as ``pose_motion``."""
     rng = np.random.default_rng(seed)
     chol = np.linalg.cholesky(COVARIANCE)
     jac = monitor.jacobian
     inverse = np.linalg.inv(jac)
     bias = inverse @ (sensor_bias_m if sensor_bias_m is not None else np.zeros(6))
     amplitude = motion_m if motion_m is not None else np.zeros(6)
+    if pose_motion is not None:
+        amplitude = pose_motion
+        inverse = np.eye(6)
     gain = gains if gains is not None else np.zeros(6)
+    signature = np.einsum('i,ikj->kj', gain, monitor.signatures)
     omega = 2.0 * math.pi * np.linspace(0.5, 1.0, 6)
     phase = np.arange(6.0)
     x0 = np.array(STAGE.operating_pose)
     for k in range(int(round(seconds * 1000.0))):
         t = k * 1e-3
-        reading = amplitude * np.sin(omega * t + phase)
-        accel = -(omega**2) * reading
-        pose = x0 + inverse @ reading
-        unexplained = gain * accel + noise_m_s2 * rng.standard_normal(6)
-        disturbance = INERTIA * (inverse @ unexplained)
+        motion = amplitude * np.sin(omega * t + phase)
+        pose = x0 + inverse @ motion
+        accel = inverse @ (-(omega**2) * motion)
+        unexplained = signature @ accel + noise_m_s2 * rng.standard_normal(6)
+        disturbance = INERTIA * np.linalg.solve(jac, unexplained)
         monitor.update(chol @ rng.standard_normal(6) + bias, disturbance, pose)
 
 
@@ -101,25 +108,32 @@ def test_an_innovation_bias_on_a_sensor_is_named_with_its_size(sensor: int) -> N
 
 @pytest.mark.parametrize('sensor', range(6))
 @pytest.mark.parametrize('gain', [0.05, -0.05])
-def test_a_gain_error_of_a_moving_sensor_is_named_with_its_size(sensor: int, gain: float) -> None:
+def test_a_gain_error_of_a_moving_sensor_is_named_alone_with_its_size(
+    sensor: int, gain: float
+) -> None:
     monitor = _monitor()
     gains = np.zeros(6)
     gains[sensor] = gain
     _feed(monitor, 4.5, 10 + sensor, motion_m=np.full(6, 1e-3), gains=gains)
     report = monitor.report
     assert (report.suspect, report.kind) == (NAMES[sensor], 'gain'), report.message
+    assert report.candidates == (NAMES[sensor],), report.message
     assert report.gain_error[sensor] == pytest.approx(gain, abs=0.01)
-    assert np.all(np.abs(np.delete(report.gain_error, sensor)) < 0.01)
+    others = np.delete(report.gain_fit_ratio, sensor)
+    assert report.gain_fit_ratio[sensor] < 0.9 * others.min()  # the best fit, by a margin
 
 
-@pytest.mark.parametrize('sensor', range(6))
-def test_a_gain_error_of_a_sensor_at_rest_is_not_judged(sensor: int) -> None:
+@pytest.mark.parametrize('sensor', [2, 3, 4, 5])
+def test_a_gain_error_the_motion_does_not_excite_is_not_judged(sensor: int) -> None:
     monitor = _monitor()
-    motion, gains = np.full(6, 1e-3), np.zeros(6)
-    motion[sensor], gains[sensor] = 0.0, 0.05
-    _feed(monitor, 4.5, 20 + sensor, motion_m=motion, gains=gains)
+    columns = np.linalg.norm(monitor.signatures[sensor][:, :3], axis=0)
+    motion, gains = np.where(columns < 1e-9, 1e-3, 0.0), np.zeros(6)
+    assert motion.any()  # s3: x; s4, s5: z; s6: x and z
+    gains[sensor] = 0.05
+    _feed(monitor, 4.5, 20 + sensor, gains=gains, pose_motion=np.concatenate([motion, [0.0] * 3]))
     report = monitor.report
     assert report.suspect is None, report.message
+    assert not report.excited[sensor]
     assert report.gain_error[sensor] == 0.0
     assert report.excitation_m_s2[sensor] < SHORT.min_excitation_m_s2
 
@@ -239,11 +253,12 @@ def _closed_loop(
     seconds: float,
     offset_m: float = 0.0,
     offset_at_s: float = math.inf,
+    seed: int = 1,
 ) -> list[tuple[float, Any]]:
     """The batch closed loop of bench.calibration_monitor (lab plant, ASMC, model filter, y
-    sine, seed 1), the simulator's gain error on ``sensor`` or ``offset_m`` added to its
-    readings from ``offset_at_s``; every report after the first whole window, or (with an
-    offset) every report that names a sensor."""
+    sine, simulator ``seed``), the simulator's gain error on ``sensor`` or ``offset_m`` added
+    to its readings from ``offset_at_s``; every report after the first whole window, or (with
+    an offset) every report that names a sensor."""
     from positioner_control.control import ControllerConfig, SetpointSample, make_controller
     from positioner_sim import SimConfig, Simulator
 
@@ -252,7 +267,7 @@ def _closed_loop(
         gains[sensor] = gain
     sim = Simulator(
         STAGE,
-        SimConfig(seed=1, initial_pose=tuple(STAGE.operating_pose), sensor_gain_error=gains),
+        SimConfig(seed=seed, initial_pose=tuple(STAGE.operating_pose), sensor_gain_error=gains),
     )
     estimator = ModelPoseEstimator(STAGE, EstimatorConfig(filter='model'))
     monitor = CalibrationMonitor(STAGE, estimator.design, LOOP)
@@ -296,7 +311,33 @@ def test_in_the_y_sine_a_healthy_run_is_quiet_and_an_s6_gain_error_is_named(
             assert report.suspect is None, report.message
         else:
             assert (report.suspect, report.kind) == ('s6', 'gain'), report.message
+            assert report.candidates == ('s6',), report.message
             assert report.gain_error[5] == pytest.approx(gain, abs=0.015)
+
+
+@pytest.mark.parametrize('seed', [0, 2, 3])
+def test_in_the_y_sine_healthy_runs_raise_nothing_and_s1_to_s3_are_not_excited(seed: int) -> None:
+    reports = _closed_loop(None, 0.0, 42.0, seed=seed)
+    assert reports, 'no whole window'
+    for _, report in reports:
+        assert report.suspect is None, report.message
+        assert report.excited.tolist() == [False] * 3 + [True] * 3
+        assert np.all(report.gain_error[:3] == 0.0)
+        assert np.all(np.abs(report.gain_t) < 1.5)
+
+
+@pytest.mark.parametrize(('sensor', 'other'), [(3, 4), (4, 3)])
+def test_in_the_y_sine_an_s4_or_s5_gain_error_is_named_with_the_one_it_turns_the_platen_as(
+    sensor: int, other: int
+) -> None:
+    reports = _closed_loop(sensor, 0.05, 42.0)
+    assert reports, 'no whole window'
+    for _, report in reports:
+        assert report.kind == 'gain', report.message
+        assert sorted(report.candidates) == ['s4', 's5'], report.message
+        assert report.gain_error[sensor] == pytest.approx(0.05, rel=0.3)
+        assert report.gain_error[other] == pytest.approx(-0.05, rel=0.3)
+        assert abs(report.gain_t[sensor]) > 3.0
 
 
 @pytest.mark.parametrize('sensor', range(6))

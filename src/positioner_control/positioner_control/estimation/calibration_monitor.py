@@ -4,10 +4,10 @@ Six sensors for six DOF leave no redundancy: a sensor's gain or offset error mov
 pose and nothing in one sample shows it. Only the dynamics can (the model of paper eq. 5-13,
 ``estimation.model_filter``): the monitor compares, per sensor, what the model filter saw
 with what the model explains. Everything is mapped to sensor space through the sensors'
-Jacobian ``J = dd/dX`` at the operating pose (``SensorModel``), so that a flaw of sensor ``i``
-shows in row ``i`` alone.
+Jacobian ``J = dd/dX`` at the operating pose (``SensorModel``), so that an offset of sensor
+``i`` shows in row ``i`` alone and its gain error as its own signature.
 
-Three tests, each per sensor; the window tests over a sliding window of ``window_s`` of
+Three tests per sensor; the window tests over a sliding window of ``window_s`` of
 corrected samples, in blocks of ``block_s`` (recomputed at each block's end):
 
 * offset change (CUSUM, per sample). ``e_i = (J nu)_i / sigma_i`` (below) feeds Page's
@@ -35,19 +35,19 @@ corrected samples, in blocks of ``block_s`` (recomputed at each block's end):
   error within a few ``1 / corner`` and the innovation returns to zero mean; nor is a change:
   the filter has integral action on the pose error, so the innovations after a step sum to
   zero (the CUSUM above sees the change, before it is absorbed).
-* gain (motion the forces do not explain). A gain error ``g`` on sensor ``i`` scales the
-  sensor's reading change ``u_i = J_i (X - x0)``: the solved pose carries the extra motion
-  ``J^-1 e_i g u_i``, which the disturbance state absorbs as the acceleration
-  ``J^-1 e_i g d2u_i/dt2``. So in sensor space ``r = J M^-1 D`` (``D`` the disturbance
-  estimate [N, N m]) is, in row ``i`` alone, ``g`` times the sensor's reading acceleration
-  ``a_i``. Per block the means of ``r`` and of ``u`` (its second difference over the blocks
-  gives ``a``); over the window the least-squares ``g_i = sum(r_i a_i) / sum(a_i^2)`` and its
-  t statistic (residual of the fit). A warning needs ``|t_i| > gain_threshold``, ``|g_i| >
-  gain_tolerance`` and the sensor moving (RMS of ``a_i`` above ``min_excitation_m_s2``): a
-  sensor that does not move (``s1..s5`` in a y sine) cannot show its gain. What it measures is
-  the ratio of the motion a sensor sees to the motion the model predicts: a coil force gain
-  or mass error along the same direction looks the same (docs/estimation.md gives the
-  measured floor of the lab plant).
+* gain (motion the forces do not explain; one hypothesis per sensor). A gain error ``g`` of
+  sensor ``i`` leaves in sensor space ``r = J M^-1 D`` (``D`` the disturbance estimate [N,
+  N m]) the signature ``g A_i ddX`` (``calibration_statistics.gain_signatures``: its own
+  scaled motion, and the coils acting at the pose its offset ``g d0`` moves the platen to).
+  Per block the means of ``D`` and of the pose (``ddX`` their second difference); over the
+  window each hypothesis ``r = g_i A_i ddX`` is fitted alone on all six rows at once
+  (``signature_fit``: ``g_i``, its t, the residual ratio). The suspect is the best-fitting
+  sensor among those with ``|t_i| > gain_threshold`` and ``|g_i| > gain_tolerance``, named
+  with the sensors whose signatures this motion cannot tell from its own (``|cos| >=
+  INDISTINGUISHABLE_COS``: in a y sine s4 ``+g`` and s5 ``-g`` turn the platen alike). A
+  sensor whose signature's RMS is below ``min_excitation_m_s2`` per unit gain is not excited
+  and not judged (s1..s3 in a y sine). A coil force gain or mass error along a signature
+  looks the same (docs/estimation.md gives the lab plant's floor).
 
 A constant offset, and a gain error on a sensor at rest (an offset ``g d0`` at the operating
 reading ``d0``), move the true pose until the disturbance balances the stiffness there: the
@@ -58,13 +58,16 @@ steady force (a payload); the monitor does not try.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from positioner_control.errors import ConfigError, EstimationError
 from positioner_control.estimation.calibration_statistics import (
-    gain_regression,
+    gain_signatures,
+    gain_suspects,
+    signature_fit,
     step_response_sums,
 )
 from positioner_control.estimation.model_filter import ModelFilterDesign
@@ -93,8 +96,8 @@ class CalibrationMonitorConfig:
     gain_tolerance
         Smallest ``|gain error|`` reported [1] (the model's own floor is below it).
     min_excitation_m_s2
-        RMS of a sensor's reading acceleration over the window below which its gain is not
-        judged [m/s^2].
+        RMS over the window of a sensor's gain signature (the unexplained acceleration per
+        unit gain error) below which its gain is not judged: not excited [m/s^2].
     block_s
         Block of the gain test's means [s] (whitens the force noise; the second difference
         of the block means is the reading acceleration).
@@ -166,9 +169,18 @@ class CalibrationReport:
     offset_z, bias_m
         Offset test statistic [1] and the window's mean sensor-space innovation [m].
     gain_t, gain_error
-        Gain test t statistic [1] and the estimated gain error [1] (0 where not excited).
+        Gain test t statistic [1] and the estimated gain error [1] of each sensor's
+        hypothesis (0 where not excited).
     excitation_m_s2
-        RMS reading acceleration over the window [m/s^2].
+        RMS of each sensor's gain signature per unit gain error over the window [m/s^2].
+    excited
+        Whether the motion excites each sensor's gain signature (else its gain is not judged).
+    gain_fit_ratio
+        Residual ratio of each hypothesis' fit [1] (1 where not excited; the suspect's is the
+        smallest).
+    candidates
+        With a gain suspect, the suspect and the sensors this motion cannot tell it apart
+        from (each with its own ``gain_error``); else empty.
     """
 
     ready: bool
@@ -181,6 +193,9 @@ class CalibrationReport:
     excitation_m_s2: FloatArray
     offset_cusum: FloatArray
     offset_step_m: FloatArray
+    excited: npt.NDArray[np.bool_]
+    gain_fit_ratio: FloatArray
+    candidates: tuple[str, ...] = ()
 
     @property
     def message(self) -> str:
@@ -192,9 +207,17 @@ class CalibrationReport:
             step_um = 1e6 * self.offset_step_m[i]
             return f'{self.suspect}: offset changed by {step_um:+.2f} um (CUSUM)'
         if self.kind == 'gain':
-            return (
+            text = (
                 f'{self.suspect}: gain error {self.gain_error[i]:+.3f} (t = {self.gain_t[i]:.1f})'
             )
+            others = [
+                f'{name} {self.gain_error[int(name[1:]) - 1]:+.3f}'
+                for name in self.candidates[1:]
+                if name[1:].isdigit()
+            ]
+            if others:
+                text += f' or {" or ".join(others)} (this motion does not tell them apart)'
+            return text
         bias_um = 1e6 * self.bias_m[i]
         return f'{self.suspect}: offset change {bias_um:+.2f} um (z = {self.offset_z[i]:.1f})'
 
@@ -227,7 +250,8 @@ class CalibrationMonitor:
             )
         self.names = tuple(s.name for s in stage.sensors)
         self.operating_pose: FloatArray = np.array(stage.operating_pose, dtype=np.float64)
-        _, self.jacobian = SensorModel(stage).readings_and_jacobian(self.operating_pose)
+        model = SensorModel(stage)
+        _, self.jacobian = model.readings_and_jacobian(self.operating_pose)
         sensor_variance = np.diag(self.jacobian @ covariance @ self.jacobian.T)
         if np.any(sensor_variance <= 0.0):
             raise ConfigError('calibration monitor: the innovation covariance is not positive')
@@ -235,6 +259,9 @@ class CalibrationMonitor:
         """Expected standard deviation of each sensor's innovation ``(J nu)_i`` [m]."""
         inertia = np.diag(np.asarray(stage.mass_matrix, dtype=np.float64))
         self._force_to_sensor: FloatArray = self.jacobian / inertia[None, :]
+        self.signatures: FloatArray = gain_signatures(stage, model, self.operating_pose)
+        """Per sensor its gain signature ``A_i`` (6, 6): sensor-space unexplained acceleration
+        per unit gain error and unit pose acceleration."""
         self._block = cfg.block_samples
         self._blocks = cfg.window_blocks
         # per block: [innovation sum (6) | disturbance mean (6) | pose mean (6)], per DOF
@@ -255,9 +282,10 @@ class CalibrationMonitor:
         self.reset()
 
     def _empty(self) -> CalibrationReport:
-        zeros = np.zeros(AXES)
+        zeros, ones = np.zeros(AXES), np.ones(AXES)
+        none = np.zeros(AXES, dtype=np.bool_)
         return CalibrationReport(
-            False, None, None, zeros, zeros, zeros, zeros, zeros, zeros, zeros
+            False, None, None, zeros, zeros, zeros, zeros, zeros, zeros, zeros, none, ones
         )
 
     def reset(self) -> None:
@@ -313,17 +341,8 @@ class CalibrationMonitor:
         if kind != 'gain' and np.any(self._offset_step != 0.0):
             suspect = self.names[int(np.argmax(np.abs(self._offset_step)))]
             kind = 'offset'
-        return CalibrationReport(
-            report.ready,
-            suspect,
-            kind,
-            report.offset_z,
-            report.bias_m,
-            report.gain_t,
-            report.gain_error,
-            report.excitation_m_s2,
-            cusum,
-            self._offset_step,
+        return replace(
+            report, suspect=suspect, kind=kind, offset_cusum=cusum, offset_step_m=self._offset_step
         )
 
     @property
@@ -379,26 +398,27 @@ class CalibrationMonitor:
         offset_z = innovation_sum / (self.sensor_std * math.sqrt(samples))
         bias_m = innovation_sum / samples
         force = history[1:-1, AXES : 2 * AXES] @ self._force_to_sensor.T
-        reading = history[:, 2 * AXES :] @ jac.T
+        pose = history[:, 2 * AXES :]
         block_period_s = self._block * cfg.dt_s
-        accel = (reading[2:] - 2.0 * reading[1:-1] + reading[:-2]) / block_period_s**2
-        gain_error, gain_t, excitation = gain_regression(force, accel)
+        accel = (pose[2:] - 2.0 * pose[1:-1] + pose[:-2]) / block_period_s**2
+        signatures = np.einsum('bj,ikj->ibk', accel, self.signatures)
+        excitation = np.sqrt(np.mean(np.sum(signatures**2, axis=2), axis=1))
         excited = excitation >= cfg.min_excitation_m_s2
-        gain_error = np.where(excited, gain_error, 0.0)
-        gain_t = np.where(excited, gain_t, 0.0)
-        gain_flag = (np.abs(gain_t) > cfg.gain_threshold) & (
-            np.abs(gain_error) > cfg.gain_tolerance
+        gain_error, gain_t, ratio, cosine = signature_fit(force, signatures)
+        gain_error, gain_t = np.where(excited, gain_error, 0.0), np.where(excited, gain_t, 0.0)
+        ratio = np.where(excited, ratio, 1.0)
+        named = gain_suspects(
+            gain_error, gain_t, ratio, cosine, cfg.gain_threshold, cfg.gain_tolerance
         )
         offset_flag = np.abs(offset_z) > cfg.threshold
         suspect: str | None = None
         kind: str | None = None
-        if np.any(gain_flag):
-            suspect = self.names[int(np.argmax(np.where(gain_flag, np.abs(gain_t), 0.0)))]
-            kind = 'gain'
+        candidates = tuple(self.names[j] for j in named)
+        if candidates:
+            suspect, kind = candidates[0], 'gain'
         elif np.any(offset_flag):
             suspect = self.names[int(np.argmax(np.abs(offset_z)))]
             kind = 'offset'
         zeros = np.zeros(AXES)
-        return CalibrationReport(
-            True, suspect, kind, offset_z, bias_m, gain_t, gain_error, excitation, zeros, zeros
-        )
+        statistics = (offset_z, bias_m, gain_t, gain_error, excitation, zeros, zeros)
+        return CalibrationReport(True, suspect, kind, *statistics, excited, ratio, candidates)
