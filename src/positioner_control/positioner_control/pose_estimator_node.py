@@ -19,8 +19,10 @@ subscriptions, calls :meth:`PoseEstimatorNode.on_currents` right after the contr
 With ``filter: model`` the node also runs the sensor-calibration monitor
 (``estimation.calibration_monitor``) on each corrected sample and publishes its judgement on
 ``/diagnostics`` as the status ``pose_estimator: calibration``: WARN with the suspect sensor
-and its estimated gain error or offset change, OK otherwise; at once on a change, else once
-per second of samples (the ``calibration_*`` parameters).
+and its estimated gain error or offset change (and the sensors the motion cannot tell it
+from), OK otherwise, every sensor's statistics as values ('gain not judged (not excited)'
+where the motion does not excite its gain); at once on a change, else once per second of
+samples (the ``calibration_*`` parameters).
 """
 
 from __future__ import annotations
@@ -191,8 +193,12 @@ class PoseEstimatorNode(Node):
         status.values = [KeyValue(key='suspect', value=report.suspect or '')] + [
             KeyValue(
                 key=name,
-                value=f'gain {report.gain_error[i]:+.4f} (t {report.gain_t[i]:.1f}), '
-                f'offset {1e6 * report.bias_m[i]:+.3f} um (z {report.offset_z[i]:.1f}), '
+                value=(
+                    f'gain {report.gain_error[i]:+.4f} (t {report.gain_t[i]:.1f})'
+                    if report.excited[i] or not report.ready
+                    else 'gain not judged (not excited)'
+                )
+                + f', offset {1e6 * report.bias_m[i]:+.3f} um (z {report.offset_z[i]:.1f}), '
                 f'offset change {1e6 * report.offset_step_m[i]:+.3f} um '
                 f'(CUSUM {report.offset_cusum[i]:.1f})',
             )

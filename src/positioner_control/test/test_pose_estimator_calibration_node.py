@@ -85,3 +85,5 @@ def test_the_model_filter_node_reports_its_calibration_status_and_the_kinematic_
     assert final.level == DiagnosticStatus.OK, final.message
     assert final.message == 'no calibration error seen'
     assert [v.key for v in final.values] == ['suspect', 's1', 's2', 's3', 's4', 's5', 's6']
+    # at rest no sensor's gain is excited: each says so
+    assert all(v.value.startswith('gain not judged (not excited), ') for v in final.values[1:])
