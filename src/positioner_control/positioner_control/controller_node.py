@@ -44,6 +44,7 @@ from positioner_control.control import (
 )
 from positioner_control.control.coil_failover import CoilExclusion
 from positioner_control.control.setpoint_buffer import UNSTAMPED_NS
+from positioner_control.controller_coils_node import ControllerCoils
 from positioner_control.controller_services_node import ControllerServices
 from positioner_control.errors import ControlError
 from positioner_control.graph_watch_node import GraphWatch
@@ -51,6 +52,7 @@ from positioner_control.parameters import (
     COIL_PARAMETER,
     CONTROLLER_PARAMETERS,
     EXTRAPOLATION_PARAMETER,
+    FORCE_CHECK_PARAMETER,
     GAIN_NAMES,
     SHAPER_NAMES,
     config_with_changes,
@@ -90,7 +92,7 @@ DRIVER_STATE_NAMES = {
 """DriverStatus.state values by name (for the log)."""
 
 
-class ControllerNode(ControllerServices, Node):
+class ControllerNode(ControllerCoils, ControllerServices, Node):
     """The controller as a composable rclpy node (``ControllerNode(**node_kwargs)``); its
     services are :class:`~positioner_control.controller_services_node.ControllerServices`'."""
 
@@ -120,6 +122,7 @@ class ControllerNode(ControllerServices, Node):
         self._coils.set_listed(str(self._param(COIL_PARAMETER)))
         self._coil_excluded = self._coils.excluded.tolist()
         self._coil_reason = self._coils.reason
+        self._create_force_check(self._stage, self._dt_s, bool(self._param(FORCE_CHECK_PARAMETER)))
         # (setpoint, clamped) by stamp; the activation hold until the first one is due
         self._setpoints: SetpointBuffer[tuple[SetpointSample, bool]] = SetpointBuffer(
             SETPOINT_BUFFER_SIZE
@@ -235,6 +238,8 @@ class ControllerNode(ControllerServices, Node):
         self._controller.configure(config)
         if EXTRAPOLATION_PARAMETER in changes:
             self._extrapolation_max_s = float(changes[EXTRAPOLATION_PARAMETER])
+        if FORCE_CHECK_PARAMETER in changes:
+            self.set_force_check(bool(changes[FORCE_CHECK_PARAMETER]))
         return SetParametersResult(successful=True)
 
     def _on_setpoint(self, msg: Setpoint) -> None:
@@ -271,9 +276,11 @@ class ControllerNode(ControllerServices, Node):
             dt_s = (state_ns - given_ns) * 1e-9
             setpoint = extrapolate_setpoint(setpoint, dt_s, self._extrapolation_max_s)
         added = None if self._excitation is None else self._excitation_row(msg)
+        self._check_coil_forces(msg)
         out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
         if added is not None:
             out = self._controller.with_added_currents(out, added)
+        self._apply_coil_forces(out.currents)
         self._last_state = (msg.sample_index, bool(msg.valid))
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()
         currents = self._currents_msg
@@ -304,31 +311,7 @@ class ControllerNode(ControllerServices, Node):
         if self._wait_for_armed:
             name = DRIVER_STATE_NAMES.get(msg.state, str(msg.state))
             self.set_commands_applied(msg.state == DriverStatus.ARMED, f'driver {name}')
-        failed = np.array(msg.coil_failed, dtype=np.bool_)
-        if failed.any() or self._coils.failed.any():
-            self.set_failed_coils(failed, msg.coil_reason)
-
-    def set_failed_coils(self, failed: Any, reason: str = '') -> None:
-        """Leave the coils ``failed`` (8,) out of the allocation from the next state on.
-
-        The driver's status reports them (its current read-back, ``reason`` its words); the
-        allocation is solved again over the other coils (eq. 6, 9). A set that leaves a DOF
-        without actuation keeps the allocation and reports why the stage must land (the driver
-        lands on its own test). Logged and reported on ``/diagnostics`` on a change.
-        """
-        if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason):
-            self.get_logger().warning(f'coils re-allocated: {self._coils.reason}')
-        elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
-            self.get_logger().error(self._coils.land_reason)
-        self._report_coils()
-
-    def _report_coils(self) -> None:
-        """Cache the exclusions for the status and publish them on ``/diagnostics``."""
-        coils = self._coils
-        self._coil_excluded, self._coil_reason = coils.excluded.tolist(), coils.reason
-        self._graph.report_coils(
-            2 if coils.land_reason else 1 if coils.excluded.any() else 0, coils.reason
-        )
+        self._on_failed_coils_reported(msg.coil_failed, msg.coil_reason)
 
     def _hold(self, msg: PlatenState) -> tuple[SetpointSample, bool]:
         """The setpoint before the first one is due: the valid pose at activation, else the

@@ -38,6 +38,8 @@ _EXCITATION = ExcitationConfig()
 
 COIL_PARAMETER = 'excluded_coils'
 """The coils the controller's allocation leaves out (live; names, comma separated)."""
+FORCE_CHECK_PARAMETER = 'coil_force_check'
+"""Whether the controller runs the coil-force monitor (live)."""
 
 _GAIN_ROWS: tuple[tuple[str, str, float, float], ...] = (
     ('lambda_gain', 'sliding-surface slope Lambda, eq. 17 [1/s]', 1e-3, 1e4),
@@ -208,6 +210,14 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         'again over the others, least power); at most one of x1 x2 y1 y2 and one of z1..z4 '
         '(else refused with the reason); coils the driver reports failed are left out too; '
         "'' = all eight [names]",
+        read_only=LIVE,
+    ),
+    ParameterSpec(
+        FORCE_CHECK_PARAMETER,
+        True,
+        'watch the force residual of every coil (estimation/coil_force_monitor.py): a coil '
+        'whose current makes no force (a shorted winding, which a current read-back cannot '
+        'see) is left out of the allocation as a failed one [bool]',
         read_only=LIVE,
     ),
     *PROCESS_PARAMETERS,

@@ -2,10 +2,13 @@
 
 :class:`CoilFailover` is what a batch loop (tests, benchmarks, campaigns) calls once per
 sample with the commanded and the measured coil currents. The read-back test is passed in
-(:class:`ReadbackMonitor`; the driver's ``positioner_driver.coil_monitor.CoilMonitor``), the
-re-allocation is :meth:`~positioner_control.control.controller.Controller.exclude_coils`
-(eq. 6, 9 re-solved). In the graph the driver runs the test on its read-back and reports the
-failed coils in its status; the controller node excludes them alike.
+(:class:`ReadbackMonitor`; the driver's ``positioner_driver.coil_monitor.CoilMonitor``), and
+optionally the force-residual test
+(:class:`~positioner_control.estimation.coil_force_monitor.CoilForceMonitor`: a coil whose
+current makes no force, e.g. a short, which no read-back sees); the re-allocation is
+:meth:`~positioner_control.control.controller.Controller.exclude_coils` (eq. 6, 9
+re-solved). In the graph the driver runs the read-back test and reports the failed coils in
+its status, the controller node runs the force test; it excludes both alike.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from positioner_control.control.allocation import BoolArray, excluded_names, par
 from positioner_control.control.config import FloatArray
 from positioner_control.control.controller import Controller
 from positioner_control.errors import CoilFailureError
+from positioner_control.estimation.coil_force_monitor import CoilForceMonitor
 
 
 class ReadbackMonitor(Protocol):
@@ -47,9 +51,12 @@ class CoilFailover:
         controller: Controller,
         monitor: ReadbackMonitor,
         always_excluded: BoolArray | None = None,
+        force_monitor: CoilForceMonitor | None = None,
     ) -> None:
         self.controller = controller
         self.monitor = monitor
+        self.force_monitor = force_monitor
+        """The force-residual test (:meth:`observe`), or None."""
         coils = controller.excluded_coils.size
         self._always = (
             np.zeros(coils, dtype=np.bool_)
@@ -60,19 +67,42 @@ class CoilFailover:
         self.detections: list[tuple[int, float]] = []
         """(coil, time_s) of each flagged coil, in order."""
 
+    @property
+    def failed(self) -> BoolArray:
+        """Per coil: flagged by the read-back or the force test."""
+        failed = self.monitor.failed
+        if self.force_monitor is not None:
+            failed = failed | self.force_monitor.failed
+        return failed
+
+    def observe(self, pose: FloatArray, valid: bool, time_s: float) -> BoolArray:
+        """Before the control step: the force test on the sample's estimated ``pose`` (valid:
+        the estimator's word); the coils it flagged at this sample (none without one)."""
+        if self.force_monitor is None:
+            return np.zeros(self._always.shape, dtype=np.bool_)
+        new = self.force_monitor.update(pose, valid)
+        self._exclude(new, time_s)
+        return new
+
     def update(self, commanded: FloatArray, measured: FloatArray, time_s: float) -> BoolArray:
-        """One sample (``time_s`` its time [s]); the coils flagged at this sample."""
+        """After the control step: the read-back test on ``commanded`` and the ``measured``
+        currents (``time_s`` their sample's time [s]); the coils flagged at this sample."""
+        if self.force_monitor is not None:
+            self.force_monitor.apply(commanded)
         new = self.monitor.update(commanded, measured)
+        self._exclude(new, time_s)
+        return new
+
+    def _exclude(self, new: BoolArray, time_s: float) -> None:
         if not new.any():
-            return new
+            return
         self.detections += [(int(k), float(time_s)) for k in np.flatnonzero(new)]
         if self.land_reason:
-            return new
+            return
         try:
-            self.controller.exclude_coils(self.monitor.failed | self._always)
+            self.controller.exclude_coils(self.failed | self._always)
         except CoilFailureError as error:
             self.land_reason = f'coil failure at {time_s:.4f} s: {error}'
-        return new
 
 
 class CoilExclusion:
@@ -80,9 +110,10 @@ class CoilExclusion:
 
     The controller node keeps one: ``set_listed`` takes the ``excluded_coils`` parameter
     (refused with the reason when the other coils could not actuate every DOF; nothing
-    changes then), ``set_failed`` the failed coils the driver reports. A failure that leaves a
-    DOF without actuation keeps the allocation as it was and sets :attr:`land_reason` (the
-    driver lands on its own test). :attr:`reason` says what is excluded and why.
+    changes then), ``set_failed`` the failed coils a reporter names (``source``: the driver's
+    read-back, the controller's force test). A failure that leaves a DOF without actuation
+    keeps the allocation as it was and sets :attr:`land_reason`. :attr:`reason` says what is
+    excluded and why.
     """
 
     def __init__(self, controller: Controller) -> None:
@@ -90,8 +121,18 @@ class CoilExclusion:
         coils = controller.excluded_coils.size
         self.listed = np.zeros(coils, dtype=np.bool_)
         self.failed = np.zeros(coils, dtype=np.bool_)
+        """Per coil: failed by any source's word."""
         self.land_reason = ''
-        self.failure_reason = ''
+        self._sources: dict[str, tuple[BoolArray, str]] = {}
+
+    @property
+    def failure_reason(self) -> str:
+        """The sources' words on the failed coils ('' while none failed)."""
+        return '; '.join(
+            reason or f'coils {excluded_names(failed)} failed ({source})'
+            for source, (failed, reason) in self._sources.items()
+            if failed.any()
+        )
 
     @property
     def excluded(self) -> BoolArray:
@@ -126,16 +167,23 @@ class CoilExclusion:
         controller.exclude_coils(listed | self.failed)
         return listed
 
-    def set_failed(self, failed: BoolArray, reason: str = '') -> bool:
-        """Take the failed coils (``reason``: the reporter's words); True if the allocation
-        changed. A set that leaves a DOF without actuation sets :attr:`land_reason`."""
-        failed = np.asarray(failed, dtype=np.bool_)
-        if np.array_equal(failed, self.failed):
+    def set_failed(self, failed: BoolArray, reason: str = '', source: str = 'driver') -> bool:
+        """Take the coils ``source`` reports failed (``reason``: its words); True if the
+        allocation changed. A set that leaves a DOF without actuation sets
+        :attr:`land_reason`."""
+        failed = np.asarray(failed, dtype=np.bool_).copy()
+        known = self._sources.get(source)
+        if known is not None and np.array_equal(failed, known[0]) and reason == known[1]:
             return False
-        self.failed = failed.copy()
-        self.failure_reason = reason
+        self._sources[source] = (failed, reason)
+        union = np.zeros_like(self.failed)
+        for flags, _ in self._sources.values():
+            union |= flags
+        if np.array_equal(union, self.failed):
+            return False
+        self.failed = union
         try:
-            self.controller.exclude_coils(self.listed | failed)
+            self.controller.exclude_coils(self.listed | union)
         except CoilFailureError as error:
             self.land_reason = f'{error}: the stage must land'
             return False

@@ -30,7 +30,11 @@ from positioner_control.errors import EstimationError
 from positioner_control.estimation.config import EstimatorConfig
 from positioner_control.estimation.estimator import Estimate, PoseEstimator
 from positioner_control.estimation.kalman import MAX_GAIN_PERIODS
-from positioner_control.estimation.model_filter import AXES, model_filter_design
+from positioner_control.estimation.model_filter import (
+    AXES,
+    ModelFilterDesign,
+    model_filter_design,
+)
 from positioner_control.estimation.model_step import (
     M_COMMAND,
     M_STATE,
@@ -54,6 +58,22 @@ from positioner_control.estimation.sensor_model import FloatArray
 from positioner_description import Stage
 
 _FLOAT64 = np.dtype(np.float64)
+
+
+def kernel_arrays(
+    design: ModelFilterDesign,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(mat, par, wrench, gravity)``: the arguments of the compiled filter step
+    (:func:`~positioner_control.estimation.model_step.model_filter_step`) and of
+    :func:`~positioner_control.estimation.model_step.command_of_currents` for ``design``."""
+    mat = np.ascontiguousarray(np.hstack([design.phi, design.gamma, design.gain]))
+    par = np.zeros((AXES, PAR_COLUMNS))
+    par[:, : 2 * AXES] = design.continuous_f[AXES:]
+    par[:, P_POSE] = design.operating_pose
+    par[:, P_INERTIA] = 1.0 / design.inverse_inertia
+    par[:, P_DELAY] = design.delay_periods
+    wrench = np.ascontiguousarray(design.inverse_inertia[:, None] * design.wrench_of_currents)
+    return mat, par, wrench, np.ascontiguousarray(design.gravity_acceleration)
 
 
 class ModelPoseEstimator:
@@ -80,19 +100,10 @@ class ModelPoseEstimator:
             np.array(cfg.model_corner_hz),
             cfg.model_delay_periods,
         )
-        n = design.phi.shape[0]
-        self._mat = np.ascontiguousarray(np.hstack([design.phi, design.gamma, design.gain]))
-        self._par = np.zeros((AXES, PAR_COLUMNS))
-        self._par[:, : 2 * AXES] = design.continuous_f[AXES:]
-        self._par[:, P_POSE] = design.operating_pose
-        self._par[:, P_INERTIA] = 1.0 / design.inverse_inertia
-        self._par[:, P_DELAY] = design.delay_periods
-        self._wrench = np.ascontiguousarray(
-            design.inverse_inertia[:, None] * design.wrench_of_currents
-        )
-        self._gravity = np.ascontiguousarray(design.gravity_acceleration)
+        self._mat, self._par, self._wrench, self._gravity = kernel_arrays(design)
         self._coils = (len(stage.actuators),)
-        self._mem = np.zeros((3, n))  # no views of it kept: a deep copy must stay one piece
+        # no views of it kept: a deep copy must stay one piece
+        self._mem = np.zeros((3, design.phi.shape[0]))
         self._periods_per_s = 1.0 / cfg.dt_s
         self._time_s = math.nan
         self._started = False

@@ -1,0 +1,99 @@
+"""The controller node's coil bookkeeping: the failed coils the driver reports, the coils the
+force test finds, the re-allocation and its report.
+
+ROS plumbing (a mixin of :class:`~positioner_control.controller_node.ControllerNode`, hence
+named like a node module). The force test is the pure
+:class:`~positioner_control.estimation.coil_force_monitor.CoilForceMonitor`, fed each state
+before the control step and each command after it (parameter ``coil_force_check``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from positioner_control.control.allocation import excluded_names
+from positioner_control.control.coil_failover import CoilExclusion
+from positioner_control.estimation.coil_force_monitor import (
+    CoilForceMonitor,
+    CoilForceMonitorConfig,
+)
+from positioner_control.graph_watch_node import GraphWatch
+from positioner_description import COIL_NAMES, Stage
+from positioner_msgs.msg import PlatenState
+
+
+class ControllerCoils:
+    """Which coils the allocation leaves out, and why (docs/control.md, coil failure)."""
+
+    _coils: CoilExclusion
+    _coil_excluded: list[bool]
+    _coil_reason: str
+    _graph: GraphWatch
+    _applied: bool
+
+    # provided by rclpy's Node
+    get_logger: Any
+
+    def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
+        self._force = CoilForceMonitor(stage, CoilForceMonitorConfig(dt_s=dt_s))
+        self._force_check = enabled
+
+    def set_force_check(self, enabled: bool) -> None:
+        """Run the force test or not (a restart learns again; flags already raised stay)."""
+        if enabled and not self._force_check:
+            self._force.update(np.full(6, np.nan), False)
+        self._force_check = bool(enabled)
+
+    def _check_coil_forces(self, msg: PlatenState) -> None:
+        """Before the control step: the force test on this state."""
+        if not self._force_check:
+            return
+        new = self._force.update(msg.pose, msg.valid, self._applied)
+        if not new.any():
+            return
+        force = self._force
+        failed = force.failed
+        shares = ', '.join(
+            f'{COIL_NAMES[k]} {force.missing[k]:.2f}' for k in np.flatnonzero(failed)
+        )
+        reason = (
+            f'coils {excluded_names(failed)} make no force (force residual; share of the '
+            f'force missing: {shares})'
+        )
+        self.set_failed_coils(failed, reason, 'force')
+
+    def _apply_coil_forces(self, currents: Any) -> None:
+        """After the control step: the currents commanded (the force test's input)."""
+        if self._force_check:
+            self._force.apply(currents)
+
+    def _on_failed_coils_reported(self, failed: Any, reason: str) -> None:
+        """The driver's status: the coils its current read-back found failed."""
+        failed = np.asarray(failed, dtype=np.bool_)
+        if failed.any() or self._coils.failed.any():
+            self.set_failed_coils(failed, reason, 'driver')
+
+    def set_failed_coils(self, failed: Any, reason: str = '', source: str = 'driver') -> None:
+        """Leave the coils ``failed`` (8,) out of the allocation from the next state on.
+
+        ``source`` names the reporter: ``'driver'`` (its current read-back, ``reason`` its
+        words) or ``'force'`` (the force test); the allocation is solved again over the other
+        coils (eq. 6, 9). A set that leaves a DOF without actuation keeps the allocation and
+        reports why the stage must land (the driver lands on its own read-back test). Logged
+        and reported on ``/diagnostics`` on a change.
+        """
+        if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason, source):
+            self.get_logger().warning(f'coils re-allocated: {self._coils.reason}')
+        elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
+            self.get_logger().error(self._coils.land_reason)
+        self._report_coils()
+
+    def _report_coils(self) -> None:
+        """Cache the exclusions for the status and publish them on ``/diagnostics``."""
+        coils = self._coils
+        self._coil_excluded, self._coil_reason = coils.excluded.tolist(), coils.reason
+        self._graph.report_coils(
+            2 if coils.land_reason else 1 if coils.excluded.any() else 0, coils.reason
+        )
