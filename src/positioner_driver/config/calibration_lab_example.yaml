@@ -58,3 +58,19 @@ current_monitors:
     - {name: z2, channel: ai13, scale_a_per_v: 0.1, offset_a: 0.0}
     - {name: z3, channel: ai14, scale_a_per_v: 0.1, offset_a: 0.0}
     - {name: z4, channel: ai15, scale_a_per_v: 0.1, offset_a: 0.0}
+# Optional: the amplifiers' fault outputs (over-temperature, over-current, output disabled)
+# on digital inputs, read each sample; an asserted line flags its coil failed at once, as an
+# open coil (safety rule 11). All eight coils or none; a line without a device names the
+# `device` above's (port0/line0 -> Dev1/port0/line0). x1 x2 y1 y2 z1 z2 z3 z4.
+fault_lines:
+  # The level of an asserted fault line: low (e.g. open-collector outputs, pulled up) | high.
+  active_level: low
+  channels:
+    - {name: x1, line: port0/line0}
+    - {name: x2, line: port0/line1}
+    - {name: y1, line: port0/line2}
+    - {name: y2, line: port0/line3}
+    - {name: z1, line: port0/line4}
+    - {name: z2, line: port0/line5}
+    - {name: z3, line: port0/line6}
+    - {name: z4, line: port0/line7}

@@ -21,9 +21,9 @@ function, plus the analogue input / output voltage ranges::
 Sensor model: ``d = offset_m + gain_m_per_v * v`` or, with ``polynomial_m`` given,
 ``d = sum_k c_k v^k`` (must be strictly monotonic over the AI range, so it is invertible).
 Amplifier model (transconductance): ``v = offset_v + gain_v_per_a * i``. An optional
-``current_monitors`` section maps the amplifiers' current-monitor outputs to AI channels, all
-eight coils or none (:mod:`positioner_driver.amplifier_channels`); none of its channels may be
-a sensor's or another monitor's.
+``current_monitors`` section maps the amplifiers' current-monitor outputs to AI channels, an
+optional ``fault_lines`` section their fault outputs to digital inputs, each all eight coils or
+none (:mod:`positioner_driver.amplifier_channels`); no AI channel or line may be used twice.
 """
 
 from __future__ import annotations
@@ -39,7 +39,13 @@ import yaml
 
 from positioner_description import COIL_NAMES, Stage
 from positioner_description.errors import config_message, yaml_reason
-from positioner_driver.amplifier_channels import CurrentMonitors, current_monitors_from_dict
+from positioner_driver.amplifier_channels import (
+    CurrentMonitors,
+    FaultLines,
+    check_amplifier_channels,
+    current_monitors_from_dict,
+    fault_lines_from_dict,
+)
 from positioner_driver.calibration_values import finite as _finite
 from positioner_driver.calibration_values import nonzero as _nonzero
 from positioner_driver.calibration_values import voltage_range as _voltage_range
@@ -122,6 +128,8 @@ class Calibration:
     source: str = ''
     current_monitors: CurrentMonitors | None = None
     """The amplifiers' current-monitor inputs (None: the coil currents are not read back)."""
+    fault_lines: FaultLines | None = None
+    """The amplifiers' fault-line inputs (None: no fault lines are read)."""
 
     def __post_init__(self) -> None:
         if len(self.sensors) != SENSOR_COUNT:
@@ -141,7 +149,13 @@ class Calibration:
             physical = [self.physical_channel(c.channel) for c in channels]
             if len(set(physical)) != len(physical):
                 raise CalibrationError(f'{kind} channels must be distinct, got {physical}')
-        self._check_monitor_channels()
+        check_amplifier_channels(
+            {self.physical_channel(c.channel): c.name for c in self.sensors},
+            self.current_monitors,
+            self.fault_lines,
+            self.physical_channel,
+            self.device,
+        )
         grid = np.linspace(*self.sensor_voltage_range_v, _MONOTONIC_CHECK_POINTS)
         for sensor in self.sensors:
             slope = sensor.slope(grid)
@@ -150,19 +164,6 @@ class Calibration:
                     f'sensor {sensor.name}: transfer function must be '
                     'strictly monotonic over sensors.voltage_range_v'
                 )
-
-    def _check_monitor_channels(self) -> None:
-        if self.current_monitors is None:
-            return
-        taken = {self.physical_channel(s.channel): f'sensor {s.name}' for s in self.sensors}
-        for k, monitor in enumerate(self.current_monitors.channels):
-            physical = self.physical_channel(monitor.channel)
-            if physical in taken:
-                raise CalibrationError(
-                    f'current_monitors.channels[{k}].channel: {physical} is already the '
-                    f'channel of {taken[physical]}'
-                )
-            taken[physical] = f'current monitor {monitor.name}'
 
     @property
     def monitor_physical_channels(self) -> tuple[str, ...]:
@@ -360,6 +361,7 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
         sensors.get('voltage_range_v', [-10.0, 10.0]), f'{source}: sensors.voltage_range_v'
     )
     monitors = current_monitors_from_dict(raw, sensor_range_v, source)
+    fault_lines = fault_lines_from_dict(raw, source)
     try:
         return Calibration(
             sensors=tuple(
@@ -378,6 +380,7 @@ def calibration_from_dict(raw: Any, source: str = '<dict>') -> Calibration:
             terminal_config=str(sensors.get('terminal_config', 'differential')),
             source=source,
             current_monitors=monitors,
+            fault_lines=fault_lines,
         )
     except CalibrationError as error:
         if str(error).startswith(source):

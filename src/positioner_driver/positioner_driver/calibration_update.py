@@ -97,6 +97,8 @@ def calibration_to_dict(calibration: Calibration) -> dict[str, Any]:
     }
     if calibration.current_monitors is not None:
         content['current_monitors'] = calibration.current_monitors.to_dict()
+    if calibration.fault_lines is not None:
+        content['fault_lines'] = calibration.fault_lines.to_dict()
     return content
 
 

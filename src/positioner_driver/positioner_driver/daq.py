@@ -50,6 +50,10 @@ class DaqCapabilities:
     written), 1 where a written command is output on the next sample clock, the edge the
     read-back is sampled on (hardware-timed single point) [1]."""
 
+    amplifier_fault_lines: bool = False
+    """True if the backend reads the amplifiers' fault lines each sample
+    (``read_amplifier_faults()``); the driver flags a coil failed while its line is asserted."""
+
     def __post_init__(self) -> None:
         lag = self.readback_lag_samples
         if isinstance(lag, bool) or not isinstance(lag, int) or not 0 <= lag <= 10:
@@ -190,3 +194,13 @@ def quantize(volts: FloatArray, range_v: tuple[float, float], bits: int) -> Floa
     lsb = (high - low) / (2**bits - 1)
     result: FloatArray = low + np.round((clipped - low) / lsb) * lsb
     return result
+
+
+@runtime_checkable
+class AmplifierFaultLines(Protocol):
+    """A backend that reads the amplifiers' fault lines (``amplifier_fault_lines``)."""
+
+    def read_amplifier_faults(self) -> npt.NDArray[np.bool_]:
+        """Per coil x1..z4: its amplifier's fault line asserted in the tick's sample (read with
+        :meth:`DaqBackend.read_sensors`)."""
+        ...

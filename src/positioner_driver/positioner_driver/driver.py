@@ -12,9 +12,11 @@ Where the backend reads the coil currents back (``DaqCapabilities.current_readba
 cycle compares them with the currents written the cycle before (``readback_lag_samples``
 cycles earlier where the backend's read-back trails its output)
 (:class:`~positioner_driver.coil_monitor.CoilMonitor`): a coil that stops carrying its
-current is reported in :attr:`Driver.coil_failed`. From the next cycle on every command is
-carried over to the other coils before it is written (the least-norm currents of the same
-wrench, eq. 6: ``i' = pinv(W_r) W i``), so the platen holds until the controller has solved
+current is reported in :attr:`Driver.coil_failed`; so is a coil whose amplifier's fault line
+is asserted, where the backend reads them (``DaqCapabilities.amplifier_fault_lines``). From
+the next cycle on every command is carried over to the other coils before it is written (the
+least-norm currents of the same wrench, eq. 6: ``i' = pinv(W_r) W i``,
+:mod:`~positioner_driver.coil_failure`), so the platen holds until the controller has solved
 its own allocation again (a command that already leaves the failed coils out passes
 unchanged). When the failed coils leave an axis without actuation (two of one group: x1 x2 y1
 y2 or z1..z4) the stage lands and latches FAULT with the reason.
@@ -31,6 +33,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -39,12 +42,12 @@ from positioner_description import (
     COIL_NAMES,
     SensorStatus,
     Stage,
-    coil_wrench_matrix,
-    unactuated_axes,
 )
 from positioner_driver.calibration import Calibration
+from positioner_driver.coil_failure import CoilFailures
 from positioner_driver.coil_monitor import CoilMonitor, CoilMonitorConfig
 from positioner_driver.daq import (
+    AmplifierFaultLines,
     CurrentReadback,
     DaqBackend,
     DaqCapabilities,
@@ -163,15 +166,11 @@ class Driver:
         self._same_count = np.zeros(6, dtype=np.int64)
         self._range = tuple(float(x) for x in stage.sensor_range_m)
         self.coil_monitor = CoilMonitor(CoilMonitorConfig(dt_s=self.config.period_s))
-        self.coil_failed = np.zeros(len(COIL_NAMES), dtype=np.bool_)
-        """Per coil: flagged by the current read-back (stays until the driver is rebuilt)."""
-        self.coil_reason = ''
-        """Which coils failed and when, and the landing reason if an axis was lost."""
-        self._coil_wrench = coil_wrench_matrix(stage)
+        self.coil_failures = CoilFailures(stage)
         self._written: deque[FloatArray] = deque([np.zeros(len(COIL_NAMES))], maxlen=1)
         """The last ``1 + readback_lag_samples`` commands written, oldest first."""
-        self._carry_over: FloatArray | None = None
         self._readback: CurrentReadback | None = None
+        self._fault_lines: AmplifierFaultLines | None = None
 
     # -- life cycle --------------------------------------------------------------------------
     def open(self) -> DaqCapabilities:
@@ -179,15 +178,19 @@ class Driver:
         self.capabilities = self.backend.open()
         lag = self.capabilities.readback_lag_samples
         self._written = deque([np.zeros(len(COIL_NAMES))] * (lag + 1), maxlen=lag + 1)
-        self._readback = None
-        if self.capabilities.current_readback:
-            if not isinstance(self.backend, CurrentReadback):
+        caps = self.capabilities
+        self._readback = self._fault_lines = None
+        for flag, kind, method in (
+            (caps.current_readback, CurrentReadback, 'read_currents'),
+            (caps.amplifier_fault_lines, AmplifierFaultLines, 'read_amplifier_faults'),
+        ):
+            if flag and not isinstance(self.backend, kind):
                 self.backend.close()
-                raise DaqError(
-                    f'backend {self.capabilities.backend!r} reports current_readback but has '
-                    'no read_currents()'
-                )
-            self._readback = self.backend
+                raise DaqError(f'backend {caps.backend!r}: its capabilities need {method}()')
+        if caps.current_readback:
+            self._readback = cast(CurrentReadback, self.backend)
+        if caps.amplifier_fault_lines:
+            self._fault_lines = cast(AmplifierFaultLines, self.backend)
         self.backend.write_coils(self.backend.zero_volts())
         return self.capabilities
 
@@ -287,7 +290,15 @@ class Driver:
                 measured = np.asarray(self._readback.read_currents(), dtype=np.float64)
             except Exception as error:  # noqa: BLE001
                 return self._fail(f'{type(error).__name__}: {error}', tick, volts)
-            self._check_coils(measured, tick.time_s)
+            # held against the command that drove it: readback_lag_samples before the last
+            new = self.coil_monitor.update(self._written[0], measured)
+            self._flag_coils(new, 'open', 'current read-back', tick.time_s)
+        if self._fault_lines is not None:
+            try:
+                asserted = np.asarray(self._fault_lines.read_amplifier_faults(), dtype=np.bool_)
+            except Exception as error:  # noqa: BLE001
+                return self._fail(f'{type(error).__name__}: {error}', tick, volts)
+            self._flag_coils(asserted, 'failed', 'amplifier fault line', tick.time_s)
         distance = self.calibration.volts_to_metres(volts)
         status = self.sensor_status(volts, distance)
         bad = (
@@ -302,8 +313,7 @@ class Driver:
         with self._lock:
             currents = self.safety.step(not bad, ', '.join(bad))
             state = self.safety.state
-        if self._carry_over is not None:
-            currents = self._carried_over(currents)
+        currents = self.coil_failures.carried_over(currents)
         try:
             self.backend.write_coils(self.calibration.amps_to_volts(currents))
         except Exception as error:  # noqa: BLE001
@@ -311,43 +321,26 @@ class Driver:
         self._written.append(currents)
         return CycleResult(tick, volts, distance, status, currents, state)
 
-    def _carried_over(self, currents: FloatArray) -> FloatArray:
-        """``currents`` on the coils that work: the same wrench (eq. 6), within the per-coil
-        and total power limits (scaled down as a whole if the power limit is exceeded)."""
-        assert self._carry_over is not None
-        config = self.safety.config
-        limit = self.stage.coils.current_limit_a
-        result = np.clip(self._carry_over @ currents, -limit, limit)
-        power = config.power_w(result)
-        budget = self.stage.coils.total_power_limit_w
-        if power > budget:
-            result *= math.sqrt(budget / power)
-        return result
-
-    def _check_coils(self, measured: FloatArray, time_s: float) -> None:
-        """The open-coil test of the read-back against the currents held over the period: the
-        command written ``readback_lag_samples`` cycles before the last one."""
-        new = self.coil_monitor.update(self._written[0], measured)
-        if not new.any():
-            return
-        self.coil_failed |= new
-        names = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(new))
-        failed = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(self.coil_failed))
-        self.coil_reason = (
-            f'coil {names} open at t = {time_s:.4f} s (current read-back); failed: {failed}'
-        )
-        axes = unactuated_axes(self._coil_wrench, self.coil_failed)
-        if not axes:
-            live = ~self.coil_failed
-            carry = np.zeros((live.size, live.size))
-            carry[live] = np.linalg.pinv(self._coil_wrench[:, live]) @ self._coil_wrench
-            self._carry_over = carry
-        else:
-            self.coil_reason += f'; {", ".join(axes)} without actuation: landing'
+    def _flag_coils(self, flagged: npt.NDArray[np.bool_], what: str, cause: str, t: float) -> None:
+        """Flag failed coils (:class:`CoilFailures`); land if an axis is lost."""
+        axes = self.coil_failures.flag(flagged, what, cause, t)
+        if axes:
+            failed = self.coil_failures.failed_names
             with self._lock:
                 self.safety.fault(
                     f'coils {failed} failed: {", ".join(axes)} without actuation', land=True
                 )
+
+    @property
+    def coil_failed(self) -> npt.NDArray[np.bool_]:
+        """Per coil: flagged failed by the current read-back or its amplifier's fault line
+        (stays until the driver is rebuilt)."""
+        return self.coil_failures.failed
+
+    @property
+    def coil_reason(self) -> str:
+        """Which coils failed, when and by what, and the landing reason if an axis was lost."""
+        return self.coil_failures.reason
 
     def sensor_status(self, volts: FloatArray, distance: FloatArray) -> StatusArray:
         """Per-sensor status: OUT_OF_RANGE (range, rail, non-finite), STALE (stuck), else OK."""

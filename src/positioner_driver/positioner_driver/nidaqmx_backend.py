@@ -5,7 +5,10 @@ eight amplifier channels (channel map, ranges and AI terminal configuration from
 calibration file). Where the calibration file names the amplifiers' current monitors, their
 eight AI channels follow the sensors' in the same task: one read per tick gives the sensors
 and the coil currents of the same sample (``DaqCapabilities.current_readback``,
-:meth:`NidaqmxBackend.read_currents`). Timing:
+:meth:`NidaqmxBackend.read_currents`). Where it names the amplifiers' fault lines, a third,
+on-demand digital-input task (one channel per line) is read right after each AI sample
+(``DaqCapabilities.amplifier_fault_lines``, :meth:`NidaqmxBackend.read_amplifier_faults`).
+Timing:
 
 * ``hw_single_point`` -- hardware-timed single point (the NI mode for control loops): the AI
   task runs on its own sample clock, the AO task on the AI sample clock
@@ -39,7 +42,10 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+from positioner_description import COIL_NAMES
+from positioner_driver.amplifier_channels import physical_line
 from positioner_driver.clock import SoftwareSampleClock
 from positioner_driver.daq import DaqCapabilities, DaqConfig, FloatArray, SampleTick
 from positioner_driver.errors import BackendUnavailableError, ConfigError, DaqError
@@ -117,6 +123,13 @@ class NidaqmxBackend:
         )
         """The current monitors' AI channels x1..z4 (after the sensors' in the AI task)."""
         self._monitor_volts = np.full(len(self.monitor_channels), np.nan)
+        faults = cal.fault_lines
+        self.fault_lines = (
+            () if faults is None else tuple(physical_line(f.line, device) for f in faults.lines)
+        )
+        """The amplifiers' fault lines x1..z4 (the digital-input task's channels)."""
+        self._faults = np.zeros(len(COIL_NAMES), dtype=np.bool_)
+        self._di: Any = None
         self._zero = np.clip(cal.amps_to_volts(np.zeros(8)), *cal.coil_voltage_range_v)
         self._ni: ModuleType | None = None
         self._ai: Any = None
@@ -136,6 +149,8 @@ class NidaqmxBackend:
             self._ao.write([float(v) for v in self._zero], auto_start=False)
             self._ao.start()
             self._ai.start()
+            if self._di is not None:
+                self._di.start()
         except BackendUnavailableError:
             self.close()
             raise
@@ -149,6 +164,7 @@ class NidaqmxBackend:
             self._clock.start()
         self._index = -1
         self._monitor_volts[:] = np.nan
+        self._faults[:] = False
         self._capabilities = self._report()
         return self._capabilities
 
@@ -159,7 +175,7 @@ class NidaqmxBackend:
                 self._ao.write([float(v) for v in self._zero], timeout=self.options.timeout_s)
             except Exception:  # noqa: BLE001,S110 - best effort: the task may already be dead
                 pass
-        for task in (self._ai, self._ao):
+        for task in (self._ai, self._ao, self._di):
             if task is None:
                 continue
             for action in ('stop', 'close'):
@@ -167,7 +183,7 @@ class NidaqmxBackend:
                     getattr(task, action)()
                 except Exception:  # noqa: BLE001,S112
                     continue
-        self._ai = self._ao = None
+        self._ai = self._ao = self._di = None
 
     def wait_for_sample(self) -> SampleTick:
         """Hardware tick (``wait_for_next_sample_clock``) or the software schedule."""
@@ -206,7 +222,14 @@ class NidaqmxBackend:
         if volts.shape != (count,):
             raise DaqError(f'NI-DAQmx: AI read returned {volts.shape} values, expected {count}')
         self._monitor_volts = volts[len(self.ai_channels) :]
+        if self._di is not None:
+            self._faults = self._read_fault_lines()
         return volts[: len(self.ai_channels)]
+
+    def read_amplifier_faults(self) -> npt.NDArray[np.bool_]:
+        """Per coil x1..z4: its amplifier's fault line at the active level, read right after
+        the last AI sample (all False without fault lines or before the first sample)."""
+        return self._faults.copy()
 
     def read_currents(self) -> FloatArray:
         """The eight coil currents [A] of the last AI sample (coil order x1..z4), from the
@@ -272,6 +295,24 @@ class NidaqmxBackend:
         low, high = cal.coil_voltage_range_v
         for channel in self.ao_channels:
             self._ao.ao_channels.add_ao_voltage_chan(channel, min_val=low, max_val=high)
+        if self.fault_lines:
+            self._di = ni.Task('positioner_amplifier_faults')
+            per_line = ni.constants.LineGrouping.CHAN_PER_LINE
+            for line in self.fault_lines:
+                self._di.di_channels.add_di_chan(line, line_grouping=per_line)
+
+    def _read_fault_lines(self) -> npt.NDArray[np.bool_]:
+        faults = self.config.calibration.fault_lines
+        assert faults is not None
+        try:
+            levels = np.asarray(self._di.read(timeout=self.options.timeout_s), dtype=np.bool_)
+        except Exception as error:
+            raise DaqError(
+                f'NI-DAQmx: DI read of the fault lines {list(self.fault_lines)} failed: {error}'
+            ) from error
+        if levels.shape != (len(COIL_NAMES),):
+            raise DaqError(f'NI-DAQmx: DI read returned {levels.shape} values, expected 8')
+        return faults.asserted(levels)
 
     def _configure_timing(self) -> bool:
         if self.options.timing == 'software':
@@ -312,6 +353,8 @@ class NidaqmxBackend:
         timing = 'hardware-timed single point' if self.hardware_timed else 'software-timed'
         readback = bool(self.monitor_channels)
         monitors = f'; current monitors {list(self.monitor_channels)}' if readback else ''
+        if self.fault_lines:
+            monitors += f'; fault lines {list(self.fault_lines)}'
         return DaqCapabilities(
             backend='nidaqmx',
             hardware_timed=self.hardware_timed,
@@ -324,6 +367,7 @@ class NidaqmxBackend:
             f'AO {list(self.ao_channels)}{monitors}',
             current_readback=readback,
             readback_lag_samples=1 if readback and self.hardware_timed else 0,
+            amplifier_fault_lines=bool(self.fault_lines),
         )
 
     def _require_ai(self) -> Any:

@@ -1,16 +1,19 @@
 """A stand-in for NI's ``nidaqmx`` package (the vendor API, not our code), for tests.
 
 Implements the part of the API the backend uses: ``Task`` with ``ai_channels`` /
-``ao_channels`` (``add_ai_voltage_chan`` / ``add_ao_voltage_chan``), ``timing
+``ao_channels`` / ``di_channels`` (``add_ai_voltage_chan`` / ``add_ao_voltage_chan`` /
+``add_di_chan``), ``timing
 .cfg_samp_clk_timing``, ``control``, ``start``/``stop``/``close``, ``read``, ``write``,
-``wait_for_next_sample_clock``; ``constants`` and ``errors.DaqError``. Every call is recorded.
+``wait_for_next_sample_clock``; ``constants`` (with ``LineGrouping``) and ``errors.DaqError``.
+Every call is recorded.
 
 The device behind it: the AI task's channels read ``ai_volts`` in the order they were added;
 channels past its end read ``monitor(ao_output)`` (a test's model of amplifiers with a
 current-monitor output, fed the AO voltages held over the period that just ended), or 0 V. As
 on NI hardware, an on-demand AO write is output at once; a write to an AO task in hardware-
 timed single point is output on the next sample clock, the edge the AI task samples on (the
-AI sample of that tick still sees the output held before it).
+AI sample of that tick still sees the output held before it). A digital-input task with one
+channel per line reads ``di_levels`` (True = high), on demand.
 """
 
 from __future__ import annotations
@@ -43,6 +46,11 @@ class TaskMode(enum.Enum):
     TASK_COMMIT = 3
 
 
+class LineGrouping(enum.Enum):
+    CHAN_PER_LINE = 0
+    CHAN_FOR_ALL_LINES = 1
+
+
 class Channel:
     def __init__(self, name: str, kwargs: dict[str, Any]) -> None:
         self.name = name
@@ -58,6 +66,9 @@ class Collection(list[Channel]):
 
     def add_ao_voltage_chan(self, name: str, **kwargs: Any) -> Channel:
         return self.add_ai_voltage_chan(name, **kwargs)
+
+    def add_di_chan(self, lines: str, **kwargs: Any) -> Channel:
+        return self.add_ai_voltage_chan(lines, **kwargs)
 
 
 class Timing:
@@ -86,6 +97,7 @@ class Task:
         self.name = name
         self.ai_channels = Collection()
         self.ao_channels = Collection()
+        self.di_channels = Collection()
         self.timing = Timing(self)
         self.started = self.closed = False
         self.writes: list[tuple[list[float], dict[str, Any]]] = []
@@ -110,6 +122,12 @@ class Task:
         if MODULE.read_error:
             raise DaqError('-200279: The application is not able to keep up')
         self.reads += 1
+        if self.di_channels:
+            if MODULE.di_error:
+                raise DaqError(
+                    '-200284: Some or all of the samples requested have not yet been acquired'
+                )
+            return [bool(v) for v in MODULE.di_levels][: len(self.di_channels)]
         if self.timing.hw_timed and self._sampled is not None:
             return list(self._sampled)
         return self._sample()
@@ -175,6 +193,8 @@ def install(monkeypatch: Any) -> types.SimpleNamespace:
         waits=0,
         late_on=set(),
         monitor=None,
+        di_levels=[True] * 8,
+        di_error=False,
         ao_output=[0.0] * 8,
         ao_pending=None,
     )
@@ -184,6 +204,7 @@ def install(monkeypatch: Any) -> types.SimpleNamespace:
         AcquisitionType=AcquisitionType,
         TerminalConfiguration=TerminalConfiguration,
         TaskMode=TaskMode,
+        LineGrouping=LineGrouping,
     )
     module.errors = types.SimpleNamespace(DaqError=DaqError)  # type: ignore[attr-defined]
     monkeypatch.setitem(__import__('sys').modules, 'nidaqmx', module)

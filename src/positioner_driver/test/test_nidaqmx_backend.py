@@ -53,7 +53,7 @@ def test_channels_ranges_and_terminal_configuration_follow_the_calibration(
 ) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
     backend(stage, lab, device=device).open()
-    ai, ao = fake.tasks
+    ai, ao = fake.tasks[:2]
     prefix = device or 'Dev1'
     assert [c.name for c in ai.ai_channels][:6] == [f'{prefix}/ai{k}' for k in range(6)]
     assert [c.name for c in ai.ai_channels][6:] == [f'{prefix}/ai{k}' for k in range(8, 16)]
@@ -73,7 +73,7 @@ def test_hardware_timed_single_point_clocks_ao_from_the_ai_sample_clock(
     fake.late_on = {3}
     daq = backend(stage, lab)
     caps = daq.open()
-    ai, ao = fake.tasks
+    ai, ao = fake.tasks[:2]
     assert caps.hardware_timed and caps.ai_resolution_bits == 16
     hwtsp = fake_nidaqmx.AcquisitionType.HW_TIMED_SINGLE_POINT
     assert ai.timing.calls[0][1]['sample_mode'] == hwtsp

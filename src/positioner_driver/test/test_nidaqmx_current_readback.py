@@ -12,8 +12,9 @@ import fake_nidaqmx
 import numpy as np
 import pytest
 import yaml
+from ni_rig import NiRig
 
-from positioner_description import COIL_NAMES, Stage, sensor_readings
+from positioner_description import COIL_NAMES, Stage
 from positioner_driver.calibration import (
     Calibration,
     calibration_from_dict,
@@ -22,11 +23,9 @@ from positioner_driver.calibration import (
 )
 from positioner_driver.calibration_update import calibration_to_dict
 from positioner_driver.daq import DaqConfig, create_backend
-from positioner_driver.driver import Driver
 from positioner_driver.errors import CalibrationError, DaqError
 from positioner_driver.nidaqmx_backend import NidaqmxBackend
 from positioner_driver.safety import DriverState
-from positioner_sim import equilibrium_currents
 
 LAB = 'calibration_lab_example.yaml'
 TIMINGS = ('software', 'hw_single_point')
@@ -64,7 +63,7 @@ def test_the_current_monitors_follow_the_sensors_in_one_ai_task_with_their_range
     calibration = calibration_from_dict(raw, 'mem')
     fake = fake_nidaqmx.install(monkeypatch)
     _backend(stage, calibration, device=device).open()
-    ai, ao = fake.tasks
+    ai, ao = fake.tasks[:2]
     prefix = device or 'Dev1'
     names = [c.name for c in ai.ai_channels]
     assert names == [f'{prefix}/ai{k}' for k in [*range(6), *range(8, 16)]]
@@ -127,46 +126,11 @@ def test_the_capabilities_report_the_read_back_and_how_many_ticks_it_trails(
     daq = _backend(stage, calibration_from_dict(raw, 'mem'), timing=timing)
     caps = daq.open()
     assert caps.current_readback == monitors and caps.readback_lag_samples == lag
-    assert len(fake.tasks[-2].ai_channels) == (14 if monitors else 6)
+    ai = [t for t in fake.tasks if t.name == 'positioner_sensors'][-1]
+    assert len(ai.ai_channels) == (14 if monitors else 6)
     if not monitors:
         with pytest.raises(DaqError, match='no current_monitors'):
             daq.read_currents()
-
-
-class _Rig:
-    """The driver on the fake NI card: sensors at the operating pose (with noise, so no sensor
-    reads STALE), amplifiers whose monitors follow the AO commands but for ``opened``."""
-
-    def __init__(
-        self, stage: Stage, lab: Calibration, fake: Any, timing: str, amplifier_lag: int = 0
-    ) -> None:
-        self.stage, self.lab, self.fake = stage, lab, fake
-        self.opened: set[int] = set()
-        fake.monitor = fake_nidaqmx.amplifiers(
-            lab.volts_to_amps, _monitors(lab).amps_to_volts, self.opened, amplifier_lag
-        )
-        self.rng = np.random.default_rng(11)
-        self.volts = lab.metres_to_volts(sensor_readings(stage, stage.operating_pose))
-        self.driver = Driver(_backend(stage, lab, timing=timing), stage, lab)
-        assert self.driver.open().current_readback
-        self._sense()
-        self.driver.cycle()
-        self.driver.arm()
-        self.hover = equilibrium_currents(stage, np.array(stage.operating_pose))
-
-    def _sense(self) -> None:
-        self.fake.ai_volts = list(self.volts + self.rng.normal(0.0, 1e-3, 6))
-
-    def run(self, cycles: int, command: Any = None) -> list[list[bool]]:
-        """``cycles`` cycles commanding ``command(k)`` (default the hover currents); the failed
-        flags after each."""
-        flags = []
-        for k in range(cycles):
-            self.driver.submit_command(self.hover if command is None else command(k))
-            self._sense()
-            self.driver.cycle()
-            flags.append(self.driver.coil_failed.tolist())
-        return flags
 
 
 @pytest.mark.parametrize('timing', TIMINGS)
@@ -174,7 +138,7 @@ def test_one_ai_read_a_tick_reads_the_sensors_and_the_coil_currents(
     stage: Stage, lab: Calibration, monkeypatch: pytest.MonkeyPatch, timing: str
 ) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
-    rig = _Rig(stage, lab, fake, timing)
+    rig = NiRig(stage, lab, fake, timing)
     rig.run(20)
     ai = fake.tasks[0]
     assert ai.reads == 21 and len(ai.ai_channels) == 14
@@ -190,7 +154,7 @@ def test_healthy_coils_one_sample_behind_a_fast_changing_command_are_never_flagg
     """Amplifiers one sample late: in hardware-timed single point the read-back trails the
     output by another tick, which the driver's pairing takes off."""
     fake = fake_nidaqmx.install(monkeypatch)
-    rig = _Rig(stage, lab, fake, timing, amplifier_lag=1)
+    rig = NiRig(stage, lab, fake, timing, amplifier_lag=1)
     steps = np.random.default_rng(seed).uniform(-0.2, 0.2, (400, 8))
     flags = rig.run(400, lambda k: rig.hover + steps[k] * (k % 7 < 3))
     assert not any(any(f) for f in flags)
@@ -207,7 +171,7 @@ def test_the_driver_flags_a_coil_whose_monitor_reads_no_current_and_stays_armed(
     coil: int,
 ) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
-    rig = _Rig(stage, lab, fake, timing)
+    rig = NiRig(stage, lab, fake, timing)
     command = rig.hover.copy()
     command[coil] += 0.05  # the horizontal coils carry no hover current
     assert not any(any(f) for f in rig.run(50, lambda k: command))
@@ -231,7 +195,7 @@ def test_a_second_open_coil_of_the_group_lands_the_stage_from_the_ni_read_back(
     axis: str,
 ) -> None:
     fake = fake_nidaqmx.install(monkeypatch)
-    rig = _Rig(stage, lab, fake, timing)
+    rig = NiRig(stage, lab, fake, timing)
     # a tilt torque: after the first failure the pair's other coil carries only that
     command = rig.hover + np.r_[np.zeros(4), 5e-3 * np.array([-1.0, 1.0, -1.0, 1.0])]
     rig.run(20, lambda k: command)
