@@ -172,11 +172,13 @@ def run() -> list[dict[str, Any]]:
     ]
     records = coil_table()
     healthy = records[0]
-    worst: dict[str, float] = {'ratio': 0.0, 'step': 0.0, 'detect': 0.0}
+    worst: dict[str, float] = {'ratio': 0.0, 'tilt': 0.0, 'step': 0.0, 'detect': 0.0}
     for r in records[1:]:
         if r['mode'] != 'with':
             continue
         worst['ratio'] = max(worst['ratio'], float(np.max(r['rms_um'] / healthy['rms_um'])))
+        tilt = r['after_urad'][:2] / healthy['after_urad'][:2]
+        worst['tilt'] = max(worst['tilt'], float(np.max(tilt)))
         worst['step'] = max(worst['step'], r['step_um'])
         worst['detect'] = max(worst['detect'], r['detect_ms'])
     rows += [
@@ -186,6 +188,13 @@ def run() -> list[dict[str, Any]]:
             'unit': 'x',
             'target': '<= 2',
             'note': 'read-back detection + seven-coil allocation; per coil in docs/control.md',
+        },
+        {
+            'name': 'worst psi/phi RMS over healthy from 0.5 s after the onset (8 coils, lab)',
+            'value': round(worst['tilt'], 2),
+            'unit': 'x',
+            'target': '',
+            'note': 'seven coils; the tilt gains follow the moved bias (1.7 without)',
         },
         {
             'name': 'worst step at the switch (8 coils)',
