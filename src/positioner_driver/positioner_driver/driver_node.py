@@ -453,6 +453,7 @@ class DriverNode(LifecycleNode):
             'coil_power_w': f'{self._last_power:.6g}',
             'landing_reason': driver.safety.landing_reason,
             'current_readback': str(caps.current_readback if caps else False),
+            'amplifier_fault_lines': str(caps.amplifier_fault_lines if caps else False),
             'coil_failed': ' '.join(
                 name for name, bad in zip(COIL_NAMES, driver.coil_failed, strict=True) if bad
             ),
