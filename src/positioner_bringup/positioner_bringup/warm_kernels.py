@@ -72,6 +72,7 @@ def _warmers() -> list[tuple[str, Callable[[], object]]]:
         ('positioner_sim', warm_sim),
         ('positioner_control.estimation', warm_estimator),
         ('positioner_control.estimation (model filter)', _warm_model_filter),
+        ('positioner_control.estimation (coil force monitor)', _warm_coil_force),
         ('positioner_control.control', warm_controller),
     ]
 
@@ -82,6 +83,13 @@ def _warm_model_filter() -> None:
     from positioner_description import load_stage
 
     warm_up_model(ModelPoseEstimator(load_stage(), EstimatorConfig(filter='model')))
+
+
+def _warm_coil_force() -> None:
+    from positioner_control.estimation.coil_force_monitor import CoilForceMonitor
+    from positioner_description import load_stage
+
+    CoilForceMonitor(load_stage()).warm_up()
 
 
 def main() -> int:

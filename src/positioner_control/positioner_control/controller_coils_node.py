@@ -38,6 +38,7 @@ class ControllerCoils:
 
     def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
         self._force = CoilForceMonitor(stage, CoilForceMonitorConfig(dt_s=dt_s))
+        self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
 
     def set_force_check(self, enabled: bool) -> None:

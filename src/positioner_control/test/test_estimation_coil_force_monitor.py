@@ -109,7 +109,7 @@ def test_a_shorted_coil_is_found_by_its_missing_force_and_left_out(
     run = closed_loop(stage, short=coil, axis=_axis_of(coil))
     assert [k for k, _ in run.detections] == [coil]
     delay_s = run.detections[0][1] - ONSET_S
-    assert 0.0 < delay_s <= (0.02 if vertical else 0.4)
+    assert 0.0 < delay_s <= (0.015 if vertical else 0.4)
     after = slice(int((ONSET_S + AFTER_S) * 1000), None)
     reference = healthy[_axis_of(coil)].errors
     rms = np.sqrt(np.mean(run.errors[after, :3] ** 2, axis=0))
@@ -117,7 +117,7 @@ def test_a_shorted_coil_is_found_by_its_missing_force_and_left_out(
     assert np.all(rms <= 2.0 * healthy_rms), (rms, healthy_rms)
     switch = slice(int(ONSET_S * 1000), int((ONSET_S + AFTER_S) * 1000))
     step_m = np.max(np.abs(run.errors[switch, :3] - reference[switch, :3]))
-    assert step_m <= (40e-6 if vertical else 10e-6)
+    assert step_m <= (30e-6 if vertical else 10e-6)
 
 
 @pytest.mark.parametrize(('axis', 'seed'), [(1, 0), (1, 2), (1, 3), (0, 2)])

@@ -61,7 +61,7 @@ from positioner_control.estimation.coil_force_step import (
 )
 from positioner_control.estimation.model_estimator import kernel_arrays
 from positioner_control.estimation.model_filter import AXES, model_filter_design
-from positioner_control.estimation.model_step import M_COMMAND, command_of_currents
+from positioner_control.estimation.model_step import M_COMMAND, P_POSE, command_of_currents
 from positioner_control.estimation.sensor_model import FloatArray
 from positioner_description import Stage
 
@@ -102,7 +102,7 @@ class CoilForceMonitorConfig:
     delay_periods: int = 1
     windows: tuple[tuple[float, float], ...] = ((2e-3, 1.0), (0.2, 8.0))
     settle_s: float = 2.0
-    confirm_s: float = 5e-3
+    confirm_s: float = 2e-3
     freeze_max_s: float = 0.5
     min_missing: float = 0.5
     max_missing: float = 1.5
@@ -174,9 +174,10 @@ class CoilForceMonitor:
     ) -> None:
         self.config = cfg = config or CoilForceMonitorConfig()
         if pose_noise is None:
-            from positioner_control.estimation.estimator import PoseEstimator
+            from positioner_control.estimation.config import EstimatorConfig
+            from positioner_control.estimation.estimator import pose_noise_std
 
-            pose_noise = PoseEstimator(stage).pose_noise_std
+            pose_noise = pose_noise_std(stage, EstimatorConfig())
         design = model_filter_design(
             stage, cfg.dt_s, pose_noise, np.full(AXES, cfg.corner_hz), cfg.delay_periods
         )
@@ -231,6 +232,15 @@ class CoilForceMonitor:
         """Forget the flags; the next usable sample restarts the filter and the learning."""
         self._failed[:] = False
         self.update(np.full(AXES, np.nan), False)
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the step for the argument types of
+        :meth:`update` and :meth:`apply`, then forget everything (a fresh monitor)."""
+        self.apply(np.zeros(self._current.shape))
+        self.update(np.asarray(self._par[:, P_POSE]), True)
+        self.reset()
+        self._current[:] = 0.0
+        self._mem[:] = 0.0
 
     def apply(self, currents: FloatArray) -> None:
         """The coil currents (8,) [A] applied after this sample (the filter's next input).

@@ -1,0 +1,76 @@
+"""The controller node leaves out a coil that makes no force (hosted, in this process).
+
+The simulator hovers the platen under the node (states from the kinematic estimator, the
+node's currents back to the plant); z1 shorts at ``ONSET_S``: it carries its current, so only
+the force test can find it. With ``coil_force_check`` off nothing is excluded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from positioner_control.controller_node import ControllerNode
+from positioner_control.estimation import PoseEstimator
+from positioner_description import load_stage
+from positioner_msgs.msg import PlatenState
+from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
+
+pytestmark = pytest.mark.ros
+
+ONSET_S = 2.2
+RUN_S = 2.5
+Z1 = 4
+
+
+def _hover_with_a_short(check: bool) -> tuple[list[tuple[float, bool]], str, float]:
+    """(time, z1 excluded) per sample, the coil reason at the end, the largest z error [m]."""
+    stage = load_stage()
+    pose = np.array(stage.operating_pose)
+    sim = Simulator(
+        stage,
+        SimConfig(
+            seed=2,
+            initial_pose=tuple(pose),
+            initial_currents=tuple(equilibrium_currents(stage, pose)),
+            coil_faults=(CoilFault(Z1, ONSET_S, 'short'),),
+        ),
+    )
+    estimator = PoseEstimator(stage)
+    node = ControllerNode(
+        hosted=True, parameter_overrides=[Parameter('coil_force_check', value=check)]
+    )
+    excluded: list[tuple[float, bool]] = []
+    worst_z = 0.0
+    msg = PlatenState()
+    try:
+        sample = sim.sample()
+        for index in range(int(RUN_S * 1000)):
+            state = estimator.update(sample.distance, sample.status, sample.time_s)
+            msg.pose, msg.velocity, msg.valid = state.pose, state.velocity, state.valid
+            msg.sample_index = index
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(index * 10**6, 10**9)
+            currents = np.array(node.on_state(msg).current)
+            sample = sim.step(currents)
+            excluded.append((sample.time_s, bool(node._coil_excluded[Z1])))
+            worst_z = max(worst_z, abs(sim.true_pose[2] - pose[2]))
+        return excluded, node._coil_reason, worst_z
+    finally:
+        node.destroy_node()
+
+
+def test_a_shorted_coil_is_found_and_left_out_by_the_controller_node(probe: Node) -> None:
+    excluded, reason, worst_z = _hover_with_a_short(check=True)
+    first = next(t for t, out in excluded if out)
+    assert ONSET_S < first <= ONSET_S + 0.02
+    assert excluded[-1][1]
+    assert 'z1 make no force' in reason and 'force residual' in reason
+    assert worst_z < 30e-6
+
+
+def test_without_the_force_check_a_shorted_coil_stays_in_the_allocation(probe: Node) -> None:
+    excluded, reason, _ = _hover_with_a_short(check=False)
+    assert not any(out for _, out in excluded)
+    assert reason == ''
