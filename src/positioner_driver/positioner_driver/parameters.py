@@ -97,12 +97,18 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         'sim.coil_fault_index',
         -1,
-        'sim backend: coil 0..7 (coil order) that opens (the plant carries no current in it, '
-        'the read-back shows it); -1 = none [1]',
+        'sim backend: coil 0..7 (coil order) that fails (sim.coil_fault_kind); -1 = none [1]',
         -1,
         7,
     ),
-    ParameterSpec('sim.coil_fault_start_s', 0.0, 'sim backend: coil opening time [s]', 0.0, 1e7),
+    ParameterSpec('sim.coil_fault_start_s', 0.0, 'sim backend: coil failure time [s]', 0.0, 1e7),
+    ParameterSpec(
+        'sim.coil_fault_kind',
+        'open',
+        "sim backend: 'open' (the plant carries no current in it, the read-back shows it) | "
+        "'short' (its current flows and is read back, but it makes no force)",
+        choices=('open', 'short'),
+    ),
     ParameterSpec(
         'nidaqmx.timing',
         'auto',
@@ -164,7 +170,9 @@ def _sim_options(values: Mapping[str, ParamValue]) -> dict[str, Any]:
         )
     coil = int(values['sim.coil_fault_index'])
     if coil >= 0:
-        options['coil_faults'] = ((coil, float(values['sim.coil_fault_start_s'])),)
+        options['coil_faults'] = (
+            (coil, float(values['sim.coil_fault_start_s']), str(values['sim.coil_fault_kind'])),
+        )
     return options
 
 

@@ -70,8 +70,9 @@ class SimDaqOptions:
     seed: int = 0
     max_catch_up_ticks: int = 50
     faults: tuple[SimDaqFault, ...] = ()
-    coil_faults: tuple[tuple[int, float], ...] = ()
-    """(coil 0..7, opening time [s]) added to the simulator's coil faults."""
+    coil_faults: tuple[tuple[int, float, str], ...] = ()
+    """(coil 0..7, failure time [s], 'open' | 'short') added to the simulator's coil faults
+    (``positioner_sim.CoilFault``); a pair is an open coil."""
 
     def __post_init__(self) -> None:
         for name in ('adc_bits', 'dac_bits'):
@@ -105,7 +106,10 @@ class SimDaqOptions:
             f if isinstance(f, SimDaqFault) else SimDaqFault(**f)
             for f in options.get('faults', ())
         )
-        coil_faults = tuple((int(c), float(t)) for c, t in options.get('coil_faults', ()))
+        coil_faults = tuple(
+            (int(fault[0]), float(fault[1]), str(fault[2]) if len(fault) > 2 else 'open')
+            for fault in options.get('coil_faults', ())
+        )
         kwargs = {
             k: v for k, v in options.items() if k not in ('faults', 'coil_faults', 'sim_config')
         }
@@ -150,7 +154,7 @@ class SimDaqBackend:
             rate_hz=self.config.rate_hz, seed=self.options.seed
         )
         if self.options.coil_faults:
-            opened = tuple(CoilFault(c, t) for c, t in self.options.coil_faults)
+            opened = tuple(CoilFault(c, t, kind) for c, t, kind in self.options.coil_faults)
             sim_config = replace(sim_config, coil_faults=sim_config.coil_faults + opened)
         if sim_config.actuation_delay_s is None:
             # the plant profile's actuation delay models a DAQ's read-compute-write; here the
