@@ -19,6 +19,7 @@ from positioner_control.estimation.calibration_monitor import (
     CalibrationMonitor,
     CalibrationMonitorConfig,
 )
+from positioner_control.estimation.calibration_statistics import gain_suspects, signature_fit
 from positioner_description import load_stage
 
 STAGE = load_stage()
@@ -136,6 +137,23 @@ def test_a_gain_error_the_motion_does_not_excite_is_not_judged(sensor: int) -> N
     assert not report.excited[sensor]
     assert report.gain_error[sensor] == 0.0
     assert report.excitation_m_s2[sensor] < SHORT.min_excitation_m_s2
+
+
+@pytest.mark.parametrize(('scale', 'together'), [(-1.1, True), (0.9, True), (0.0, False)])
+def test_hypotheses_whose_signatures_are_collinear_are_named_together(
+    scale: float, together: bool
+) -> None:
+    rng = np.random.default_rng(3)
+    signatures = 1e-3 * rng.standard_normal((6, 160, 6))
+    if scale:
+        signatures[4] = scale * signatures[3]
+    unexplained = 0.05 * signatures[3] + 1e-5 * rng.standard_normal((160, 6))
+    gain, t, ratio, cosine = signature_fit(unexplained, signatures)
+    assert gain[3] == pytest.approx(0.05, rel=0.02)
+    named = gain_suspects(gain, t, ratio, cosine, 3.0, 0.03)
+    assert set(named) == ({3, 4} if together else {3})
+    if together:
+        assert gain[4] == pytest.approx(0.05 / scale, rel=0.02)
 
 
 def _filtered_run(
@@ -335,6 +353,7 @@ def test_in_the_y_sine_an_s4_or_s5_gain_error_is_named_with_the_one_it_turns_the
     for _, report in reports:
         assert report.kind == 'gain', report.message
         assert sorted(report.candidates) == ['s4', 's5'], report.message
+        assert report.message.endswith('this motion does not tell them apart)'), report.message
         assert report.gain_error[sensor] == pytest.approx(0.05, rel=0.3)
         assert report.gain_error[other] == pytest.approx(-0.05, rel=0.3)
         assert abs(report.gain_t[sensor]) > 3.0

@@ -61,10 +61,11 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 
 from positioner_control.errors import ConfigError, EstimationError
 from positioner_control.estimation.calibration_statistics import (
+    CALIBRATION_KINDS,
+    CalibrationReport,
     gain_signatures,
     gain_suspects,
     signature_fit,
@@ -75,8 +76,12 @@ from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage
 
 AXES = 6
-CALIBRATION_KINDS = ('offset', 'gain')
-"""What a warning names: an offset change (innovation bias) or a gain error."""
+__all__ = [
+    'CALIBRATION_KINDS',
+    'CalibrationMonitor',
+    'CalibrationMonitorConfig',
+    'CalibrationReport',
+]
 
 
 @dataclass(frozen=True)
@@ -151,77 +156,6 @@ class CalibrationMonitorConfig:
         return max(4, int(round(self.window_s / (self.block_samples * self.dt_s))))
 
 
-@dataclass(frozen=True)
-class CalibrationReport:
-    """The monitor's latest judgement (every array per sensor s1..s6).
-
-    Attributes
-    ----------
-    ready
-        True once a whole window has been seen.
-    suspect
-        Name of the sensor warned about (the largest statistic of the warning kind), or None.
-    kind
-        ``'offset'`` or ``'gain'`` (:data:`CALIBRATION_KINDS`) with a suspect, else None.
-    offset_cusum, offset_step_m
-        The CUSUM now (larger side) [1] and the offset change it detected [m] (0 where none:
-        a detection stays until the monitor is reset).
-    offset_z, bias_m
-        Offset test statistic [1] and the window's mean sensor-space innovation [m].
-    gain_t, gain_error
-        Gain test t statistic [1] and the estimated gain error [1] of each sensor's
-        hypothesis (0 where not excited).
-    excitation_m_s2
-        RMS of each sensor's gain signature per unit gain error over the window [m/s^2].
-    excited
-        Whether the motion excites each sensor's gain signature (else its gain is not judged).
-    gain_fit_ratio
-        Residual ratio of each hypothesis' fit [1] (1 where not excited; the suspect's is the
-        smallest).
-    candidates
-        With a gain suspect, the suspect and the sensors this motion cannot tell it apart
-        from (each with its own ``gain_error``); else empty.
-    """
-
-    ready: bool
-    suspect: str | None
-    kind: str | None
-    offset_z: FloatArray
-    bias_m: FloatArray
-    gain_t: FloatArray
-    gain_error: FloatArray
-    excitation_m_s2: FloatArray
-    offset_cusum: FloatArray
-    offset_step_m: FloatArray
-    excited: npt.NDArray[np.bool_]
-    gain_fit_ratio: FloatArray
-    candidates: tuple[str, ...] = ()
-
-    @property
-    def message(self) -> str:
-        """One line: the suspect and its estimate, or what the window saw."""
-        if self.suspect is None:
-            return 'no calibration error seen' if self.ready else 'window not full'
-        i = int(self.suspect[1:]) - 1 if self.suspect[1:].isdigit() else 0
-        if self.offset_step_m[i] != 0.0 and self.kind == 'offset':
-            step_um = 1e6 * self.offset_step_m[i]
-            return f'{self.suspect}: offset changed by {step_um:+.2f} um (CUSUM)'
-        if self.kind == 'gain':
-            text = (
-                f'{self.suspect}: gain error {self.gain_error[i]:+.3f} (t = {self.gain_t[i]:.1f})'
-            )
-            others = [
-                f'{name} {self.gain_error[int(name[1:]) - 1]:+.3f}'
-                for name in self.candidates[1:]
-                if name[1:].isdigit()
-            ]
-            if others:
-                text += f' or {" or ".join(others)} (this motion does not tell them apart)'
-            return text
-        bias_um = 1e6 * self.bias_m[i]
-        return f'{self.suspect}: offset change {bias_um:+.2f} um (z = {self.offset_z[i]:.1f})'
-
-
 class CalibrationMonitor:
     """Per-sensor offset and gain tests on the model filter's output (module docstring).
 
@@ -262,6 +196,7 @@ class CalibrationMonitor:
         self.signatures: FloatArray = gain_signatures(stage, model, self.operating_pose)
         """Per sensor its gain signature ``A_i`` (6, 6): sensor-space unexplained acceleration
         per unit gain error and unit pose acceleration."""
+        self._signatures_t = np.ascontiguousarray(self.signatures.transpose(0, 2, 1))
         self._block = cfg.block_samples
         self._blocks = cfg.window_blocks
         # per block: [innovation sum (6) | disturbance mean (6) | pose mean (6)], per DOF
@@ -401,7 +336,7 @@ class CalibrationMonitor:
         pose = history[:, 2 * AXES :]
         block_period_s = self._block * cfg.dt_s
         accel = (pose[2:] - 2.0 * pose[1:-1] + pose[:-2]) / block_period_s**2
-        signatures = np.einsum('bj,ikj->ibk', accel, self.signatures)
+        signatures = accel @ self._signatures_t
         excitation = np.sqrt(np.mean(np.sum(signatures**2, axis=2), axis=1))
         excited = excitation >= cfg.min_excitation_m_s2
         gain_error, gain_t, ratio, cosine = signature_fit(force, signatures)

@@ -1,25 +1,101 @@
 """The statistics of the sensor-calibration monitor (``estimation.calibration_monitor``).
 
-The gain test's signatures (one per sensor: the motion the model does not explain when that
-sensor alone has a gain error) and their fit, and the model filter's response to an offset
-step on one sensor (the offset-change CUSUM's estimate; paper eq. 5-13 is the filter's
-model).
+Its report (:class:`CalibrationReport`), the gain test's signatures (one per sensor: the
+motion the model does not explain when that sensor alone has a gain error) and their fit, and
+the model filter's response to an offset step on one sensor (the offset-change CUSUM's
+estimate; paper eq. 5-13 is the filter's model).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+import numpy.typing as npt
 
 from positioner_control.estimation.model_filter import ModelFilter, ModelFilterDesign
 from positioner_control.estimation.sensor_model import FloatArray, SensorModel
 from positioner_description import Stage, input_matrix
 
 AXES = 6
+CALIBRATION_KINDS = ('offset', 'gain')
+"""What a warning names: an offset change (innovation bias) or a gain error."""
 SIGNATURE_STEP = 0.01
 """Gain error of the central difference that linearises each signature [1]."""
 INDISTINGUISHABLE_COS = 0.95
 """``|cos|`` between two sensors' gain signatures over the window from which the motion
 cannot tell them apart [1] (named together)."""
+
+
+@dataclass(frozen=True)
+class CalibrationReport:
+    """The monitor's latest judgement (every array per sensor s1..s6).
+
+    Attributes
+    ----------
+    ready
+        True once a whole window has been seen.
+    suspect
+        Name of the sensor warned about (the largest statistic of the warning kind), or None.
+    kind
+        ``'offset'`` or ``'gain'`` (:data:`CALIBRATION_KINDS`) with a suspect, else None.
+    offset_cusum, offset_step_m
+        The CUSUM now (larger side) [1] and the offset change it detected [m] (0 where none:
+        a detection stays until the monitor is reset).
+    offset_z, bias_m
+        Offset test statistic [1] and the window's mean sensor-space innovation [m].
+    gain_t, gain_error
+        Gain test t statistic [1] and the estimated gain error [1] of each sensor's
+        hypothesis (0 where not excited).
+    excitation_m_s2
+        RMS of each sensor's gain signature per unit gain error over the window [m/s^2].
+    excited
+        Whether the motion excites each sensor's gain signature (else its gain is not judged).
+    gain_fit_ratio
+        Residual ratio of each hypothesis' fit [1] (1 where not excited; the suspect's is the
+        smallest).
+    candidates
+        With a gain suspect, the suspect and the sensors this motion cannot tell it apart
+        from (each with its own ``gain_error``; which of them fits best then means little);
+        else empty.
+    """
+
+    ready: bool
+    suspect: str | None
+    kind: str | None
+    offset_z: FloatArray
+    bias_m: FloatArray
+    gain_t: FloatArray
+    gain_error: FloatArray
+    excitation_m_s2: FloatArray
+    offset_cusum: FloatArray
+    offset_step_m: FloatArray
+    excited: npt.NDArray[np.bool_]
+    gain_fit_ratio: FloatArray
+    candidates: tuple[str, ...] = ()
+
+    @property
+    def message(self) -> str:
+        """One line: the suspect and its estimate, or what the window saw."""
+        if self.suspect is None:
+            return 'no calibration error seen' if self.ready else 'window not full'
+        i = int(self.suspect[1:]) - 1 if self.suspect[1:].isdigit() else 0
+        if self.offset_step_m[i] != 0.0 and self.kind == 'offset':
+            step_um = 1e6 * self.offset_step_m[i]
+            return f'{self.suspect}: offset changed by {step_um:+.2f} um (CUSUM)'
+        if self.kind == 'gain' and len(self.candidates) > 1:
+            group = sorted(self.candidates)
+            each = ' or '.join(f'{n} {self.gain_error[int(n[1:]) - 1]:+.3f}' for n in group)
+            return (
+                f'{" or ".join(group)}: gain error {each} (|t| = {abs(self.gain_t[i]):.1f}; this '
+                'motion does not tell them apart)'
+            )
+        if self.kind == 'gain':
+            return (
+                f'{self.suspect}: gain error {self.gain_error[i]:+.3f} (t = {self.gain_t[i]:.1f})'
+            )
+        bias_um = 1e6 * self.bias_m[i]
+        return f'{self.suspect}: offset change {bias_um:+.2f} um (z = {self.offset_z[i]:.1f})'
 
 
 def offset_pose(model: SensorModel, pose: FloatArray, sensor: int, gain: float) -> FloatArray:
@@ -109,8 +185,8 @@ def signature_fit(
     power = np.einsum('ij,ij->i', shapes, shapes)
     safe = np.where(power > 0.0, power, 1.0)
     gain = np.where(power > 0.0, shapes @ observed / safe, 0.0)
-    residual = np.sum((observed[None, :] - gain[:, None] * shapes) ** 2, axis=1)
     total = max(float(observed @ observed), 1e-300)
+    residual = np.maximum(total - gain**2 * power, 0.0)  # |observed - gain shape|^2
     ratio = np.where(power > 0.0, residual / total, 1.0)
     spread_g = np.sqrt(residual / max(blocks * AXES - 1, 1) / safe)
     t = np.where(spread_g > 0.0, gain / np.where(spread_g > 0.0, spread_g, 1.0), 0.0)
