@@ -272,11 +272,12 @@ def _closed_loop(
     offset_m: float = 0.0,
     offset_at_s: float = math.inf,
     seed: int = 1,
+    axis: int = 1,
 ) -> list[tuple[float, Any]]:
     """The batch closed loop of bench.calibration_monitor (lab plant, ASMC, model filter, y
-    sine, simulator ``seed``), the simulator's gain error on ``sensor`` or ``offset_m`` added
-    to its readings from ``offset_at_s``; every report after the first whole window, or (with
-    an offset) every report that names a sensor."""
+    sine, or the same sine on ``axis``; simulator ``seed``), the simulator's gain error on
+    ``sensor`` or ``offset_m`` added to its readings from ``offset_at_s``; every report after
+    the first whole window, or (with an offset) every report that names a sensor."""
     from positioner_control.control import ControllerConfig, SetpointSample, make_controller
     from positioner_sim import SimConfig, Simulator
 
@@ -296,9 +297,9 @@ def _closed_loop(
     for _ in range(int(seconds * 1000.0)):
         t = sample.time_s
         pose, velocity, accel = x0.copy(), np.zeros(6), np.zeros(6)
-        pose[1] += 1e-3 * math.sin(omega * t)
-        velocity[1] = 1e-3 * omega * math.cos(omega * t)
-        accel[1] = -1e-3 * omega**2 * math.sin(omega * t)
+        pose[axis] += 1e-3 * math.sin(omega * t)
+        velocity[axis] = 1e-3 * omega * math.cos(omega * t)
+        accel[axis] = -1e-3 * omega**2 * math.sin(omega * t)
         distance = sample.distance
         if sensor is not None and t >= offset_at_s:
             distance = distance + offset_m * np.eye(6)[sensor]
@@ -369,3 +370,12 @@ def test_in_the_y_sine_a_20_um_offset_appearing_on_a_sensor_is_named_at_once(
     assert 2.0 <= when < 2.02
     assert (report.suspect, report.kind) == (NAMES[sensor], 'offset'), report.message
     assert report.offset_step_m[sensor] == pytest.approx(20e-6, rel=0.2)
+
+
+def test_in_an_x_sine_an_s4_gain_error_is_named_alone() -> None:
+    # the x offset of s4's error changes the x coils' gaps: x motion tells s4 from s5
+    reports = _closed_loop(3, 0.05, 42.0, axis=0)
+    assert reports, 'no whole window'
+    for _, report in reports:
+        assert (report.suspect, report.kind, report.candidates) == ('s4', 'gain', ('s4',))
+        assert report.gain_error[3] == pytest.approx(0.05, rel=0.3)
