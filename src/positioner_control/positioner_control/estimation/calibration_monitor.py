@@ -44,10 +44,10 @@ corrected samples, in blocks of ``block_s`` (recomputed at each block's end):
   (``signature_fit``: ``g_i``, its t, the residual ratio). The suspect is the best-fitting
   sensor among those with ``|t_i| > gain_threshold`` and ``|g_i| > gain_tolerance``, named
   with the sensors whose signatures this motion cannot tell from its own (``|cos| >=
-  INDISTINGUISHABLE_COS``: in a y sine s4 ``+g`` and s5 ``-g`` turn the platen alike). A
-  sensor whose signature's RMS is below ``min_excitation_m_s2`` per unit gain is not excited
-  and not judged (s1..s3 in a y sine). A coil force gain or mass error along a signature
-  looks the same (docs/estimation.md gives the lab plant's floor).
+  INDISTINGUISHABLE_COS`` of ``calibration_statistics``: in a y sine s4 ``+g`` and s5 ``-g``
+  turn the platen alike). A sensor whose signature's RMS is below ``min_excitation_m_s2`` per
+  unit gain is not excited and not judged (s1..s3 in a y sine). A coil force gain or mass
+  error along a signature looks the same (docs/estimation.md gives the lab plant's floor).
 
 A constant offset, and a gain error on a sensor at rest (an offset ``g d0`` at the operating
 reading ``d0``), move the true pose until the disturbance balances the stiffness there: the
@@ -105,7 +105,7 @@ class CalibrationMonitorConfig:
         unit gain error) below which its gain is not judged: not excited [m/s^2].
     block_s
         Block of the gain test's means [s] (whitens the force noise; the second difference
-        of the block means is the reading acceleration).
+        of the block means is the pose acceleration).
     cusum_drift, cusum_threshold
         ``k`` and ``h`` of the offset-change CUSUM, in innovation standard deviations [1].
     dt_s

@@ -36,7 +36,8 @@ class CalibrationReport:
     ready
         True once a whole window has been seen.
     suspect
-        Name of the sensor warned about (the largest statistic of the warning kind), or None.
+        Name of the sensor warned about, or None: for a gain the best-fitting hypothesis, for
+        an offset the largest statistic.
     kind
         ``'offset'`` or ``'gain'`` (:data:`CALIBRATION_KINDS`) with a suspect, else None.
     offset_cusum, offset_step_m
@@ -103,7 +104,7 @@ def offset_pose(model: SensorModel, pose: FloatArray, sensor: int, gain: float) 
 
     A gain error on a sensor at its operating reading ``d0`` is also an offset ``gain d0``:
     at the 10 mm standoff, 5 % is 500 um, which moves and turns the platen the controller
-    holds at ``pose`` (Newton's method on the sensor model, paper eq. 14-16)."""
+    holds at ``pose`` (Newton's method on ``SensorModel``)."""
     target = model.readings(pose)
     scale = np.ones(AXES)
     scale[sensor] += gain
@@ -133,9 +134,9 @@ def gain_signatures(
     term is the sensor's own scaled motion (``e_i g dd(u_i)`` in sensor space); the second is
     the coils' force at the turned platen, the larger one for s4 and s5 in a y sine (their
     500 um offset turns the platen 8 mrad in yaw). Linear in ``g`` by a central difference of
-    ``step``; the damping and stiffness terms are left out (a sine's acceleration is its
-    position, scaled: the fit could not separate them and the lab plant's own mismatch is
-    there)."""
+    ``step``. The damping and stiffness terms are left out: in a sine the position term
+    cannot be told from the acceleration term, and the lab plant's own velocity-proportional
+    mismatch in the healthy runs is as large as what the damping term would add."""
     _, jacobian = model.readings_and_jacobian(pose)
     inertia = np.asarray(stage.mass_matrix, dtype=np.float64)
     nominal = input_matrix(stage, pose)
