@@ -1,10 +1,13 @@
-"""Coil-failure benchmark: each coil opening mid Y sine, without and with the re-allocation.
+"""Coil-failure benchmark: each coil opening (or shorting) mid Y sine, without and with the
+re-allocation.
 
 The batch closed loop of the cores (simulator on the lab plant, pose estimator, ASMC) on the
-paper's Y sine (1 mm amplitude, 0.25 Hz) for ``RUN_S``; one coil opens at ``FAULT_S``. Three
-runs per coil on the same seed: healthy, failed without re-allocation (the controller keeps
-commanding the dead coil) and failed with :class:`CoilFailover` (read-back detection, then
-eq. 6 / 9 over the seven coils). True errors over ``[SETTLED_S, RUN_S]``; the switch step is
+paper's Y sine (1 mm amplitude, 0.25 Hz) for ``RUN_S``; one coil fails at ``FAULT_S``. Runs
+per coil on the same seed: healthy, open without re-allocation (the controller keeps
+commanding the dead coil), open with :class:`CoilFailover` (read-back detection, then eq. 6 /
+9 over the seven coils) and shorted with :class:`CoilFailover` and the coil-force monitor
+(the current flows and is read back, so only the force residual finds it; ``FAULT_S`` lies
+after the monitor's settling). True errors over ``[SETTLED_S, RUN_S]``; the switch step is
 the largest ``|e_failed - e_healthy|`` in x, y, z over the half second after the onset; the
 tilt RMS is given again over ``[FAULT_S + SWITCH_S, RUN_S]``, without that half second. The
 step-time rows time the compiled step on eight and on seven coils, interleaved.
@@ -27,27 +30,30 @@ import numpy.typing as npt
 from positioner_control.control import SetpointSample, make_controller
 from positioner_control.control.coil_failover import CoilFailover
 from positioner_control.estimation import PoseEstimator
+from positioner_control.estimation.coil_force_monitor import CoilForceMonitor
 from positioner_control.trajectory import steady_sine
 from positioner_description import COIL_NAMES, Stage, load_stage
 from positioner_driver.coil_monitor import CoilMonitor
 from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
 
 FloatArray = npt.NDArray[np.float64]
-FAULT_S = 2.0
-RUN_S = 8.0
+FAULT_S = 3.0
+RUN_S = 9.0
 SETTLED_S = 1.0
 SWITCH_S = 0.5
 SEED = 1
-MODES = ('healthy', 'without', 'with')
+MODES = ('healthy', 'without', 'with', 'short')
 
 
 def closed_loop(
-    stage: Stage, estimator: PoseEstimator, coil: int, reallocate: bool
+    stage: Stage, estimator: PoseEstimator, coil: int, mode: str
 ) -> tuple[FloatArray, float]:
-    """True errors (n, 6) of the Y sine with ``coil`` opening at ``FAULT_S`` (-1: none) and the
-    detection time after the onset [s] (NaN: none)."""
+    """True errors (n, 6) of the Y sine with ``coil`` failing at ``FAULT_S`` (-1: none) as
+    ``mode`` (:data:`MODES`) says and the detection time after the onset [s] (NaN: none)."""
     pose = np.array(stage.operating_pose)
-    faults = (CoilFault(coil, FAULT_S),) if coil >= 0 else ()
+    kind = 'short' if mode == 'short' else 'open'
+    faults = (CoilFault(coil, FAULT_S, kind),) if coil >= 0 else ()
+    reallocate = mode != 'without'
     sim = Simulator(
         stage,
         SimConfig(
@@ -59,13 +65,16 @@ def closed_loop(
     )
     est = copy.deepcopy(estimator)
     controller = make_controller('asmc', stage)
-    failover = CoilFailover(controller, CoilMonitor())
+    force = CoilForceMonitor(stage) if mode == 'short' else None
+    failover = CoilFailover(controller, CoilMonitor(), force_monitor=force)
     steps = int(round(RUN_S * 1000))
     errors = np.empty((steps, 6))
     sample = sim.sample()
     wave = partial(steady_sine, stage.operating_pose, 1, 1e-3, 0.25)  # y sine
     for k in range(steps):
         state = est.update(sample.distance, sample.status, sample.time_s)
+        if force is not None:
+            failover.observe(state.pose, state.valid, sample.time_s)
         out = controller.step(
             state.pose,
             state.velocity,
@@ -100,12 +109,12 @@ def coil_table() -> list[dict[str, Any]]:
     """One record per (coil, mode): the figures and the detection time."""
     stage = load_stage()
     estimator = PoseEstimator(stage)
-    healthy, _ = closed_loop(stage, estimator, -1, True)
+    healthy, _ = closed_loop(stage, estimator, -1, 'healthy')
     records = [{'coil': 'none', 'mode': 'healthy', 'detect_ms': math.nan}]
     records[0].update(figures(healthy, healthy))
     for coil in range(8):
         for mode in MODES[1:]:
-            errors, detected = closed_loop(stage, estimator, coil, mode == 'with')
+            errors, detected = closed_loop(stage, estimator, coil, mode)
             record: dict[str, Any] = {
                 'coil': COIL_NAMES[coil],
                 'mode': mode,
@@ -128,7 +137,12 @@ def markdown(records: list[dict[str, Any]]) -> str:
         f'| same from {FAULT_S + SWITCH_S:g} s [urad] |',
         '|---|---|---|---|---|---|---|---|',
     ]
-    label = {'healthy': 'healthy, 8 coils', 'without': 'eq. 9 (8 coils)', 'with': 'seven coils'}
+    label = {
+        'healthy': 'healthy, 8 coils',
+        'without': 'open, eq. 9 (8 coils)',
+        'with': 'open, seven coils',
+        'short': 'shorted, force test, seven coils',
+    }
     for r in records:
         detect = '-' if math.isnan(r['detect_ms']) else f'{r["detect_ms"]:.0f} ms'
         lines.append(
@@ -173,7 +187,16 @@ def run() -> list[dict[str, Any]]:
     records = coil_table()
     healthy = records[0]
     worst: dict[str, float] = {'ratio': 0.0, 'tilt': 0.0, 'step': 0.0, 'detect': 0.0}
+    shorted: dict[str, float] = {'ratio': 0.0, 'step': 0.0, 'z': 0.0, 'y': 0.0}
     for r in records[1:]:
+        if r['mode'] == 'short':
+            shorted['ratio'] = max(
+                shorted['ratio'], float(np.max(r['rms_um'] / healthy['rms_um']))
+            )
+            shorted['step'] = max(shorted['step'], r['step_um'])
+            group = r['coil'][0]
+            if group in shorted and not math.isnan(r['detect_ms']):
+                shorted[group] = max(shorted[group], r['detect_ms'])
         if r['mode'] != 'with':
             continue
         worst['ratio'] = max(worst['ratio'], float(np.max(r['rms_um'] / healthy['rms_um'])))
@@ -208,7 +231,30 @@ def run() -> list[dict[str, Any]]:
             'value': round(worst['detect'], 1),
             'unit': 'ms',
             'target': '',
-            'note': 'vertical coils (55 mA bias) 1 ms; horizontal ones (a few mA) 5-7 ms',
+            'note': 'vertical coils (55 mA bias) 1 ms; horizontal ones (a few mA) 8-24 ms',
+        },
+    ]
+    rows += [
+        {
+            'name': 'worst x/y/z RMS error over healthy, one coil shorted mid y sine (lab)',
+            'value': round(shorted['ratio'], 2),
+            'unit': 'x',
+            'target': '<= 2',
+            'note': 'force-residual detection (coil-force monitor) + seven-coil allocation',
+        },
+        {
+            'name': 'worst step at the switch, one coil shorted',
+            'value': round(shorted['step'], 1),
+            'unit': 'um',
+            'target': '',
+            'note': 'the platen falls for the detection time: the read-back cannot see a short',
+        },
+        {
+            'name': 'slowest force-residual detection, shorted z coil / y coil',
+            'value': round(shorted['z'], 1),
+            'unit': 'ms',
+            'target': '',
+            'note': f'y coils {shorted["y"]:.0f} ms; x coils carry no current in the y sine',
         },
     ]
     return rows

@@ -33,7 +33,8 @@ float64 coil_power
 # True if the incoming setpoint was clamped to the allowed workspace.
 bool setpoint_clamped
 # Coils the allocation leaves out (paper eq. 6, 9 re-solved over the others): reported failed
-# by the driver's current read-back, or listed in the excluded_coils parameter; coil order as
+# by the driver's current read-back, found making no force by the controller's force test
+# (parameter coil_force_check), or listed in the excluded_coils parameter; coil order as
 # above [1].
 bool[8] coil_excluded
 # Why coils are excluded, or why the stage must land (a DOF without actuation); '' while all
