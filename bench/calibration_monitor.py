@@ -21,13 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from bench.estimator_closed_loop import _sine_setpoint
+from bench.estimator_closed_loop import SINE_AMPLITUDE_M, SINE_HZ
 from positioner_control.control import ControllerConfig, SetpointSample, make_controller
 from positioner_control.estimation import EstimatorConfig, ModelPoseEstimator
 from positioner_control.estimation.calibration_monitor import (
     CalibrationMonitor,
     CalibrationMonitorConfig,
 )
+from positioner_control.trajectory import steady_sine
 from positioner_description import Stage, load_stage
 
 SEED = 1
@@ -94,7 +95,11 @@ def run(
     disturbance = []
     peak = np.zeros(3)
     for _ in range(int(round(seconds * 1000.0))):
-        setpoint = _sine_setpoint(stage, sample.time_s) if sine else rest
+        setpoint = (
+            steady_sine(stage.operating_pose, 1, SINE_AMPLITUDE_M, SINE_HZ, sample.time_s)
+            if sine
+            else rest
+        )
         distance = sample.distance
         if fault.step_at_s and sample.time_s >= fault.step_at_s:
             distance = distance + step
