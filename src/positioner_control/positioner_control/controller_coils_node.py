@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from std_srvs.srv import Trigger
 
 from positioner_control.control.allocation import excluded_names
 from positioner_control.control.coil_failover import CoilExclusion
@@ -22,6 +23,9 @@ from positioner_control.estimation.coil_force_monitor import (
 from positioner_control.graph_watch_node import GraphWatch
 from positioner_description import COIL_NAMES, Stage
 from positioner_msgs.msg import PlatenState
+
+DRIVER_LAND_SERVICE = '/driver/land'
+"""The driver node's landing service (``std_srvs/Trigger``; the node is named ``driver``)."""
 
 
 class ControllerCoils:
@@ -34,9 +38,12 @@ class ControllerCoils:
     _applied: bool
 
     # provided by rclpy's Node
+    create_client: Any
     get_logger: Any
 
     def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
+        # made now, not when needed: by then discovery has found the driver's service
+        self._land_client = self.create_client(Trigger, DRIVER_LAND_SERVICE)
         self._force = CoilForceMonitor(stage, CoilForceMonitorConfig(dt_s=dt_s))
         self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
@@ -89,7 +96,28 @@ class ControllerCoils:
             self.get_logger().warning(f'coils re-allocated: {self._coils.reason}')
         elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
             self.get_logger().error(self._coils.land_reason)
+            if source == 'force':
+                self._request_landing()
         self._report_coils()
+
+    def _request_landing(self) -> None:
+        """A DOF lost to a coil only the force test found: ask the driver to land (its read-back
+        test does not know of it); without a driver (the sim stage) say so."""
+        client = self._land_client
+        if not client.service_is_ready():
+            self.get_logger().error(
+                f'no {DRIVER_LAND_SERVICE} service (no driver in the graph): land by hand'
+            )
+            return
+        self.get_logger().error(f'asking the driver to land ({DRIVER_LAND_SERVICE})')
+        future = client.call_async(Trigger.Request())
+        future.add_done_callback(self._on_landing_answer)
+
+    def _on_landing_answer(self, future: Any) -> None:
+        answer = future.result()
+        words = 'landing' if answer is not None and answer.success else 'landing refused'
+        message = '' if answer is None else answer.message
+        self.get_logger().error(f'driver {words}: {message}')
 
     def _report_coils(self) -> None:
         """Cache the exclusions for the status and publish them on ``/diagnostics``."""

@@ -7,11 +7,17 @@ the force test can find it. With ``coil_force_check`` off nothing is excluded.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
 
+from positioner_bringup.pytest_plugin import spin_until
+from positioner_control.controller_coils_node import DRIVER_LAND_SERVICE
 from positioner_control.controller_node import ControllerNode
 from positioner_control.estimation import PoseEstimator
 from positioner_description import load_stage
@@ -25,8 +31,11 @@ RUN_S = 2.5
 Z1 = 4
 
 
-def _hover_with_a_short(check: bool) -> tuple[list[tuple[float, bool]], str, float]:
-    """(time, z1 excluded) per sample, the coil reason at the end, the largest z error [m]."""
+def _hover_with_a_short(
+    check: bool, second: tuple[CoilFault, ...] = (), ready: Callable[[Any], None] | None = None
+) -> tuple[list[tuple[float, bool]], str, float]:
+    """(time, z1 excluded) per sample, the coil reason at the end, the largest z error [m];
+    ``second``: more coil faults; ``ready``: called with the node before the run."""
     stage = load_stage()
     pose = np.array(stage.operating_pose)
     sim = Simulator(
@@ -35,13 +44,15 @@ def _hover_with_a_short(check: bool) -> tuple[list[tuple[float, bool]], str, flo
             seed=2,
             initial_pose=tuple(pose),
             initial_currents=tuple(equilibrium_currents(stage, pose)),
-            coil_faults=(CoilFault(Z1, ONSET_S, 'short'),),
+            coil_faults=(CoilFault(Z1, ONSET_S, 'short'), *second),
         ),
     )
     estimator = PoseEstimator(stage)
     node = ControllerNode(
         hosted=True, parameter_overrides=[Parameter('coil_force_check', value=check)]
     )
+    if ready is not None:
+        ready(node)
     excluded: list[tuple[float, bool]] = []
     worst_z = 0.0
     msg = PlatenState()
@@ -74,3 +85,22 @@ def test_without_the_force_check_a_shorted_coil_stays_in_the_allocation(probe: N
     excluded, reason, _ = _hover_with_a_short(check=False)
     assert not any(out for _, out in excluded)
     assert reason == ''
+
+
+def test_a_second_short_that_loses_a_dof_asks_the_driver_to_land(probe: Node) -> None:
+    calls: list[float] = []
+
+    def land(_: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        calls.append(1.0)
+        response.success, response.message = True, 'landing'
+        return response
+
+    probe.create_service(Trigger, DRIVER_LAND_SERVICE, land)
+
+    def wait_for_the_driver(node: Any) -> None:
+        assert node._land_client.wait_for_service(timeout_sec=10.0)
+
+    z3 = CoilFault(6, ONSET_S + 0.15, 'short')
+    _, reason, _ = _hover_with_a_short(True, (z3,), wait_for_the_driver)
+    assert 'must land' in reason
+    assert spin_until(probe, lambda: bool(calls), 5.0)
