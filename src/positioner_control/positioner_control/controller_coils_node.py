@@ -49,9 +49,14 @@ class ControllerCoils:
         self._force_check = enabled
 
     def set_force_check(self, enabled: bool) -> None:
-        """Run the force test or not (a restart learns again; flags already raised stay)."""
-        if enabled and not self._force_check:
-            self._force.update(np.full(6, np.nan), False)
+        """Run the force test or not. Turned off, the coils only it found are taken back into
+        the allocation (the operator's word: it was not the coil); turned on, it learns anew."""
+        if not enabled and self._force_check:
+            self._force.reset()
+            if self._force.failed.any() or self._coils.failed.any():
+                self.set_failed_coils(
+                    np.zeros(len(self._coil_excluded), dtype=np.bool_), '', 'force'
+                )
         self._force_check = bool(enabled)
 
     def _check_coil_forces(self, msg: PlatenState) -> None:
@@ -59,9 +64,19 @@ class ControllerCoils:
         if not self._force_check:
             return
         new = self._force.update(msg.pose, msg.valid, self._applied)
+        force = self._force
+        cleared = force.cleared
+        if cleared.any():
+            names = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(cleared))
+            self.get_logger().warning(
+                f'coils {names} taken back: their force is still missing with them left out '
+                '(an outside force, not the coils)'
+            )
+            failed = force.failed
+            reason = f'coils {excluded_names(failed)} make no force' if failed.any() else ''
+            self.set_failed_coils(failed, reason, 'force')
         if not new.any():
             return
-        force = self._force
         failed = force.failed
         shares = ', '.join(
             f'{COIL_NAMES[k]} {force.missing[k]:.2f}' for k in np.flatnonzero(failed)
@@ -93,7 +108,9 @@ class ControllerCoils:
         and reported on ``/diagnostics`` on a change.
         """
         if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason, source):
-            self.get_logger().warning(f'coils re-allocated: {self._coils.reason}')
+            self.get_logger().warning(
+                f'coils re-allocated: {self._coils.reason or "all eight in use"}'
+            )
         elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
             self.get_logger().error(self._coils.land_reason)
             if source == 'force':

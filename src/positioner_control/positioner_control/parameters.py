@@ -217,7 +217,8 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         True,
         'watch the force residual of every coil (estimation/coil_force_monitor.py): a coil '
         'whose current makes no force (a shorted winding, which a current read-back cannot '
-        'see) is left out of the allocation as a failed one [bool]',
+        'see) is left out of the allocation as a failed one; set false, the coils only it '
+        'found are taken back (it was not the coil) [bool]',
         read_only=LIVE,
     ),
     *PROCESS_PARAMETERS,

@@ -20,9 +20,15 @@ from positioner_bringup.pytest_plugin import spin_until
 from positioner_control.controller_coils_node import DRIVER_LAND_SERVICE
 from positioner_control.controller_node import ControllerNode
 from positioner_control.estimation import PoseEstimator
-from positioner_description import load_stage
+from positioner_description import coil_wrench_matrix, load_stage
 from positioner_msgs.msg import PlatenState
-from positioner_sim import CoilFault, SimConfig, Simulator, equilibrium_currents
+from positioner_sim import (
+    CoilFault,
+    SimConfig,
+    Simulator,
+    WrenchDisturbance,
+    equilibrium_currents,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -32,10 +38,16 @@ Z1 = 4
 
 
 def _hover_with_a_short(
-    check: bool, second: tuple[CoilFault, ...] = (), ready: Callable[[Any], None] | None = None
+    check: bool,
+    second: tuple[CoilFault, ...] = (),
+    ready: Callable[[Any], None] | None = None,
+    keep: bool = False,
+    load: tuple[WrenchDisturbance, ...] = (),
+    run_s: float = RUN_S,
 ) -> tuple[list[tuple[float, bool]], str, float]:
     """(time, z1 excluded) per sample, the coil reason at the end, the largest z error [m];
-    ``second``: more coil faults; ``ready``: called with the node before the run."""
+    ``second``: more coil faults; ``ready``: called with the node before the run; ``keep``:
+    the caller destroys the node; ``load``: outside forces instead of the short of z1."""
     stage = load_stage()
     pose = np.array(stage.operating_pose)
     sim = Simulator(
@@ -44,7 +56,8 @@ def _hover_with_a_short(
             seed=2,
             initial_pose=tuple(pose),
             initial_currents=tuple(equilibrium_currents(stage, pose)),
-            coil_faults=(CoilFault(Z1, ONSET_S, 'short'), *second),
+            coil_faults=() if load else (CoilFault(Z1, ONSET_S, 'short'), *second),
+            disturbances=load,
         ),
     )
     estimator = PoseEstimator(stage)
@@ -58,7 +71,7 @@ def _hover_with_a_short(
     msg = PlatenState()
     try:
         sample = sim.sample()
-        for index in range(int(RUN_S * 1000)):
+        for index in range(int(run_s * 1000)):
             state = estimator.update(sample.distance, sample.status, sample.time_s)
             msg.pose, msg.velocity, msg.valid = state.pose, state.velocity, state.valid
             msg.sample_index = index
@@ -69,7 +82,8 @@ def _hover_with_a_short(
             worst_z = max(worst_z, abs(sim.true_pose[2] - pose[2]))
         return excluded, node._coil_reason, worst_z
     finally:
-        node.destroy_node()
+        if not keep:
+            node.destroy_node()
 
 
 def test_a_shorted_coil_is_found_and_left_out_by_the_controller_node(probe: Node) -> None:
@@ -79,6 +93,20 @@ def test_a_shorted_coil_is_found_and_left_out_by_the_controller_node(probe: Node
     assert excluded[-1][1]
     assert 'z1 make no force' in reason and 'force residual' in reason
     assert worst_z < 30e-6
+
+
+def test_turning_the_force_check_off_takes_the_coils_it_found_back(probe: Node) -> None:
+    nodes: list[Any] = []
+    _hover_with_a_short(True, ready=nodes.append, keep=True)
+    node = nodes[0]
+    try:
+        assert node._coil_excluded[Z1]
+        results = node.set_parameters([Parameter('coil_force_check', value=False)])
+        assert all(result.successful for result in results)
+        assert not any(node._coil_excluded)
+        assert node._coil_reason == ''
+    finally:
+        node.destroy_node()
 
 
 def test_without_the_force_check_a_shorted_coil_stays_in_the_allocation(probe: Node) -> None:
@@ -104,3 +132,13 @@ def test_a_second_short_that_loses_a_dof_asks_the_driver_to_land(probe: Node) ->
     _, reason, _ = _hover_with_a_short(True, (z3,), wait_for_the_driver)
     assert 'must land' in reason
     assert spin_until(probe, lambda: bool(calls), 5.0)
+
+
+def test_a_load_like_a_coils_force_is_taken_back_by_the_controller_node(probe: Node) -> None:
+    stage = load_stage()
+    wrench = coil_wrench_matrix(stage)[:, Z1] * equilibrium_currents(stage)[Z1]
+    load = (WrenchDisturbance('step', tuple(-wrench), start_s=ONSET_S),)
+    excluded, reason, _ = _hover_with_a_short(True, load=load, run_s=ONSET_S + 3.0)
+    assert any(out for _, out in excluded)
+    assert not excluded[-1][1]
+    assert reason == ''

@@ -25,7 +25,7 @@ from positioner_control.estimation.coil_force_monitor import (
     CoilForceMonitorConfig,
 )
 from positioner_control.trajectory import steady_sine
-from positioner_description import COIL_NAMES, Stage, load_stage
+from positioner_description import COIL_NAMES, Stage, coil_wrench_matrix, load_stage
 from positioner_driver.coil_monitor import CoilMonitor
 from positioner_sim import (
     CoilFault,
@@ -48,6 +48,8 @@ class Run:
     """True pose minus setpoint per sample (n, 6)."""
     detections: list[tuple[int, float]]
     """(coil, time_s) of each flagged coil."""
+    clearances: list[tuple[int, float]]
+    """(coil, time_s) of each flag taken back."""
 
 
 def closed_loop(
@@ -56,6 +58,7 @@ def closed_loop(
     axis: int = 1,
     seed: int = 1,
     disturbances: tuple[WrenchDisturbance, ...] = (),
+    run_s: float = RUN_S,
 ) -> Run:
     pose = np.array(stage.operating_pose)
     faults = (CoilFault(short, ONSET_S, 'short'),) if short >= 0 else ()
@@ -73,7 +76,7 @@ def closed_loop(
     controller = make_controller('asmc', stage)
     failover = CoilFailover(controller, CoilMonitor(), force_monitor=CoilForceMonitor(stage))
     wave = partial(steady_sine, stage.operating_pose, axis, 1e-3, 0.25)
-    steps = int(round(RUN_S * 1000))
+    steps = int(round(run_s * 1000))
     errors = np.empty((steps, 6))
     sample = sim.sample()
     for k in range(steps):
@@ -84,7 +87,7 @@ def closed_loop(
         sample = sim.step(commanded)
         failover.update(commanded, sim.applied_currents, sample.time_s)
         errors[k] = sim.true_pose - wave(sample.time_s).pose
-    return Run(errors, failover.detections)
+    return Run(errors, failover.detections, failover.clearances)
 
 
 def _axis_of(coil: int) -> int:
@@ -108,6 +111,7 @@ def test_a_shorted_coil_is_found_by_its_missing_force_and_left_out(
     vertical = COIL_NAMES[coil].startswith('z')
     run = closed_loop(stage, short=coil, axis=_axis_of(coil))
     assert [k for k, _ in run.detections] == [coil]
+    assert run.clearances == []  # the check after the switch confirms it
     delay_s = run.detections[0][1] - ONSET_S
     assert 0.0 < delay_s <= (0.015 if vertical else 0.4)
     after = slice(int((ONSET_S + AFTER_S) * 1000), None)
@@ -139,6 +143,20 @@ def test_an_outside_force_step_is_not_taken_for_a_coil(
 ) -> None:
     push = WrenchDisturbance('step', wrench, start_s=ONSET_S)
     assert closed_loop(stage, disturbances=(push,)).detections == []
+
+
+def test_an_outside_force_equal_to_a_coils_own_is_flagged_then_taken_back(
+    stage: Stage,
+) -> None:
+    z1 = 4
+    bias_wrench = coil_wrench_matrix(stage)[:, z1] * equilibrium_currents(stage)[z1]
+    load = WrenchDisturbance('step', tuple(-bias_wrench), start_s=ONSET_S)
+    run = closed_loop(stage, disturbances=(load,), run_s=6.5)
+    assert [k for k, _ in run.detections] == [z1]
+    assert [k for k, _ in run.clearances] == [z1]
+    assert run.clearances[0][1] < 6.0
+    after = run.errors[int(6.0 * 1000) :, :3]
+    assert np.max(np.abs(after)) < 3e-6  # flying on eight coils again
 
 
 def test_the_monitor_judges_only_in_flight_after_it_settled(stage: Stage) -> None:

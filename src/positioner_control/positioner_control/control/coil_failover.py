@@ -66,6 +66,8 @@ class CoilFailover:
         self.land_reason = ''
         self.detections: list[tuple[int, float]] = []
         """(coil, time_s) of each flagged coil, in order."""
+        self.clearances: list[tuple[int, float]] = []
+        """(coil, time_s) of each flag the force test took back, in order."""
 
     @property
     def failed(self) -> BoolArray:
@@ -81,6 +83,11 @@ class CoilFailover:
         if self.force_monitor is None:
             return np.zeros(self._always.shape, dtype=np.bool_)
         new = self.force_monitor.update(pose, valid)
+        cleared = self.force_monitor.cleared
+        if cleared.any():  # its force was not missing: back into the allocation
+            self.clearances += [(int(k), float(time_s)) for k in np.flatnonzero(cleared)]
+            if not self.land_reason:
+                self.controller.exclude_coils(self.failed | self._always)
         self._exclude(new, time_s)
         return new
 

@@ -33,9 +33,16 @@ significance threshold there with a fitting ``alpha`` (so an onset is not absorb
 most ``freeze_max_s``. The monitor judges only while the caller says the commands are applied and
 the state is valid, the pose is ``clearance_m`` inside the travel (no stop contact forces)
 and, after a (re)start, ``settle_s`` has passed (the baseline and spread have been learnt).
-What it cannot tell apart: a force that exactly equals coil ``k``'s (the same direction in
-all six axes, within the misfit, and the same size) appearing at once, e.g. a load of that
-weight placed on the coil's magnet; a coil carrying no current (nor any force to lose).
+A flag is checked after ``verify_s`` of judged samples (time out of flight, and the learning
+after it, does not count), when the caller has left the coil out
+(its current 0, so its force is in neither the model nor the plant): the long window's
+disturbance, against that window's baseline when the flag was raised, is fitted to the force
+found missing. Still missing (share ``>= min_missing``, significance ``>= z_threshold / 2``)
+means that an outside force equal to the coil's own appeared (e.g. a load of its weight put on
+the coil's magnet), not a failure: the flag is taken back (:attr:`CoilForceMonitor.cleared`)
+and the baselines are learnt again with that force in them. A flagged coil the caller keeps
+in the allocation cannot be checked that way (its force is then missing in both cases). A coil
+carrying no current has no force to lose and is not judged.
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ from positioner_control.estimation.coil_force_step import (
     L_MAX_MISSING,
     L_MIN_MISSING,
     L_SETTLE,
+    L_VERIFY,
     L_Z,
     LIMITS,
     BoolArray,
@@ -85,6 +93,8 @@ class CoilForceMonitorConfig:
         Judging starts this long after a (re)start [s].
     confirm_s
         A candidate is flagged after this long in a row [s].
+    verify_s
+        A flag is checked this long after it was raised [s] (module docstring).
     freeze_max_s
         The baseline stops learning at most this long for a candidate [s].
     min_missing, max_missing
@@ -103,6 +113,7 @@ class CoilForceMonitorConfig:
     windows: tuple[tuple[float, float], ...] = ((2e-3, 1.0), (0.2, 8.0))
     settle_s: float = 2.0
     confirm_s: float = 2e-3
+    verify_s: float = 0.4
     freeze_max_s: float = 0.5
     min_missing: float = 0.5
     max_missing: float = 1.5
@@ -115,6 +126,7 @@ class CoilForceMonitorConfig:
             'dt_s',
             'corner_hz',
             'confirm_s',
+            'verify_s',
             'freeze_max_s',
             'z_threshold',
             'max_misfit',
@@ -202,6 +214,9 @@ class CoilForceMonitor:
         self._count = np.zeros(coils, dtype=np.int64)
         self._failed = np.zeros(coils, dtype=np.bool_)
         self._new = np.zeros(coils, dtype=np.bool_)
+        self._cleared = np.zeros(coils, dtype=np.bool_)
+        self._verify = np.zeros(coils, dtype=np.int64)
+        self._verify_rows = np.zeros((coils, 2 * AXES))
         self._counters = np.zeros(2, dtype=np.int64)
         self._limits = np.zeros(LIMITS)
         self._limits[L_MIN_MISSING] = cfg.min_missing
@@ -211,6 +226,7 @@ class CoilForceMonitor:
         self._limits[L_FREEZE] = max(1, round(cfg.freeze_max_s / cfg.dt_s))
         self._limits[L_CONFIRM] = max(1, round(cfg.confirm_s / cfg.dt_s))
         self._limits[L_SETTLE] = max(1, round(cfg.settle_s / cfg.dt_s))
+        self._limits[L_VERIFY] = max(1, round(cfg.verify_s / cfg.dt_s))
         self._current = np.zeros(coils)
         self.missing = np.zeros(coils)
         """The latest ``alpha_k`` per coil [1] (0 while not judging)."""
@@ -224,6 +240,11 @@ class CoilForceMonitor:
         return self._failed.copy()
 
     @property
+    def cleared(self) -> BoolArray:
+        """Per coil: its flag was taken back at the latest sample (a copy; module docstring)."""
+        return self._cleared.copy()
+
+    @property
     def judging(self) -> bool:
         """True while the latest sample was judged."""
         return self._judged
@@ -231,6 +252,7 @@ class CoilForceMonitor:
     def reset(self) -> None:
         """Forget the flags; the next usable sample restarts the filter and the learning."""
         self._failed[:] = False
+        self._verify[:] = 0
         self.update(np.full(AXES, np.nan), False)
 
     def warm_up(self) -> None:
@@ -281,11 +303,14 @@ class CoilForceMonitor:
             self._frozen,
             self._count,
             self._failed,
+            self._verify,
+            self._verify_rows,
             self._counters,
             self._limits,
             self.missing,
             self.significance,
             self._new,
+            self._cleared,
         )
         self._judged = done == JUDGED
         return self._new.copy()

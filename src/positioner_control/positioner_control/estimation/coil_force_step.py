@@ -24,9 +24,9 @@ from positioner_runtime.jit import njit
 AXES = 6
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
-L_MIN_MISSING, L_MAX_MISSING, L_MAX_MISFIT, L_Z, L_FREEZE, L_CONFIRM, L_SETTLE = range(7)
+L_MIN_MISSING, L_MAX_MISSING, L_MAX_MISFIT, L_Z, L_FREEZE, L_CONFIRM, L_SETTLE, L_VERIFY = range(8)
 """Entries of the step's ``limits``."""
-LIMITS = 7
+LIMITS = 8
 C_STARTED, C_ENABLED = range(2)
 """Entries of the step's ``counters``."""
 SKIPPED, LEARNING, JUDGED = -1, 0, 1
@@ -54,6 +54,25 @@ def _learn(
 
 
 @njit
+def _still_missing(
+    k: int, window: FloatArray, spread2: FloatArray, verify_rows: FloatArray, limits: FloatArray
+) -> bool:
+    """True when, with coil ``k`` left out, the force it was found missing is still missing:
+    then an outside force caused it, not the coil (the monitor's module docstring)."""
+    ss, es = 0.0, 0.0
+    for a in range(AXES):
+        weight = 1.0 / max(spread2[a], SPREAD_FLOOR2)
+        v = verify_rows[k, a]
+        r = window[a] - verify_rows[k, AXES + a]
+        ss += weight * v * v
+        es += weight * r * v
+    if ss <= 0.0:
+        return False
+    alpha = es / ss
+    return bool(alpha >= limits[L_MIN_MISSING] and alpha * np.sqrt(ss) >= 0.5 * limits[L_Z])
+
+
+@njit
 def coil_force_step(
     mem: FloatArray,
     mat: FloatArray,
@@ -72,11 +91,14 @@ def coil_force_step(
     frozen: IntArray,
     count: IntArray,
     failed: BoolArray,
+    verify: IntArray,
+    verify_rows: FloatArray,
     counters: IntArray,
     limits: FloatArray,
     missing: FloatArray,
     significance: FloatArray,
     new: BoolArray,
+    cleared: BoolArray,
 ) -> int:
     """One sample; returns :data:`SKIPPED`, :data:`LEARNING` or :data:`JUDGED`.
 
@@ -86,18 +108,21 @@ def coil_force_step(
     ``signature`` (6, coils) ``-M^-1 W``; per window ``keep`` and ``rate`` (windows,) the
     smoothing's and the baseline's factors; ``windows`` (windows, 6 + coils) the smoothed
     disturbance and currents; ``base``, ``spread2`` (windows, 6); ``frozen`` (windows,);
-    ``count``, ``failed`` (coils,); ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`);
-    ``limits`` (``L_*``). Out: ``missing``, ``significance`` (coils,) and ``new`` (the coils
-    flagged at this sample).
+    ``count``, ``failed`` (coils,); ``verify`` (coils,) the samples left until a flagged
+    coil's check, ``verify_rows`` (coils, 12) its missing force and the last window's baseline
+    when it was flagged; ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`); ``limits``
+    (``L_*``). Out: ``missing``, ``significance`` (coils,), ``new`` (the coils flagged at this
+    sample) and ``cleared`` (the flags taken back at this sample).
     """
     coils = current.shape[0]
     nwin = keep.shape[0]
     for k in range(coils):
         new[k] = False
+        cleared[k] = False
     if not (usable and _flying(pose, lower, upper)):
         counters[C_STARTED] = 0
         counters[C_ENABLED] = 0
-        for k in range(coils):
+        for k in range(coils):  # a pending check waits for the next judged samples
             count[k] = 0
             missing[k] = 0.0
             significance[k] = 0.0
@@ -169,9 +194,22 @@ def coil_force_step(
         else:
             frozen[w] = 0
             _learn(w, error[w], rate[w], base, spread2)
+    last = nwin - 1
     for k in range(coils):
         count[k] = count[k] + 1 if candidate[k] else 0
         if count[k] >= limits[L_CONFIRM] and not failed[k]:
             failed[k] = True
             new[k] = True
+            verify[k] = int(limits[L_VERIFY])
+            for a in range(AXES):
+                verify_rows[k, a] = signature[a, k] * windows[0, AXES + k]
+                verify_rows[k, AXES + a] = base[last, a]
+        elif verify[k] > 0:
+            verify[k] -= 1
+            if verify[k] == 0 and _still_missing(
+                k, windows[last], spread2[last], verify_rows, limits
+            ):
+                failed[k] = False
+                cleared[k] = True
+                counters[C_ENABLED] = 0  # learn the baseline again, with the force in it
     return JUDGED
