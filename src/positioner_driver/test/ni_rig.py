@@ -10,12 +10,30 @@ from typing import Any
 
 import fake_nidaqmx
 import numpy as np
+import yaml
 
 from positioner_description import Stage, sensor_readings
-from positioner_driver.calibration import Calibration
+from positioner_driver.calibration import Calibration, default_calibration_path
 from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.driver import Driver
+from positioner_driver.nidaqmx_backend import NidaqmxBackend
 from positioner_sim import equilibrium_currents
+
+LAB = 'calibration_lab_example.yaml'
+"""The shipped lab calibration file (NI channel map, current monitors, fault lines)."""
+
+
+def lab_raw() -> dict[str, Any]:
+    """The lab calibration file as YAML data (to edit into bad entries)."""
+    raw: dict[str, Any] = yaml.safe_load(default_calibration_path(LAB).read_text('utf-8'))
+    return raw
+
+
+def make_backend(stage: Stage, calibration: Calibration, **options: object) -> NidaqmxBackend:
+    """The ``nidaqmx`` backend at 1 kHz with ``options``."""
+    made = create_backend('nidaqmx', DaqConfig(stage, calibration, 1000.0, options))
+    assert isinstance(made, NidaqmxBackend)
+    return made
 
 
 class NiRig:

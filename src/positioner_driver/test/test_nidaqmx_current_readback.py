@@ -12,7 +12,7 @@ import fake_nidaqmx
 import numpy as np
 import pytest
 import yaml
-from ni_rig import NiRig
+from ni_rig import LAB, NiRig, lab_raw, make_backend
 
 from positioner_description import COIL_NAMES, Stage
 from positioner_driver.calibration import (
@@ -22,29 +22,15 @@ from positioner_driver.calibration import (
     load_calibration,
 )
 from positioner_driver.calibration_update import calibration_to_dict
-from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.errors import CalibrationError, DaqError
-from positioner_driver.nidaqmx_backend import NidaqmxBackend
 from positioner_driver.safety import DriverState
 
-LAB = 'calibration_lab_example.yaml'
 TIMINGS = ('software', 'hw_single_point')
-
-
-def _raw() -> dict[str, Any]:
-    raw: dict[str, Any] = yaml.safe_load(default_calibration_path(LAB).read_text('utf-8'))
-    return raw
 
 
 @pytest.fixture()
 def lab() -> Calibration:
     return load_calibration(default_calibration_path(LAB))
-
-
-def _backend(stage: Stage, calibration: Calibration, **options: object) -> NidaqmxBackend:
-    made = create_backend('nidaqmx', DaqConfig(stage, calibration, 1000.0, options))
-    assert isinstance(made, NidaqmxBackend)
-    return made
 
 
 def _monitors(calibration: Calibration) -> Any:
@@ -57,12 +43,12 @@ def _monitors(calibration: Calibration) -> Any:
 def test_the_current_monitors_follow_the_sensors_in_one_ai_task_with_their_range(
     stage: Stage, monkeypatch: pytest.MonkeyPatch, device: str, monitor_range: list[float] | None
 ) -> None:
-    raw = _raw()
+    raw = lab_raw()
     if monitor_range is not None:
         raw['current_monitors']['voltage_range_v'] = monitor_range
     calibration = calibration_from_dict(raw, 'mem')
     fake = fake_nidaqmx.install(monkeypatch)
-    _backend(stage, calibration, device=device).open()
+    make_backend(stage, calibration, device=device).open()
     ai, ao = fake.tasks[:2]
     prefix = device or 'Dev1'
     names = [c.name for c in ai.ai_channels]
@@ -83,7 +69,7 @@ def test_the_read_back_is_each_monitor_voltage_times_its_scale_plus_its_offset(
     stage: Stage, monkeypatch: pytest.MonkeyPatch, seed: int
 ) -> None:
     rng = np.random.default_rng(seed)
-    raw = _raw()
+    raw = lab_raw()
     scale = rng.uniform(0.05, 2.0, 8) * rng.choice([-1.0, 1.0], 8)
     offset = rng.uniform(-0.01, 0.01, 8)
     for k, entry in enumerate(raw['current_monitors']['channels']):
@@ -92,7 +78,7 @@ def test_the_read_back_is_each_monitor_voltage_times_its_scale_plus_its_offset(
     fake = fake_nidaqmx.install(monkeypatch)
     sensors, monitors = rng.uniform(-9.0, 9.0, 6), rng.uniform(-9.0, 9.0, 8)
     fake.ai_volts = [*sensors, *monitors]
-    daq = _backend(stage, calibration, timing='software')
+    daq = make_backend(stage, calibration, timing='software')
     daq.open()
     assert np.isnan(daq.read_currents()).all()  # before the first sample
     daq.wait_for_sample()
@@ -118,12 +104,12 @@ def test_the_capabilities_report_the_read_back_and_how_many_ticks_it_trails(
     monitors: bool,
     lag: int,
 ) -> None:
-    raw = _raw()
+    raw = lab_raw()
     if not monitors:
         del raw['current_monitors']
     fake = fake_nidaqmx.install(monkeypatch)
     fake.refuse_hwtsp = refuse
-    daq = _backend(stage, calibration_from_dict(raw, 'mem'), timing=timing)
+    daq = make_backend(stage, calibration_from_dict(raw, 'mem'), timing=timing)
     caps = daq.open()
     assert caps.current_readback == monitors and caps.readback_lag_samples == lag
     ai = [t for t in fake.tasks if t.name == 'positioner_sensors'][-1]
@@ -245,7 +231,7 @@ MONITORS = 'current_monitors'
 def test_a_bad_current_monitor_entry_is_refused_naming_the_file_and_the_field(
     tmp_path: Path, path: tuple[Any, ...], value: Any, message: str
 ) -> None:
-    raw = copy.deepcopy(_raw())
+    raw = copy.deepcopy(lab_raw())
     _set(raw, path, value)
     file = tmp_path / 'bad.yaml'
     file.write_text(yaml.safe_dump(raw), encoding='utf-8')
@@ -256,7 +242,7 @@ def test_a_bad_current_monitor_entry_is_refused_naming_the_file_and_the_field(
 
 
 def test_a_current_monitor_channel_used_twice_names_the_other_user() -> None:
-    raw = _raw()
+    raw = lab_raw()
     raw[MONITORS]['channels'][7]['channel'] = 'ai9'
     expected = r'channels\[7\]\.channel: Dev1/ai9 is already the channel of current monitor x2'
     with pytest.raises(CalibrationError, match=expected):
@@ -267,6 +253,6 @@ def test_a_calibration_written_back_keeps_its_current_monitors(lab: Calibration)
     again = calibration_from_dict(calibration_to_dict(lab), 'mem')
     assert again.current_monitors == lab.current_monitors
     assert again.monitor_physical_channels == tuple(f'Dev1/ai{k}' for k in range(8, 16))
-    raw = _raw()
+    raw = lab_raw()
     del raw[MONITORS]
     assert MONITORS not in calibration_to_dict(calibration_from_dict(raw, 'mem'))

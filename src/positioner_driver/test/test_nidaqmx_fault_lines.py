@@ -13,7 +13,7 @@ import fake_nidaqmx
 import numpy as np
 import pytest
 import yaml
-from ni_rig import NiRig
+from ni_rig import LAB, NiRig, lab_raw, make_backend
 
 from positioner_description import COIL_NAMES, Stage
 from positioner_driver.calibration import (
@@ -23,30 +23,16 @@ from positioner_driver.calibration import (
     load_calibration,
 )
 from positioner_driver.calibration_update import calibration_to_dict
-from positioner_driver.daq import DaqConfig, create_backend
 from positioner_driver.errors import CalibrationError
-from positioner_driver.nidaqmx_backend import NidaqmxBackend
 from positioner_driver.safety import DriverState
 
-LAB = 'calibration_lab_example.yaml'
 TIMINGS = ('software', 'hw_single_point')
 FAULTS = 'fault_lines'
-
-
-def _raw() -> dict[str, Any]:
-    raw: dict[str, Any] = yaml.safe_load(default_calibration_path(LAB).read_text('utf-8'))
-    return raw
 
 
 @pytest.fixture()
 def lab() -> Calibration:
     return load_calibration(default_calibration_path(LAB))
-
-
-def _backend(stage: Stage, calibration: Calibration, **options: object) -> NidaqmxBackend:
-    made = create_backend('nidaqmx', DaqConfig(stage, calibration, 1000.0, options))
-    assert isinstance(made, NidaqmxBackend)
-    return made
 
 
 def _levels(asserted: set[int], active_level: str = 'low') -> list[bool]:
@@ -57,10 +43,10 @@ def _levels(asserted: set[int], active_level: str = 'low') -> list[bool]:
 def test_each_fault_line_is_one_digital_input_channel_of_its_own_started_task(
     stage: Stage, monkeypatch: pytest.MonkeyPatch, device: str
 ) -> None:
-    raw = _raw()
+    raw = lab_raw()
     raw[FAULTS]['channels'][7]['line'] = 'Dev3/port1/line0'  # names its device: kept as is
     fake = fake_nidaqmx.install(monkeypatch)
-    caps = _backend(stage, calibration_from_dict(raw, 'mem'), device=device).open()
+    caps = make_backend(stage, calibration_from_dict(raw, 'mem'), device=device).open()
     assert caps.amplifier_fault_lines
     (di,) = [t for t in fake.tasks if t.di_channels]
     prefix = device or 'Dev1'
@@ -76,11 +62,11 @@ def test_each_fault_line_is_one_digital_input_channel_of_its_own_started_task(
 def test_a_line_at_the_active_level_is_read_as_its_amplifier_s_fault(
     stage: Stage, monkeypatch: pytest.MonkeyPatch, active_level: str, asserted: set[int]
 ) -> None:
-    raw = _raw()
+    raw = lab_raw()
     raw[FAULTS]['active_level'] = active_level
     fake = fake_nidaqmx.install(monkeypatch)
     fake.di_levels = _levels(asserted, active_level)
-    daq = _backend(stage, calibration_from_dict(raw, 'mem'), timing='software')
+    daq = make_backend(stage, calibration_from_dict(raw, 'mem'), timing='software')
     daq.open()
     assert not daq.read_amplifier_faults().any()  # before the first sample
     daq.wait_for_sample()
@@ -91,10 +77,10 @@ def test_a_line_at_the_active_level_is_read_as_its_amplifier_s_fault(
 def test_without_fault_lines_there_is_no_digital_input_task(
     stage: Stage, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    raw = _raw()
+    raw = lab_raw()
     del raw[FAULTS]
     fake = fake_nidaqmx.install(monkeypatch)
-    daq = _backend(stage, calibration_from_dict(raw, 'mem'))
+    daq = make_backend(stage, calibration_from_dict(raw, 'mem'))
     assert not daq.open().amplifier_fault_lines
     assert len(fake.tasks) == 2 and not any(t.di_channels for t in fake.tasks)
     assert not daq.read_amplifier_faults().any()
@@ -184,7 +170,7 @@ def _set(raw: dict[str, Any], path: tuple[Any, ...], value: Any) -> None:
 def test_a_bad_fault_line_entry_is_refused_naming_the_file_and_the_field(
     tmp_path: Path, path: tuple[Any, ...], value: Any, message: str
 ) -> None:
-    raw = copy.deepcopy(_raw())
+    raw = copy.deepcopy(lab_raw())
     _set(raw, path, value)
     file = tmp_path / 'bad.yaml'
     file.write_text(yaml.safe_dump(raw), encoding='utf-8')
