@@ -44,6 +44,8 @@ class ControllerCoils:
     def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
         # made now, not when needed: by then discovery has found the driver's service
         self._land_client = self.create_client(Trigger, DRIVER_LAND_SERVICE)
+        self._landing: Any = None
+        """The landing request's future, once asked."""
         self._force = CoilForceMonitor(stage, CoilForceMonitorConfig(dt_s=dt_s))
         self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
@@ -127,7 +129,7 @@ class ControllerCoils:
             )
             return
         self.get_logger().error(f'asking the driver to land ({DRIVER_LAND_SERVICE})')
-        future = client.call_async(Trigger.Request())
+        self._landing = future = client.call_async(Trigger.Request())
         future.add_done_callback(self._on_landing_answer)
 
     def _on_landing_answer(self, future: Any) -> None:

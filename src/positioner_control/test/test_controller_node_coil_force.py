@@ -125,13 +125,20 @@ def test_a_second_short_that_loses_a_dof_asks_the_driver_to_land(probe: Node) ->
 
     probe.create_service(Trigger, DRIVER_LAND_SERVICE, land)
 
+    nodes: list[Any] = []
+
     def wait_for_the_driver(node: Any) -> None:
+        nodes.append(node)
         assert node._land_client.wait_for_service(timeout_sec=10.0)
 
     z3 = CoilFault(6, ONSET_S + 0.15, 'short')
-    _, reason, _ = _hover_with_a_short(True, (z3,), wait_for_the_driver)
-    assert 'must land' in reason
-    assert spin_until(probe, lambda: bool(calls), 5.0)
+    _, reason, _ = _hover_with_a_short(True, (z3,), wait_for_the_driver, keep=True)
+    try:
+        assert 'must land' in reason
+        assert spin_until(probe, lambda: bool(calls), 5.0)
+        assert spin_until(nodes[0], lambda: nodes[0]._landing.done(), 5.0)
+    finally:
+        nodes[0].destroy_node()
 
 
 def test_a_load_like_a_coils_force_is_taken_back_by_the_controller_node(probe: Node) -> None:
