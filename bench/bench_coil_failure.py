@@ -81,6 +81,9 @@ def closed_loop(
             wave(sample.time_s),
             state.valid,
         )
+        added = failover.added_currents()
+        if added is not None:
+            out = controller.with_added_currents(out, added)
         commanded = out.currents.copy()
         sample = sim.step(commanded)
         errors[k] = sim.true_pose - wave(sample.time_s).pose
@@ -247,7 +250,8 @@ def run() -> list[dict[str, Any]]:
             'value': round(shorted['step'], 1),
             'unit': 'um',
             'target': '',
-            'note': 'the platen falls for the detection time: the read-back cannot see a short',
+            'note': 'the platen falls for the detection time (a read-back cannot see a short); '
+            'the lost impulse given back after the switch (22-25 um without)',
         },
         {
             'name': 'slowest force-residual detection, shorted z coil / y coil',

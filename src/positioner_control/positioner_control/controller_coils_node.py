@@ -16,12 +16,13 @@ from std_srvs.srv import Trigger
 
 from positioner_control.control.allocation import excluded_names
 from positioner_control.control.coil_failover import CoilExclusion
+from positioner_control.control.lost_impulse import LostImpulse
 from positioner_control.estimation.coil_force_monitor import (
     CoilForceMonitor,
     CoilForceMonitorConfig,
 )
 from positioner_control.graph_watch_node import GraphWatch
-from positioner_description import COIL_NAMES, Stage
+from positioner_description import COIL_NAMES, Stage, coil_wrench_matrix
 from positioner_msgs.msg import PlatenState
 
 DRIVER_LAND_SERVICE = '/driver/land'
@@ -47,6 +48,7 @@ class ControllerCoils:
         self._landing: Any = None
         """The landing request's future, once asked."""
         self._force = CoilForceMonitor(stage, CoilForceMonitorConfig(dt_s=dt_s))
+        self._lost_impulse = LostImpulse(coil_wrench_matrix(stage), dt_s)
         self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
 
@@ -88,6 +90,15 @@ class ControllerCoils:
             f'force missing: {shares})'
         )
         self.set_failed_coils(failed, reason, 'force')
+        k = int(np.flatnonzero(new)[0])
+        if not self._coils.land_reason and self._coils.excluded[k]:
+            self._lost_impulse.start(
+                k, float(force.smoothed_currents[k]), self._coils.excluded, float(force.onset_s[k])
+            )
+
+    def _lost_impulse_currents(self) -> Any:
+        """After the control step: the lost impulse's currents to add (8,) [A], or None."""
+        return self._lost_impulse.next_currents()
 
     def _apply_coil_forces(self, currents: Any) -> None:
         """After the control step: the currents commanded (the force test's input)."""

@@ -280,6 +280,9 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
         out = self._controller.step(msg.pose, msg.velocity, setpoint, msg.valid, self._applied)
         if added is not None:
             out = self._controller.with_added_currents(out, added)
+        given_back = self._lost_impulse_currents()
+        if given_back is not None:
+            out = self._controller.with_added_currents(out, given_back)
         self._apply_coil_forces(out.currents)
         self._last_state = (msg.sample_index, bool(msg.valid))
         stamp = state_stamp if self._stamp_from_state else self.get_clock().now().to_msg()

@@ -92,7 +92,7 @@ def test_a_shorted_coil_is_found_and_left_out_by_the_controller_node(probe: Node
     assert ONSET_S < first <= ONSET_S + 0.02
     assert excluded[-1][1]
     assert 'z1 make no force' in reason and 'force residual' in reason
-    assert worst_z < 30e-6
+    assert worst_z < 15e-6  # the lost impulse given back (30 um without)
 
 
 def test_turning_the_force_check_off_takes_the_coils_it_found_back(probe: Node) -> None:

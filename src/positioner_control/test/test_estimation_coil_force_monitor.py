@@ -83,6 +83,9 @@ def closed_loop(
         state = estimator.update(sample.distance, sample.status, sample.time_s)
         failover.observe(state.pose, state.valid, sample.time_s)
         out = controller.step(state.pose, state.velocity, wave(sample.time_s), state.valid)
+        added = failover.added_currents()
+        if added is not None:
+            out = controller.with_added_currents(out, added)
         commanded = out.currents.copy()
         sample = sim.step(commanded)
         failover.update(commanded, sim.applied_currents, sample.time_s)
@@ -121,7 +124,7 @@ def test_a_shorted_coil_is_found_by_its_missing_force_and_left_out(
     assert np.all(rms <= 2.0 * healthy_rms), (rms, healthy_rms)
     switch = slice(int(ONSET_S * 1000), int((ONSET_S + AFTER_S) * 1000))
     step_m = np.max(np.abs(run.errors[switch, :3] - reference[switch, :3]))
-    assert step_m <= (30e-6 if vertical else 10e-6)
+    assert step_m <= (12e-6 if vertical else 10e-6)  # vertical: 22 um without the give-back
 
 
 @pytest.mark.parametrize(('axis', 'seed'), [(1, 0), (1, 2), (1, 3), (0, 2)])

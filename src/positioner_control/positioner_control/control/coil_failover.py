@@ -20,8 +20,10 @@ import numpy as np
 from positioner_control.control.allocation import BoolArray, excluded_names, parse_coils
 from positioner_control.control.config import FloatArray
 from positioner_control.control.controller import Controller
+from positioner_control.control.lost_impulse import LostImpulse
 from positioner_control.errors import CoilFailureError
 from positioner_control.estimation.coil_force_monitor import CoilForceMonitor
+from positioner_description import coil_wrench_matrix
 
 
 class ReadbackMonitor(Protocol):
@@ -52,11 +54,16 @@ class CoilFailover:
         monitor: ReadbackMonitor,
         always_excluded: BoolArray | None = None,
         force_monitor: CoilForceMonitor | None = None,
+        lost_impulse: LostImpulse | None = None,
     ) -> None:
         self.controller = controller
         self.monitor = monitor
         self.force_monitor = force_monitor
         """The force-residual test (:meth:`observe`), or None."""
+        if lost_impulse is None and force_monitor is not None:
+            lost_impulse = LostImpulse(coil_wrench_matrix(controller.stage), controller.dt_s)
+        self.lost_impulse = lost_impulse
+        """Gives back the impulse a coil the force test found did not deliver, or None."""
         coils = controller.excluded_coils.size
         self._always = (
             np.zeros(coils, dtype=np.bool_)
@@ -82,14 +89,27 @@ class CoilFailover:
         the estimator's word); the coils it flagged at this sample (none without one)."""
         if self.force_monitor is None:
             return np.zeros(self._always.shape, dtype=np.bool_)
-        new = self.force_monitor.update(pose, valid)
-        cleared = self.force_monitor.cleared
+        force = self.force_monitor
+        new = force.update(pose, valid)
+        cleared = force.cleared
         if cleared.any():  # its force was not missing: back into the allocation
             self.clearances += [(int(k), float(time_s)) for k in np.flatnonzero(cleared)]
             if not self.land_reason:
                 self.controller.exclude_coils(self.failed | self._always)
         self._exclude(new, time_s)
+        if new.any() and self.lost_impulse is not None and not self.land_reason:
+            k = int(np.flatnonzero(new)[0])
+            self.lost_impulse.start(
+                k, float(force.smoothed_currents[k]), self.controller.excluded_coils,
+                float(force.onset_s[k]),
+            )  # fmt: skip
         return new
+
+    def added_currents(self) -> FloatArray | None:
+        """After the control step: currents (8,) [A] to add to the command (the lost impulse
+        given back, :mod:`~.lost_impulse`; through ``Controller.with_added_currents``), or
+        None."""
+        return None if self.lost_impulse is None else self.lost_impulse.next_currents()
 
     def update(self, commanded: FloatArray, measured: FloatArray, time_s: float) -> BoolArray:
         """After the control step: the read-back test on ``commanded`` and the ``measured``

@@ -217,6 +217,7 @@ class CoilForceMonitor:
         self._cleared = np.zeros(coils, dtype=np.bool_)
         self._verify = np.zeros(coils, dtype=np.int64)
         self._verify_rows = np.zeros((coils, 2 * AXES))
+        self._rise = np.zeros(coils, dtype=np.int64)
         self._counters = np.zeros(2, dtype=np.int64)
         self._limits = np.zeros(LIMITS)
         self._limits[L_MIN_MISSING] = cfg.min_missing
@@ -238,6 +239,20 @@ class CoilForceMonitor:
     def failed(self) -> BoolArray:
         """Per coil: flagged as making no force (a copy)."""
         return self._failed.copy()
+
+    @property
+    def onset_s(self) -> FloatArray:
+        """Per coil: how long its missing force has been rising in the short window [s] (at a
+        coil's flag: the time since the fault showed, about the detection delay; 0 while its
+        significance there is below 1)."""
+        result: FloatArray = self._rise * self.config.dt_s
+        return result
+
+    @property
+    def smoothed_currents(self) -> FloatArray:
+        """The coil currents (8,) [A] smoothed as the short window's disturbance."""
+        result: FloatArray = self._windows[0, AXES:].copy()
+        return result
 
     @property
     def cleared(self) -> BoolArray:
@@ -305,6 +320,7 @@ class CoilForceMonitor:
             self._failed,
             self._verify,
             self._verify_rows,
+            self._rise,
             self._counters,
             self._limits,
             self.missing,

@@ -93,6 +93,7 @@ def coil_force_step(
     failed: BoolArray,
     verify: IntArray,
     verify_rows: FloatArray,
+    rise: IntArray,
     counters: IntArray,
     limits: FloatArray,
     missing: FloatArray,
@@ -110,7 +111,9 @@ def coil_force_step(
     disturbance and currents; ``base``, ``spread2`` (windows, 6); ``frozen`` (windows,);
     ``count``, ``failed`` (coils,); ``verify`` (coils,) the samples left until a flagged
     coil's check, ``verify_rows`` (coils, 12) its missing force and the last window's baseline
-    when it was flagged; ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`); ``limits``
+    when it was flagged; ``rise`` (coils,) the judged samples since the short window's
+    significance of each coil's missing force was last below 1 (how long the onset of a fault
+    found there has lasted); ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`); ``limits``
     (``L_*``). Out: ``missing``, ``significance`` (coils,), ``new`` (the coils flagged at this
     sample) and ``cleared`` (the flags taken back at this sample).
     """
@@ -124,6 +127,7 @@ def coil_force_step(
         counters[C_ENABLED] = 0
         for k in range(coils):  # a pending check waits for the next judged samples
             count[k] = 0
+            rise[k] = 0
             missing[k] = 0.0
             significance[k] = 0.0
         for w in range(nwin):
@@ -182,6 +186,8 @@ def coil_force_step(
             misfit = (ee - explained) / ee if ee > 0.0 else 1.0
             fits = limits[L_MIN_MISSING] <= alpha <= limits[L_MAX_MISSING]
             fits = fits and misfit <= limits[L_MAX_MISFIT]
+            if w == 0:
+                rise[k] = rise[k] + 1 if alpha > 0.0 and z >= 1.0 else 0
             if fits and z >= z_min:
                 candidate[k] = True
             if fits and z >= 0.5 * z_min:
