@@ -48,7 +48,7 @@ def test_a_shorted_coil_is_left_out_by_the_controller_and_the_platen_flies_on() 
     z_error = data['truth_z'] - data['sp_z']
     before = z_error[(t_s >= ONSET_S - 2.0) & (t_s < ONSET_S)]
     after = z_error[t_s >= ONSET_S + 0.5]
-    assert np.max(np.abs(z_error[t_s >= ONSET_S])) < 40e-6
+    assert np.max(np.abs(z_error[t_s >= ONSET_S])) < 20e-6  # 25 um without the give-back
     assert np.sqrt(np.mean(after**2)) <= 2.0 * np.sqrt(np.mean(before**2))
     statuses = [
         m.data

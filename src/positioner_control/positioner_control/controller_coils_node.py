@@ -25,6 +25,8 @@ from positioner_control.graph_watch_node import GraphWatch
 from positioner_description import COIL_NAMES, Stage, coil_wrench_matrix
 from positioner_msgs.msg import PlatenState
 
+COIL_REPORT_PERIOD_S = 0.02
+"""How often the executor flushes the queued coil reports [s]."""
 DRIVER_LAND_SERVICE = '/driver/land'
 """The driver node's landing service (``std_srvs/Trigger``; the node is named ``driver``)."""
 
@@ -40,6 +42,7 @@ class ControllerCoils:
 
     # provided by rclpy's Node
     create_client: Any
+    create_timer: Any
     get_logger: Any
 
     def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
@@ -51,6 +54,34 @@ class ControllerCoils:
         self._lost_impulse = LostImpulse(coil_wrench_matrix(stage), dt_s)
         self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
+        # logging, /diagnostics and the landing request cost milliseconds: not in the sample
+        # that finds a failure (the loop host would miss samples), but in the executor soon after
+        self._coil_notes: list[tuple[bool, str]] = []
+        self._coils_to_report = False
+        self._landing_wanted = False
+        self.create_timer(COIL_REPORT_PERIOD_S, self._flush_coil_reports)
+
+    def _note(self, error: bool, text: str) -> None:
+        self._coil_notes.append((error, text))
+
+    def _flush_coil_reports(self) -> None:
+        """The executor's part: the log lines, /diagnostics and the landing request queued."""
+        notes, self._coil_notes = self._coil_notes, []
+        logger = self.get_logger()
+        for error, text in notes:  # rclpy: one severity per call site
+            if error:
+                logger.error(text)
+            else:
+                logger.warning(text)
+        if self._coils_to_report:
+            self._coils_to_report = False
+            coils = self._coils
+            self._graph.report_coils(
+                2 if coils.land_reason else 1 if coils.excluded.any() else 0, coils.reason
+            )
+        if self._landing_wanted:
+            self._landing_wanted = False
+            self._request_landing()
 
     def set_force_check(self, enabled: bool) -> None:
         """Run the force test or not. Turned off, the coils only it found are taken back into
@@ -72,9 +103,10 @@ class ControllerCoils:
         cleared = force.cleared
         if cleared.any():
             names = ', '.join(COIL_NAMES[k] for k in np.flatnonzero(cleared))
-            self.get_logger().warning(
+            self._note(
+                False,
                 f'coils {names} taken back: their force is still missing with them left out '
-                '(an outside force, not the coils)'
+                '(an outside force, not the coils)',
             )
             failed = force.failed
             reason = f'coils {excluded_names(failed)} make no force' if failed.any() else ''
@@ -117,17 +149,15 @@ class ControllerCoils:
         ``source`` names the reporter: ``'driver'`` (its current read-back, ``reason`` its
         words) or ``'force'`` (the force test); the allocation is solved again over the other
         coils (eq. 6, 9). A set that leaves a DOF without actuation keeps the allocation and
-        reports why the stage must land (the driver lands on its own read-back test). Logged
-        and reported on ``/diagnostics`` on a change.
+        reports why the stage must land (the driver lands on its own read-back test; for a coil
+        only the force test found the controller asks it to). Logged and reported on
+        ``/diagnostics`` on a change, from the executor (:meth:`_flush_coil_reports`).
         """
         if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason, source):
-            self.get_logger().warning(
-                f'coils re-allocated: {self._coils.reason or "all eight in use"}'
-            )
+            self._note(False, f'coils re-allocated: {self._coils.reason or "all eight in use"}')
         elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
-            self.get_logger().error(self._coils.land_reason)
-            if source == 'force':
-                self._request_landing()
+            self._note(True, self._coils.land_reason)
+            self._landing_wanted = self._landing_wanted or source == 'force'
         self._report_coils()
 
     def _request_landing(self) -> None:
@@ -150,9 +180,7 @@ class ControllerCoils:
         self.get_logger().error(f'driver {words}: {message}')
 
     def _report_coils(self) -> None:
-        """Cache the exclusions for the status and publish them on ``/diagnostics``."""
+        """Cache the exclusions for the status; ``/diagnostics`` from the executor."""
         coils = self._coils
         self._coil_excluded, self._coil_reason = coils.excluded.tolist(), coils.reason
-        self._graph.report_coils(
-            2 if coils.land_reason else 1 if coils.excluded.any() else 0, coils.reason
-        )
+        self._coils_to_report = True

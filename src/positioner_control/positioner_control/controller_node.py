@@ -131,7 +131,9 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
         self._no_state_hold = (SetpointSample.at_rest(self._stage.operating_pose), False)
         # load (or compile) the kernel now, not on the first state (~0.3 s from numba's cache);
         # an invalid step changes neither estimates nor integrator
-        self._controller.step(np.zeros(6), np.zeros(6), self._no_state_hold[0], valid=False)
+        warm = self._controller.step(np.zeros(6), np.zeros(6), self._no_state_hold[0], valid=False)
+        # and its limit kernel (the excitation, the lost impulse): ~6 ms when first needed
+        self._controller.with_added_currents(warm, np.zeros(len(self._stage.actuators)))
         self._setpoint_clamped = False
         self._extrapolation_max_s = float(self._param(EXTRAPOLATION_PARAMETER))
         self.add_on_set_parameters_callback(self._on_set_parameters)

@@ -135,8 +135,10 @@ def test_a_second_short_that_loses_a_dof_asks_the_driver_to_land(probe: Node) ->
     _, reason, _ = _hover_with_a_short(True, (z3,), wait_for_the_driver, keep=True)
     try:
         assert 'must land' in reason
+        node = nodes[0]
+        assert spin_until(node, lambda: node._landing is not None, 5.0)  # asked from the executor
         assert spin_until(probe, lambda: bool(calls), 5.0)
-        assert spin_until(nodes[0], lambda: nodes[0]._landing.done(), 5.0)
+        assert spin_until(node, lambda: node._landing.done(), 5.0)
     finally:
         nodes[0].destroy_node()
 
