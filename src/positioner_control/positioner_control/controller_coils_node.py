@@ -158,7 +158,9 @@ class ControllerCoils:
         elif self._coils.land_reason and self._coils.land_reason != self._coil_reason:
             self._note(True, self._coils.land_reason)
             self._landing_wanted = self._landing_wanted or source == 'force'
-        self._report_coils()
+        coils = self._coils
+        if coils.reason != self._coil_reason or coils.excluded.tolist() != self._coil_excluded:
+            self._report_coils()  # a change only: the driver's status repeats its word
 
     def _request_landing(self) -> None:
         """A DOF lost to a coil only the force test found: ask the driver to land (its read-back
