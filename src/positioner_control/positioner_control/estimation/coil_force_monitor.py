@@ -26,7 +26,7 @@ unit current and unit inertia (eq. 6 at the operating gap):
 * coil ``k`` is a candidate while, in some window, ``alpha_k`` lies in ``[min_missing,
   max_missing]``, ``z_k >= z_threshold`` and the misfit is at most ``max_misfit``; a
   candidate for ``confirm_s`` in a row is flagged (it stays until
-  :meth:`CoilForceMonitor.reset`).
+  :meth:`CoilForceMonitor.reset`, or until the check below takes it back).
 
 A window's baseline and spread stop learning while some coil is more than half way to the
 significance threshold there with a fitting ``alpha`` (so an onset is not absorbed), for at
@@ -41,8 +41,9 @@ found missing. Still missing (share ``>= min_missing``, significance ``>= z_thre
 means that an outside force equal to the coil's own appeared (e.g. a load of its weight put on
 the coil's magnet), not a failure: the flag is taken back (:attr:`CoilForceMonitor.cleared`)
 and the baselines are learnt again with that force in them. A flagged coil the caller keeps
-in the allocation cannot be checked that way (its force is then missing in both cases). A coil
-carrying no current has no force to lose and is not judged.
+in the allocation (its current not below a tenth of what it carried when flagged) cannot be
+checked that way, its force missing in both cases: its flag stays. A coil carrying no current
+has no force to lose and is not judged.
 """
 
 from __future__ import annotations
@@ -216,7 +217,7 @@ class CoilForceMonitor:
         self._new = np.zeros(coils, dtype=np.bool_)
         self._cleared = np.zeros(coils, dtype=np.bool_)
         self._verify = np.zeros(coils, dtype=np.int64)
-        self._verify_rows = np.zeros((coils, 2 * AXES))
+        self._verify_rows = np.zeros((coils, 2 * AXES + 1))
         self._rise = np.zeros(coils, dtype=np.int64)
         self._counters = np.zeros(2, dtype=np.int64)
         self._limits = np.zeros(LIMITS)
@@ -245,7 +246,7 @@ class CoilForceMonitor:
         """Per coil: how long its missing force has been rising in the short window [s] (at a
         coil's flag: the time since the fault showed, about the detection delay; 0 while its
         significance there is below 1)."""
-        result: FloatArray = self._rise * self.config.dt_s
+        result: FloatArray = self._rise.astype(np.float64) * self.config.dt_s
         return result
 
     @property

@@ -110,12 +110,13 @@ def coil_force_step(
     smoothing's and the baseline's factors; ``windows`` (windows, 6 + coils) the smoothed
     disturbance and currents; ``base``, ``spread2`` (windows, 6); ``frozen`` (windows,);
     ``count``, ``failed`` (coils,); ``verify`` (coils,) the samples left until a flagged
-    coil's check, ``verify_rows`` (coils, 12) its missing force and the last window's baseline
-    when it was flagged; ``rise`` (coils,) the judged samples since the short window's
-    significance of each coil's missing force was last below 1 (how long the onset of a fault
-    found there has lasted); ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`); ``limits``
-    (``L_*``). Out: ``missing``, ``significance`` (coils,), ``new`` (the coils flagged at this
-    sample) and ``cleared`` (the flags taken back at this sample).
+    coil's check, ``verify_rows`` (coils, 13) its missing force, the last window's baseline
+    and its current when it was flagged (a flag is taken back only if the coil was left out,
+    its current below a tenth of that); ``rise`` (coils,) the judged samples since the short
+    window's significance of each coil's missing force was last below 1 (how long the onset
+    of a fault found there has lasted); ``counters`` (:data:`C_STARTED`, :data:`C_ENABLED`);
+    ``limits`` (``L_*``). Out: ``missing``, ``significance`` (coils,), ``new`` (the coils
+    flagged at this sample) and ``cleared`` (the flags taken back at this sample).
     """
     coils = current.shape[0]
     nwin = keep.shape[0]
@@ -210,10 +211,14 @@ def coil_force_step(
             for a in range(AXES):
                 verify_rows[k, a] = signature[a, k] * windows[0, AXES + k]
                 verify_rows[k, AXES + a] = base[last, a]
+            verify_rows[k, 2 * AXES] = windows[0, AXES + k]
         elif verify[k] > 0:
             verify[k] -= 1
-            if verify[k] == 0 and _still_missing(
-                k, windows[last], spread2[last], verify_rows, limits
+            left_out = abs(windows[0, AXES + k]) <= 0.1 * abs(verify_rows[k, 2 * AXES])
+            if (
+                verify[k] == 0
+                and left_out
+                and _still_missing(k, windows[last], spread2[last], verify_rows, limits)
             ):
                 failed[k] = False
                 cleared[k] = True
