@@ -157,8 +157,12 @@ class LoopHost(Node):
                 self.estimator.on_currents(currents)
         return self.stats.record(due_s, read_s, time.monotonic())
 
-    def tick(self, time_s: float) -> None:
-        """Housekeeping between samples: progress line and loop diagnostics (wall clock)."""
+    def tick(self, time_s: float, reports: bool = True) -> None:
+        """Housekeeping between samples: the controller's coil reports (``reports``; the driver
+        loop flushes them holding the core lock), progress line and loop diagnostics (wall
+        clock)."""
+        if reports:
+            self.controller.flush_coil_reports()
         now = time.monotonic()
         if now - self._progress_at >= PROGRESS_PERIOD_S:
             self._progress_at = now
@@ -341,10 +345,11 @@ class LoopHost(Node):
         try:
             in_time = self.answer(sensors, read, read)
             driver.submit_command(self.command, index, 0.0)
+            self.controller.flush_coil_reports()
         finally:
             self._core_lock.release()
         self._guard_overrun(driver, in_time, missed)
-        self.tick(read - self._started)
+        self.tick(read - self._started, reports=False)
 
     def _guard_overrun(self, driver: Any, answered: bool, missed: int) -> None:
         """Land an armed platen when the loop answers too few samples in time: a loop that

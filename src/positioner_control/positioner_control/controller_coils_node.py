@@ -25,8 +25,6 @@ from positioner_control.graph_watch_node import GraphWatch
 from positioner_description import COIL_NAMES, Stage, coil_wrench_matrix
 from positioner_msgs.msg import PlatenState
 
-COIL_REPORT_PERIOD_S = 0.02
-"""How often the executor flushes the queued coil reports [s]."""
 DRIVER_LAND_SERVICE = '/driver/land'
 """The driver node's landing service (``std_srvs/Trigger``; the node is named ``driver``)."""
 
@@ -42,7 +40,6 @@ class ControllerCoils:
 
     # provided by rclpy's Node
     create_client: Any
-    create_timer: Any
     get_logger: Any
 
     def _create_force_check(self, stage: Stage, dt_s: float, enabled: bool) -> None:
@@ -54,18 +51,24 @@ class ControllerCoils:
         self._lost_impulse = LostImpulse(coil_wrench_matrix(stage), dt_s)
         self._force.warm_up()  # not on the first state (~0.1 s from numba's cache)
         self._force_check = enabled
-        # logging, /diagnostics and the landing request cost milliseconds: not in the sample
-        # that finds a failure (the loop host would miss samples), but in the executor soon after
+        # logging, /diagnostics and the landing request cost milliseconds: not before the
+        # command of the sample that finds a failure goes out, but after it
+        # (:meth:`flush_coil_reports`: the state callback after publishing, the loop host
+        # between samples; no timer: its thread would inherit the real-time priority)
         self._coil_notes: list[tuple[bool, str]] = []
         self._coils_to_report = False
         self._landing_wanted = False
-        self.create_timer(COIL_REPORT_PERIOD_S, self._flush_coil_reports)
 
     def _note(self, error: bool, text: str) -> None:
         self._coil_notes.append((error, text))
 
+    def flush_coil_reports(self) -> None:
+        """After a sample's command is out: the log lines, /diagnostics and the landing
+        request queued by it (nothing to do most samples)."""
+        if self._coil_notes or self._coils_to_report or self._landing_wanted:
+            self._flush_coil_reports()
+
     def _flush_coil_reports(self) -> None:
-        """The executor's part: the log lines, /diagnostics and the landing request queued."""
         notes, self._coil_notes = self._coil_notes, []
         logger = self.get_logger()
         for error, text in notes:  # rclpy: one severity per call site
@@ -142,6 +145,7 @@ class ControllerCoils:
         failed = np.asarray(failed, dtype=np.bool_)
         if failed.any() or self._coils.failed.any():
             self.set_failed_coils(failed, reason, 'driver')
+            self.flush_coil_reports()  # an executor callback, not a sample
 
     def set_failed_coils(self, failed: Any, reason: str = '', source: str = 'driver') -> None:
         """Leave the coils ``failed`` (8,) out of the allocation from the next state on.
@@ -151,7 +155,7 @@ class ControllerCoils:
         coils (eq. 6, 9). A set that leaves a DOF without actuation keeps the allocation and
         reports why the stage must land (the driver lands on its own read-back test; for a coil
         only the force test found the controller asks it to). Logged and reported on
-        ``/diagnostics`` on a change, from the executor (:meth:`_flush_coil_reports`).
+        ``/diagnostics`` on a change, after the sample's command (:meth:`flush_coil_reports`).
         """
         if self._coils.set_failed(np.asarray(failed, dtype=np.bool_), reason, source):
             self._note(False, f'coils re-allocated: {self._coils.reason or "all eight in use"}')
@@ -181,8 +185,12 @@ class ControllerCoils:
         message = '' if answer is None else answer.message
         self.get_logger().error(f'driver {words}: {message}')
 
-    def _report_coils(self) -> None:
-        """Cache the exclusions for the status; ``/diagnostics`` from the executor."""
+    def _report_coils(self, at_once: bool = False) -> None:
+        """Cache the exclusions for the status; ``/diagnostics`` after the sample, or
+        ``at_once`` (at start: a first publish may start a DDS thread, which must not inherit
+        the spinning thread's real-time priority)."""
         coils = self._coils
         self._coil_excluded, self._coil_reason = coils.excluded.tolist(), coils.reason
         self._coils_to_report = True
+        if at_once:
+            self._flush_coil_reports()

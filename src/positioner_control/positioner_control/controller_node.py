@@ -162,7 +162,7 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
             self.create_subscription(
                 PlatenState,
                 STATE.name,
-                self._on_state,
+                self._on_state_message,
                 # lockstep (sim time): reliable; real time: the newest state, best effort
                 qos_from_spec(STATE, 'subscriber' if self._stamp_from_state else 'newest'),
                 event_callbacks=subscription_match_events(self, STATE.name),
@@ -188,7 +188,7 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
         self._status_subscribed = True
         self._setpoint_rejected = False
         self._graph = GraphWatch(self)
-        self._report_coils()
+        self._report_coils(at_once=True)
         stamps = 'the states (sim time)' if self._stamp_from_state else 'now'
         self.get_logger().info(
             f'ready: controller {self._kind} at dt {self._dt_s} s, stamps {stamps}'
@@ -242,6 +242,7 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
             self._extrapolation_max_s = float(changes[EXTRAPOLATION_PARAMETER])
         if FORCE_CHECK_PARAMETER in changes:
             self.set_force_check(bool(changes[FORCE_CHECK_PARAMETER]))
+        self.flush_coil_reports()
         return SetParametersResult(successful=True)
 
     def _on_setpoint(self, msg: Setpoint) -> None:
@@ -298,7 +299,13 @@ class ControllerNode(ControllerCoils, ControllerServices, Node):
         return currents
 
     on_state = _on_state
-    """The per-sample entry point the loop host calls (the subscription's callback)."""
+    """The per-sample entry point the loop host calls (it flushes the coil reports between
+    samples: :meth:`flush_coil_reports`)."""
+
+    def _on_state_message(self, msg: PlatenState) -> None:
+        """The state subscription: the sample, then (its command published) the coil reports."""
+        self._on_state(msg)
+        self.flush_coil_reports()
 
     def set_commands_applied(self, applied: bool, reason: str = '') -> None:
         """Whether the stage applies the commands (``Controller.step``'s ``applied``).

@@ -77,6 +77,7 @@ def _hover_with_a_short(
             msg.sample_index = index
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(index * 10**6, 10**9)
             currents = np.array(node.on_state(msg).current)
+            node.flush_coil_reports()  # as the loop host does between samples
             sample = sim.step(currents)
             excluded.append((sample.time_s, bool(node._coil_excluded[Z1])))
             worst_z = max(worst_z, abs(sim.true_pose[2] - pose[2]))
@@ -136,7 +137,7 @@ def test_a_second_short_that_loses_a_dof_asks_the_driver_to_land(probe: Node) ->
     try:
         assert 'must land' in reason
         node = nodes[0]
-        assert spin_until(node, lambda: node._landing is not None, 5.0)  # asked from the executor
+        assert node._landing is not None  # asked after the sample that lost the DOF
         assert spin_until(probe, lambda: bool(calls), 5.0)
         assert spin_until(node, lambda: node._landing.done(), 5.0)
     finally:
