@@ -91,7 +91,7 @@ class ControllerCoils:
         the allocation (the operator's word: it was not the coil); turned on, it learns anew."""
         if not enabled and self._force_check:
             self._force.reset()
-            if self._force.failed.any() or self._coils.failed.any():
+            if self._coils.failed.any():
                 self.set_failed_coils(
                     np.zeros(len(self._coil_excluded), dtype=np.bool_), '', 'force'
                 )
@@ -125,11 +125,8 @@ class ControllerCoils:
             f'force missing: {shares})'
         )
         self.set_failed_coils(failed, reason, 'force')
-        k = int(np.flatnonzero(new)[0])
-        if not self._coils.land_reason and self._coils.excluded[k]:
-            self._lost_impulse.start(
-                k, float(force.smoothed_currents[k]), self._coils.excluded, float(force.onset_s[k])
-            )
+        if not self._coils.land_reason:
+            self._lost_impulse.start_after(force, new, self._coils.excluded)
 
     def _lost_impulse_currents(self) -> Any:
         """After the control step: the lost impulse's currents to add (8,) [A], or None."""

@@ -97,12 +97,8 @@ class CoilFailover:
             if not self.land_reason:
                 self.controller.exclude_coils(self.failed | self._always)
         self._exclude(new, time_s)
-        if new.any() and self.lost_impulse is not None and not self.land_reason:
-            k = int(np.flatnonzero(new)[0])
-            self.lost_impulse.start(
-                k, float(force.smoothed_currents[k]), self.controller.excluded_coils,
-                float(force.onset_s[k]),
-            )  # fmt: skip
+        if self.lost_impulse is not None and not self.land_reason:
+            self.lost_impulse.start_after(force, new, self.controller.excluded_coils)
         return new
 
     def added_currents(self) -> FloatArray | None:

@@ -8,12 +8,15 @@ bias, 50 mN and 3 mN m for those milliseconds. The re-allocation (eq. 9 over the
 coils) stops the loss; the momentum already lost stays, and the loop takes it back slowly
 (the tilt loop's slow pole). :class:`LostImpulse` gives it back at once: the impulse
 ``W_k i_k lost_s`` over ``give_back_s``, as the least-norm currents of the coils left,
-``pinv(W_r) W_k i_k lost_s / give_back_s``, added to the law's command before the eq. 13
-limits (:meth:`~positioner_control.control.controller.Controller.with_added_currents`).
+``pinv(W_r) W_k i_k lost_s / give_back_s`` (the seven-coil solve of
+:func:`~positioner_control.control.allocation.reduced_allocation`), added to the law's
+command before the eq. 13 limits
+(:meth:`~positioner_control.control.controller.Controller.with_added_currents`).
 
 ``lost_s`` is the detection delay plus the actuation delay: the monitor's measured vertical
-latency by default. Batch closed loop, lab plant, ASMC, z1 shorted (step beyond the healthy
-run in the 0.5 s after): 22.4 um without; with ``lost_s`` 6 / 8 / 11 / 14 / 17 ms 12.1 / 10.0
+latency by default. Batch closed loop as ``bench/bench_coil_failure.py``'s (lab plant, ASMC,
+Y sine, seed 1), z1 shorted at 3 s, ``lost_s`` varied (step beyond the healthy run in the
+0.5 s after): 22.4 um without; with ``lost_s`` 6 / 8 / 11 / 14 / 17 ms 12.1 / 10.0
 / 8.9 / 10.2 / 16.1 um, so a latency off by 3 ms costs little. Only a fault found fast (its
 onset, :attr:`~positioner_control.estimation.coil_force_monitor.CoilForceMonitor.onset_s`, at
 most ``max_onset_s``) is given back: a horizontal coil found after 0.2 s has been compensated
@@ -26,9 +29,10 @@ import math
 
 import numpy as np
 
-from positioner_control.control.allocation import BoolArray
+from positioner_control.control.allocation import BoolArray, reduced_allocation
 from positioner_control.control.config import FloatArray
 from positioner_control.errors import ConfigError
+from positioner_control.estimation.coil_force_monitor import CoilForceMonitor
 
 
 class LostImpulse:
@@ -78,16 +82,26 @@ class LostImpulse:
 
     def start(self, coil: int, current_a: float, excluded: BoolArray, onset_s: float) -> bool:
         """Coil ``coil`` was found carrying ``current_a`` [A] but making no force, ``onset_s``
-        [s] after its fault showed; ``excluded`` the coils left out now (``coil`` among
+        [s] after its fault showed; ``excluded`` the coils left out now (``coil`` must be among
         them). True if the impulse is to be given back (:meth:`next_currents`)."""
-        if not (onset_s <= self.max_onset_s and math.isfinite(current_a)):
+        excluded = np.asarray(excluded, dtype=np.bool_)
+        if not (onset_s <= self.max_onset_s and math.isfinite(current_a) and excluded[coil]):
             return False
-        live = ~np.asarray(excluded, dtype=np.bool_)
         lost = self._wrench[:, coil] * current_a * self._scale
-        self._currents[:] = 0.0
-        self._currents[live] = np.linalg.pinv(self._wrench[:, live]) @ lost
+        self._currents[:] = reduced_allocation(self._wrench, lost[:, None], excluded)[:, 0]
         self._left = self._periods
         return True
+
+    def start_after(self, monitor: CoilForceMonitor, new: BoolArray, excluded: BoolArray) -> bool:
+        """:meth:`start` for the first coil the force test ``monitor`` flagged at this sample
+        (``new``), with the current and onset it saw; False if it flagged none."""
+        flagged = np.flatnonzero(new)
+        if flagged.size == 0:
+            return False
+        k = int(flagged[0])
+        return self.start(
+            k, float(monitor.smoothed_currents[k]), excluded, float(monitor.onset_s[k])
+        )
 
     def next_currents(self) -> FloatArray | None:
         """The currents (coils,) [A] to add to this sample's command, or None when done."""
