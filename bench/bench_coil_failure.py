@@ -175,9 +175,31 @@ def step_times(steps: int = 5000) -> dict[str, float]:
     return {'eight': float(np.median(times[0])), 'seven': float(np.median(times[1]))}
 
 
+def force_test_time(steps: int = 5000) -> float:
+    """Median thread-CPU time of the coil-force monitor's update + apply per sample [us], while
+    it judges (hovering, noisy poses, settled first)."""
+    stage = load_stage()
+    monitor = CoilForceMonitor(stage)
+    rng = np.random.default_rng(0)
+    pose = np.array(stage.operating_pose)
+    currents = equilibrium_currents(stage, pose)
+    settle = int(round(monitor.config.settle_s / monitor.config.dt_s)) + 10
+    poses = pose + rng.normal(0.0, 1e-6, (settle + steps, 6))
+    times = np.empty(steps)
+    for k in range(settle + steps):
+        start = time.thread_time_ns()
+        monitor.update(poses[k], True)
+        monitor.apply(currents)
+        if k >= settle:
+            times[k - settle] = (time.thread_time_ns() - start) / 1e3
+    assert monitor.judging
+    return float(np.median(times))
+
+
 def run() -> list[dict[str, Any]]:
     """The benchmark rows."""
     t = step_times()
+    force_us = force_test_time()
     rows: list[dict[str, Any]] = [
         {
             'name': 'controller step asmc on seven coils (y1 excluded) median',
@@ -185,7 +207,14 @@ def run() -> list[dict[str, Any]]:
             'unit': 'us CPU',
             'target': 'as eight coils',
             'note': f'eight coils in the same run {t["eight"]:.1f} us CPU (interleaved)',
-        }
+        },
+        {
+            'name': 'coil-force monitor update + apply per sample, judging, median',
+            'value': round(force_us, 1),
+            'unit': 'us CPU',
+            'target': '',
+            'note': 'the controller runs it each state (coil_force_check)',
+        },
     ]
     records = coil_table()
     healthy = records[0]
